@@ -1,0 +1,31 @@
+//! skelfuse: a Kinect depth-camera skeleton fused with wearable inertial
+//! sensors into an accurate, high-rate human skeleton and joint angles.
+//!
+//! The crate follows the method of Destelle et al. (EUSIPCO 2014), one module
+//! per step of it. The math core (orientation, sync, calibration, skeleton,
+//! fusion, angles, eval) knows nothing of files or the terminal; `session` and
+//! `formats` read and write files, `cli` (in the binary) wires the steps.
+//!
+//! ```
+//! use skelfuse::imu::ImuSample;
+//! use skelfuse::orientation::madgwick::{Madgwick, Settings};
+//! use nalgebra::Vector3;
+//!
+//! let mut filter = Madgwick::new(Settings::default());
+//! let at_rest = ImuSample::new(0.0, Vector3::new(0.0, 0.0, 9.81), Vector3::zeros());
+//! filter.update(&at_rest);
+//! assert!((filter.quaternion().w - 1.0).abs() < 1e-12);
+//! ```
+
+pub mod angles;
+pub mod calibration;
+pub mod eval;
+pub mod formats;
+pub mod fusion;
+pub mod imu;
+pub mod live;
+pub mod orientation;
+pub mod session;
+pub mod sim;
+pub mod skeleton;
+pub mod sync;
