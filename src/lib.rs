@@ -6,16 +6,17 @@
 //! fusion, angles, eval) knows nothing of files or the terminal; `session` and
 //! `formats` read and write files, `cli` (in the binary) wires the steps.
 //!
-//! ```ignore
+//! ```
 //! use skelfuse::imu::ImuSample;
 //! use skelfuse::orientation::madgwick::{Madgwick, Settings};
+//! use skelfuse::orientation::OrientationFilter;
 //! use nalgebra::Vector3;
 //!
 //! let mut filter = Madgwick::new(Settings::default());
 //! let at_rest = ImuSample::new(0.0, Vector3::new(0.0, 0.0, 9.81), Vector3::zeros());
 //! filter.update(&at_rest);
 //! assert!((filter.quaternion().w - 1.0).abs() < 1e-12);
-//! ```ignore
+//! ```
 
 pub mod angles;
 pub mod calibration;

@@ -3,9 +3,63 @@
 //!
 //! Convention for every filter here: quaternions are `[w, x, y, z]` and rotate
 //! sensor-frame vectors into the earth frame (`v_earth = q ⊗ v_sensor ⊗ q*`).
-//! The earth frame has z up (gravity along −z, so a sensor at rest reads
-//! +9.81 along its own up axis). With a magnetometer, x points to magnetic
-//! north and y west: North-West-Up (NWU). Without one, heading is arbitrary.
+//! The earth frame has z up (a sensor at rest reads +9.81 m/s² along the
+//! axis that points up). With a magnetometer, x points to magnetic north and
+//! y west: North-West-Up (NWU). Without one, the heading is arbitrary.
 
 pub mod madgwick;
 pub mod vqf;
+
+use nalgebra::UnitQuaternion;
+
+use crate::imu::ImuSample;
+
+/// A filter that turns IMU samples, one at a time, into an orientation.
+pub trait OrientationFilter {
+    /// Feed one sample; returns what the filter noticed.
+    fn update(&mut self, sample: &ImuSample) -> StepReport;
+    /// The current orientation, sensor to earth.
+    fn quaternion(&self) -> UnitQuaternion<f64>;
+}
+
+/// What one update of a filter noticed, so that callers can report it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepReport {
+    /// The sample initialised the filter (first sample, or after a gap).
+    pub initialised: bool,
+    /// The step was longer than the filter's `max_gap_s`.
+    pub gap_reset: bool,
+    /// The sample was not used at all (non-finite gyro, time not advancing).
+    pub skipped: bool,
+    /// The accelerometer was zero or non-finite: gyro-only step.
+    pub acc_ignored: bool,
+    /// The magnetometer was wanted but zero, non-finite or absent.
+    pub mag_ignored: bool,
+}
+
+/// Which filter, with its settings, for callers that choose at run time.
+#[derive(Debug, Clone, Copy)]
+pub enum FilterSettings {
+    Madgwick(madgwick::Settings),
+    Vqf(vqf::Settings),
+}
+
+impl FilterSettings {
+    pub fn build(&self) -> Box<dyn OrientationFilter + Send> {
+        match self {
+            Self::Madgwick(s) => Box::new(madgwick::Madgwick::new(*s)),
+            Self::Vqf(s) => Box::new(vqf::Vqf::new(*s)),
+        }
+    }
+}
+
+/// Runs a filter over a whole recording: one orientation per sample.
+pub fn orient_all(filter: &mut dyn OrientationFilter, samples: &[ImuSample]) -> Vec<UnitQuaternion<f64>> {
+    samples
+        .iter()
+        .map(|s| {
+            filter.update(s);
+            filter.quaternion()
+        })
+        .collect()
+}
