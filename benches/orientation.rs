@@ -1,1 +1,78 @@
-fn main() {}
+//! Orientation filter throughput on a real BROAD trial (the full trial from
+//! ../shared when present, else the excerpt committed in tests/fixtures).
+//!
+//! `madgwick_6d/one_filter` is the baseline the other figures are ratios to:
+//! the same samples through VQF, and through nine filters stepped together as
+//! a session's sensors are.
+
+use std::path::{Path, PathBuf};
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+
+use skelfuse::imu::ImuSample;
+use skelfuse::orientation::madgwick::{self, Madgwick};
+use skelfuse::orientation::vqf::{self, Vqf};
+use skelfuse::orientation::{orient_together, OrientationFilter};
+use skelfuse::session::imu_csv::read_imu_csv;
+
+fn trial() -> (PathBuf, Vec<ImuSample>) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let full = root.join("../shared/data/broad/07_undisturbed_fast_rotation_B/imu.csv");
+    let path = if full.exists() {
+        full
+    } else {
+        root.join("tests/fixtures/broad_excerpt/imu.csv")
+    };
+    let series = read_imu_csv(&path).expect("benchmark data readable");
+    (path, series.samples)
+}
+
+fn run<F: OrientationFilter>(filter: &mut F, samples: &[ImuSample]) -> f64 {
+    let mut acc = 0.0;
+    for s in samples {
+        filter.update(s);
+        acc += filter.quaternion().w;
+    }
+    acc
+}
+
+fn filters(c: &mut Criterion) {
+    let (path, samples) = trial();
+    eprintln!(
+        "benchmark data: {} ({} samples)",
+        path.display(),
+        samples.len()
+    );
+    let mut group = c.benchmark_group("orientation");
+    group.throughput(Throughput::Elements(samples.len() as u64));
+    group.sample_size(20);
+    group.bench_function(BenchmarkId::new("madgwick_6d", "one_filter"), |b| {
+        b.iter(|| run(&mut Madgwick::new(madgwick::Settings::default()), &samples))
+    });
+    group.bench_function(BenchmarkId::new("madgwick_9d", "one_filter"), |b| {
+        let settings = madgwick::Settings {
+            beta: 0.041,
+            use_magnetometer: true,
+            ..madgwick::Settings::default()
+        };
+        b.iter(|| run(&mut Madgwick::new(settings), &samples))
+    });
+    group.bench_function(BenchmarkId::new("vqf_6d", "one_filter"), |b| {
+        b.iter(|| run(&mut Vqf::new(vqf::Settings::new(285.714)), &samples))
+    });
+    const SENSORS: usize = 9;
+    let session: Vec<&[ImuSample]> = vec![&samples[..]; SENSORS];
+    group.throughput(Throughput::Elements((samples.len() * SENSORS) as u64));
+    group.bench_function(BenchmarkId::new("madgwick_6d", "nine_together"), |b| {
+        b.iter(|| {
+            let mut filters: Vec<Madgwick> = (0..SENSORS)
+                .map(|_| Madgwick::new(madgwick::Settings::default()))
+                .collect();
+            orient_together(&mut filters, &session)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, filters);
+criterion_main!(benches);

@@ -34,3 +34,36 @@ impl ImuSample {
         self
     }
 }
+
+/// The sampling rate, Hz, from the median step between the samples' times:
+/// robust to the missing samples that make the mean step wrong.
+pub fn median_rate_hz(samples: &[ImuSample]) -> Option<f64> {
+    let mut steps: Vec<f64> = samples
+        .windows(2)
+        .map(|w| w[1].time_s - w[0].time_s)
+        .filter(|dt| dt.is_finite() && *dt > 0.0)
+        .collect();
+    if steps.is_empty() {
+        return None;
+    }
+    let mid = steps.len() / 2;
+    let (_, median, _) = steps.select_nth_unstable_by(mid, f64::total_cmp);
+    Some(1.0 / *median)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_rate_ignores_missing_samples() {
+        let times = [0.0, 0.01, 0.02, 0.05, 0.06, 0.07, 0.2];
+        let samples: Vec<_> = times
+            .iter()
+            .map(|&t| ImuSample::new(t, Vector3::zeros(), Vector3::zeros()))
+            .collect();
+        let rate = median_rate_hz(&samples).unwrap();
+        assert!((rate - 100.0).abs() < 1e-9, "{rate}");
+        assert_eq!(median_rate_hz(&samples[..1]), None);
+    }
+}

@@ -1,0 +1,194 @@
+//! Orientation error metrics of the BROAD benchmark (Laidig et al., Data
+//! 6(7):72, 2021): total, heading and inclination RMSE of an estimated
+//! orientation against an optical ground truth, over the movement phase.
+//!
+//! Both orientations rotate sensor-frame vectors into one earth frame with z
+//! up. The error quaternion is taken in the earth frame,
+//! `e = q_est ⊗ q_truth⁻¹`, and split into a rotation about the vertical
+//! (heading) and the rest (inclination).
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// RMSE in degrees of the three BROAD error angles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientationErrors {
+    pub total_deg: f64,
+    pub heading_deg: f64,
+    pub inclination_deg: f64,
+    /// Samples that entered the RMSE (movement phase, both orientations known).
+    pub samples: usize,
+    /// The constant heading offset removed before the RMSE, degrees (zero
+    /// unless heading alignment was asked for).
+    pub heading_offset_deg: f64,
+}
+
+/// One sample of the comparison: the estimate, the truth (`None` where the
+/// optical system lost the markers) and whether it is in the movement phase.
+#[derive(Debug, Clone, Copy)]
+pub struct Paired {
+    pub estimate: UnitQuaternion<f64>,
+    pub truth: Option<UnitQuaternion<f64>>,
+    pub movement: bool,
+}
+
+/// The BROAD errors over the movement samples. With `align_heading`, one
+/// constant heading offset (the circular mean of the signed heading error) is
+/// removed first: a 6-axis filter cannot observe heading, so only its change
+/// over the trial is an error.
+pub fn orientation_errors(samples: &[Paired], align_heading: bool) -> Option<OrientationErrors> {
+    let errors: Vec<UnitQuaternion<f64>> = samples
+        .iter()
+        .filter(|p| p.movement)
+        .filter_map(|p| p.truth.map(|truth| p.estimate * truth.inverse()))
+        .collect();
+    if errors.is_empty() {
+        return None;
+    }
+    let offset = if align_heading {
+        mean_heading(&errors)
+    } else {
+        0.0
+    };
+    let undo = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -offset);
+    let (mut total, mut heading, mut inclination) = (0.0, 0.0, 0.0);
+    for e in &errors {
+        let (t, h, i) = error_angles(&(undo * e));
+        total += t * t;
+        heading += h * h;
+        inclination += i * i;
+    }
+    let n = errors.len() as f64;
+    Some(OrientationErrors {
+        total_deg: (total / n).sqrt().to_degrees(),
+        heading_deg: (heading / n).sqrt().to_degrees(),
+        inclination_deg: (inclination / n).sqrt().to_degrees(),
+        samples: errors.len(),
+        heading_offset_deg: offset.to_degrees(),
+    })
+}
+
+/// Total, heading and inclination angle (radians) of one earth-frame error
+/// quaternion, as BROAD defines them: 2·acos|w|, 2·atan(|z|/|w|),
+/// 2·acos√(w² + z²).
+pub fn error_angles(e: &UnitQuaternion<f64>) -> (f64, f64, f64) {
+    let (w, z) = (e.w.abs(), e.k.abs());
+    let total = 2.0 * w.min(1.0).acos();
+    let heading = 2.0 * z.atan2(w);
+    let inclination = 2.0 * (w * w + z * z).sqrt().min(1.0).acos();
+    (total, heading, inclination)
+}
+
+/// The signed heading of an earth-frame error, radians in (−π, π]: the angle
+/// of its rotation about the vertical.
+fn signed_heading(e: &UnitQuaternion<f64>) -> f64 {
+    // q and −q are one rotation: take the representative with w ≥ 0.
+    let sign = if e.w < 0.0 { -1.0 } else { 1.0 };
+    2.0 * (sign * e.k).atan2(sign * e.w)
+}
+
+fn mean_heading(errors: &[UnitQuaternion<f64>]) -> f64 {
+    let (s, c) = errors
+        .iter()
+        .map(signed_heading)
+        .fold((0.0, 0.0), |(s, c), h| (s + h.sin(), c + h.cos()));
+    s.atan2(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn about(axis: Vector3<f64>, deg: f64) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), deg.to_radians())
+    }
+
+    #[test]
+    fn a_pure_heading_error_is_all_heading() {
+        let (t, h, i) = error_angles(&about(Vector3::z(), 12.0));
+        assert_relative_eq!(t.to_degrees(), 12.0, epsilon = 1e-12);
+        assert_relative_eq!(h.to_degrees(), 12.0, epsilon = 1e-12);
+        assert!(i.abs() < 1e-7);
+    }
+
+    #[test]
+    fn a_pure_tilt_error_is_all_inclination() {
+        let (t, h, i) = error_angles(&about(Vector3::new(1.0, 2.0, 0.0), 7.0));
+        assert_relative_eq!(t.to_degrees(), 7.0, epsilon = 1e-12);
+        assert!(h.abs() < 1e-12);
+        assert_relative_eq!(i.to_degrees(), 7.0, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn heading_alignment_removes_a_constant_offset_only() {
+        // Estimates = truth turned 40° about the vertical, plus a 3° tilt on
+        // half of them: after alignment only the tilt remains.
+        let truths: Vec<_> = (0..100)
+            .map(|k| about(Vector3::new(0.3, -1.0, 0.4), k as f64 * 3.0))
+            .collect();
+        let samples: Vec<Paired> = truths
+            .iter()
+            .enumerate()
+            .map(|(k, truth)| {
+                let tilt = if k % 2 == 0 {
+                    about(Vector3::x(), 3.0)
+                } else {
+                    UnitQuaternion::identity()
+                };
+                Paired {
+                    estimate: tilt * about(Vector3::z(), 40.0) * truth,
+                    truth: Some(*truth),
+                    movement: true,
+                }
+            })
+            .collect();
+        let raw = orientation_errors(&samples, false).unwrap();
+        assert!(raw.heading_deg > 35.0);
+        let aligned = orientation_errors(&samples, true).unwrap();
+        assert_relative_eq!(
+            aligned.inclination_deg,
+            (9.0f64 / 2.0).sqrt(),
+            epsilon = 0.05
+        );
+        assert!(aligned.heading_deg < 0.2, "{aligned:?}");
+        assert_relative_eq!(aligned.heading_offset_deg, 40.0, epsilon = 0.2);
+    }
+
+    #[test]
+    fn rest_and_lost_markers_are_not_counted() {
+        let q = about(Vector3::y(), 5.0);
+        let samples = [
+            Paired {
+                estimate: q,
+                truth: Some(UnitQuaternion::identity()),
+                movement: true,
+            },
+            Paired {
+                estimate: about(Vector3::y(), 90.0),
+                truth: Some(UnitQuaternion::identity()),
+                movement: false,
+            },
+            Paired {
+                estimate: about(Vector3::y(), 90.0),
+                truth: None,
+                movement: true,
+            },
+        ];
+        let e = orientation_errors(&samples, false).unwrap();
+        assert_eq!(e.samples, 1);
+        assert_relative_eq!(e.total_deg, 5.0, epsilon = 1e-12);
+        assert!(orientation_errors(&samples[1..2], false).is_none());
+    }
+
+    #[test]
+    fn sign_of_the_quaternion_does_not_matter() {
+        let e = about(Vector3::new(0.2, 0.1, 1.0), 30.0);
+        let flipped = UnitQuaternion::new_unchecked(-e.into_inner());
+        assert_eq!(error_angles(&e), error_angles(&flipped));
+        assert_relative_eq!(
+            signed_heading(&e),
+            signed_heading(&flipped),
+            epsilon = 1e-15
+        );
+    }
+}

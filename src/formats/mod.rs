@@ -1,3 +1,7 @@
-//! File formats at the edge of the crate: writing results atomically, and
-//! (planned) device adapters and exports (NiTE, Kinect v2, Azure Kinect,
-//! Xsens, x-IMU3, Shimmer, C3D, BVH, OpenSim).
+//! File formats at the edge of the crate: results written atomically, the
+//! quaternion CSV of `orient`, the BROAD ground truth; (planned) device
+//! adapters and exports (NiTE, Kinect v2, Azure Kinect, Xsens, x-IMU3,
+//! Shimmer, C3D, BVH, OpenSim).
+
+pub mod atomic;
+pub mod quaternion_csv;

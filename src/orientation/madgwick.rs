@@ -75,6 +75,72 @@ impl Madgwick {
         &self.settings
     }
 
+    /// One step of equation 1 over an explicit `dt` (seconds), the sample's
+    /// timestamp unused: for callers that keep time themselves, such as the
+    /// cross-check against a peer implementation fed the same steps.
+    pub fn advance(&mut self, sample: &ImuSample, dt: f64) -> StepReport {
+        let mut report = StepReport::default();
+        if !(is_finite(&sample.gyr) && dt.is_finite() && dt > 0.0) {
+            report.skipped = true;
+            return report;
+        }
+        let (acc, mag) = self.references(sample, &mut report);
+        report.acc_ignored = acc.is_none();
+        self.q = self.step(&sample.gyr, acc.as_ref(), mag.as_ref(), dt);
+        report
+    }
+
+    /// The normalised accelerometer and (when wanted) magnetometer, each
+    /// `None` when it carries no direction.
+    fn references(
+        &self,
+        sample: &ImuSample,
+        report: &mut StepReport,
+    ) -> (Option<Vector3<f64>>, Option<Vector3<f64>>) {
+        let acc = usable(&sample.acc);
+        let mag = if self.settings.use_magnetometer {
+            let mag = sample.mag.as_ref().and_then(usable);
+            report.mag_ignored = mag.is_none();
+            mag
+        } else {
+            None
+        };
+        (acc, mag)
+    }
+
+    fn initialise(&mut self, sample: &ImuSample) -> StepReport {
+        let mut report = StepReport {
+            initialised: true,
+            ..StepReport::default()
+        };
+        let (acc, mag) = self.references(sample, &mut report);
+        self.q = match self.settings.initial {
+            Some(q) => q.into_inner(),
+            None => {
+                report.acc_ignored = acc.is_none();
+                initial_orientation(acc, mag).into_inner()
+            }
+        };
+        report
+    }
+
+    fn reset_after_gap(&mut self, sample: &ImuSample) -> StepReport {
+        let mut report = StepReport {
+            gap_reset: true,
+            ..StepReport::default()
+        };
+        match self.references(sample, &mut report) {
+            (Some(acc), mag) => {
+                self.q = reinitialise_after_gap(UnitQuaternion::new_unchecked(self.q), acc, mag)
+                    .into_inner();
+                report.initialised = true;
+            }
+            // Nothing tells the new orientation: keep the old one.
+            (None, _) => report.acc_ignored = true,
+        }
+        report
+    }
+
     /// Equation 1: q_t = q_{t−1} + (q̇_ω − β ∇f/‖∇f‖) Δt, then normalised.
     fn step(
         &self,
@@ -109,52 +175,29 @@ impl OrientationFilter for Madgwick {
     }
 
     fn update(&mut self, sample: &ImuSample) -> StepReport {
-        let mut report = StepReport::default();
         if !is_finite(&sample.gyr) || !sample.time_s.is_finite() {
-            report.skipped = true;
-            return report;
+            return StepReport {
+                skipped: true,
+                ..StepReport::default()
+            };
         }
-        let acc = usable(&sample.acc);
-        let mag = if self.settings.use_magnetometer {
-            let mag = sample.mag.as_ref().and_then(usable);
-            report.mag_ignored = mag.is_none();
-            mag
-        } else {
-            None
-        };
         let Some(last) = self.last_time_s else {
             self.last_time_s = Some(sample.time_s);
-            self.q = match self.settings.initial {
-                Some(q) => q.into_inner(),
-                None => initial_orientation(acc, mag).into_inner(),
-            };
-            report.initialised = true;
-            report.acc_ignored = acc.is_none() && self.settings.initial.is_none();
-            return report;
+            return self.initialise(sample);
         };
         let dt = sample.time_s - last;
         if dt <= 0.0 {
-            report.skipped = true;
-            return report;
+            return StepReport {
+                skipped: true,
+                ..StepReport::default()
+            };
         }
         self.last_time_s = Some(sample.time_s);
         if dt > self.settings.max_gap_s {
-            report.gap_reset = true;
-            match acc {
-                Some(acc) => {
-                    self.q = reinitialise_after_gap(self.quaternion(), acc, mag).into_inner();
-                    report.initialised = true;
-                }
-                // Nothing tells the new orientation: keep the old one.
-                None => report.acc_ignored = true,
-            }
-            return report;
+            return self.reset_after_gap(sample);
         }
-        report.acc_ignored = acc.is_none();
-        self.q = self.step(&sample.gyr, acc.as_ref(), mag.as_ref(), dt);
-        report
+        self.advance(sample, dt)
     }
-
 }
 
 /// Equations 2–4: ∇f = Jᵀ f for the gravity reference E_g = [0, 0, 0, 1] and
@@ -226,7 +269,8 @@ pub fn initial_orientation(
         let north = west.cross(&up);
         // The rows of the sensor-to-earth rotation are the earth axes written
         // in the sensor frame.
-        let rows = nalgebra::Matrix3::from_rows(&[north.transpose(), west.transpose(), up.transpose()]);
+        let rows =
+            nalgebra::Matrix3::from_rows(&[north.transpose(), west.transpose(), up.transpose()]);
         return UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(rows));
     }
     let roll = up.y.atan2(up.z);
@@ -267,7 +311,13 @@ mod tests {
 
     #[test]
     fn initial_orientation_maps_measured_up_to_earth_up() {
-        for acc in [[0.0, 0.0, G], [G, 0.0, 0.0], [0.3, -4.0, 7.0], [0.0, -G, 0.0], [1.0, 2.0, -9.0]] {
+        for acc in [
+            [0.0, 0.0, G],
+            [G, 0.0, 0.0],
+            [0.3, -4.0, 7.0],
+            [0.0, -G, 0.0],
+            [1.0, 2.0, -9.0],
+        ] {
             let a = Vector3::from(acc);
             let q = initial_orientation(Some(a), None);
             assert_relative_eq!(q * a.normalize(), Vector3::z(), epsilon = 1e-12);
@@ -339,7 +389,10 @@ mod tests {
             ..Settings::default()
         });
         filter.update(&sample(0.0, [0.0, 0.0, G], [0.0; 3]));
-        for (k, acc) in [[0.0; 3], [f64::NAN, 0.0, 1.0], [f64::INFINITY, 0.0, 0.0]].iter().enumerate() {
+        for (k, acc) in [[0.0; 3], [f64::NAN, 0.0, 1.0], [f64::INFINITY, 0.0, 0.0]]
+            .iter()
+            .enumerate()
+        {
             let report = filter.update(&sample(0.01 * (k + 1) as f64, *acc, [0.0, 0.0, 1.0]));
             assert!(report.acc_ignored);
         }

@@ -207,13 +207,21 @@ mod tests {
         // over irregular steps must give the elapsed angle.
         let mut filter = Vqf::new(Settings::new(100.0));
         let mut t = 0.0;
-        filter.update(&ImuSample::new(t, Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0)));
+        filter.update(&ImuSample::new(
+            t,
+            Vector3::zeros(),
+            Vector3::new(0.0, 0.0, 1.0),
+        ));
         let mut angle = 0.01; // the first sample integrates one nominal step
         for k in 1..100 {
             let dt = if k % 5 == 0 { 0.03 } else { 0.01 };
             t += dt;
             angle += dt;
-            let report = filter.update(&ImuSample::new(t, Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0)));
+            let report = filter.update(&ImuSample::new(
+                t,
+                Vector3::zeros(),
+                Vector3::new(0.0, 0.0, 1.0),
+            ));
             assert!(report.acc_ignored);
         }
         assert_relative_eq!(filter.quaternion().angle(), angle, epsilon = 1e-9);
@@ -224,9 +232,17 @@ mod tests {
         let mut filter = Vqf::new(Settings::new(100.0));
         let bad = [f64::NAN, f64::INFINITY, 0.0];
         for k in 0..50 {
-            let s = ImuSample::new(k as f64 * 0.01, Vector3::from(bad), Vector3::new(0.1, f64::NAN, 0.0));
+            let s = ImuSample::new(
+                k as f64 * 0.01,
+                Vector3::from(bad),
+                Vector3::new(0.1, f64::NAN, 0.0),
+            );
             filter.update(&s);
-            let s = ImuSample::new(k as f64 * 0.01 + 0.005, Vector3::from(bad), Vector3::new(0.1, 0.0, 0.0));
+            let s = ImuSample::new(
+                k as f64 * 0.01 + 0.005,
+                Vector3::from(bad),
+                Vector3::new(0.1, 0.0, 0.0),
+            );
             filter.update(&s);
         }
         assert!(filter.quaternion().coords.iter().all(|c| c.is_finite()));

@@ -1,12 +1,19 @@
-//! The CSV plumbing the three session tables share: header reading, rows
-//! with their 1-based line numbers and field-count check, and the field
-//! parsers whose errors name file, line and column. Private to the module so
-//! that every table reports faults the same way.
+//! The CSV plumbing the session tables share: header reading, rows with
+//! their true 1-based line numbers and field-count check, and the field
+//! parsers whose errors name file, line and column. Crate-visible so that
+//! the `formats` readers report faults exactly as the session readers do.
+//!
+//! The session tables are plain numbers separated by commas, so rows are
+//! split here rather than by the `csv` crate: its record positions count
+//! lines from where scanning resumed, so after a blank line every reported
+//! line would be off by one, and exact lines are the point of these
+//! readers. No quoting is recognised: a quoted number is "not a number",
+//! which is what the format says it is. Blank lines carry nothing and are
+//! skipped (their lines still count); CRLF ends and a leading UTF-8 BOM are
+//! accepted, being invisible in most editors.
 
-use std::io::Read;
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
-
-use csv::{ByteRecord, ReaderBuilder};
 
 use super::error::SessionError;
 
@@ -16,47 +23,43 @@ const MAX_QUOTED: usize = 40;
 
 /// A CSV file being read row by row.
 pub(crate) struct CsvTable<R: Read> {
-    reader: csv::Reader<R>,
+    reader: BufReader<R>,
     path: PathBuf,
     header: Vec<String>,
-    record: ByteRecord,
+    /// The current row's bytes, line end removed.
+    buf: Vec<u8>,
+    /// `(start, end)` of each field of the current row in `buf`.
+    fields: Vec<(usize, usize)>,
     line: u64,
 }
 
 impl<R: Read> CsvTable<R> {
-    /// Reads the header line. The header is decoded as UTF-8 (a leading BOM
-    /// is dropped, since spreadsheet exports add one); rows stay bytes.
+    /// Reads the header, which must be line 1.
     pub(crate) fn open(source: R, path: &Path) -> Result<Self, SessionError> {
-        // Flexible: the field count is checked here, to report it with the
-        // line in the session's words rather than csv's.
-        let mut reader = ReaderBuilder::new()
-            .has_headers(false)
-            .flexible(true)
-            .from_reader(source);
-        let path = path.to_path_buf();
-        let mut record = ByteRecord::new();
-        let got = reader
-            .read_byte_record(&mut record)
-            .map_err(|e| csv_error(&path, e))?;
-        if !got {
-            return Err(SessionError::EmptyFile { path });
+        let mut table = Self {
+            reader: BufReader::with_capacity(1 << 16, source),
+            path: path.to_path_buf(),
+            header: Vec::new(),
+            buf: Vec::new(),
+            fields: Vec::new(),
+            line: 0,
+        };
+        if !table.read_line()? {
+            return Err(SessionError::EmptyFile { path: table.path });
         }
-        let mut header = Vec::with_capacity(record.len());
-        for (i, field) in record.iter().enumerate() {
-            let field = if i == 0 {
-                field.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(field)
-            } else {
-                field
-            };
-            header.push(String::from_utf8_lossy(field).into_owned());
+        let bom: &[u8] = b"\xEF\xBB\xBF";
+        let skip = if table.buf.starts_with(bom) {
+            bom.len()
+        } else {
+            0
+        };
+        if let Some(first) = table.fields.first_mut() {
+            first.0 = first.0.max(skip);
         }
-        Ok(Self {
-            reader,
-            path,
-            header,
-            record,
-            line: 1,
-        })
+        table.header = (0..table.fields.len())
+            .map(|i| String::from_utf8_lossy(table.raw(i)).into_owned())
+            .collect();
+        Ok(table)
     }
 
     pub(crate) fn header(&self) -> &[String] {
@@ -67,27 +70,55 @@ impl<R: Read> CsvTable<R> {
         &self.path
     }
 
+    /// Reads the next physical line into `buf`/`fields`; `false` at the end.
+    fn read_line(&mut self) -> Result<bool, SessionError> {
+        self.buf.clear();
+        let n = self
+            .reader
+            .read_until(b'\n', &mut self.buf)
+            .map_err(|source| SessionError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+        if n == 0 {
+            return Ok(false);
+        }
+        self.line += 1;
+        if self.buf.last() == Some(&b'\n') {
+            self.buf.pop();
+        }
+        if self.buf.last() == Some(&b'\r') {
+            self.buf.pop();
+        }
+        self.fields.clear();
+        let mut start = 0;
+        for (i, &b) in self.buf.iter().enumerate() {
+            if b == b',' {
+                self.fields.push((start, i));
+                start = i + 1;
+            }
+        }
+        self.fields.push((start, self.buf.len()));
+        Ok(true)
+    }
+
     /// Advances to the next row; `false` at the end. A row whose field
     /// count differs from the header's is an error.
     pub(crate) fn next_row(&mut self) -> Result<bool, SessionError> {
-        let got = self
-            .reader
-            .read_byte_record(&mut self.record)
-            .map_err(|e| csv_error(&self.path, e))?;
-        if !got {
-            return Ok(false);
+        loop {
+            if !self.read_line()? {
+                return Ok(false);
+            }
+            if !self.buf.is_empty() {
+                break;
+            }
         }
-        self.line = self
-            .record
-            .position()
-            .map(|p| p.line())
-            .unwrap_or(self.line + 1);
-        if self.record.len() != self.header.len() {
+        if self.fields.len() != self.header.len() {
             return Err(SessionError::WrongColumnCount {
                 path: self.path.clone(),
                 line: self.line,
                 expected: self.header.len(),
-                found: self.record.len(),
+                found: self.fields.len(),
             });
         }
         Ok(true)
@@ -100,7 +131,10 @@ impl<R: Read> CsvTable<R> {
 
     /// The raw bytes of field `i` of the current row.
     pub(crate) fn raw(&self, i: usize) -> &[u8] {
-        self.record.get(i).unwrap_or(b"")
+        self.fields
+            .get(i)
+            .and_then(|&(a, b)| self.buf.get(a..b))
+            .unwrap_or(b"")
     }
 
     /// A field that must be a finite number.
@@ -226,21 +260,6 @@ pub(crate) fn expect_header(
     })
 }
 
-fn csv_error(path: &Path, e: csv::Error) -> SessionError {
-    let line = e.position().map(|p| p.line());
-    match e.into_kind() {
-        csv::ErrorKind::Io(source) => SessionError::Io {
-            path: path.to_path_buf(),
-            source,
-        },
-        kind => SessionError::Csv {
-            path: path.to_path_buf(),
-            line,
-            message: format!("{kind:?}"),
-        },
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -261,6 +280,24 @@ mod tests {
     }
 
     #[test]
+    fn crlf_lines_and_a_missing_final_newline_count_right() {
+        let mut t = table("a,b\r\n1,2\r\n\r\n3,4");
+        assert!(t.next_row().unwrap());
+        assert_eq!(t.line(), 2);
+        assert!(t.next_row().unwrap());
+        assert_eq!(t.line(), 4);
+        assert_eq!(t.finite(1).unwrap(), 4.0);
+        assert!(!t.next_row().unwrap());
+    }
+
+    #[test]
+    fn quoted_fields_are_not_numbers() {
+        let mut t = table("a\n\"1.5\"\n");
+        assert!(t.next_row().unwrap());
+        assert!(matches!(t.finite(0), Err(SessionError::NotANumber { .. })));
+    }
+
+    #[test]
     fn bom_and_crlf_are_accepted() {
         let mut t = table("\u{feff}a,b\r\n1,2\r\n");
         assert_eq!(t.header(), ["a", "b"]);
@@ -271,7 +308,8 @@ mod tests {
     #[test]
     fn long_garbage_is_quoted_short() {
         let long = "x".repeat(500);
-        let mut t = table(&format!("a\n{long}\n"));
+        let text = format!("a\n{long}\n");
+        let mut t = table(&text);
         assert!(t.next_row().unwrap());
         let msg = t.finite(0).unwrap_err().to_string();
         assert!(msg.len() < 200, "{msg}");

@@ -241,14 +241,6 @@ pub enum SessionError {
         column: String,
         confidence: f64,
     },
-
-    /// The CSV layer itself failed (e.g. an I/O error mid-file).
-    #[error("{}{}: {message}", .path.display(), .line.map(|l| format!(" line {l}")).unwrap_or_default())]
-    Csv {
-        path: PathBuf,
-        line: Option<u64>,
-        message: String,
-    },
 }
 
 fn at_line_col(line: Option<u64>, column: Option<u64>) -> String {
@@ -294,8 +286,7 @@ impl SessionError {
             | SessionError::NonFinite { path, .. }
             | SessionError::NonIncreasingTime { path, .. }
             | SessionError::BadConfidence { path, .. }
-            | SessionError::MissingPosition { path, .. }
-            | SessionError::Csv { path, .. } => path,
+            | SessionError::MissingPosition { path, .. } => path,
         }
     }
 
@@ -316,8 +307,7 @@ impl SessionError {
             | SessionError::MissingPosition { line, .. } => Some(*line),
             SessionError::TomlSchema { line, .. }
             | SessionError::MissingKey { line, .. }
-            | SessionError::InvalidValue { line, .. }
-            | SessionError::Csv { line, .. } => *line,
+            | SessionError::InvalidValue { line, .. } => *line,
             SessionError::HeaderMismatch { .. }
             | SessionError::UnknownColumns { .. }
             | SessionError::MissingColumns { .. }

@@ -1,0 +1,105 @@
+//! `skelfuse eval-orientation`: an estimated orientation file against an
+//! optical ground truth, with the BROAD benchmark's error metrics.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use clap::{Args as ClapArgs, ValueEnum};
+use nalgebra::UnitQuaternion;
+
+use skelfuse::eval::orientation::{orientation_errors, Paired};
+use skelfuse::formats::quaternion_csv::read_quaternion_csv;
+use skelfuse::orientation::vqf::enu_to_nwu;
+
+/// Total, heading and inclination RMSE (degrees) over the truth's movement
+/// phase. The estimate is sensor-to-earth in skelfuse's convention (North-
+/// West-Up when a magnetometer was used); the truth is BROAD's (ENU).
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Estimated orientations: time_s,qw,qx,qy,qz (as `skelfuse orient` writes).
+    estimate: PathBuf,
+    /// Ground truth: time_s,qw,qx,qy,qz,movement (NaN where unknown).
+    truth: PathBuf,
+    /// Remove one constant heading offset first (for 6-axis filters, whose
+    /// heading is unobservable).
+    #[arg(long)]
+    heading_align: bool,
+    /// Earth frame of the estimate.
+    #[arg(long, value_enum, default_value_t = Earth::Nwu)]
+    estimate_earth: Earth,
+    /// Largest difference, seconds, between the times of matched rows.
+    #[arg(long, default_value_t = 1e-6)]
+    time_tolerance_s: f64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Earth {
+    Nwu,
+    Enu,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let estimate = read_quaternion_csv(&args.estimate)?;
+    let truth = read_quaternion_csv(&args.truth)?;
+    if truth.movement.is_empty() {
+        bail!(
+            "{}: the truth needs a movement column (time_s,qw,qx,qy,qz,movement)",
+            args.truth.display()
+        );
+    }
+    if estimate.time_s.len() != truth.time_s.len() {
+        bail!(
+            "{} has {} rows but {} has {}: the files must have one row per sample",
+            args.estimate.display(),
+            estimate.time_s.len(),
+            args.truth.display(),
+            truth.time_s.len()
+        );
+    }
+    let to_enu = match args.estimate_earth {
+        Earth::Nwu => enu_to_nwu().inverse(),
+        Earth::Enu => UnitQuaternion::identity(),
+    };
+    let mut paired = Vec::with_capacity(truth.time_s.len());
+    for (row, (te, tt)) in estimate.time_s.iter().zip(&truth.time_s).enumerate() {
+        if (te - tt).abs() > args.time_tolerance_s {
+            bail!(
+                "line {}: time {te} in {} but {tt} in {} (tolerance {} s)",
+                row + 2,
+                args.estimate.display(),
+                args.truth.display(),
+                args.time_tolerance_s
+            );
+        }
+        let Some(est) = estimate.rotation[row] else {
+            bail!(
+                "{} line {}: the estimate has no orientation",
+                args.estimate.display(),
+                row + 2
+            );
+        };
+        paired.push(Paired {
+            estimate: to_enu * est,
+            truth: truth.rotation[row],
+            movement: truth.movement[row],
+        });
+    }
+    let Some(errors) = orientation_errors(&paired, args.heading_align) else {
+        bail!(
+            "{}: no movement sample with a known truth",
+            args.truth.display()
+        );
+    };
+    println!("samples {}", errors.samples);
+    println!(
+        "RMSE deg  total {:.2}  heading {:.2}  inclination {:.2}",
+        errors.total_deg, errors.heading_deg, errors.inclination_deg
+    );
+    if args.heading_align {
+        println!(
+            "heading offset removed {:.2} deg",
+            errors.heading_offset_deg
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,39 @@
+//! Command-line parsing and dispatch. Commands only: every computation lives
+//! in the library.
+
+mod eval_orientation;
+mod orient;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Kinect + wearable IMU fusion into an accurate, high-rate human skeleton
+/// and joint angles.
+#[derive(Parser)]
+#[command(name = "skelfuse", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Orient(orient::Args),
+    EvalOrientation(eval_orientation::Args),
+}
+
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Orient(args) => orient::run(args),
+        Command::EvalOrientation(args) => eval_orientation::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
