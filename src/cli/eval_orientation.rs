@@ -3,11 +3,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args as ClapArgs, ValueEnum};
 use nalgebra::UnitQuaternion;
 
-use skelfuse::eval::orientation::{orientation_errors, Paired};
+use skelfuse::eval::orientation::{orientation_errors, pair_by_row};
 use skelfuse::formats::quaternion_csv::read_quaternion_csv;
 use skelfuse::orientation::vqf::enu_to_nwu;
 
@@ -47,43 +47,24 @@ pub fn run(args: Args) -> Result<()> {
             args.truth.display()
         );
     }
-    if estimate.time_s.len() != truth.time_s.len() {
-        bail!(
-            "{} has {} rows but {} has {}: the files must have one row per sample",
-            args.estimate.display(),
-            estimate.time_s.len(),
-            args.truth.display(),
-            truth.time_s.len()
-        );
-    }
     let to_enu = match args.estimate_earth {
         Earth::Nwu => enu_to_nwu().inverse(),
         Earth::Enu => UnitQuaternion::identity(),
     };
-    let mut paired = Vec::with_capacity(truth.time_s.len());
-    for (row, (te, tt)) in estimate.time_s.iter().zip(&truth.time_s).enumerate() {
-        if (te - tt).abs() > args.time_tolerance_s {
-            bail!(
-                "line {}: time {te} in {} but {tt} in {} (tolerance {} s)",
-                row + 2,
-                args.estimate.display(),
-                args.truth.display(),
-                args.time_tolerance_s
-            );
-        }
-        let Some(est) = estimate.rotation[row] else {
-            bail!(
-                "{} line {}: the estimate has no orientation",
-                args.estimate.display(),
-                row + 2
-            );
-        };
-        paired.push(Paired {
-            estimate: to_enu * est,
-            truth: truth.rotation[row],
-            movement: truth.movement[row],
-        });
-    }
+    let paired = pair_by_row(
+        (&estimate.time_s, &estimate.rotation),
+        (&truth.time_s, &truth.rotation),
+        &truth.movement,
+        to_enu,
+        args.time_tolerance_s,
+    )
+    .with_context(|| {
+        format!(
+            "pairing {} with {} (data row 0 is line 2)",
+            args.estimate.display(),
+            args.truth.display()
+        )
+    })?;
     let Some(errors) = orientation_errors(&paired, args.heading_align) else {
         bail!(
             "{}: no movement sample with a known truth",

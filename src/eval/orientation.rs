@@ -31,6 +31,61 @@ pub struct Paired {
     pub movement: bool,
 }
 
+/// Why an estimate and a truth could not be paired row by row. Rows count
+/// from 0 (the first data row).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PairingError {
+    #[error(
+        "the estimate has {estimate} rows but the truth has {truth}: one row per sample is needed"
+    )]
+    RowCount { estimate: usize, truth: usize },
+    #[error("data row {row}: time {estimate} in the estimate but {truth} in the truth")]
+    TimeMismatch {
+        row: usize,
+        estimate: f64,
+        truth: f64,
+    },
+    #[error("data row {row}: the estimate has no orientation")]
+    MissingEstimate { row: usize },
+}
+
+/// Pairs an estimate with a truth recorded at the same samples, row by row,
+/// after turning the estimate's earth frame into the truth's
+/// (`estimate_to_truth_earth ⊗ q_est`).
+pub fn pair_by_row(
+    estimate: (&[f64], &[Option<UnitQuaternion<f64>>]),
+    truth: (&[f64], &[Option<UnitQuaternion<f64>>]),
+    movement: &[bool],
+    estimate_to_truth_earth: UnitQuaternion<f64>,
+    time_tolerance_s: f64,
+) -> Result<Vec<Paired>, PairingError> {
+    let (est_t, est_q) = estimate;
+    let (truth_t, truth_q) = truth;
+    if est_t.len() != truth_t.len() {
+        return Err(PairingError::RowCount {
+            estimate: est_t.len(),
+            truth: truth_t.len(),
+        });
+    }
+    (0..est_t.len())
+        .map(|row| {
+            if (est_t[row] - truth_t[row]).abs() > time_tolerance_s {
+                return Err(PairingError::TimeMismatch {
+                    row,
+                    estimate: est_t[row],
+                    truth: truth_t[row],
+                });
+            }
+            let q = est_q[row].ok_or(PairingError::MissingEstimate { row })?;
+            Ok(Paired {
+                estimate: estimate_to_truth_earth * q,
+                truth: truth_q[row],
+                movement: movement.get(row).copied().unwrap_or(false),
+            })
+        })
+        .collect()
+}
+
 /// The BROAD errors over the movement samples. With `align_heading`, one
 /// constant heading offset (the circular mean of the signed heading error) is
 /// removed first: a 6-axis filter cannot observe heading, so only its change
@@ -178,6 +233,54 @@ mod tests {
         assert_eq!(e.samples, 1);
         assert_relative_eq!(e.total_deg, 5.0, epsilon = 1e-12);
         assert!(orientation_errors(&samples[1..2], false).is_none());
+    }
+
+    #[test]
+    fn pairing_checks_rows_and_times() {
+        let q = Some(UnitQuaternion::identity());
+        let ok = pair_by_row(
+            (&[0.0, 1.0], &[q, q]),
+            (&[0.0, 1.0], &[q, None]),
+            &[true, true],
+            UnitQuaternion::identity(),
+            1e-6,
+        )
+        .unwrap();
+        assert_eq!(ok.len(), 2);
+        assert_eq!(ok[1].truth, None);
+        let e = pair_by_row(
+            (&[0.0], &[q]),
+            (&[0.0, 1.0], &[q, q]),
+            &[true, true],
+            UnitQuaternion::identity(),
+            1e-6,
+        );
+        assert_eq!(
+            e.unwrap_err(),
+            PairingError::RowCount {
+                estimate: 1,
+                truth: 2
+            }
+        );
+        let e = pair_by_row(
+            (&[0.0, 1.1], &[q, q]),
+            (&[0.0, 1.0], &[q, q]),
+            &[true, true],
+            UnitQuaternion::identity(),
+            1e-6,
+        );
+        assert!(matches!(
+            e.unwrap_err(),
+            PairingError::TimeMismatch { row: 1, .. }
+        ));
+        let e = pair_by_row(
+            (&[0.0], &[None]),
+            (&[0.0], &[q]),
+            &[true],
+            UnitQuaternion::identity(),
+            1e-6,
+        );
+        assert_eq!(e.unwrap_err(), PairingError::MissingEstimate { row: 0 });
     }
 
     #[test]
