@@ -1,0 +1,203 @@
+//! The `skelfuse` command as a user runs it: outputs, exit codes, and the
+//! errors for bad input (file, line, column; no partial output file).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn skelfuse(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(args)
+        .output()
+        .expect("run skelfuse")
+}
+
+fn excerpt(file: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/broad_excerpt")
+        .join(file)
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The "total" RMSE that eval-orientation prints.
+fn total_rmse(report: &str) -> f64 {
+    let line = report
+        .lines()
+        .find(|l| l.starts_with("RMSE"))
+        .expect("RMSE line");
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let at = words.iter().position(|w| *w == "total").expect("total");
+    words[at + 1].parse().expect("number")
+}
+
+#[test]
+fn help_lists_the_commands() {
+    let out = skelfuse(&["--help"]);
+    assert!(out.status.success());
+    for command in ["orient", "eval-orientation"] {
+        assert!(stdout(&out).contains(command), "{}", stdout(&out));
+    }
+}
+
+#[test]
+fn orient_writes_one_row_per_sample_and_scores_like_the_peer() {
+    let dir = tempfile::tempdir().unwrap();
+    let q = dir.path().join("q.csv");
+    let imu = excerpt("imu.csv");
+    let out = skelfuse(&[
+        "orient",
+        imu.to_str().unwrap(),
+        "--out",
+        q.to_str().unwrap(),
+        "--mag",
+        "--beta",
+        "0.041",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let written = fs::read_to_string(&q).unwrap();
+    let input_rows = fs::read_to_string(&imu).unwrap().lines().count();
+    assert_eq!(written.lines().count(), input_rows);
+    assert_eq!(written.lines().next(), Some("time_s,qw,qx,qy,qz"));
+
+    // The same metric on the ahrs output for the same excerpt: the filters
+    // agree to rounding, so the figures must too.
+    let truth = excerpt("truth.csv");
+    let ours = skelfuse(&[
+        "eval-orientation",
+        q.to_str().unwrap(),
+        truth.to_str().unwrap(),
+    ]);
+    assert!(ours.status.success(), "{}", stderr(&ours));
+    let peer_file =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/peers/excerpt_madgwick9d.csv");
+    let peer = skelfuse(&[
+        "eval-orientation",
+        peer_file.to_str().unwrap(),
+        truth.to_str().unwrap(),
+    ]);
+    assert!(peer.status.success(), "{}", stderr(&peer));
+    let (ours, peer) = (total_rmse(&stdout(&ours)), total_rmse(&stdout(&peer)));
+    assert!(
+        ours > 0.1 && (ours - peer).abs() < 0.01,
+        "ours {ours}, peer {peer}"
+    );
+}
+
+#[test]
+fn vqf_orients_the_excerpt() {
+    let dir = tempfile::tempdir().unwrap();
+    let q = dir.path().join("q.csv");
+    let out = skelfuse(&[
+        "orient",
+        excerpt("imu.csv").to_str().unwrap(),
+        "--out",
+        q.to_str().unwrap(),
+        "--filter",
+        "vqf",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let truth = excerpt("truth.csv");
+    let eval = skelfuse(&[
+        "eval-orientation",
+        q.to_str().unwrap(),
+        truth.to_str().unwrap(),
+        "--heading-align",
+    ]);
+    assert!(eval.status.success(), "{}", stderr(&eval));
+    // VQF 6D on the whole trial 07 scores 1.55° total (data README); the
+    // excerpt starts with only 2 s of rest, so allow more, but not Madgwick's.
+    let total = total_rmse(&stdout(&eval));
+    assert!(total < 4.0, "{}", stdout(&eval));
+}
+
+#[test]
+fn bad_field_names_file_line_and_column_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let imu = dir.path().join("bad.csv");
+    fs::write(
+        &imu,
+        "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n0.0,0,0,9.8,0,0,0\n0.01,0,zero,9.8,0,0,0\n",
+    )
+    .unwrap();
+    let q = dir.path().join("q.csv");
+    let out = skelfuse(&[
+        "orient",
+        imu.to_str().unwrap(),
+        "--out",
+        q.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let message = stderr(&out);
+    assert!(
+        message.contains("bad.csv line 3, column acc_y"),
+        "{message}"
+    );
+    assert!(!q.exists());
+    assert_eq!(
+        fs::read_dir(dir.path()).unwrap().count(),
+        1,
+        "no temp file left behind"
+    );
+}
+
+#[test]
+fn asking_for_a_missing_magnetometer_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let imu = dir.path().join("six_axis.csv");
+    fs::write(
+        &imu,
+        "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n0.0,0,0,9.8,0,0,0\n0.01,0,0,9.8,0,0,0\n",
+    )
+    .unwrap();
+    let q = dir.path().join("q.csv");
+    let out = skelfuse(&[
+        "orient",
+        imu.to_str().unwrap(),
+        "--out",
+        q.to_str().unwrap(),
+        "--mag",
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("no mag_x,mag_y,mag_z columns"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(!q.exists());
+}
+
+#[test]
+fn missing_input_file_is_named() {
+    let out = skelfuse(&["orient", "/nonexistent/imu.csv", "--out", "/tmp/never.csv"]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("/nonexistent/imu.csv"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn eval_orientation_rejects_files_of_different_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let q = dir.path().join("q.csv");
+    fs::write(&q, "time_s,qw,qx,qy,qz\n24.5070000,1,0,0,0\n").unwrap();
+    let out = skelfuse(&[
+        "eval-orientation",
+        q.to_str().unwrap(),
+        excerpt("truth.csv").to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("1 rows but the truth has 4000"),
+        "{}",
+        stderr(&out)
+    );
+}
