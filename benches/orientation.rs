@@ -2,17 +2,19 @@
 //! ../shared when present, else the excerpt committed in tests/fixtures).
 //!
 //! `madgwick_6d/one_filter` is the baseline the other figures are ratios to:
-//! the same samples through VQF, and through nine filters stepped together as
-//! a session's sensors are.
+//! the same samples through the MARG form and VQF, and nine copies of the
+//! trial through `orient_session` as a session's nine sensors are (on one
+//! core, and on all).
 
 use std::path::{Path, PathBuf};
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 use skelfuse::imu::ImuSample;
+use skelfuse::orientation::madgwick::orient_session;
 use skelfuse::orientation::madgwick::{self, Madgwick};
 use skelfuse::orientation::vqf::{self, Vqf};
-use skelfuse::orientation::{orient_together, OrientationFilter};
+use skelfuse::orientation::OrientationFilter;
 use skelfuse::session::imu_csv::read_imu_csv;
 
 fn trial() -> (PathBuf, Vec<ImuSample>) {
@@ -63,13 +65,16 @@ fn filters(c: &mut Criterion) {
     const SENSORS: usize = 9;
     let session: Vec<&[ImuSample]> = vec![&samples[..]; SENSORS];
     group.throughput(Throughput::Elements((samples.len() * SENSORS) as u64));
-    group.bench_function(BenchmarkId::new("madgwick_6d", "nine_together"), |b| {
-        b.iter(|| {
-            let mut filters: Vec<Madgwick> = (0..SENSORS)
-                .map(|_| Madgwick::new(madgwick::Settings::default()))
-                .collect();
-            orient_together(&mut filters, &session)
-        })
+    let one_core = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("thread pool");
+    group.bench_function(
+        BenchmarkId::new("madgwick_6d", "nine_in_lanes_one_core"),
+        |b| b.iter(|| one_core.install(|| orient_session(madgwick::Settings::default(), &session))),
+    );
+    group.bench_function(BenchmarkId::new("madgwick_6d", "nine_in_lanes"), |b| {
+        b.iter(|| orient_session(madgwick::Settings::default(), &session))
     });
     group.finish();
 }

@@ -86,7 +86,14 @@ impl Madgwick {
         }
         let (acc, mag) = self.references(sample, &mut report);
         report.acc_ignored = acc.is_none();
-        self.q = self.step(&sample.gyr, acc.as_ref(), mag.as_ref(), dt);
+        self.q = step(
+            self.q,
+            &sample.gyr,
+            acc.as_ref(),
+            mag.as_ref(),
+            self.settings.beta,
+            dt,
+        );
         report
     }
 
@@ -141,32 +148,122 @@ impl Madgwick {
         report
     }
 
-    /// Equation 1: q_t = q_{t−1} + (q̇_ω − β ∇f/‖∇f‖) Δt, then normalised.
-    fn step(
-        &self,
-        gyr: &Vector3<f64>,
-        acc: Option<&Vector3<f64>>,
-        mag: Option<&Vector3<f64>>,
-        dt: f64,
-    ) -> Quaternion<f64> {
-        let q = self.q;
-        let mut q_dot = q * Quaternion::from_imag(*gyr) * 0.5;
-        let gradient = match (acc, mag) {
-            (Some(a), Some(m)) => Some(marg_gradient(&q, a, m)),
-            (Some(a), None) => Some(imu_gradient(&q, a)),
-            (None, _) => None,
-        };
-        if let Some(g) = gradient {
-            let norm = g.norm();
-            // A zero gradient means the estimate already explains the
-            // measurement exactly: there is no direction to correct along.
-            if norm > 0.0 {
-                q_dot -= g * (self.settings.beta / norm);
+    /// Whether `sample` takes the plain 6-axis step of equation 1: the
+    /// filter running without magnetometer, a finite gyro, a usable
+    /// accelerometer and a step within `max_gap_s`. Returns the step.
+    fn plain_step(&self, sample: &ImuSample) -> Option<f64> {
+        let dt = sample.time_s - self.last_time_s?;
+        let plain = !self.settings.use_magnetometer
+            && dt > 0.0
+            && dt <= self.settings.max_gap_s
+            && is_finite(&sample.gyr)
+            && is_finite(&sample.acc)
+            && sample.acc != Vector3::zeros();
+        plain.then_some(dt)
+    }
+}
+
+/// Equation 1: q_t = q_{t−1} + (q̇_ω − β ∇f/‖∇f‖) Δt, then normalised.
+#[inline(always)]
+fn step(
+    q: Quaternion<f64>,
+    gyr: &Vector3<f64>,
+    acc: Option<&Vector3<f64>>,
+    mag: Option<&Vector3<f64>>,
+    beta: f64,
+    dt: f64,
+) -> Quaternion<f64> {
+    let mut q_dot = q * Quaternion::from_imag(*gyr) * 0.5;
+    let gradient = match (acc, mag) {
+        (Some(a), Some(m)) => Some(marg_gradient(&q, a, m)),
+        (Some(a), None) => Some(imu_gradient(&q, a)),
+        (None, _) => None,
+    };
+    if let Some(g) = gradient {
+        let norm = g.norm();
+        // A zero gradient means the estimate already explains the
+        // measurement exactly: there is no direction to correct along.
+        if norm > 0.0 {
+            q_dot -= g * (beta / norm);
+        }
+    }
+    let q = q + q_dot * dt;
+    // One division and four products instead of four divisions: the
+    // result differs from q / |q| only in rounding.
+    q * (1.0 / q.norm())
+}
+
+/// Steps a whole session's sensors through their filters, `LANES` sensors
+/// at a time in one loop, each on its own core's share of the work.
+///
+/// One filter's step is a chain of dependent square roots and divisions, so
+/// a single filter leaves most of the processor idle; `LANES` independent
+/// chains stepped in one inlined loop overlap. Samples that need more than
+/// the plain 6-axis step (first sample, gaps, bad data, magnetometer) go
+/// through [`Madgwick::update`] lane by lane, so the result is the same as
+/// filtering each sensor alone. Returns each sensor's orientations, one per
+/// sample.
+pub fn orient_session(
+    settings: Settings,
+    recordings: &[&[ImuSample]],
+) -> Vec<Vec<UnitQuaternion<f64>>> {
+    use rayon::prelude::*;
+    recordings
+        .par_chunks(LANES)
+        .flat_map_iter(|group| orient_lanes(settings, group))
+        .collect()
+}
+
+/// Sensors stepped together in one loop: enough independent chains to fill
+/// the processor's pipelines, few enough that one odd sample in a lane
+/// seldom sends the whole group down the slow path.
+const LANES: usize = 4;
+
+fn orient_lanes(settings: Settings, group: &[&[ImuSample]]) -> Vec<Vec<UnitQuaternion<f64>>> {
+    let mut filters: Vec<Madgwick> = group.iter().map(|_| Madgwick::new(settings)).collect();
+    let mut out: Vec<Vec<UnitQuaternion<f64>>> =
+        group.iter().map(|r| Vec::with_capacity(r.len())).collect();
+    let common = group.iter().map(|r| r.len()).min().unwrap_or(0);
+    for i in 0..common {
+        let mut steps = [0.0; LANES];
+        let all_plain = filters
+            .iter()
+            .zip(group)
+            .zip(&mut steps)
+            .all(|((f, r), dt)| f.plain_step(&r[i]).map(|d| *dt = d).is_some());
+        match all_plain {
+            true => {
+                for ((filter, recording), dt) in filters.iter_mut().zip(group).zip(steps) {
+                    let s = &recording[i];
+                    filter.q = step(
+                        filter.q,
+                        &s.gyr,
+                        Some(&(s.acc * (1.0 / s.acc.norm()))),
+                        None,
+                        settings.beta,
+                        dt,
+                    );
+                    filter.last_time_s = Some(s.time_s);
+                }
+            }
+            false => {
+                for (filter, recording) in filters.iter_mut().zip(group) {
+                    filter.update(&recording[i]);
+                }
             }
         }
-        let q = q + q_dot * dt;
-        q / q.norm()
+        for (filter, orientations) in filters.iter().zip(&mut out) {
+            orientations.push(filter.quaternion());
+        }
     }
+    // Recordings of unequal length: the rest of each, one filter at a time.
+    for ((filter, recording), orientations) in filters.iter_mut().zip(group).zip(&mut out) {
+        for s in &recording[common..] {
+            filter.update(s);
+            orientations.push(filter.quaternion());
+        }
+    }
+    out
 }
 
 impl OrientationFilter for Madgwick {
@@ -250,7 +347,7 @@ fn is_finite(v: &Vector3<f64>) -> bool {
 /// The normalised vector, or `None` when it carries no direction.
 fn usable(v: &Vector3<f64>) -> Option<Vector3<f64>> {
     let norm = v.norm();
-    (is_finite(v) && norm > 0.0).then(|| v / norm)
+    (is_finite(v) && norm > 0.0).then(|| v * (1.0 / norm))
 }
 
 /// The orientation that explains a still accelerometer reading (and the
@@ -482,6 +579,47 @@ mod tests {
             imu.update(&s);
         }
         assert_eq!(marg.quaternion(), imu.quaternion());
+    }
+
+    #[test]
+    fn a_session_stepped_together_equals_each_sensor_alone() {
+        // Irregular data in some lanes: gaps, NaN gyro, zero acc, unequal
+        // lengths; the lanes must not influence each other at all.
+        let recording = |seed: u64, len: usize| -> Vec<ImuSample> {
+            let mut t = seed as f64 * 0.37;
+            (0..len)
+                .map(|k| {
+                    t += if (k as u64 + seed) % 97 == 0 {
+                        0.4
+                    } else {
+                        1.0 / 256.0
+                    };
+                    let phase = k as f64 * 0.01 + seed as f64;
+                    let mut s = sample(
+                        t,
+                        [phase.sin(), 0.3 * phase.cos(), 9.7],
+                        [0.5 * phase.cos(), 0.2, -0.4 * phase.sin()],
+                    );
+                    if (k as u64 * seed) % 311 == 5 {
+                        s.gyr.x = f64::NAN;
+                    }
+                    if (k as u64 + 3 * seed) % 173 == 0 {
+                        s.acc = Vector3::zeros();
+                    }
+                    s
+                })
+                .collect()
+        };
+        let recordings: Vec<Vec<ImuSample>> = (1..=9)
+            .map(|seed| recording(seed, 1500 + 40 * seed as usize))
+            .collect();
+        let views: Vec<&[ImuSample]> = recordings.iter().map(|r| &r[..]).collect();
+        let together = orient_session(Settings::default(), &views);
+        for (recording, got) in recordings.iter().zip(&together) {
+            let mut alone = Madgwick::new(Settings::default());
+            let expected = crate::orientation::orient_all(&mut alone, recording);
+            assert_eq!(got, &expected);
+        }
     }
 
     proptest::proptest! {

@@ -66,28 +66,3 @@ pub fn orient_all(
         })
         .collect()
 }
-
-/// Runs one filter per sensor over a whole session, the sensors stepped
-/// together sample by sample: the filters' independent chains of arithmetic
-/// then overlap in the processor, which one filter at a time cannot do.
-/// Returns each sensor's orientations, one per sample.
-pub fn orient_together<F: OrientationFilter>(
-    filters: &mut [F],
-    recordings: &[&[ImuSample]],
-) -> Vec<Vec<UnitQuaternion<f64>>> {
-    let mut out: Vec<Vec<UnitQuaternion<f64>>> = recordings
-        .iter()
-        .map(|r| Vec::with_capacity(r.len()))
-        .collect();
-    let longest = recordings.iter().map(|r| r.len()).max().unwrap_or(0);
-    for i in 0..longest {
-        for ((filter, recording), orientations) in filters.iter_mut().zip(recordings).zip(&mut out)
-        {
-            if let Some(sample) = recording.get(i) {
-                filter.update(sample);
-                orientations.push(filter.quaternion());
-            }
-        }
-    }
-    out
-}
