@@ -1,6 +1,5 @@
 //! `kinect.csv`: the depth camera's skeleton stream, one row per frame, the
-//! 15 OpenNI2/NiTE2 joints as `_x,_y,_z,_c`. Also owns [`Joint`] for now
-//! (it belongs with the skeleton and will move there).
+//! 15 OpenNI2/NiTE2 joints ([`Joint`]) as `_x,_y,_z,_c`.
 //!
 //! A joint's confidence decides what its coordinates may hold. Confidence 0
 //! means "no position": the tracker may leave the fields empty or repeat
@@ -11,102 +10,13 @@
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
-use std::str::FromStr;
 
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
+
+pub use crate::skeleton::Joint;
 
 use super::csv_table::{expect_header, CsvTable};
 use super::error::SessionError;
-
-/// The 15 joints of the OpenNI2/NiTE2 skeleton, in kinect.csv order. Left
-/// and right are the subject's.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Joint {
-    Head,
-    Neck,
-    Torso,
-    RightShoulder,
-    RightElbow,
-    RightHand,
-    LeftShoulder,
-    LeftElbow,
-    LeftHand,
-    RightHip,
-    RightKnee,
-    RightFoot,
-    LeftHip,
-    LeftKnee,
-    LeftFoot,
-}
-
-impl Joint {
-    /// Number of joints.
-    pub const COUNT: usize = 15;
-
-    /// All joints in file order; `Joint::ALL[j.index()] == j`.
-    pub const ALL: [Joint; Joint::COUNT] = [
-        Joint::Head,
-        Joint::Neck,
-        Joint::Torso,
-        Joint::RightShoulder,
-        Joint::RightElbow,
-        Joint::RightHand,
-        Joint::LeftShoulder,
-        Joint::LeftElbow,
-        Joint::LeftHand,
-        Joint::RightHip,
-        Joint::RightKnee,
-        Joint::RightFoot,
-        Joint::LeftHip,
-        Joint::LeftKnee,
-        Joint::LeftFoot,
-    ];
-
-    /// The name used in column headers, e.g. `right_shoulder`.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Joint::Head => "head",
-            Joint::Neck => "neck",
-            Joint::Torso => "torso",
-            Joint::RightShoulder => "right_shoulder",
-            Joint::RightElbow => "right_elbow",
-            Joint::RightHand => "right_hand",
-            Joint::LeftShoulder => "left_shoulder",
-            Joint::LeftElbow => "left_elbow",
-            Joint::LeftHand => "left_hand",
-            Joint::RightHip => "right_hip",
-            Joint::RightKnee => "right_knee",
-            Joint::RightFoot => "right_foot",
-            Joint::LeftHip => "left_hip",
-            Joint::LeftKnee => "left_knee",
-            Joint::LeftFoot => "left_foot",
-        }
-    }
-
-    /// Position in [`Joint::ALL`] and in a frame's `joints`.
-    pub const fn index(self) -> usize {
-        self as usize
-    }
-}
-
-impl std::fmt::Display for Joint {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for Joint {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Joint::ALL
-            .into_iter()
-            .find(|j| j.as_str() == s)
-            .ok_or_else(|| format!("'{s}' is not a joint name"))
-    }
-}
 
 /// One joint in one frame.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -17,11 +17,12 @@
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Component, Path, PathBuf};
-use std::str::FromStr;
 
 use nalgebra::{Quaternion, UnitQuaternion};
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use toml::Spanned;
+
+pub use crate::skeleton::Segment;
 
 use super::error::SessionError;
 
@@ -32,73 +33,6 @@ pub const FORMAT: &str = "session/1";
 /// a unit quaternion loses ~1e-9; a norm off by more than 1e-3 is not
 /// rounding but a wrong value, and normalising it would hide the mistake.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
-
-/// The body segments a sensor can be strapped to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Segment {
-    Torso,
-    RightUpperArm,
-    LeftUpperArm,
-    RightForearm,
-    LeftForearm,
-    RightThigh,
-    LeftThigh,
-    RightShank,
-    LeftShank,
-}
-
-impl Segment {
-    /// All segments, in the spec's order.
-    pub const ALL: [Segment; 9] = [
-        Segment::Torso,
-        Segment::RightUpperArm,
-        Segment::LeftUpperArm,
-        Segment::RightForearm,
-        Segment::LeftForearm,
-        Segment::RightThigh,
-        Segment::LeftThigh,
-        Segment::RightShank,
-        Segment::LeftShank,
-    ];
-
-    /// The manifest name, e.g. `right_upper_arm`.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Segment::Torso => "torso",
-            Segment::RightUpperArm => "right_upper_arm",
-            Segment::LeftUpperArm => "left_upper_arm",
-            Segment::RightForearm => "right_forearm",
-            Segment::LeftForearm => "left_forearm",
-            Segment::RightThigh => "right_thigh",
-            Segment::LeftThigh => "left_thigh",
-            Segment::RightShank => "right_shank",
-            Segment::LeftShank => "left_shank",
-        }
-    }
-
-    /// The names joined for messages.
-    pub(crate) fn names() -> String {
-        Segment::ALL.map(Segment::as_str).join(", ")
-    }
-}
-
-impl std::fmt::Display for Segment {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl FromStr for Segment {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Segment::ALL
-            .into_iter()
-            .find(|seg| seg.as_str() == s)
-            .ok_or_else(|| format!("'{s}' is not a segment name"))
-    }
-}
 
 /// A time interval in seconds on the session clock, `start_s < end_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
