@@ -13,39 +13,10 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
-pub use crate::skeleton::Joint;
+pub use crate::skeleton::{Joint, KinectFrame, KinectJoint};
 
 use super::csv_table::{expect_header, CsvTable};
 use super::error::SessionError;
-
-/// One joint in one frame.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KinectJoint {
-    /// Metres, camera frame; `None` when the confidence is 0.
-    pub position: Option<Vector3<f64>>,
-    /// The tracker's confidence: 0, 0.5 or 1.
-    pub confidence: f64,
-}
-
-/// One camera frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct KinectFrame {
-    /// Seconds on the camera's own clock.
-    pub time_s: f64,
-    /// Indexed by [`Joint::index`].
-    pub joints: [KinectJoint; Joint::COUNT],
-}
-
-impl KinectFrame {
-    pub fn joint(&self, joint: Joint) -> &KinectJoint {
-        &self.joints[joint.index()]
-    }
-
-    /// The joint's position when it has one.
-    pub fn position(&self, joint: Joint) -> Option<Vector3<f64>> {
-        self.joint(joint).position
-    }
-}
 
 /// The exact kinect.csv header: `time_s` then `<joint>_x,_y,_z,_c` per joint.
 pub fn kinect_columns() -> Vec<String> {

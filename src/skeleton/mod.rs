@@ -4,6 +4,7 @@
 
 use std::str::FromStr;
 
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The 15 joints of the OpenNI2/NiTE2 skeleton, in kinect.csv order. Left
@@ -92,6 +93,35 @@ impl FromStr for Joint {
             .into_iter()
             .find(|j| j.as_str() == s)
             .ok_or_else(|| format!("'{s}' is not a joint name"))
+    }
+}
+
+/// One joint in one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KinectJoint {
+    /// Metres, camera frame; `None` when the confidence is 0.
+    pub position: Option<Vector3<f64>>,
+    /// The tracker's confidence: 0, 0.5 or 1.
+    pub confidence: f64,
+}
+
+/// One depth-camera frame: the tracker's skeleton.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KinectFrame {
+    /// Seconds on the camera's own clock.
+    pub time_s: f64,
+    /// Indexed by [`Joint::index`].
+    pub joints: [KinectJoint; Joint::COUNT],
+}
+
+impl KinectFrame {
+    pub fn joint(&self, joint: Joint) -> &KinectJoint {
+        &self.joints[joint.index()]
+    }
+
+    /// The joint's position when it has one.
+    pub fn position(&self, joint: Joint) -> Option<Vector3<f64>> {
+        self.joint(joint).position
     }
 }
 
