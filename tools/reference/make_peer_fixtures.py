@@ -13,6 +13,7 @@ Input (read-only): BROAD trials in /work/shared/data/broad (or --data DIR):
 
 Outputs (relative to --repo, default: the repo this file lives in):
     tests/fixtures/broad_excerpt/imu.csv       4000 verbatim lines of trial 07
+    tests/fixtures/broad_excerpt/truth.csv     the same lines of its truth.csv
     tests/fixtures/broad_excerpt/README.md     attribution + which lines
     tests/fixtures/broad_excerpt/LICENSE       copy of the BROAD licence
     tests/fixtures/peers/excerpt_<f>.csv       f in madgwick6d, madgwick9d, vqf6d, vqf9d;
@@ -133,6 +134,15 @@ def main() -> int:
     with open(os.path.join(ex_dir, "imu.csv"), "w", newline="\n") as fh:
         fh.write(full07.header + "\n")
         for ln in ex.lines:
+            fh.write(ln + "\n")
+    # truth.csv excerpt: the same file lines of the trial's truth.csv, verbatim
+    with open(os.path.join(args.data, full07.folder, "truth.csv"), "r", newline="") as fh:
+        tlines = fh.read().splitlines()
+    if len(tlines) != full07.n + 1:
+        raise ValueError("truth.csv and imu.csv line counts differ")
+    with open(os.path.join(ex_dir, "truth.csv"), "w", newline="\n") as fh:
+        fh.write(tlines[0] + "\n")
+        for ln in tlines[1 + start:1 + stop]:
             fh.write(ln + "\n")
     shutil.copyfile(lic, os.path.join(ex_dir, "LICENSE"))
     shutil.copyfile(lic, os.path.join(peers_dir, "LICENSE"))
@@ -277,7 +287,10 @@ the end of the rest phase and then fast rotations ({int(ex.movement.sum())} of t
 are in the movement phase).
 
 Columns: `time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z,mag_x,mag_y,mag_z` — s, m/s², rad/s,
-µT; sensor frame; ~285.714 Hz (nominal dt 0.0035 s). Ground truth is not included.
+µT; sensor frame; ~285.714 Hz (nominal dt 0.0035 s).
+
+`truth.csv` = the header plus the same file lines {start + 2}..{stop + 1} of the trial's `truth.csv`,
+verbatim: `time_s,qw,qx,qy,qz,movement`, the optical orientation of the IMU (sensor → ENU).
 
 Excerpt row(s) {', '.join(map(str, ex_skip6['zero_gyr'])) or 'none'} (0-based; source row(s) {', '.join(str(start + i) for i in ex_skip6['zero_gyr']) or 'none'}) have an exactly zero gyro vector
 (see `../peers/README.md` for why that matters).
