@@ -26,6 +26,7 @@ pub mod fusion;
 pub mod imu;
 pub mod live;
 pub mod orientation;
+pub mod pipeline;
 pub mod session;
 pub mod sim;
 pub mod skeleton;

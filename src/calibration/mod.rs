@@ -1,4 +1,6 @@
 //! Calibration (paper sections 2.3-2.4): the plank frame that ties every
-//! sensor filter to one common frame and to the camera, the reference
-//! skeleton from a still stand, and sensor-to-segment mounting.
-//! Planned (issues 3 and 5).
+//! sensor filter to one common frame and to the camera, and the reference
+//! skeleton from a still stand. (Sensor-to-segment mounting: issue 5.)
+
+pub mod plank;
+pub mod reference;

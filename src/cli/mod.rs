@@ -1,7 +1,9 @@
 //! Command-line parsing and dispatch. Commands only: every computation lives
 //! in the library.
 
+mod eval;
 mod eval_orientation;
+mod fuse;
 mod orient;
 
 use std::process::ExitCode;
@@ -19,6 +21,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    Fuse(fuse::Args),
+    Eval(eval::Args),
     Orient(orient::Args),
     EvalOrientation(eval_orientation::Args),
 }
@@ -26,7 +30,9 @@ enum Command {
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Fuse(args) => fuse::run(args),
         Command::Orient(args) => orient::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::EvalOrientation(args) => eval_orientation::run(args),
     };
     match result {

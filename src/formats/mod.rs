@@ -3,5 +3,9 @@
 //! adapters and exports (NiTE, Kinect v2, Azure Kinect, Xsens, x-IMU3,
 //! Shimmer, C3D, BVH, OpenSim).
 
+pub mod angles_csv;
 pub mod atomic;
+pub mod plot;
 pub mod quaternion_csv;
+pub mod report;
+pub mod skeleton_csv;

@@ -191,3 +191,251 @@ impl FromStr for Segment {
             .ok_or_else(|| format!("'{s}' is not a segment name"))
     }
 }
+
+// ---- bones (angles helper) ----
+
+/// The subject's side of a limb.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    Right,
+    Left,
+}
+
+impl Side {
+    /// Both sides, right first as in the file orders.
+    pub const ALL: [Side; 2] = [Side::Right, Side::Left];
+
+    /// `right` or `left`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Side::Right => "right",
+            Side::Left => "left",
+        }
+    }
+
+    /// The other side.
+    pub const fn mirror(self) -> Side {
+        match self {
+            Side::Right => Side::Left,
+            Side::Left => Side::Right,
+        }
+    }
+}
+
+impl std::fmt::Display for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// A bone: the long axis of one segment, from its proximal joint (the one
+/// it turns about) to its distal joint, and the segment it hangs from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Bone {
+    pub segment: Segment,
+    /// The joint the segment rotates about in the hierarchy.
+    pub proximal: Joint,
+    /// The joint the segment's rotation carries.
+    pub distal: Joint,
+    /// The segment whose rotation moves `proximal`; `None` for the root.
+    pub parent: Option<Segment>,
+}
+
+impl Segment {
+    /// The segment's bone. Limbs run toward the distal joint, which is the
+    /// direction of the sensor's x axis (spec, sensor mounting). The torso
+    /// is the root of the hierarchy: its bone runs from the torso joint (the
+    /// one the fused skeleton follows, paper section 2.4) up to the neck, so
+    /// it points along -x of the torso sensor (whose x points to the
+    /// ground). The torso's rotation also carries the shoulders and hips,
+    /// which are the proximal joints of its children.
+    pub const fn bone(self) -> Bone {
+        use Joint as J;
+        let (proximal, distal, parent) = match self {
+            Segment::Torso => (J::Torso, J::Neck, None),
+            Segment::RightUpperArm => (J::RightShoulder, J::RightElbow, Some(Segment::Torso)),
+            Segment::LeftUpperArm => (J::LeftShoulder, J::LeftElbow, Some(Segment::Torso)),
+            Segment::RightForearm => (J::RightElbow, J::RightHand, Some(Segment::RightUpperArm)),
+            Segment::LeftForearm => (J::LeftElbow, J::LeftHand, Some(Segment::LeftUpperArm)),
+            Segment::RightThigh => (J::RightHip, J::RightKnee, Some(Segment::Torso)),
+            Segment::LeftThigh => (J::LeftHip, J::LeftKnee, Some(Segment::Torso)),
+            Segment::RightShank => (J::RightKnee, J::RightFoot, Some(Segment::RightThigh)),
+            Segment::LeftShank => (J::LeftKnee, J::LeftFoot, Some(Segment::LeftThigh)),
+        };
+        Bone {
+            segment: self,
+            proximal,
+            distal,
+            parent,
+        }
+    }
+
+    /// The joint the bone starts at (see [`Segment::bone`]).
+    pub const fn proximal_joint(self) -> Joint {
+        self.bone().proximal
+    }
+
+    /// The joint the bone ends at (see [`Segment::bone`]).
+    pub const fn distal_joint(self) -> Joint {
+        self.bone().distal
+    }
+
+    /// The parent segment in the hierarchy torso -> upper arms / thighs ->
+    /// forearms / shanks; `None` for the torso.
+    pub const fn parent(self) -> Option<Segment> {
+        self.bone().parent
+    }
+
+    /// The segments whose parent is this one, in [`Segment::ALL`] order.
+    pub fn children(self) -> impl Iterator<Item = Segment> {
+        Segment::ALL
+            .into_iter()
+            .filter(move |s| s.parent() == Some(self))
+    }
+
+    /// The side of a limb segment; `None` for the torso.
+    pub const fn side(self) -> Option<Side> {
+        match self {
+            Segment::Torso => None,
+            Segment::RightUpperArm
+            | Segment::RightForearm
+            | Segment::RightThigh
+            | Segment::RightShank => Some(Side::Right),
+            Segment::LeftUpperArm
+            | Segment::LeftForearm
+            | Segment::LeftThigh
+            | Segment::LeftShank => Some(Side::Left),
+        }
+    }
+}
+
+/// A skeleton's joint positions at one instant (metres, camera frame),
+/// indexed by [`Joint::index`]; `None` where a joint is unknown (the Kinect
+/// lost it), so that everything computed from it can say so.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    pub joints: [Option<Vector3<f64>>; Joint::COUNT],
+}
+
+impl Pose {
+    /// A pose with every joint known.
+    pub fn from_positions(positions: [Vector3<f64>; Joint::COUNT]) -> Self {
+        Pose {
+            joints: positions.map(Some),
+        }
+    }
+
+    /// The joint's position when known.
+    pub fn position(&self, joint: Joint) -> Option<Vector3<f64>> {
+        self.joints[joint.index()]
+    }
+
+    /// Sets (or, with `None`, forgets) a joint's position.
+    pub fn set(&mut self, joint: Joint, position: Option<Vector3<f64>>) {
+        self.joints[joint.index()] = position;
+    }
+
+    /// The segment's bone as a vector, distal joint minus proximal joint;
+    /// `None` when either joint is unknown.
+    pub fn bone_vector(&self, segment: Segment) -> Option<Vector3<f64>> {
+        let bone = segment.bone();
+        Some(self.position(bone.distal)? - self.position(bone.proximal)?)
+    }
+}
+
+impl From<&KinectFrame> for Pose {
+    /// The tracker's skeleton; confidence-0 joints are unknown.
+    fn from(frame: &KinectFrame) -> Self {
+        Pose {
+            joints: frame.joints.map(|j| j.position),
+        }
+    }
+}
+
+#[cfg(test)]
+mod bones_tests {
+    use super::*;
+
+    #[test]
+    fn limb_bones_run_from_proximal_to_distal_joint() {
+        use Joint as J;
+        use Segment as S;
+        for (seg, p, d) in [
+            (S::Torso, J::Torso, J::Neck),
+            (S::RightUpperArm, J::RightShoulder, J::RightElbow),
+            (S::LeftForearm, J::LeftElbow, J::LeftHand),
+            (S::RightThigh, J::RightHip, J::RightKnee),
+            (S::LeftShank, J::LeftKnee, J::LeftFoot),
+        ] {
+            assert_eq!((seg.proximal_joint(), seg.distal_joint()), (p, d));
+            assert_eq!(seg.bone().segment, seg);
+        }
+        // A distal segment starts where its parent ends.
+        for seg in Segment::ALL {
+            if let Some(parent) = seg.parent().filter(|p| *p != S::Torso) {
+                assert_eq!(parent.distal_joint(), seg.proximal_joint(), "{seg}");
+                assert_eq!(parent.side(), seg.side());
+            }
+        }
+    }
+
+    #[test]
+    fn hierarchy_is_torso_then_upper_then_lower() {
+        use Segment as S;
+        assert_eq!(S::Torso.parent(), None);
+        assert_eq!(
+            S::Torso.children().collect::<Vec<_>>(),
+            [
+                S::RightUpperArm,
+                S::LeftUpperArm,
+                S::RightThigh,
+                S::LeftThigh
+            ]
+        );
+        assert_eq!(
+            S::RightThigh.children().collect::<Vec<_>>(),
+            [S::RightShank]
+        );
+        assert_eq!(
+            S::LeftUpperArm.children().collect::<Vec<_>>(),
+            [S::LeftForearm]
+        );
+        assert_eq!(S::RightForearm.children().count(), 0);
+        for seg in Segment::ALL {
+            // Every chain reaches the torso in at most two steps.
+            let root = seg.parent().and_then(|p| p.parent().or(Some(p)));
+            assert!(seg == S::Torso || root == Some(S::Torso), "{seg}");
+            assert_eq!(seg.side().is_none(), seg == S::Torso);
+            if let Some(side) = seg.side() {
+                assert!(seg.as_str().starts_with(side.as_str()));
+                assert_eq!(side.mirror().mirror(), side);
+            }
+        }
+    }
+
+    #[test]
+    fn pose_bone_vectors_and_missing_joints() {
+        let mut positions = [Vector3::zeros(); Joint::COUNT];
+        for (i, p) in positions.iter_mut().enumerate() {
+            *p = Vector3::new(i as f64, 0.0, 0.0);
+        }
+        let mut pose = Pose::from_positions(positions);
+        let v = pose.bone_vector(Segment::RightShank).unwrap();
+        let want = (Joint::RightFoot.index() - Joint::RightKnee.index()) as f64;
+        assert_eq!(v, Vector3::new(want, 0.0, 0.0));
+        pose.set(Joint::RightKnee, None);
+        assert_eq!(pose.bone_vector(Segment::RightShank), None);
+        assert_eq!(pose.bone_vector(Segment::RightThigh), None);
+        assert!(pose.bone_vector(Segment::LeftShank).is_some());
+
+        let frame = KinectFrame {
+            time_s: 0.0,
+            joints: pose.joints.map(|position| KinectJoint {
+                position,
+                confidence: if position.is_some() { 1.0 } else { 0.0 },
+            }),
+        };
+        assert_eq!(Pose::from(&frame), pose);
+    }
+}

@@ -1,0 +1,136 @@
+//! `skelfuse fuse`: a session folder in, the fused skeleton and its joint
+//! angles out, with the paper's Table 1 and Figure 2 when the session has a
+//! gold standard.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args as ClapArgs;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
+use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::plot::{flexion_panels, plot_angles_png, PlotOptions};
+use skelfuse::formats::report::{write_report, Report};
+use skelfuse::formats::skeleton_csv::write_skeleton_csv;
+use skelfuse::pipeline::{fuse, FuseOptions, FuseOutput};
+use skelfuse::session::{read_session, REFERENCE_COLUMNS};
+
+/// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
+/// skeleton.csv and, with a reference.csv, report.md, report.json and
+/// angles.png.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// The session folder (session.toml, imu/, kinect.csv[, reference.csv]).
+    session: PathBuf,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Madgwick gain beta, rad/s.
+    #[arg(long, default_value_t = FuseOptions::default().beta)]
+    beta: f64,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let bar = progress_bar();
+    bar.set_message(format!("reading {}", args.session.display()));
+    let session = read_session(&args.session)?;
+    let options = FuseOptions {
+        beta: args.beta,
+        ..FuseOptions::default()
+    };
+    let output = fuse(&session, &options, &mut |stage| {
+        bar.inc(1);
+        bar.set_message(stage.to_string());
+    })
+    .with_context(|| format!("fusing {}", args.session.display()))?;
+    bar.set_message("writing results");
+    write_outputs(&args.out, &output)?;
+    if let Some(reference) = &session.reference {
+        let reference = AngleSeries::from(reference.clone());
+        let report = evaluate(&output, &reference, &args.session)?;
+        write_report(&args.out, &report)?;
+        let sources = [
+            ("fused", &output.angles),
+            ("Kinect", &output.kinect_angles),
+            ("reference", &reference),
+        ];
+        let plot = PlotOptions {
+            title: Some(format!(
+                "{}: fused vs Kinect vs reference",
+                session_name(&args.session)
+            )),
+            ..PlotOptions::default()
+        };
+        plot_angles_png(
+            &args.out.join("angles.png"),
+            &flexion_panels(&sources),
+            &plot,
+        )?;
+    }
+    bar.finish_and_clear();
+    eprintln!("{} -> {}", args.session.display(), args.out.display());
+    Ok(())
+}
+
+fn progress_bar() -> ProgressBar {
+    let bar = ProgressBar::new(7);
+    if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
+        bar.set_style(style);
+    }
+    bar
+}
+
+fn write_outputs(out: &Path, output: &FuseOutput) -> Result<()> {
+    write_angles_csv(&out.join("angles.csv"), &output.angles)?;
+    write_angles_csv(&out.join("kinect_angles.csv"), &output.kinect_angles)?;
+    write_skeleton_csv(
+        &out.join("skeleton.csv"),
+        &output.angles.time_s,
+        &output.skeleton,
+    )?;
+    Ok(())
+}
+
+/// The paper's Table 1 for this session: fused and Kinect against the
+/// reference over the motion after the jumps.
+fn evaluate(output: &FuseOutput, reference: &AngleSeries, session: &Path) -> Result<Report> {
+    let options = ScoreOptions {
+        interval: Some(output.motion_s),
+        ..ScoreOptions::default()
+    };
+    let mut report = Report::new(format!(
+        "{}: joint angles against the reference",
+        session_name(session)
+    ));
+    report.add_method(
+        "fused",
+        score(&output.angles, reference, &REFERENCE_COLUMNS, &options)?,
+    );
+    report.add_method(
+        "Kinect",
+        score(
+            &output.kinect_angles,
+            reference,
+            &REFERENCE_COLUMNS,
+            &options,
+        )?,
+    );
+    report.add_note(
+        "Scored interval",
+        vec![format!(
+            "{:.3}..{:.3} s (session clock): the motion after the last jump landing",
+            output.motion_s.0, output.motion_s.1
+        )],
+    );
+    for (heading, lines) in &output.notes {
+        report.add_note(heading.clone(), lines.clone());
+    }
+    Ok(report)
+}
+
+fn session_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}

@@ -1,0 +1,296 @@
+//! The evaluation report, `report.md` for people and `report.json` for
+//! scripts, both written atomically. The Markdown follows the paper's
+//! Table 1: one row per joint angle, RMSE and correlation C for each
+//! method (e.g. fused and Kinect); a second table gives what Table 1 does
+//! not: the mean offset, the RMSE once it is removed, the lag and the
+//! sample count. Free-form notes from the pipeline (sync residuals,
+//! rejected frames, inputs) follow as sections.
+//!
+//! In the JSON an undefined metric (NaN) is `null`; in the Markdown it is
+//! `n/a`.
+
+use std::io;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::atomic::{write_atomically, WriteError};
+use crate::eval::angles::ColumnScore;
+
+/// An evaluation report.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Report {
+    pub title: String,
+    /// One entry per method compared with the reference, in table order.
+    pub methods: Vec<MethodScores>,
+    pub notes: Vec<Note>,
+}
+
+/// The scores of one method (a source of estimated angles).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MethodScores {
+    pub name: String,
+    pub scores: Vec<ColumnScore>,
+}
+
+/// A section of free-form notes: a heading and its lines.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Note {
+    pub heading: String,
+    pub lines: Vec<String>,
+}
+
+impl Report {
+    pub fn new(title: impl Into<String>) -> Self {
+        Report {
+            title: title.into(),
+            ..Default::default()
+        }
+    }
+
+    pub fn add_method(&mut self, name: impl Into<String>, scores: Vec<ColumnScore>) {
+        self.methods.push(MethodScores {
+            name: name.into(),
+            scores,
+        });
+    }
+
+    pub fn add_note(&mut self, heading: impl Into<String>, lines: Vec<String>) {
+        self.notes.push(Note {
+            heading: heading.into(),
+            lines,
+        });
+    }
+
+    /// The joint-angle columns of all methods, in first-seen order.
+    fn columns(&self) -> Vec<&str> {
+        let mut seen: Vec<&str> = Vec::new();
+        for s in self.methods.iter().flat_map(|m| &m.scores) {
+            if !seen.contains(&s.column.as_str()) {
+                seen.push(&s.column);
+            }
+        }
+        seen
+    }
+}
+
+/// Writes `report.md` and `report.json` into `dir`; returns their paths.
+pub fn write_report(dir: &Path, report: &Report) -> Result<(PathBuf, PathBuf), WriteError> {
+    let md = dir.join("report.md");
+    let json = dir.join("report.json");
+    write_report_markdown(&md, report)?;
+    write_report_json(&json, report)?;
+    Ok((md, json))
+}
+
+pub fn write_report_markdown(path: &Path, report: &Report) -> Result<(), WriteError> {
+    let text = render_markdown(report);
+    write_atomically(path, |out| out.write_all(text.as_bytes()))
+}
+
+pub fn write_report_json(path: &Path, report: &Report) -> Result<(), WriteError> {
+    write_atomically(path, |out| {
+        serde_json::to_writer_pretty(&mut *out, report).map_err(io::Error::other)?;
+        out.write_all(b"\n")
+    })
+}
+
+/// The Markdown text of a report.
+pub fn render_markdown(report: &Report) -> String {
+    let mut md = format!("# {}\n\n", one_line(&report.title));
+    if !report.methods.is_empty() {
+        md.push_str(&table_1(report));
+        md.push_str(&details_table(report));
+    }
+    for note in &report.notes {
+        md.push_str(&format!("## {}\n\n", one_line(&note.heading)));
+        for line in &note.lines {
+            md.push_str(&format!("- {}\n", one_line(line)));
+        }
+        md.push('\n');
+    }
+    md
+}
+
+/// RMSE and C per joint and method, the paper's layout.
+fn table_1(report: &Report) -> String {
+    let mut header = vec!["Joint angle".to_string()];
+    for m in &report.methods {
+        let name = cell(&m.name);
+        header.push(format!("{name} RMSE (°)"));
+        header.push(format!("{name} C"));
+    }
+    let rows = report.columns().into_iter().map(|column| {
+        let mut row = vec![joint_label(column)];
+        for m in &report.methods {
+            let s = find(m, column);
+            row.push(number(s.map(|s| s.rmse_deg), 2));
+            row.push(number(s.map(|s| s.pearson_c), 3));
+        }
+        row
+    });
+    format!(
+        "## Joint angles against the reference\n\n{}\n",
+        markdown_table(&header, rows)
+    )
+}
+
+/// Offset, RMSE after offset, lag and samples per joint and method.
+fn details_table(report: &Report) -> String {
+    let header: Vec<String> = [
+        "Method",
+        "Joint angle",
+        "Mean offset (°)",
+        "RMSE after offset (°)",
+        "Lag (ms)",
+        "Samples",
+    ]
+    .map(String::from)
+    .to_vec();
+    let rows = report.methods.iter().flat_map(|m| {
+        m.scores.iter().map(|s| {
+            vec![
+                cell(&m.name),
+                joint_label(&s.column),
+                number(Some(s.mean_offset_deg), 2),
+                number(Some(s.rmse_after_offset_deg), 2),
+                number(Some(s.lag_s * 1000.0), 1),
+                s.samples.to_string(),
+            ]
+        })
+    });
+    format!(
+        "Mean offset is estimate − reference; lag > 0: the estimate is late.\n\n{}\n",
+        markdown_table(&header, rows)
+    )
+}
+
+fn find<'a>(method: &'a MethodScores, column: &str) -> Option<&'a ColumnScore> {
+    method.scores.iter().find(|s| s.column == column)
+}
+
+fn markdown_table(header: &[String], rows: impl Iterator<Item = Vec<String>>) -> String {
+    let mut text = format!("| {} |\n", header.join(" | "));
+    // Names left, numbers right, as a reader scans them.
+    let align: Vec<&str> = (0..header.len())
+        .map(|i| if i == 0 { ":--" } else { "--:" })
+        .collect();
+    text.push_str(&format!("|{}|\n", align.join("|")));
+    for row in rows {
+        text.push_str(&format!("| {} |\n", row.join(" | ")));
+    }
+    text
+}
+
+/// `right_knee_flexion_deg` → `Right knee flexion`: the unit moves to the
+/// column header.
+pub fn joint_label(column: &str) -> String {
+    let stem = column.strip_suffix("_deg").unwrap_or(column);
+    let words = stem.replace('_', " ");
+    let mut chars = words.chars();
+    let label = match chars.next() {
+        Some(first) => first.to_uppercase().chain(chars).collect(),
+        None => String::new(),
+    };
+    cell(&label)
+}
+
+fn number(value: Option<f64>, decimals: usize) -> String {
+    match value {
+        Some(v) if v.is_finite() => format!("{v:.decimals$}"),
+        _ => "n/a".to_string(),
+    }
+}
+
+/// Text safe inside a table cell: a `|` or a line break would end it.
+fn cell(text: &str) -> String {
+    one_line(text).replace('|', "\\|")
+}
+
+fn one_line(text: &str) -> String {
+    text.replace(['\r', '\n'], " ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(column: &str, rmse: f64, c: f64) -> ColumnScore {
+        ColumnScore {
+            column: column.into(),
+            samples: 100,
+            rmse_deg: rmse,
+            pearson_c: c,
+            mean_offset_deg: -1.25,
+            rmse_after_offset_deg: 0.5,
+            lag_s: 0.012,
+        }
+    }
+
+    fn example() -> Report {
+        let mut r = Report::new("kick_cmu11_01");
+        r.add_method(
+            "fused",
+            vec![
+                s("right_knee_flexion_deg", 4.321, 0.98765),
+                s("left_knee_flexion_deg", f64::NAN, f64::NAN),
+            ],
+        );
+        r.add_method("Kinect", vec![s("right_knee_flexion_deg", 9.0, 0.9)]);
+        r.add_note("Sync", vec!["RA residual 3.1 ms".into(), "a|b".into()]);
+        r
+    }
+
+    #[test]
+    fn markdown_has_table_1_with_units_and_the_details() {
+        let md = render_markdown(&example());
+        assert!(md.starts_with("# kick_cmu11_01\n"), "{md}");
+        assert!(
+            md.contains("| Joint angle | fused RMSE (°) | fused C | Kinect RMSE (°) | Kinect C |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| Right knee flexion | 4.32 | 0.988 | 9.00 | 0.900 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| Left knee flexion | n/a | n/a | n/a | n/a |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| fused | Right knee flexion | -1.25 | 0.50 | 12.0 | 100 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("## Sync\n\n- RA residual 3.1 ms\n- a|b\n"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn both_files_are_written_and_json_has_nulls_for_nan() {
+        let dir = tempfile::tempdir().unwrap();
+        let (md, json) = write_report(dir.path(), &example()).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(md).unwrap(),
+            render_markdown(&example())
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+        let fused = &v["methods"][0];
+        assert_eq!(fused["name"], "fused");
+        assert_eq!(fused["scores"][0]["rmse_deg"], 4.321);
+        assert!(fused["scores"][1]["pearson_c"].is_null());
+        assert_eq!(v["notes"][0]["lines"][0], "RA residual 3.1 ms");
+    }
+
+    #[test]
+    fn labels_drop_the_unit_and_cells_stay_in_their_column() {
+        assert_eq!(
+            joint_label("right_elbow_flexion_deg"),
+            "Right elbow flexion"
+        );
+        assert_eq!(joint_label("x|y"), "X\\|y");
+        assert_eq!(joint_label(""), "");
+    }
+}

@@ -1,0 +1,512 @@
+//! The paper's method end to end, on a session in memory: synchronise the
+//! clocks by the jumps (3.1), orient every sensor (2.2), tie the filters to
+//! one plank frame and the camera (2.3), take the reference skeleton from the
+//! stand and rotate its bones hierarchically (2.4, eq. 5-6), and compute the
+//! joint angles (3.2, eq. 7). [`fuse`] reads as that list; each step lives in
+//! the module that owns it, and each reports what it noticed in [`Notes`].
+
+use nalgebra::UnitQuaternion;
+
+use crate::angles::{
+    elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
+};
+use crate::calibration::plank::{earth_to_camera, mean_rotation};
+use crate::calibration::reference::{
+    most_stable_window, reference_pose, ReferenceError, ReferencePose,
+};
+use crate::eval::angles::AngleSeries;
+use crate::fusion::track::{PositionTrack, RotationTrack};
+use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion};
+use crate::orientation::madgwick::{self, orient_session};
+use crate::session::Session;
+use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
+use crate::sync::{
+    synchronise, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
+};
+
+/// Choices of the run, with their units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FuseOptions {
+    /// Madgwick gain β, rad/s.
+    pub beta: f64,
+    /// Longest gap in a sensor's samples, seconds, that orientation
+    /// interpolation bridges; outputs are NaN across longer ones.
+    pub sensor_max_gap_s: f64,
+    /// Longest Kinect torso drop-out, seconds, that the torso position is
+    /// interpolated across; skeleton positions are empty across longer ones
+    /// (angles do not need the torso position).
+    pub torso_max_gap_s: f64,
+    /// Length of the automatically chosen reference stand, seconds, when the
+    /// manifest gives none.
+    pub stand_window_s: f64,
+    /// Start of the scored motion after the last jump landing, seconds.
+    pub motion_after_landing_s: f64,
+}
+
+impl Default for FuseOptions {
+    fn default() -> Self {
+        Self {
+            beta: 0.033,
+            sensor_max_gap_s: 0.1,
+            torso_max_gap_s: 1.0,
+            stand_window_s: 1.0,
+            motion_after_landing_s: 1.0,
+        }
+    }
+}
+
+/// Why a session could not be fused.
+#[derive(Debug, thiserror::Error)]
+pub enum FuseError {
+    #[error("synchronisation: {0}")]
+    Sync(#[from] SyncError),
+    #[error("reference skeleton: {0}")]
+    Reference(#[from] ReferenceError),
+    #[error("sensor {sensor}: no samples in the plank interval {start_s:.3}..{end_s:.3} s (session clock)")]
+    NoPlankSamples {
+        sensor: String,
+        start_s: f64,
+        end_s: f64,
+    },
+    #[error("the manifest gives no plank interval; detecting it is not implemented yet")]
+    NoPlankInterval,
+    #[error("sensor {sensor}: no orientation at the reference time {time_s:.3} s (session clock)")]
+    NoReferenceOrientation { sensor: String, time_s: f64 },
+}
+
+/// What the steps noticed, for the report: one heading per step.
+pub type Notes = Vec<(String, Vec<String>)>;
+
+/// Everything `fuse` computes.
+#[derive(Debug, Clone)]
+pub struct FuseOutput {
+    /// Fused angles at the IMU rate, session clock: the four flexion
+    /// columns, then the three-angle joint rotations of equation 7.
+    pub angles: AngleSeries,
+    /// The four flexion angles of the raw Kinect skeleton, one row per
+    /// camera frame, session clock.
+    pub kinect_angles: AngleSeries,
+    /// Fused joint positions at the times of `angles`.
+    pub skeleton: Vec<Pose>,
+    pub sync: SyncResult,
+    pub reference: ReferencePose,
+    /// The motion after the jumps, session clock: what the report scores.
+    pub motion_s: (f64, f64),
+    pub notes: Notes,
+}
+
+/// One sensor's orientation over the session: sensor → camera.
+struct SensorTrack {
+    name: String,
+    segment: Segment,
+    track: RotationTrack,
+}
+
+/// The paper's method on one session.
+pub fn fuse(
+    session: &Session,
+    options: &FuseOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<FuseOutput, FuseError> {
+    let mut notes = Notes::new();
+    progress("synchronising clocks by the jumps");
+    let sync = synchronise_session(session)?;
+    notes.push(("Synchronisation".into(), describe_sync(&sync)));
+    progress("orienting the sensors");
+    let earth_tracks = orient_sensors(session, &sync, options);
+    progress("aligning to the plank and the camera");
+    let (tracks, plank_notes) = align_to_camera(session, earth_tracks)?;
+    notes.push(("Plank frame".into(), plank_notes));
+    progress("taking the reference skeleton");
+    let kinect = kinect_on_session_clock(session, &sync);
+    let reference = choose_reference(session, &kinect, options)?;
+    notes.push(("Reference skeleton".into(), describe_reference(&reference)));
+    progress("fusing the skeleton");
+    let times = output_times(session, &tracks);
+    let (skeleton, angles) = fuse_over_time(&times, &tracks, &reference, &kinect, options)?;
+    let kinect_angles = kinect_flexion(&kinect);
+    let last_landing = sync
+        .landings_session_s
+        .last()
+        .copied()
+        .unwrap_or(f64::NEG_INFINITY);
+    let motion_s = (
+        last_landing + options.motion_after_landing_s,
+        times.last().copied().unwrap_or(0.0),
+    );
+    Ok(FuseOutput {
+        angles,
+        kinect_angles,
+        skeleton,
+        sync,
+        reference,
+        motion_s,
+        notes,
+    })
+}
+
+fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
+    let sync = &session.manifest.sync;
+    let request = SyncRequest {
+        sensors: session
+            .imus
+            .iter()
+            .map(|r| SensorData {
+                name: &r.name,
+                samples: &r.series.samples,
+            })
+            .collect(),
+        clock: &session.manifest.imu.clock,
+        kinect: Some(&session.kinect),
+        jumps: sync.jumps,
+        window: sync.window.map(|w| (w.start_s, w.end_s)),
+    };
+    synchronise(&request, &SyncSettings::default())
+}
+
+/// One line per device: its map, its residuals, what it noticed.
+fn describe_sync(sync: &SyncResult) -> Vec<String> {
+    let mut lines = vec![format!(
+        "{} jump landings on the clock sensor {} at {} s",
+        sync.landings_session_s.len(),
+        sync.clock,
+        sync.landings_session_s
+            .iter()
+            .map(|t| format!("{t:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )];
+    let describe = |name: &str, map: &ClockMap, rms_s: f64| {
+        format!(
+            "{name}: session = {:.6} s + {:.9} × own (drift {:.1} ppm), RMS residual {:.2} ms",
+            map.offset_s,
+            map.rate,
+            map.drift_ppm(),
+            rms_s * 1e3
+        )
+    };
+    for s in &sync.sensors {
+        lines.push(describe(
+            &format!("sensor {}", s.name),
+            &s.map,
+            s.fit.rms_residual_s,
+        ));
+    }
+    if let Some(k) = &sync.kinect {
+        lines.push(describe("Kinect", &k.map, k.fit.rms_residual_s));
+    }
+    lines.extend(
+        sync.warnings()
+            .into_iter()
+            .map(|(device, w)| format!("{device}: {w}")),
+    );
+    lines
+}
+
+fn sensor_clock(sync: &SyncResult, name: &str) -> ClockMap {
+    // Every sensor of the session was in the request, so each has a map;
+    // the identity is only what the clock sensor itself gets.
+    sync.sensor(name)
+        .map(|s| s.map)
+        .unwrap_or(ClockMap::IDENTITY)
+}
+
+/// Every sensor through Madgwick on its own clock (the filter needs only
+/// time differences), then its times mapped onto the session clock.
+fn orient_sensors(session: &Session, sync: &SyncResult, options: &FuseOptions) -> Vec<SensorTrack> {
+    let settings = madgwick::Settings {
+        beta: options.beta,
+        ..madgwick::Settings::default()
+    };
+    let recordings: Vec<&[crate::imu::ImuSample]> =
+        session.imus.iter().map(|r| &r.series.samples[..]).collect();
+    let orientations = orient_session(settings, &recordings);
+    session
+        .imus
+        .iter()
+        .zip(orientations)
+        .map(|(recording, rotation)| {
+            let clock = sensor_clock(sync, &recording.name);
+            let time_s = recording
+                .series
+                .samples
+                .iter()
+                .map(|s| clock.to_session(s.time_s))
+                .collect();
+            SensorTrack {
+                name: recording.name.clone(),
+                segment: recording.segment,
+                track: RotationTrack { time_s, rotation },
+            }
+        })
+        .collect()
+}
+
+/// Paper 2.3: each filter's earth frame tied to the camera through the
+/// plank, where every sensor had the plank's orientation.
+fn align_to_camera(
+    session: &Session,
+    tracks: Vec<SensorTrack>,
+) -> Result<(Vec<SensorTrack>, Vec<String>), FuseError> {
+    let calibration = &session.manifest.calibration;
+    let plank = calibration.plank.ok_or(FuseError::NoPlankInterval)?;
+    // The filter's tilt settles during the first part of the plank; its
+    // second half is the steadiest estimate of the plank orientation.
+    let (start_s, end_s) = (0.5 * (plank.start_s + plank.end_s), plank.end_s);
+    let mut notes = vec![format!(
+        "plank interval {:.3}..{:.3} s (manifest), averaged over its second half",
+        plank.start_s, plank.end_s
+    )];
+    let aligned = tracks
+        .into_iter()
+        .map(|mut sensor| {
+            let on_plank: Vec<UnitQuaternion<f64>> = sensor
+                .track
+                .time_s
+                .iter()
+                .zip(&sensor.track.rotation)
+                .filter(|(t, _)| (start_s..=end_s).contains(*t))
+                .map(|(_, q)| *q)
+                .collect();
+            let at_plank = mean_rotation(&on_plank).ok_or_else(|| FuseError::NoPlankSamples {
+                sensor: sensor.name.clone(),
+                start_s,
+                end_s,
+            })?;
+            let to_camera = earth_to_camera(calibration.plank_to_kinect, at_plank);
+            for q in &mut sensor.track.rotation {
+                *q = to_camera * *q;
+            }
+            Ok(sensor)
+        })
+        .collect::<Result<Vec<_>, FuseError>>()?;
+    notes.push(format!(
+        "{} sensors tied to the camera by plank_to_kinect",
+        aligned.len()
+    ));
+    Ok((aligned, notes))
+}
+
+fn kinect_on_session_clock(session: &Session, sync: &SyncResult) -> Vec<KinectFrame> {
+    let clock = sync
+        .kinect
+        .as_ref()
+        .map(|k| k.map)
+        .unwrap_or(ClockMap::IDENTITY);
+    session
+        .kinect
+        .iter()
+        .map(|f| KinectFrame {
+            time_s: clock.to_session(f.time_s),
+            ..f.clone()
+        })
+        .collect()
+}
+
+fn choose_reference(
+    session: &Session,
+    kinect: &[KinectFrame],
+    options: &FuseOptions,
+) -> Result<ReferencePose, FuseError> {
+    let interval = match session.manifest.calibration.stand {
+        Some(stand) => (stand.start_s, stand.end_s),
+        None => most_stable_window(kinect, options.stand_window_s)?,
+    };
+    Ok(reference_pose(kinect, interval)?)
+}
+
+fn describe_reference(reference: &ReferencePose) -> Vec<String> {
+    let (start, end) = reference.interval_s;
+    let mut lines = vec![format!(
+        "median of the Kinect joints over {start:.3}..{end:.3} s (session clock)"
+    )];
+    lines.extend(
+        Joint::ALL
+            .iter()
+            .map(|j| (j, reference.joints[j.index()]))
+            .map(|(j, r)| {
+                format!(
+                    "{j}: {} frames, spread {:.1} mm",
+                    r.frames,
+                    r.spread_m * 1000.0
+                )
+            }),
+    );
+    lines
+}
+
+/// The output instants: the nominal IMU rate over the span of the clock
+/// sensor's recording.
+fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
+    let clock = tracks
+        .iter()
+        .find(|t| t.name == session.manifest.imu.clock)
+        .or(tracks.first());
+    let Some((&first, &last)) =
+        clock.and_then(|c| c.track.time_s.first().zip(c.track.time_s.last()))
+    else {
+        return Vec::new();
+    };
+    let step = 1.0 / session.manifest.imu.rate_hz;
+    let count = ((last - first) / step).floor() as usize + 1;
+    (0..count).map(|k| first + k as f64 * step).collect()
+}
+
+/// Equations 5-6 at every output instant, and the angles of the result.
+fn fuse_over_time(
+    times: &[f64],
+    tracks: &[SensorTrack],
+    reference: &ReferencePose,
+    kinect: &[KinectFrame],
+    options: &FuseOptions,
+) -> Result<(Vec<Pose>, AngleSeries), FuseError> {
+    let t_ref = reference.time_s();
+    let at_reference = tracks
+        .iter()
+        .map(|s| {
+            s.track.at(t_ref, options.sensor_max_gap_s).ok_or_else(|| {
+                FuseError::NoReferenceOrientation {
+                    sensor: s.name.clone(),
+                    time_s: t_ref,
+                }
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let reference_positions = Joint::ALL.map(|j| reference.position(j));
+    let torso =
+        PositionTrack::from_samples(kinect.iter().map(|f| (f.time_s, f.position(Joint::Torso))));
+    let mut poses = Vec::with_capacity(times.len());
+    let mut columns = AngleColumns::with_capacity(times.len());
+    for &t in times {
+        let now: Vec<Option<UnitQuaternion<f64>>> = tracks
+            .iter()
+            .map(|s| s.track.at(t, options.sensor_max_gap_s))
+            .collect();
+        let mut motions: Motions = [SegmentMotion::Unknown; 9];
+        let mut segment_rotation = [None; 9];
+        for ((sensor, now), reference) in tracks.iter().zip(&now).zip(&at_reference) {
+            if let Some(now) = now {
+                motions[segment_index(sensor.segment)] =
+                    SegmentMotion::Rotated(now * reference.inverse());
+                segment_rotation[segment_index(sensor.segment)] = Some(*now);
+            }
+        }
+        let pose = fused_pose(
+            &reference_positions,
+            &motions,
+            torso.at(t, options.torso_max_gap_s),
+        );
+        columns.push(&pose, &segment_rotation);
+        poses.push(pose);
+    }
+    Ok((poses, columns.into_table(times.to_vec())))
+}
+
+/// Equation-7 columns: each joint's three angles from its two sensors.
+const JOINT_ROTATIONS: [(&str, Segment, Segment, Side, bool); 4] = [
+    (
+        "right_knee_gs",
+        Segment::RightThigh,
+        Segment::RightShank,
+        Side::Right,
+        true,
+    ),
+    (
+        "left_knee_gs",
+        Segment::LeftThigh,
+        Segment::LeftShank,
+        Side::Left,
+        true,
+    ),
+    (
+        "right_elbow_isb",
+        Segment::RightUpperArm,
+        Segment::RightForearm,
+        Side::Right,
+        false,
+    ),
+    (
+        "left_elbow_isb",
+        Segment::LeftUpperArm,
+        Segment::LeftForearm,
+        Side::Left,
+        false,
+    ),
+];
+
+/// The angle columns being filled row by row.
+struct AngleColumns {
+    flexion: Vec<[f64; 4]>,
+    rotations: Vec<[JointAngles3; 4]>,
+}
+
+impl AngleColumns {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            flexion: Vec::with_capacity(n),
+            rotations: Vec::with_capacity(n),
+        }
+    }
+
+    fn push(&mut self, pose: &Pose, rotation: &[Option<UnitQuaternion<f64>>; 9]) {
+        self.flexion.push(FlexionAngles::from_pose(pose).values());
+        self.rotations
+            .push(JOINT_ROTATIONS.map(|(_, proximal, distal, side, knee)| {
+                match (
+                    rotation[segment_index(proximal)],
+                    rotation[segment_index(distal)],
+                ) {
+                    (Some(p), Some(d)) if knee => knee_grood_suntay(&p, &d, side),
+                    (Some(p), Some(d)) => elbow_isb(&p, &d, side),
+                    _ => JointAngles3 {
+                        flexion_deg: f64::NAN,
+                        abduction_deg: f64::NAN,
+                        rotation_deg: f64::NAN,
+                    },
+                }
+            }));
+    }
+
+    fn into_table(self, time_s: Vec<f64>) -> AngleSeries {
+        let mut columns: Vec<(String, Vec<f64>)> = FLEXION_COLUMNS
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| {
+                (
+                    name.to_string(),
+                    self.flexion.iter().map(|row| row[k]).collect(),
+                )
+            })
+            .collect();
+        for (k, (prefix, ..)) in JOINT_ROTATIONS.iter().enumerate() {
+            let parts: [(&str, fn(&JointAngles3) -> f64); 3] = [
+                ("flexion", |a| a.flexion_deg),
+                ("abduction", |a| a.abduction_deg),
+                ("rotation", |a| a.rotation_deg),
+            ];
+            for (part, get) in parts {
+                columns.push((
+                    format!("{prefix}_{part}_deg"),
+                    self.rotations.iter().map(|row| get(&row[k])).collect(),
+                ));
+            }
+        }
+        AngleSeries { time_s, columns }
+    }
+}
+
+/// The four flexion angles straight from the camera, per frame.
+fn kinect_flexion(kinect: &[KinectFrame]) -> AngleSeries {
+    let rows: Vec<[f64; 4]> = kinect
+        .iter()
+        .map(|f| FlexionAngles::from_kinect(f).values())
+        .collect();
+    AngleSeries {
+        time_s: kinect.iter().map(|f| f.time_s).collect(),
+        columns: FLEXION_COLUMNS
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| (name.to_string(), rows.iter().map(|r| r[k]).collect()))
+            .collect(),
+    }
+}
