@@ -142,16 +142,20 @@ fn tracker_lag_s(
             (s > window.0 && s < window.1).then_some((s, y))
         })
         .collect();
+    // Mean square after the median offset (the tracker's joint bias), the
+    // worst 10 % (outliers) left out.
     let cost = |lag: f64| {
-        let mut d: Vec<f64> = track.iter().map(|&(s, y)| y - interp(s - lag)).collect();
-        d.sort_by(f64::total_cmp);
-        let m = d[d.len() / 2];
-        let mut a: Vec<f64> = d.iter().map(|x| (x - m).abs()).collect();
-        a.sort_by(f64::total_cmp);
-        a[a.len() / 2]
+        let d: Vec<f64> = track.iter().map(|&(s, y)| y - interp(s - lag)).collect();
+        let mut sorted = d.clone();
+        sorted.sort_by(f64::total_cmp);
+        let m = sorted[sorted.len() / 2];
+        let mut sq: Vec<f64> = d.iter().map(|x| (x - m).powi(2)).collect();
+        sq.sort_by(f64::total_cmp);
+        let keep = sq.len() * 9 / 10;
+        sq[..keep].iter().sum::<f64>() / keep as f64
     };
-    (-100..=100)
-        .map(|k| k as f64 * 1e-3)
+    (-200..=200)
+        .map(|k| k as f64 * 0.25e-3)
         .min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
 }
 
@@ -226,7 +230,7 @@ fn check_kinect(session: &Session, result: &SyncResult, truth: &Truth, truth_dir
         max_abs(&at_mid) * 1e3,
         max_abs(&at_landing) * 1e3,
         kinect.fit.rms_residual_s * 1e3,
-        lag.map_or("n/a".to_owned(), |l| format!("{:+.0} ms", l * 1e3)),
+        lag.map_or("n/a".to_owned(), |l| format!("{:+.1} ms", l * 1e3)),
     );
     for (j, k) in kinect.events.iter().enumerate() {
         if let Some(k) = k {
@@ -246,6 +250,10 @@ fn check_kinect(session: &Session, result: &SyncResult, truth: &Truth, truth_dir
         eprintln!(
             "   kinect: error net of the tracker lag {:+.2} ms",
             residual * 1e3
+        );
+        assert!(
+            residual.abs() < 0.15 * KINECT_FRAME_S,
+            "kinect net of lag: {residual}"
         );
     }
 }

@@ -8,7 +8,9 @@
 //! `E_i → camera = plank_to_kinect ⊗ q_i(plank)*`,
 //! `sensor_i(t) → camera = plank_to_kinect ⊗ q_i(plank)* ⊗ q_i(t)`.
 
-use nalgebra::{Quaternion, UnitQuaternion};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use crate::imu::ImuSample;
 
 /// The rotation that carries filter i's earth frame into the camera frame.
 pub fn earth_to_camera(
@@ -38,10 +40,143 @@ pub fn mean_rotation(rotations: &[UnitQuaternion<f64>]) -> Option<UnitQuaternion
     (sum.norm() > 0.0).then(|| UnitQuaternion::new_normalize(sum))
 }
 
+/// When the plank interval is not given: what "all sensors lie still on one
+/// plank" looks like in the data.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlankDetection {
+    /// Length of the windows tested, seconds.
+    pub window_s: f64,
+    /// Step between window starts, seconds.
+    pub step_s: f64,
+    /// Largest mean gyro norm of a still sensor, rad/s (above bias and
+    /// noise of MEMS gyros, far below any handling).
+    pub max_gyro_rad_s: f64,
+    /// Largest standard deviation of a still sensor's acceleration norm, m/s².
+    pub max_acc_std_m_s2: f64,
+    /// Largest angle between two sensors' gravity directions, degrees: on
+    /// one plank they share one orientation, on a body they do not.
+    pub max_disagreement_deg: f64,
+}
+
+impl Default for PlankDetection {
+    fn default() -> Self {
+        Self {
+            window_s: 1.0,
+            step_s: 0.25,
+            max_gyro_rad_s: 0.05,
+            max_acc_std_m_s2: 0.15,
+            max_disagreement_deg: 5.0,
+        }
+    }
+}
+
+/// The first stretch of the session in which every sensor is still and all
+/// sensors feel gravity along the same axis: the plank (paper 2.3). Each
+/// sensor comes as (session-clock times, samples). Returns the union of the
+/// first run of consecutive qualifying windows.
+pub fn detect_plank(
+    sensors: &[(&[f64], &[ImuSample])],
+    settings: &PlankDetection,
+) -> Option<(f64, f64)> {
+    let start = sensors
+        .iter()
+        .filter_map(|(t, _)| t.first())
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let end = sensors
+        .iter()
+        .filter_map(|(t, _)| t.last())
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let mut run: Option<(f64, f64)> = None;
+    let mut t = start;
+    while t + settings.window_s <= end {
+        let window = (t, t + settings.window_s);
+        if plank_like(sensors, window, settings) {
+            run = Some(run.map_or(window, |(s, _)| (s, window.1)));
+        } else if run.is_some() {
+            break;
+        }
+        t += settings.step_s;
+    }
+    run
+}
+
+fn plank_like(
+    sensors: &[(&[f64], &[ImuSample])],
+    window: (f64, f64),
+    settings: &PlankDetection,
+) -> bool {
+    let Some(directions) = still_gravity(sensors, window, settings) else {
+        return false;
+    };
+    let limit = settings.max_disagreement_deg.to_radians();
+    directions.iter().all(|d| d.angle(&directions[0]) <= limit)
+}
+
+/// Whether every sensor lies still over `window` (session clock), by the
+/// thresholds of `settings`; the orientation agreement is not asked for.
+pub fn all_still(
+    sensors: &[(&[f64], &[ImuSample])],
+    window: (f64, f64),
+    settings: &PlankDetection,
+) -> bool {
+    still_gravity(sensors, window, settings).is_some()
+}
+
+/// Each sensor's mean accelerometer vector over `window` when every sensor
+/// is still there, `None` when one moves or has too few samples.
+fn still_gravity(
+    sensors: &[(&[f64], &[ImuSample])],
+    window: (f64, f64),
+    settings: &PlankDetection,
+) -> Option<Vec<Vector3<f64>>> {
+    sensors
+        .iter()
+        .map(|(times, samples)| {
+            let inside: Vec<&ImuSample> = times
+                .iter()
+                .zip(samples.iter())
+                .filter(|(t, _)| (window.0..=window.1).contains(*t))
+                .map(|(_, s)| s)
+                .filter(|s| s.acc.iter().chain(s.gyr.iter()).all(|c| c.is_finite()))
+                .collect();
+            if inside.len() < 3 {
+                return None;
+            }
+            let n = inside.len() as f64;
+            let gyro = inside.iter().map(|s| s.gyr.norm()).sum::<f64>() / n;
+            let norms: Vec<f64> = inside.iter().map(|s| s.acc.norm()).collect();
+            let mean_norm = norms.iter().sum::<f64>() / n;
+            let std = (norms.iter().map(|a| (a - mean_norm).powi(2)).sum::<f64>() / n).sqrt();
+            let still = gyro <= settings.max_gyro_rad_s && std <= settings.max_acc_std_m_s2;
+            still.then(|| inside.iter().map(|s| s.acc).sum::<Vector3<f64>>() / n)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector3;
+
+    fn still(t0: f64, t1: f64, acc: Vector3<f64>, moving_until: f64) -> (Vec<f64>, Vec<ImuSample>) {
+        let times: Vec<f64> = (0..)
+            .map(|k| t0 + k as f64 / 100.0)
+            .take_while(|t| *t <= t1)
+            .collect();
+        let samples = times
+            .iter()
+            .map(|&t| {
+                let gyr = if t < moving_until {
+                    Vector3::new(0.5 * (3.0 * t).sin(), 0.3, 0.0)
+                } else {
+                    Vector3::new(0.002, -0.001, 0.003)
+                };
+                ImuSample::new(t, acc, gyr)
+            })
+            .collect();
+        (times, samples)
+    }
 
     #[test]
     fn filters_with_different_headings_agree_in_the_camera_frame() {
@@ -75,5 +210,23 @@ mod tests {
         let mean = mean_rotation(&flipped).unwrap();
         assert!(mean.angle_to(&centre) < 1e-12);
         assert!(mean_rotation(&[]).is_none());
+    }
+
+    #[test]
+    fn the_plank_is_where_all_are_still_and_agree_on_gravity() {
+        let up = Vector3::new(0.0, 0.0, 9.81);
+        // Two sensors handled until 2 s, still on the plank from 2 s to 6 s;
+        // then a third phase where both are still but strapped differently.
+        let (ta, a) = still(0.0, 6.0, up, 2.0);
+        let (tb, b) = still(0.3, 6.0, up, 2.0);
+        let plank = detect_plank(&[(&ta, &a), (&tb, &b)], &PlankDetection::default()).unwrap();
+        assert!(plank.0 >= 2.0 && plank.0 <= 2.3, "{plank:?}");
+        assert!(plank.1 >= 5.5 && plank.1 <= 6.0, "{plank:?}");
+        let tilted = Vector3::new(9.81, 0.0, 0.0);
+        let (tc, c) = still(0.0, 6.0, tilted, 0.0);
+        assert_eq!(
+            detect_plank(&[(&ta, &a), (&tc, &c)], &PlankDetection::default()),
+            None
+        );
     }
 }

@@ -109,11 +109,13 @@ pub fn reference_pose(
 }
 
 /// The window of `window_s` seconds in which the skeleton moves least: the
-/// summed per-joint RMS distance from the median, over windows in which every
-/// joint is fully tracked in every frame. Windows start at every frame.
+/// summed per-joint RMS distance from the median, over the windows that
+/// `allowed` accepts and in which every joint is fully tracked in every
+/// frame. Windows start at every frame.
 pub fn most_stable_window(
     frames: &[KinectFrame],
     window_s: f64,
+    allowed: impl Fn((f64, f64)) -> bool,
 ) -> Result<(f64, f64), ReferenceError> {
     let mut best: Option<(f64, (f64, f64))> = None;
     for (i, first) in frames.iter().enumerate() {
@@ -129,7 +131,11 @@ pub fn most_stable_window(
                 .iter()
                 .all(|j| j.confidence >= 1.0 && j.position.is_some())
         });
-        if window.len() < MIN_CONFIDENT_FRAMES || !spans_window || !fully_tracked {
+        if window.len() < MIN_CONFIDENT_FRAMES
+            || !spans_window
+            || !fully_tracked
+            || !allowed((first.time_s, end))
+        {
             continue;
         }
         let Ok(pose) = reference_pose(frames, (first.time_s, end)) else {
@@ -232,7 +238,7 @@ mod tests {
             Err(ReferenceError::NoFrames { .. })
         ));
         assert!(matches!(
-            most_stable_window(&frames, 1.0),
+            most_stable_window(&frames, 1.0, |_| true),
             Err(ReferenceError::NoStableWindow { .. })
         ));
     }
@@ -251,7 +257,7 @@ mod tests {
                 frame(t, wobble, 1.0)
             })
             .collect();
-        let (start, end) = most_stable_window(&frames, 1.0).unwrap();
+        let (start, end) = most_stable_window(&frames, 1.0, |_| true).unwrap();
         assert!(start >= 3.0 - 1e-9 && end <= 5.0 + 1e-9, "{start}..{end}");
     }
 }

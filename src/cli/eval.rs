@@ -109,15 +109,25 @@ fn print_table(scores: &[ColumnScore]) {
     );
     for s in scores {
         println!(
-            "{:<width$}  {:>8}  {:>9.3}  {:>7.4}  {:>10.3}  {:>15.3}  {:>8.1}",
+            "{:<width$}  {:>8}  {:>9}  {:>7}  {:>10}  {:>15}  {:>8}",
             s.column,
             s.samples,
-            s.rmse_deg,
-            s.pearson_c,
-            s.mean_offset_deg,
-            s.rmse_after_offset_deg,
-            s.lag_s * 1000.0
+            fixed(s.rmse_deg, 3),
+            fixed(s.pearson_c, 4),
+            fixed(s.mean_offset_deg, 3),
+            fixed(s.rmse_after_offset_deg, 3),
+            fixed(s.lag_s * 1000.0, 1)
         );
+    }
+}
+
+/// `v` with `decimals` digits; a value that rounds to zero prints without a
+/// sign, since "-0.0" reads as a finding.
+fn fixed(v: f64, decimals: usize) -> String {
+    let text = format!("{v:.decimals$}");
+    match text.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => text,
     }
 }
 

@@ -44,15 +44,30 @@ pub fn run(args: Args) -> Result<()> {
         bar.set_message(stage.to_string());
     })
     .with_context(|| format!("fusing {}", args.session.display()))?;
+    // Everything that can fail on the data is done before anything is
+    // written, so a failed run leaves no partial result set.
+    let report = match &session.reference {
+        Some(reference) => {
+            let reference = AngleSeries::from(reference.clone());
+            let report = evaluate(&output, &reference, &args.session)?;
+            Some((reference, report))
+        }
+        None => None,
+    };
     bar.set_message("writing results");
     write_outputs(&args.out, &output)?;
-    if let Some(reference) = &session.reference {
-        let reference = AngleSeries::from(reference.clone());
-        let report = evaluate(&output, &reference, &args.session)?;
+    if let Some((reference, report)) = report {
         write_report(&args.out, &report)?;
+        // Figure 2 shows the scored motion, where the comparison means something.
+        let (from, to) = output.motion_s;
+        let (fused, kinect, reference) = (
+            output.angles.between(from, to),
+            output.kinect_angles.between(from, to),
+            reference.between(from, to),
+        );
         let sources = [
-            ("fused", &output.angles),
-            ("Kinect", &output.kinect_angles),
+            ("fused", &fused),
+            ("Kinect", &kinect),
             ("reference", &reference),
         ];
         let plot = PlotOptions {

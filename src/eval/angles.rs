@@ -64,6 +64,28 @@ impl AngleSeries {
     }
 
     /// Checks the invariants the interpolation relies on.
+    /// The rows with times in [from, to] seconds.
+    pub fn between(&self, from: f64, to: f64) -> AngleSeries {
+        let keep: Vec<usize> = (0..self.time_s.len())
+            .filter(|&i| (from..=to).contains(&self.time_s[i]))
+            .collect();
+        AngleSeries {
+            time_s: keep.iter().map(|&i| self.time_s[i]).collect(),
+            columns: self
+                .columns
+                .iter()
+                .map(|(name, values)| {
+                    (
+                        name.clone(),
+                        keep.iter()
+                            .filter_map(|&i| values.get(i).copied())
+                            .collect(),
+                    )
+                })
+                .collect(),
+        }
+    }
+
     pub fn check(&self) -> Result<(), SeriesError> {
         check_times(&self.time_s)?;
         for (name, values) in &self.columns {
@@ -339,8 +361,9 @@ fn median_step(times: &[f64]) -> Option<f64> {
 
 /// The lag in [−max, +max] that maximises C: a grid at `step`, then a
 /// parabola through the best grid point and its neighbours, kept only if C
-/// there is at least as good. A best lag on the edge of the range is kept
-/// as is (the true one may lie beyond it).
+/// there is better (on a tie the grid lag stays: exact for equal series).
+/// A best lag on the edge of the range is kept as is (the true one may lie
+/// beyond it).
 fn best_lag(
     estimate: (&[f64], &[f64]),
     reference: (&[f64], &[f64]),
@@ -371,7 +394,7 @@ fn best_lag(
         return lag;
     };
     let refined = lag + offset * step;
-    if correlation(refined) >= c {
+    if correlation(refined) > c {
         refined
     } else {
         lag
@@ -392,6 +415,17 @@ fn parabola_vertex(a: f64, b: f64, c: f64) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn between_keeps_the_rows_inside() {
+        let series = AngleSeries {
+            time_s: vec![0.0, 1.0, 2.0, 3.0],
+            columns: vec![("a".into(), vec![10.0, 11.0, 12.0, 13.0])],
+        };
+        let cut = series.between(0.5, 2.0);
+        assert_eq!(cut.time_s, vec![1.0, 2.0]);
+        assert_eq!(cut.column("a"), Some(&[11.0, 12.0][..]));
+    }
     use approx::assert_relative_eq;
     use std::f64::consts::TAU;
 

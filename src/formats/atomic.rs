@@ -30,11 +30,16 @@ where
         _ => Path::new("."),
     };
     fs::create_dir_all(dir).map_err(fail)?;
-    let temp = tempfile::Builder::new()
-        .prefix(".skelfuse-")
-        .suffix(".part")
-        .tempfile_in(dir)
-        .map_err(fail)?;
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".skelfuse-").suffix(".part");
+    // tempfile makes private (0600) files; the result is an ordinary output
+    // that others may read, so it is created 0644 (before the umask).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(fs::Permissions::from_mode(0o644));
+    }
+    let temp = builder.tempfile_in(dir).map_err(fail)?;
     let mut out = BufWriter::new(temp);
     fill(&mut out).map_err(fail)?;
     let temp = out.into_inner().map_err(|e| fail(e.into_error()))?;
@@ -68,6 +73,17 @@ mod tests {
         write_atomically(&path, |w| w.write_all(b"old")).unwrap();
         let _ = write_atomically(&path, |_| Err(io::Error::other("no")));
         assert_eq!(fs::read(&path).unwrap(), b"old");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn results_are_readable_by_others() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.csv");
+        write_atomically(&path, |w| w.write_all(b"x")).unwrap();
+        let mode = fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o044, 0o044, "mode {mode:o}");
     }
 
     #[test]

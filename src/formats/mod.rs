@@ -4,7 +4,10 @@
 //! Shimmer, C3D, BVH, OpenSim).
 
 pub mod angles_csv;
+pub mod asf_amc;
 pub mod atomic;
+pub mod bvh;
+pub mod mocap_error;
 pub mod plot;
 pub mod quaternion_csv;
 pub mod report;

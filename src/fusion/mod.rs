@@ -11,6 +11,7 @@
 //! rounding that thousands of small steps accumulate, and with no drift of
 //! the bone length.
 
+pub mod camera;
 pub mod track;
 
 use nalgebra::{UnitQuaternion, Vector3};

@@ -10,13 +10,17 @@ use nalgebra::UnitQuaternion;
 use crate::angles::{
     elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
 };
-use crate::calibration::plank::{earth_to_camera, mean_rotation};
+use crate::calibration::plank::{
+    all_still, detect_plank, earth_to_camera, mean_rotation, PlankDetection,
+};
 use crate::calibration::reference::{
     most_stable_window, reference_pose, ReferenceError, ReferencePose,
 };
 use crate::eval::angles::AngleSeries;
-use crate::fusion::track::{PositionTrack, RotationTrack};
+use crate::fusion::camera::CameraJoints;
+use crate::fusion::track::RotationTrack;
 use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion};
+use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
 use crate::session::Session;
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
@@ -41,6 +45,9 @@ pub struct FuseOptions {
     pub stand_window_s: f64,
     /// Start of the scored motion after the last jump landing, seconds.
     pub motion_after_landing_s: f64,
+    /// An automatically chosen stand ends at least this long before the
+    /// first jump landing, seconds (the crouch and take-off come first).
+    pub stand_before_landing_s: f64,
 }
 
 impl Default for FuseOptions {
@@ -49,8 +56,9 @@ impl Default for FuseOptions {
             beta: 0.033,
             sensor_max_gap_s: 0.1,
             torso_max_gap_s: 1.0,
-            stand_window_s: 1.0,
+            stand_window_s: 2.0,
             motion_after_landing_s: 1.0,
+            stand_before_landing_s: 2.0,
         }
     }
 }
@@ -68,7 +76,7 @@ pub enum FuseError {
         start_s: f64,
         end_s: f64,
     },
-    #[error("the manifest gives no plank interval; detecting it is not implemented yet")]
+    #[error("the manifest gives no plank interval, and no stretch was found in which all sensors lie still with one orientation")]
     NoPlankInterval,
     #[error("sensor {sensor}: no orientation at the reference time {time_s:.3} s (session clock)")]
     NoReferenceOrientation { sensor: String, time_s: f64 },
@@ -115,12 +123,36 @@ pub fn fuse(
     progress("orienting the sensors");
     let earth_tracks = orient_sensors(session, &sync, options);
     progress("aligning to the plank and the camera");
-    let (tracks, plank_notes) = align_to_camera(session, earth_tracks)?;
+    let Aligned {
+        tracks,
+        plank,
+        notes: plank_notes,
+    } = align_to_camera(session, earth_tracks)?;
     notes.push(("Plank frame".into(), plank_notes));
     progress("taking the reference skeleton");
     let kinect = kinect_on_session_clock(session, &sync);
-    let reference = choose_reference(session, &kinect, options)?;
+    let first_landing = sync
+        .landings_session_s
+        .first()
+        .copied()
+        .unwrap_or(f64::INFINITY);
+    let before_jumps = (plank.1, first_landing - options.stand_before_landing_s);
+    let reference = choose_reference(session, &kinect, &tracks, before_jumps, options)?;
     notes.push(("Reference skeleton".into(), describe_reference(&reference)));
+    let without_sensor: Vec<&str> = Segment::ALL
+        .iter()
+        .filter(|s| !tracks.iter().any(|t| t.segment == **s))
+        .map(|s| s.as_str())
+        .collect();
+    if !without_sensor.is_empty() {
+        notes.push((
+            "Segments without a sensor".into(),
+            vec![format!(
+                "{} follow the Kinect alone",
+                without_sensor.join(", ")
+            )],
+        ));
+    }
     progress("fusing the skeleton");
     let times = output_times(session, &tracks);
     let (skeleton, angles) = fuse_over_time(&times, &tracks, &reference, &kinect, options)?;
@@ -218,7 +250,7 @@ fn orient_sensors(session: &Session, sync: &SyncResult, options: &FuseOptions) -
         beta: options.beta,
         ..madgwick::Settings::default()
     };
-    let recordings: Vec<&[crate::imu::ImuSample]> =
+    let recordings: Vec<&[ImuSample]> =
         session.imus.iter().map(|r| &r.series.samples[..]).collect();
     let orientations = orient_session(settings, &recordings);
     session
@@ -242,20 +274,38 @@ fn orient_sensors(session: &Session, sync: &SyncResult, options: &FuseOptions) -
         .collect()
 }
 
+/// The sensors in the camera frame, and the plank interval that tied them.
+struct Aligned {
+    tracks: Vec<SensorTrack>,
+    plank: (f64, f64),
+    notes: Vec<String>,
+}
+
 /// Paper 2.3: each filter's earth frame tied to the camera through the
 /// plank, where every sensor had the plank's orientation.
-fn align_to_camera(
-    session: &Session,
-    tracks: Vec<SensorTrack>,
-) -> Result<(Vec<SensorTrack>, Vec<String>), FuseError> {
+fn align_to_camera(session: &Session, tracks: Vec<SensorTrack>) -> Result<Aligned, FuseError> {
     let calibration = &session.manifest.calibration;
-    let plank = calibration.plank.ok_or(FuseError::NoPlankInterval)?;
+    let (plank, how) = match calibration.plank {
+        Some(p) => ((p.start_s, p.end_s), "manifest"),
+        None => {
+            let sensors: Vec<(&[f64], &[ImuSample])> = tracks
+                .iter()
+                .zip(&session.imus)
+                .map(|(t, r)| (&t.track.time_s[..], &r.series.samples[..]))
+                .collect();
+            (
+                detect_plank(&sensors, &PlankDetection::default())
+                    .ok_or(FuseError::NoPlankInterval)?,
+                "detected",
+            )
+        }
+    };
     // The filter's tilt settles during the first part of the plank; its
     // second half is the steadiest estimate of the plank orientation.
-    let (start_s, end_s) = (0.5 * (plank.start_s + plank.end_s), plank.end_s);
+    let (start_s, end_s) = (0.5 * (plank.0 + plank.1), plank.1);
     let mut notes = vec![format!(
-        "plank interval {:.3}..{:.3} s (manifest), averaged over its second half",
-        plank.start_s, plank.end_s
+        "plank interval {:.3}..{:.3} s ({how}), averaged over its second half",
+        plank.0, plank.1
     )];
     let aligned = tracks
         .into_iter()
@@ -284,7 +334,11 @@ fn align_to_camera(
         "{} sensors tied to the camera by plank_to_kinect",
         aligned.len()
     ));
-    Ok((aligned, notes))
+    Ok(Aligned {
+        tracks: aligned,
+        plank,
+        notes,
+    })
 }
 
 fn kinect_on_session_clock(session: &Session, sync: &SyncResult) -> Vec<KinectFrame> {
@@ -303,14 +357,29 @@ fn kinect_on_session_clock(session: &Session, sync: &SyncResult) -> Vec<KinectFr
         .collect()
 }
 
+/// The stand of the manifest, or else the stillest camera window in which
+/// every sensor is still too (so not while sensors are being strapped on),
+/// after the plank and before the jumps.
 fn choose_reference(
     session: &Session,
     kinect: &[KinectFrame],
+    tracks: &[SensorTrack],
+    between: (f64, f64),
     options: &FuseOptions,
 ) -> Result<ReferencePose, FuseError> {
     let interval = match session.manifest.calibration.stand {
         Some(stand) => (stand.start_s, stand.end_s),
-        None => most_stable_window(kinect, options.stand_window_s)?,
+        None => {
+            let sensors: Vec<(&[f64], &[ImuSample])> = tracks
+                .iter()
+                .zip(&session.imus)
+                .map(|(t, r)| (&t.track.time_s[..], &r.series.samples[..]))
+                .collect();
+            let detection = PlankDetection::default();
+            most_stable_window(kinect, options.stand_window_s, |w| {
+                w.0 >= between.0 && w.1 <= between.1 && all_still(&sensors, w, &detection)
+            })?
+        }
     };
     Ok(reference_pose(kinect, interval)?)
 }
@@ -373,8 +442,7 @@ fn fuse_over_time(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let reference_positions = Joint::ALL.map(|j| reference.position(j));
-    let torso =
-        PositionTrack::from_samples(kinect.iter().map(|f| (f.time_s, f.position(Joint::Torso))));
+    let camera = CameraJoints::new(kinect, options.torso_max_gap_s);
     let mut poses = Vec::with_capacity(times.len());
     let mut columns = AngleColumns::with_capacity(times.len());
     for &t in times {
@@ -382,6 +450,8 @@ fn fuse_over_time(
             .iter()
             .map(|s| s.track.at(t, options.sensor_max_gap_s))
             .collect();
+        // A segment follows its sensor; without one (absent, or in a gap)
+        // it follows the camera.
         let mut motions: Motions = [SegmentMotion::Unknown; 9];
         let mut segment_rotation = [None; 9];
         for ((sensor, now), reference) in tracks.iter().zip(&now).zip(&at_reference) {
@@ -391,10 +461,15 @@ fn fuse_over_time(
                 segment_rotation[segment_index(sensor.segment)] = Some(*now);
             }
         }
+        for (segment, motion) in Segment::ALL.iter().zip(&mut motions) {
+            if *motion == SegmentMotion::Unknown {
+                *motion = camera.motion(*segment, t, &reference_positions);
+            }
+        }
         let pose = fused_pose(
             &reference_positions,
             &motions,
-            torso.at(t, options.torso_max_gap_s),
+            camera.position(Joint::Torso, t),
         );
         columns.push(&pose, &segment_rotation);
         poses.push(pose);
@@ -432,6 +507,14 @@ const JOINT_ROTATIONS: [(&str, Segment, Segment, Side, bool); 4] = [
         Side::Left,
         false,
     ),
+];
+
+/// The three angles of a joint rotation, as column-name parts.
+type AnglePart = (&'static str, fn(&JointAngles3) -> f64);
+const ANGLE_PARTS: [AnglePart; 3] = [
+    ("flexion", |a| a.flexion_deg),
+    ("abduction", |a| a.abduction_deg),
+    ("rotation", |a| a.rotation_deg),
 ];
 
 /// The angle columns being filled row by row.
@@ -479,12 +562,7 @@ impl AngleColumns {
             })
             .collect();
         for (k, (prefix, ..)) in JOINT_ROTATIONS.iter().enumerate() {
-            let parts: [(&str, fn(&JointAngles3) -> f64); 3] = [
-                ("flexion", |a| a.flexion_deg),
-                ("abduction", |a| a.abduction_deg),
-                ("rotation", |a| a.rotation_deg),
-            ];
-            for (part, get) in parts {
+            for (part, get) in ANGLE_PARTS {
                 columns.push((
                     format!("{prefix}_{part}_deg"),
                     self.rotations.iter().map(|row| get(&row[k])).collect(),

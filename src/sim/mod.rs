@@ -1,2 +1,5 @@
 //! Simulation: sessions with a known truth made from real motion capture
-//! (IMU physics, sensor errors, a Kinect model). Planned (issue 4).
+//! (IMU physics, sensor errors, a Kinect model). The clip type is here; the
+//! simulator itself is planned (issue 4).
+
+pub mod clip;

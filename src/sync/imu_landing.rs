@@ -149,7 +149,7 @@ pub fn landing_candidates(
     Ok(runs
         .into_iter()
         .filter_map(|run| norms.landing_after(run, settings))
-        .filter(|l| search.map_or(true, |(a, b)| l.time_s >= a && l.time_s <= b))
+        .filter(|l| search.is_none_or(|(a, b)| l.time_s >= a && l.time_s <= b))
         .collect())
 }
 
@@ -169,7 +169,7 @@ impl Norms {
         );
         for s in samples {
             let norm = s.acc.norm();
-            let increasing = t.last().map_or(true, |&last| s.time_s > last);
+            let increasing = t.last().is_none_or(|&last| s.time_s > last);
             if s.time_s.is_finite() && norm.is_finite() && increasing {
                 t.push(s.time_s);
                 n.push(norm);
@@ -460,5 +460,27 @@ mod tests {
         let n = [9.8, 0.1, 0.2, 3.0, 0.1, 0.1, 9.0, 0.1, 9.8];
         assert_eq!(free_fall_runs(&n, 2.9, 3.9), vec![(1, 5), (7, 7)]);
         assert_eq!(free_fall_runs(&[], 2.9, 3.9), vec![]);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn never_panics_on_arbitrary_samples(
+            raw in proptest::collection::vec(
+                (proptest::num::f64::ANY, proptest::num::f64::ANY, -200.0..200.0f64),
+                0..300,
+            ),
+            jumps in 0usize..4,
+        ) {
+            let samples: Vec<ImuSample> = raw
+                .iter()
+                .enumerate()
+                .map(|(i, &(t, a, z))| {
+                    let time = if i % 7 == 3 { t } else { i as f64 * STEP };
+                    ImuSample::new(time, Vector3::new(a * 1e-300, 0.0, z), Vector3::zeros())
+                })
+                .collect();
+            let _ = detect_landings(&samples, jumps, None);
+            let _ = detect_landings(&samples, jumps, Some((0.1, 0.5)));
+        }
     }
 }

@@ -150,7 +150,7 @@ pub fn kinect_jump_candidates(
         .apex_candidates(settings)
         .into_iter()
         .filter_map(|(i, stand)| track.fit_flight(track.t[i], stand, settings))
-        .filter(|j| search.map_or(true, |(a, b)| j.apex_s >= a && j.apex_s <= b))
+        .filter(|j| search.is_none_or(|(a, b)| j.apex_s >= a && j.apex_s <= b))
         .collect();
     jumps.sort_by(|a, b| a.apex_s.total_cmp(&b.apex_s));
     Ok(dedupe(jumps, settings.apex_half_window_s))
@@ -186,7 +186,7 @@ impl Track {
             let Some(p) = joint.position.filter(|_| joint.confidence > 0.0) else {
                 continue;
             };
-            let increasing = t.last().map_or(true, |&last| f.time_s > last);
+            let increasing = t.last().is_none_or(|&last| f.time_s > last);
             if f.time_s.is_finite() && p.y.is_finite() && increasing {
                 t.push(f.time_s);
                 y.push(p.y);
@@ -234,25 +234,12 @@ impl Track {
         for _ in 0..FIT_ROUNDS {
             let idx = self.within(apex, (2.0 * band / g).sqrt());
             let f = robust_known_g_fit(&self.t, &self.y, &idx, apex, g, s.outlier_floor_m)?;
-            eprintln!(
-                "round apex {apex:.4} band {band:.3} n {} inl {} v {:.3} h {:.3} rms {:.4}",
-                idx.len(),
-                f.inliers.len(),
-                f.velocity,
-                f.height,
-                f.rms
-            );
             apex += f.velocity / g;
             let height = f.height + f.velocity * f.velocity / (2.0 * g);
             band = (s.fit_fraction * (height - stand)).clamp(FIRST_BAND_M, 1.0);
             fit = Some((f, height));
         }
         let (f, height) = fit?;
-        eprintln!(
-            "accept? inl {} curv {:?}",
-            f.inliers.len(),
-            free_curvature(&self.t, &self.y, &f.inliers, apex)
-        );
         self.accept(apex, height, stand, &f, s)
     }
 
@@ -442,7 +429,7 @@ fn running_median(v: &[f64], half: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sync::synth::{JumpPlan, KinectModel};
+    use crate::sync::synth::{frame, JumpPlan, KinectModel};
 
     const FRAME: f64 = 1.0 / 30.0;
 
@@ -517,5 +504,27 @@ mod tests {
             Err(SyncError::NoData { .. })
         ));
         assert!(detect_kinect_landings(&frames, 0, None).is_err());
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn never_panics_on_arbitrary_tracks(
+            raw in proptest::collection::vec((proptest::num::f64::ANY, -1.0..1.0f64, 0u8..3), 0..200),
+            jumps in 0usize..4,
+        ) {
+            let frames: Vec<KinectFrame> = raw
+                .iter()
+                .enumerate()
+                .map(|(i, &(t, y, c))| {
+                    let time = if i % 5 == 2 { t } else { i as f64 * FRAME };
+                    let mut f = frame(time, y, c == 0);
+                    let joint = &mut f.joints[Joint::Torso.index()];
+                    joint.confidence = f64::from(c) * 0.5;
+                    joint.position = (c > 0).then(|| nalgebra::Vector3::new(0.0, y, 2.5));
+                    f
+                })
+                .collect();
+            let _ = detect_kinect_landings(&frames, jumps, None);
+        }
     }
 }

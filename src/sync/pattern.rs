@@ -27,12 +27,11 @@ pub fn select_regular(events: &[Event], k: usize) -> Option<Vec<usize>> {
         return None;
     }
     let pool = candidate_pool(events, k);
-    let chosen = if subset_count(pool.len(), k) <= MAX_SUBSETS {
+    if subset_count(pool.len(), k) <= MAX_SUBSETS {
         best_subset(events, &pool, k)
     } else {
         best_consecutive_run(events, &pool, k)
-    };
-    chosen
+    }
 }
 
 /// The best-scored candidates, in time order.
@@ -62,7 +61,7 @@ fn best_subset(events: &[Event], pool: &[usize], k: usize) -> Option<Vec<usize>>
     let mut current = Vec::with_capacity(k);
     visit_subsets(pool, k, 0, &mut current, &mut |subset| {
         let cost = run_cost(events, subset);
-        if best.as_ref().map_or(true, |(c, _)| cost < *c) {
+        if best.as_ref().is_none_or(|(c, _)| cost < *c) {
             best = Some((cost, subset.to_vec()));
         }
     });

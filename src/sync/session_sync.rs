@@ -30,6 +30,10 @@ use super::kinect_jump::{kinect_jump_candidates, KinectJump, KinectJumpSettings}
 use super::pattern::{match_reference, Event, PatternMatch};
 use super::{check_search, SyncError, SyncWarning};
 
+/// Fewer flight frames than this are worth a warning: a full flight has
+/// 10-12 at 30 Hz.
+const FEW_FLIGHT_FRAMES: usize = 8;
+
 /// One IMU's samples, on its own clock.
 #[derive(Debug, Clone, Copy)]
 pub struct SensorData<'a> {
@@ -313,7 +317,7 @@ fn sync_kinect(
     device
         .warnings
         .extend(per_jump.iter().enumerate().filter_map(|(jump, k)| {
-            k.filter(|k| k.frames_used < 8)
+            k.filter(|k| k.frames_used < FEW_FLIGHT_FRAMES)
                 .map(|k| SyncWarning::FewFlightFrames {
                     jump,
                     frames: k.frames_used,

@@ -332,7 +332,8 @@ fn hermite(t: f64, a: f64, ya: f64, va: f64, b: f64, yb: f64, vb: f64) -> f64 {
         + (s3 - s2) * h * vb
 }
 
-fn frame(time_s: f64, torso_y: f64, lost: bool) -> KinectFrame {
+/// A frame with the torso at height `torso_y` (every joint tracked, or none).
+pub fn frame(time_s: f64, torso_y: f64, lost: bool) -> KinectFrame {
     let joints = std::array::from_fn(|i| {
         let y = if i == Joint::Torso.index() {
             torso_y

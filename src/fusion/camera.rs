@@ -1,0 +1,156 @@
+//! What the camera alone says about a segment, for segments whose sensor is
+//! absent or has a gap (the spec: "the missing segments then follow the
+//! Kinect alone"): a limb's bone direction from its two joints, the torso's
+//! rotation since the reference from the joints it carries.
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+use super::track::PositionTrack;
+use super::{SegmentMotion, TORSO_JOINTS};
+use crate::skeleton::{Joint, KinectFrame, Segment};
+
+/// Every joint's camera track, session clock, tracked frames only.
+#[derive(Debug, Clone)]
+pub struct CameraJoints {
+    tracks: Vec<PositionTrack>,
+    max_gap_s: f64,
+}
+
+impl CameraJoints {
+    /// From frames on the session clock; drop-outs longer than `max_gap_s`
+    /// are not bridged.
+    pub fn new(frames: &[KinectFrame], max_gap_s: f64) -> Self {
+        let tracks = Joint::ALL
+            .iter()
+            .map(|&joint| {
+                PositionTrack::from_samples(frames.iter().map(|f| (f.time_s, f.position(joint))))
+            })
+            .collect();
+        Self { tracks, max_gap_s }
+    }
+
+    pub fn position(&self, joint: Joint, t: f64) -> Option<Vector3<f64>> {
+        self.tracks[joint.index()].at(t, self.max_gap_s)
+    }
+
+    /// The camera's motion for `segment` at `t`, relative to the reference
+    /// positions.
+    pub fn motion(
+        &self,
+        segment: Segment,
+        t: f64,
+        reference: &[Vector3<f64>; Joint::COUNT],
+    ) -> SegmentMotion {
+        let found = match segment {
+            Segment::Torso => self
+                .torso_rotation(t, reference)
+                .map(SegmentMotion::Rotated),
+            _ => {
+                let bone = segment.bone();
+                self.position(bone.distal, t)
+                    .zip(self.position(bone.proximal, t))
+                    .map(|(d, p)| SegmentMotion::Along(d - p))
+            }
+        };
+        found.unwrap_or(SegmentMotion::Unknown)
+    }
+
+    /// The rotation that best carries the torso joints' reference offsets
+    /// (from the torso joint) onto their offsets at `t`: the least-squares
+    /// rotation of Kabsch (1976) / Horn, from the SVD of the cross-covariance.
+    fn torso_rotation(
+        &self,
+        t: f64,
+        reference: &[Vector3<f64>; Joint::COUNT],
+    ) -> Option<UnitQuaternion<f64>> {
+        let torso_now = self.position(Joint::Torso, t)?;
+        let torso_ref = reference[Joint::Torso.index()];
+        let mut covariance = Matrix3::zeros();
+        let mut pairs = 0;
+        for joint in TORSO_JOINTS.iter().filter(|j| **j != Joint::Torso) {
+            if let Some(now) = self.position(*joint, t) {
+                covariance +=
+                    (now - torso_now) * (reference[joint.index()] - torso_ref).transpose();
+                pairs += 1;
+            }
+        }
+        // Three non-collinear offsets fix a rotation; fewer leave it free.
+        if pairs < 3 {
+            return None;
+        }
+        kabsch(&covariance)
+    }
+}
+
+/// The rotation R maximising tr(Rᵀ H) for H = Σ now·refᵀ, a proper rotation
+/// (determinant +1) even when the points are noisy or nearly planar.
+fn kabsch(covariance: &Matrix3<f64>) -> Option<UnitQuaternion<f64>> {
+    let svd = covariance.svd(true, true);
+    let (u, v_t) = (svd.u?, svd.v_t?);
+    let d = (u * v_t).determinant().signum();
+    let correction = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, d));
+    let r = u * correction * v_t;
+    Some(UnitQuaternion::from_rotation_matrix(
+        &Rotation3::from_matrix_unchecked(r),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::skeleton::KinectJoint;
+    use approx::assert_relative_eq;
+
+    fn frames(positions: &[Vector3<f64>; Joint::COUNT], times: &[f64]) -> Vec<KinectFrame> {
+        times
+            .iter()
+            .map(|&t| KinectFrame {
+                time_s: t,
+                joints: positions.map(|p| KinectJoint {
+                    position: Some(p),
+                    confidence: 1.0,
+                }),
+            })
+            .collect()
+    }
+
+    fn skeleton() -> [Vector3<f64>; Joint::COUNT] {
+        std::array::from_fn(|k| {
+            Vector3::new(
+                (k as f64 * 0.37).sin() * 0.3,
+                1.0 - 0.1 * k as f64,
+                2.5 + 0.05 * (k % 3) as f64,
+            )
+        })
+    }
+
+    #[test]
+    fn torso_rotation_is_recovered_from_the_carried_joints() {
+        let reference = skeleton();
+        let turn = UnitQuaternion::from_euler_angles(0.1, 0.6, -0.2);
+        let torso = reference[Joint::Torso.index()];
+        let moved: [Vector3<f64>; Joint::COUNT] = std::array::from_fn(|k| {
+            torso + Vector3::new(0.1, 0.0, 0.0) + turn * (reference[k] - torso)
+        });
+        let camera = CameraJoints::new(&frames(&moved, &[0.0, 1.0]), 0.5);
+        match camera.motion(Segment::Torso, 0.5, &reference) {
+            SegmentMotion::Rotated(q) => assert!(q.angle_to(&turn) < 1e-9),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn limb_direction_comes_from_its_two_joints_and_gaps_are_unknown() {
+        let reference = skeleton();
+        let camera = CameraJoints::new(&frames(&reference, &[0.0, 0.1, 2.0]), 0.5);
+        let bone = reference[Joint::LeftFoot.index()] - reference[Joint::LeftKnee.index()];
+        match camera.motion(Segment::LeftShank, 0.05, &reference) {
+            SegmentMotion::Along(d) => assert_relative_eq!(d, bone, epsilon = 1e-12),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(
+            camera.motion(Segment::LeftShank, 1.0, &reference),
+            SegmentMotion::Unknown
+        );
+    }
+}

@@ -1,0 +1,191 @@
+//! `skelfuse fuse` on the shared simulated sessions (real CMU motion, with a
+//! realistic sensor and Kinect model): the fused skeleton must beat the
+//! Kinect alone on every joint, and stay within the paper's range. Also the
+//! normal field conditions: a missing sensor, bad input. Needs ../shared;
+//! skips with a message without it.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use skelfuse::formats::angles_csv::read_angles_csv;
+use skelfuse::session::{shared_data_dir, REFERENCE_COLUMNS};
+
+const SESSIONS: [&str; 2] = ["kick_cmu11_01", "walk_cmu131_01"];
+
+fn skelfuse(args: &[&Path]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(args)
+        .output()
+        .expect("run skelfuse")
+}
+
+fn fuse(session: &Path, out: &Path) -> Output {
+    skelfuse(&[Path::new("fuse"), session, Path::new("--out"), out])
+}
+
+fn shared_session(name: &str) -> Option<PathBuf> {
+    let Some(shared) = shared_data_dir() else {
+        eprintln!("skipped: ../shared/data/sessions not found (set SKELFUSE_SHARED)");
+        return None;
+    };
+    Some(shared.join("data/sessions").join(name))
+}
+
+/// A writable copy of a shared session, for tests that alter it.
+fn copy_session(from: &Path, to: &Path) {
+    fs::create_dir_all(to.join("imu")).unwrap();
+    for entry in ["session.toml", "kinect.csv", "reference.csv"] {
+        fs::copy(from.join(entry), to.join(entry)).unwrap();
+    }
+    for entry in fs::read_dir(from.join("imu")).unwrap() {
+        let entry = entry.unwrap();
+        fs::copy(entry.path(), to.join("imu").join(entry.file_name())).unwrap();
+    }
+}
+
+/// (RMSE, C) per joint for one method, from report.json.
+fn scores(report: &serde_json::Value, method: &str) -> Vec<(String, f64, f64)> {
+    let methods = report["methods"].as_array().expect("methods");
+    let m = methods
+        .iter()
+        .find(|m| m["name"] == method)
+        .expect("method");
+    m["scores"]
+        .as_array()
+        .expect("scores")
+        .iter()
+        .map(|s| {
+            (
+                s["column"].as_str().unwrap().to_string(),
+                s["rmse_deg"].as_f64().unwrap(),
+                s["pearson_c"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn fused_beats_the_kinect_on_every_joint_of_every_session() {
+    for name in SESSIONS {
+        let Some(session) = shared_session(name) else {
+            return;
+        };
+        let out = tempfile::tempdir().unwrap();
+        let run = fuse(&session, out.path());
+        assert!(
+            run.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        for file in [
+            "angles.csv",
+            "kinect_angles.csv",
+            "skeleton.csv",
+            "report.md",
+            "report.json",
+            "angles.png",
+        ] {
+            assert!(out.path().join(file).exists(), "{name}: no {file}");
+        }
+        // angles.csv has the reference's columns, at the IMU rate.
+        let angles = read_angles_csv(&out.path().join("angles.csv")).unwrap();
+        let steps: Vec<f64> = angles.time_s.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!(steps.iter().all(|dt| (dt - 1.0 / 256.0).abs() < 1e-9));
+        for column in REFERENCE_COLUMNS {
+            assert!(
+                angles.column(column).is_some(),
+                "{name}: angles.csv lacks {column}"
+            );
+        }
+        let report: serde_json::Value =
+            serde_json::from_str(&fs::read_to_string(out.path().join("report.json")).unwrap())
+                .unwrap();
+        let fused = scores(&report, "fused");
+        let kinect = scores(&report, "Kinect");
+        assert_eq!(fused.len(), 4);
+        for ((joint, rmse, c), (_, kinect_rmse, kinect_c)) in fused.iter().zip(&kinect) {
+            eprintln!("{name} {joint}: fused {rmse:.2}° C {c:.3}, Kinect {kinect_rmse:.2}° C {kinect_c:.3}");
+            assert!(
+                rmse < kinect_rmse && c > kinect_c,
+                "{name} {joint}: fused does not beat the Kinect"
+            );
+            // The paper's fused range is 3.8-14.2° and C 0.50-0.99.
+            assert!(
+                *rmse < 14.2 && *c > 0.5,
+                "{name} {joint}: outside the paper's range"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_missing_sensor_falls_back_to_the_kinect() {
+    let Some(session) = shared_session("kick_cmu11_01") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("session");
+    copy_session(&session, &copy);
+    let manifest = fs::read_to_string(copy.join("session.toml")).unwrap();
+    let without_rf = manifest.replace(
+        "[imu.sensors.RF]\nfile = \"imu/RF.csv\"\nsegment = \"right_forearm\"\n",
+        "",
+    );
+    assert_ne!(manifest, without_rf, "the manifest layout changed");
+    fs::write(copy.join("session.toml"), without_rf).unwrap();
+    fs::remove_file(copy.join("imu/RF.csv")).unwrap();
+    let out = dir.path().join("out");
+    let run = fuse(&copy, &out);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report = fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("right_forearm follow the Kinect alone"),
+        "{report}"
+    );
+    let angles = read_angles_csv(&out.join("angles.csv")).unwrap();
+    let elbow = angles.column("right_elbow_flexion_deg").unwrap();
+    let known = elbow.iter().filter(|v| v.is_finite()).count();
+    assert!(
+        known > elbow.len() / 2,
+        "right elbow mostly unknown: {known} of {}",
+        elbow.len()
+    );
+}
+
+#[test]
+fn jumps_that_are_not_there_are_a_clear_error_and_write_nothing() {
+    let Some(session) = shared_session("walk_cmu131_01") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("session");
+    copy_session(&session, &copy);
+    let manifest = fs::read_to_string(copy.join("session.toml")).unwrap();
+    fs::write(
+        copy.join("session.toml"),
+        manifest.replace("jumps = 5", "jumps = 8"),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let run = fuse(&copy, &out);
+    assert!(!run.status.success());
+    let message = String::from_utf8_lossy(&run.stderr);
+    assert!(message.contains("expected 8"), "{message}");
+    assert!(!out.exists() || fs::read_dir(&out).unwrap().count() == 0);
+}
+
+#[test]
+fn a_folder_that_is_not_a_session_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = fuse(dir.path(), &out);
+    assert!(!run.status.success());
+    let message = String::from_utf8_lossy(&run.stderr);
+    assert!(message.contains("no session.toml"), "{message}");
+    assert!(!out.exists());
+}
