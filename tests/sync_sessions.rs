@@ -195,7 +195,7 @@ fn check_imus(result: &SyncResult, truth: &Truth) {
         let true_drift = TrueClock::of(&truth.json, &sensor.name).rate / truth.session_clock.rate;
         eprintln!(
             "   {:>3}: offset error mean {:+.3} ms, max {:.3} ms ({:.2} samples), rms residual {:.3} ms, \
-             rate {} (true relative drift {:+.1} ppm)",
+             rate {} (the true map's rate is 1 {:+.1} ppm)",
             sensor.name,
             m * 1e3,
             worst * 1e3,

@@ -2,5 +2,6 @@
 //! sensor filter to one common frame and to the camera, and the reference
 //! skeleton from a still stand. (Sensor-to-segment mounting: issue 5.)
 
+pub mod bones;
 pub mod plank;
 pub mod reference;
