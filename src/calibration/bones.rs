@@ -6,11 +6,18 @@
 //! wander with the pose while b does not, so thousands of observations
 //! average to b where one still stand cannot.
 //!
-//! The fit is a robust mean on the sphere: the normalised mean of the unit
-//! observations, then again over those within a gate around it
-//! (wrong-direction knees, outliers and occluded frames fall outside).
+//! The camera's joint centres also carry errors that stay put in the camera
+//! frame while the limb turns (the tracker places a joint a few cm off, the
+//! same way, pose after pose). Such an error adds one constant vector c to
+//! every observed bone: d(t) = R(t)·v + c, linear in the bone v (sensor
+//! frame) and c (camera frame), so both come from one least-squares fit over
+//! the session, and c no longer tilts the bone. The fit is repeated over the
+//! observations whose residual is within a gate (wrong-direction knees,
+//! outliers and occluded frames fall outside).
 
-use nalgebra::{UnitQuaternion, Vector3};
+use std::ops::AddAssign;
+
+use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
 /// Settings of the fit, with units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -22,6 +29,13 @@ pub struct BoneFitSettings {
     pub passes: usize,
     /// Fewest observations for a fit.
     pub min_observations: usize,
+    /// Weight of the prior that the camera offset is zero, in observations'
+    /// worth. A limb that turns little, or about one axis only (walking),
+    /// leaves part of the offset indistinguishable from the bone; the prior
+    /// settles that part at zero instead of letting the noise decide. Chosen
+    /// on the shared sessions (1 lets the stance leg of a kick drift by
+    /// several degrees, 1000 undoes the offset's benefit on the arms).
+    pub offset_prior_observations: f64,
 }
 
 impl Default for BoneFitSettings {
@@ -30,6 +44,7 @@ impl Default for BoneFitSettings {
             gate_deg: 15.0,
             passes: 4,
             min_observations: 30,
+            offset_prior_observations: 30.0,
         }
     }
 }
@@ -37,6 +52,8 @@ impl Default for BoneFitSettings {
 /// A fitted bone.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoneFit {
+    /// The camera's constant error on this bone (camera frame), metres.
+    pub camera_offset_m: Vector3<f64>,
     /// Unit direction in the sensor frame.
     pub direction: Vector3<f64>,
     /// Median of the observed lengths, metres.
@@ -49,40 +66,74 @@ pub struct BoneFit {
 }
 
 /// Fits one bone from pairs (sensor → camera rotation, camera bone vector).
-pub fn fit_bone(observations: &[(UnitQuaternion<f64>, Vector3<f64>)], settings: &BoneFitSettings) -> Option<BoneFit> {
-    let in_sensor: Vec<Vector3<f64>> = observations
+pub fn fit_bone(
+    observations: &[(UnitQuaternion<f64>, Vector3<f64>)],
+    settings: &BoneFitSettings,
+) -> Option<BoneFit> {
+    let usable: Vec<(Matrix3<f64>, Vector3<f64>)> = observations
         .iter()
         .filter(|(_, d)| d.norm() > 0.0 && d.iter().all(|c| c.is_finite()))
-        .map(|(r, d)| r.inverse() * d.normalize())
+        .map(|(r, d)| (r.to_rotation_matrix().into_inner(), *d))
         .collect();
-    if in_sensor.len() < settings.min_observations {
+    if usable.len() < settings.min_observations {
         return None;
     }
-    let mut direction = mean_direction(in_sensor.iter())?;
-    let gate = settings.gate_deg.to_radians();
-    let mut used: Vec<&Vector3<f64>> = in_sensor.iter().collect();
+    let mut used: Vec<&(Matrix3<f64>, Vector3<f64>)> = usable.iter().collect();
+    let (mut v, mut c) = solve(&used, settings.offset_prior_observations)?;
+    // The gate is an angle at the bone's length: a residual of |v|·tan(gate).
     for _ in 0..settings.passes {
-        used = in_sensor.iter().filter(|v| v.angle(&direction) <= gate).collect();
+        let gate = v.norm() * settings.gate_deg.to_radians().tan();
+        used = usable
+            .iter()
+            .filter(|(r, d)| (r * v + c - d).norm() <= gate)
+            .collect();
         if used.len() < settings.min_observations {
             return None;
         }
-        direction = mean_direction(used.iter().copied())?;
+        (v, c) = solve(&used, settings.offset_prior_observations)?;
     }
-    let spread = (used.iter().map(|v| v.angle(&direction).powi(2)).sum::<f64>() / used.len() as f64).sqrt();
-    let mut lengths: Vec<f64> = observations.iter().map(|(_, d)| d.norm()).filter(|l| l.is_finite() && *l > 0.0).collect();
-    lengths.sort_by(f64::total_cmp);
+    let spread = (used
+        .iter()
+        .map(|(r, d)| (d - c).angle(&(r * v)).powi(2))
+        .sum::<f64>()
+        / used.len() as f64)
+        .sqrt();
     Some(BoneFit {
-        direction,
-        length_m: lengths[lengths.len() / 2],
+        camera_offset_m: c,
+        direction: v.normalize(),
+        length_m: v.norm(),
         used: used.len(),
         offered: observations.len(),
         spread_deg: spread.to_degrees(),
     })
 }
 
-fn mean_direction<'a>(vectors: impl Iterator<Item = &'a Vector3<f64>>) -> Option<Vector3<f64>> {
-    let sum: Vector3<f64> = vectors.sum();
-    (sum.norm() > 0.0).then(|| sum.normalize())
+/// Least squares of R_i·v + c = d_i over (v, c) with the prior w·|c|²: the
+/// 6×6 normal equations [[n·I, ΣR_iᵀ], [ΣR_i, (n + w)·I]]·[v; c] =
+/// [ΣR_iᵀ d_i; Σd_i].
+fn solve(
+    observations: &[&(Matrix3<f64>, Vector3<f64>)],
+    offset_prior: f64,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let n = observations.len() as f64;
+    let mut normal = Matrix6::zeros();
+    let mut rhs = Vector6::zeros();
+    for (r, d) in observations {
+        normal
+            .fixed_view_mut::<3, 3>(0, 3)
+            .add_assign(r.transpose());
+        normal.fixed_view_mut::<3, 3>(3, 0).add_assign(r);
+        rhs.fixed_rows_mut::<3>(0).add_assign(r.transpose() * d);
+        rhs.fixed_rows_mut::<3>(3).add_assign(d);
+    }
+    normal.fixed_view_mut::<3, 3>(0, 0).fill_diagonal(n);
+    normal
+        .fixed_view_mut::<3, 3>(3, 3)
+        .fill_diagonal(n + offset_prior);
+    let x = normal.lu().solve(&rhs)?;
+    let (v, c): (Vector3<f64>, Vector3<f64>) =
+        (x.fixed_rows::<3>(0).into(), x.fixed_rows::<3>(3).into());
+    (v.norm() > 0.0 && x.iter().all(|e| e.is_finite())).then_some((v, c))
 }
 
 #[cfg(test)]
@@ -95,17 +146,50 @@ mod tests {
         let mut observations = Vec::new();
         for k in 0..600 {
             let t = k as f64 * 0.05;
-            let r = UnitQuaternion::from_euler_angles(0.8 * t.sin(), 0.5 * (0.7 * t).cos(), 0.3 * t);
+            let r =
+                UnitQuaternion::from_euler_angles(0.8 * t.sin(), 0.5 * (0.7 * t).cos(), 0.3 * t);
             // The camera sees the bone with a few degrees of wandering error,
             // and every tenth frame is a gross outlier.
-            let wobble = UnitQuaternion::from_euler_angles(0.04 * (3.1 * t).sin(), 0.03 * (2.3 * t).cos(), 0.0);
-            let seen = if k % 10 == 0 { Vector3::new(0.0, 1.0, 0.0) } else { wobble * (r * truth) };
+            let wobble = UnitQuaternion::from_euler_angles(
+                0.04 * (3.1 * t).sin(),
+                0.03 * (2.3 * t).cos(),
+                0.0,
+            );
+            let seen = if k % 10 == 0 {
+                Vector3::new(0.0, 1.0, 0.0)
+            } else {
+                wobble * (r * truth)
+            };
             observations.push((r, seen * 0.42));
         }
         let fit = fit_bone(&observations, &BoneFitSettings::default()).unwrap();
         assert!(fit.direction.angle(&truth).to_degrees() < 0.5, "{fit:?}");
-        assert!((fit.length_m - 0.42).abs() < 1e-9);
+        assert!((fit.length_m - 0.42).abs() < 2e-3, "{fit:?}");
         assert!(fit.used < 560 && fit.used > 500, "{fit:?}");
+    }
+
+    #[test]
+    fn a_constant_camera_error_is_separated_from_the_bone() {
+        // The camera sees every bone 3 cm off in one direction: without the
+        // offset term that would tilt a 25 cm bone by several degrees.
+        let truth = Vector3::new(1.0, 0.05, 0.1).normalize() * 0.25;
+        let offset = Vector3::new(0.02, -0.015, 0.015);
+        let observations: Vec<_> = (0..3000)
+            .map(|k| {
+                let t = k as f64 * 0.05;
+                let r = UnitQuaternion::from_euler_angles(
+                    2.5 * t.sin(),
+                    1.2 * (0.7 * t).cos(),
+                    3.0 * (0.3 * t).sin(),
+                );
+                (r, r * truth + offset)
+            })
+            .collect();
+        let fit = fit_bone(&observations, &BoneFitSettings::default()).unwrap();
+        // The zero-offset prior (30 observations' worth against 3000 that
+        // turn every way) pulls the offset in by about one per cent.
+        assert!(fit.direction.angle(&truth).to_degrees() < 0.1, "{fit:?}");
+        assert!((fit.camera_offset_m - offset).norm() < 1e-3, "{fit:?}");
     }
 
     #[test]

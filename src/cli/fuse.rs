@@ -29,16 +29,47 @@ pub struct Args {
     /// Madgwick gain beta, rad/s.
     #[arg(long, default_value_t = FuseOptions::default().beta)]
     beta: f64,
+    /// `paper`: the method as published (stand bones, raw gyros); `full`:
+    /// with skelfuse's calibrations.
+    #[arg(long, value_enum, default_value_t = Method::Full)]
+    method: Method,
+    /// Keep the stand's bones instead of fitting them over the session.
+    #[arg(long)]
+    no_bone_fit: bool,
+    /// Keep the gyro bias instead of removing the plank's.
+    #[arg(long)]
+    no_gyro_bias: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Method {
+    Paper,
+    Full,
+}
+
+impl Args {
+    fn options(&self) -> Result<FuseOptions> {
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            anyhow::bail!("--beta must be a finite number ≥ 0, got {}", self.beta);
+        }
+        let base = match self.method {
+            Method::Paper => FuseOptions::paper(),
+            Method::Full => FuseOptions::default(),
+        };
+        Ok(FuseOptions {
+            beta: self.beta,
+            fit_bones: base.fit_bones && !self.no_bone_fit,
+            plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
+            ..base
+        })
+    }
 }
 
 pub fn run(args: Args) -> Result<()> {
     let bar = progress_bar();
     bar.set_message(format!("reading {}", args.session.display()));
     let session = read_session(&args.session)?;
-    let options = FuseOptions {
-        beta: args.beta,
-        ..FuseOptions::default()
-    };
+    let options = args.options()?;
     let output = fuse(&session, &options, &mut |stage| {
         bar.inc(1);
         bar.set_message(stage.to_string());

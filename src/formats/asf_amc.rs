@@ -1,17 +1,22 @@
 //! Acclaim ASF (skeleton) + AMC (motion) reader: the original format of the
 //! CMU Graphics Lab Motion Capture Database, turned into a [`MotionClip`].
 //!
-//! Format sources: the Acclaim ASF/AMC description (J. Lander; mirrored at
-//! research.cs.wisc.edu/graphics/Courses/cs-838-1999/Jeff/ASF-AMC.html), the
-//! CMU mocapPlayer (mocap.cs.cmu.edu/tools.php: `skeleton.cpp`,
+//! Format sources: M. Schafer, "Acclaim Skeleton File Definition V1.10"
+//! (1994); CMU's "Acclaim Format – ASF line Details"
+//! (graphics.cs.cmu.edu/nsp/course/cs229/info/ACCLAIMdef.html: the root
+//! `order` is both the AMC column order and the sequence of rotations about
+//! fixed axes); J. Lander's ASF/AMC notes
+//! (research.cs.wisc.edu/graphics/Courses/cs-838-1999/Jeff/ASF-AMC.html);
+//! the CMU mocapPlayer (mocap.cs.cmu.edu/tools.php: `skeleton.cpp`,
 //! `computeRotationParentChild`, `rotateBoneDirToLocalCoordSystem`) and
-//! Y. Zhou's AMCParser (github.com/CalciferZh/AMCParser, `Joint.set_motion`),
-//! which agree on the forward kinematics used here (column vectors):
+//! Y. Zhou's AMCParser (github.com/CalciferZh/AMCParser, `Joint.set_motion`).
+//! They agree on the forward kinematics used here (column vectors):
 //!
 //! * a bone's `axis ax ay az XYZ` gives C = Rz(az)·Ry(ay)·Rx(ax): the bone's
 //!   local frame in the world at rest (letters = order of application);
 //! * its AMC values, in `dof` order, give M = … ·R₂·R₁ (first listed applied
-//!   first; `rx ry rz` → M = Rz·Ry·Rx, as mocapPlayer always does);
+//!   first, about the fixed axes of C; `rx ry rz` → M = Rz·Ry·Rx, which is
+//!   what mocapPlayer hard-wires and all CMU files list);
 //! * the bone's rest-aligned global rotation is
 //!   `G = G_parent · C · M · C⁻¹` (AMCParser's `parent.matrix·C·M·Cinv`;
 //!   the row-vector `L = Cinv·M·C·B` of the Acclaim text), and its end is
@@ -292,11 +297,15 @@ fn axis_order(token: &str) -> Option<[usize; 3]> {
 }
 
 /// The significant lines of a text: 1-based number and tokens, skipping
-/// blanks and `#` comments.
+/// blanks and `#` comments. Commas separate like spaces (Acclaim allows them).
 fn significant_lines(text: &str) -> impl Iterator<Item = (usize, Vec<&str>)> {
     text.lines().enumerate().filter_map(|(i, l)| {
         let l = l.trim();
-        (!l.is_empty() && !l.starts_with('#')).then(|| (i + 1, l.split_whitespace().collect()))
+        let toks: Vec<&str> = l
+            .split(|c: char| c.is_whitespace() || c == ',')
+            .filter(|t| !t.is_empty())
+            .collect();
+        (!toks.is_empty() && !l.starts_with('#')).then_some((i + 1, toks))
     })
 }
 

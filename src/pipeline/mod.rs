@@ -5,11 +5,12 @@
 //! joint angles (3.2, eq. 7). [`fuse`] reads as that list; each step lives in
 //! the module that owns it, and each reports what it noticed in [`Notes`].
 
-use nalgebra::UnitQuaternion;
+use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::angles::{
     elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
 };
+use crate::calibration::bones::{fit_bone, BoneFitSettings};
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, mean_rotation, PlankDetection,
 };
@@ -45,6 +46,11 @@ pub struct FuseOptions {
     pub stand_window_s: f64,
     /// Start of the scored motion after the last jump landing, seconds.
     pub motion_after_landing_s: f64,
+    /// Fit each limb bone's direction in its sensor frame over the whole
+    /// session instead of taking it from the stand alone (issue 5).
+    pub fit_bones: bool,
+    /// Remove each gyroscope's bias, measured on the plank (issue 5).
+    pub plank_gyro_bias: bool,
     /// An automatically chosen stand ends at least this long before the
     /// first jump landing, seconds (the crouch and take-off come first).
     pub stand_before_landing_s: f64,
@@ -59,6 +65,19 @@ impl Default for FuseOptions {
             stand_window_s: 2.0,
             motion_after_landing_s: 1.0,
             stand_before_landing_s: 2.0,
+            fit_bones: true,
+            plank_gyro_bias: true,
+        }
+    }
+}
+
+impl FuseOptions {
+    /// The paper's method as written: the stand's bones, the raw gyros.
+    pub fn paper() -> Self {
+        Self {
+            fit_bones: false,
+            plank_gyro_bias: false,
+            ..Self::default()
         }
     }
 }
@@ -120,14 +139,32 @@ pub fn fuse(
     progress("synchronising clocks by the jumps");
     let sync = synchronise_session(session)?;
     notes.push(("Synchronisation".into(), describe_sync(&sync)));
+    let times = session_times(session, &sync);
+    let plank = plank_interval(session, &times)?;
+    let gyro_bias = match options.plank_gyro_bias {
+        true => plank_gyro_bias(session, &times, plank.0),
+        false => vec![Vector3::zeros(); session.imus.len()],
+    };
     progress("orienting the sensors");
-    let earth_tracks = orient_sensors(session, &sync, options);
+    let earth_tracks = orient_sensors(session, times, &gyro_bias, options);
     progress("aligning to the plank and the camera");
     let Aligned {
         tracks,
         plank,
-        notes: plank_notes,
-    } = align_to_camera(session, earth_tracks)?;
+        notes: mut plank_notes,
+    } = align_to_camera(session, earth_tracks, plank)?;
+    if options.plank_gyro_bias {
+        plank_notes.extend(tracks.iter().zip(&gyro_bias).map(|(t, b)| {
+            format!(
+                "{}: gyro bias {:.3} °/s removed ({:.3}, {:.3}, {:.3})",
+                t.name,
+                b.norm().to_degrees(),
+                b.x.to_degrees(),
+                b.y.to_degrees(),
+                b.z.to_degrees()
+            )
+        }));
+    }
     notes.push(("Plank frame".into(), plank_notes));
     progress("taking the reference skeleton");
     let kinect = kinect_on_session_clock(session, &sync);
@@ -153,9 +190,24 @@ pub fn fuse(
             )],
         ));
     }
+    let at_reference = orientations_at(&tracks, reference.time_s(), options)?;
+    let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
+    if options.fit_bones {
+        progress("fitting the bones over the session");
+        let (fitted, lines) = fit_bones(&tracks, &kinect, &at_reference, &reference_positions);
+        reference_positions = fitted;
+        notes.push(("Bone calibration".into(), lines));
+    }
     progress("fusing the skeleton");
     let times = output_times(session, &tracks);
-    let (skeleton, angles) = fuse_over_time(&times, &tracks, &reference, &kinect, options)?;
+    let (skeleton, angles) = fuse_over_time(
+        &times,
+        &tracks,
+        &at_reference,
+        &reference_positions,
+        &kinect,
+        options,
+    )?;
     let kinect_angles = kinect_flexion(&kinect);
     let last_landing = sync
         .landings_session_s
@@ -243,33 +295,105 @@ fn sensor_clock(sync: &SyncResult, name: &str) -> ClockMap {
         .unwrap_or(ClockMap::IDENTITY)
 }
 
+/// Each sensor's sample times on the session clock.
+fn session_times(session: &Session, sync: &SyncResult) -> Vec<Vec<f64>> {
+    session
+        .imus
+        .iter()
+        .map(|r| {
+            let clock = sensor_clock(sync, &r.name);
+            r.series
+                .samples
+                .iter()
+                .map(|s| clock.to_session(s.time_s))
+                .collect()
+        })
+        .collect()
+}
+
+/// Paper 2.3: the interval in which all sensors lay on the plank, from the
+/// manifest or found in the data.
+fn plank_interval(
+    session: &Session,
+    times: &[Vec<f64>],
+) -> Result<((f64, f64), &'static str), FuseError> {
+    if let Some(p) = session.manifest.calibration.plank {
+        return Ok(((p.start_s, p.end_s), "manifest"));
+    }
+    let sensors: Vec<(&[f64], &[ImuSample])> = times
+        .iter()
+        .zip(&session.imus)
+        .map(|(t, r)| (&t[..], &r.series.samples[..]))
+        .collect();
+    let found =
+        detect_plank(&sensors, &PlankDetection::default()).ok_or(FuseError::NoPlankInterval)?;
+    Ok((found, "detected"))
+}
+
+/// Each sensor's gyroscope bias, rad/s: its mean rate while it lay still on
+/// the plank (MEMS gyros read a constant offset of up to ~1 °/s at rest,
+/// which a 6-axis filter integrates into heading drift).
+fn plank_gyro_bias(session: &Session, times: &[Vec<f64>], plank: (f64, f64)) -> Vec<Vector3<f64>> {
+    times
+        .iter()
+        .zip(&session.imus)
+        .map(|(t, r)| {
+            let still: Vec<Vector3<f64>> = t
+                .iter()
+                .zip(&r.series.samples)
+                .filter(|(t, s)| {
+                    (plank.0..=plank.1).contains(*t) && s.gyr.iter().all(|c| c.is_finite())
+                })
+                .map(|(_, s)| s.gyr)
+                .collect();
+            if still.is_empty() {
+                Vector3::zeros()
+            } else {
+                still.iter().sum::<Vector3<f64>>() / still.len() as f64
+            }
+        })
+        .collect()
+}
+
 /// Every sensor through Madgwick on its own clock (the filter needs only
-/// time differences), then its times mapped onto the session clock.
-fn orient_sensors(session: &Session, sync: &SyncResult, options: &FuseOptions) -> Vec<SensorTrack> {
+/// time differences), its gyro bias removed first; the orientations then
+/// carry the session-clock times.
+fn orient_sensors(
+    session: &Session,
+    times: Vec<Vec<f64>>,
+    gyro_bias: &[Vector3<f64>],
+    options: &FuseOptions,
+) -> Vec<SensorTrack> {
     let settings = madgwick::Settings {
         beta: options.beta,
         ..madgwick::Settings::default()
     };
-    let recordings: Vec<&[ImuSample]> =
-        session.imus.iter().map(|r| &r.series.samples[..]).collect();
+    let corrected: Vec<Vec<ImuSample>> = session
+        .imus
+        .iter()
+        .zip(gyro_bias)
+        .map(|(r, bias)| {
+            r.series
+                .samples
+                .iter()
+                .map(|s| ImuSample {
+                    gyr: s.gyr - bias,
+                    ..*s
+                })
+                .collect()
+        })
+        .collect();
+    let recordings: Vec<&[ImuSample]> = corrected.iter().map(|r| &r[..]).collect();
     let orientations = orient_session(settings, &recordings);
     session
         .imus
         .iter()
         .zip(orientations)
-        .map(|(recording, rotation)| {
-            let clock = sensor_clock(sync, &recording.name);
-            let time_s = recording
-                .series
-                .samples
-                .iter()
-                .map(|s| clock.to_session(s.time_s))
-                .collect();
-            SensorTrack {
-                name: recording.name.clone(),
-                segment: recording.segment,
-                track: RotationTrack { time_s, rotation },
-            }
+        .zip(times)
+        .map(|((recording, rotation), time_s)| SensorTrack {
+            name: recording.name.clone(),
+            segment: recording.segment,
+            track: RotationTrack { time_s, rotation },
         })
         .collect()
 }
@@ -283,23 +407,12 @@ struct Aligned {
 
 /// Paper 2.3: each filter's earth frame tied to the camera through the
 /// plank, where every sensor had the plank's orientation.
-fn align_to_camera(session: &Session, tracks: Vec<SensorTrack>) -> Result<Aligned, FuseError> {
+fn align_to_camera(
+    session: &Session,
+    tracks: Vec<SensorTrack>,
+    (plank, how): ((f64, f64), &str),
+) -> Result<Aligned, FuseError> {
     let calibration = &session.manifest.calibration;
-    let (plank, how) = match calibration.plank {
-        Some(p) => ((p.start_s, p.end_s), "manifest"),
-        None => {
-            let sensors: Vec<(&[f64], &[ImuSample])> = tracks
-                .iter()
-                .zip(&session.imus)
-                .map(|(t, r)| (&t.track.time_s[..], &r.series.samples[..]))
-                .collect();
-            (
-                detect_plank(&sensors, &PlankDetection::default())
-                    .ok_or(FuseError::NoPlankInterval)?,
-                "detected",
-            )
-        }
-    };
     // The filter's tilt settles during the first part of the plank; its
     // second half is the steadiest estimate of the plank orientation.
     let (start_s, end_s) = (0.5 * (plank.0 + plank.1), plank.1);
@@ -404,6 +517,97 @@ fn describe_reference(reference: &ReferencePose) -> Vec<String> {
     lines
 }
 
+/// Every sensor's orientation at `t` (the reference instant).
+fn orientations_at(
+    tracks: &[SensorTrack],
+    t: f64,
+    options: &FuseOptions,
+) -> Result<Vec<UnitQuaternion<f64>>, FuseError> {
+    tracks
+        .iter()
+        .map(|s| {
+            s.track.at(t, options.sensor_max_gap_s).ok_or_else(|| {
+                FuseError::NoReferenceOrientation {
+                    sensor: s.name.clone(),
+                    time_s: t,
+                }
+            })
+        })
+        .collect()
+}
+
+/// The limb bones of the reference skeleton re-made from their directions
+/// in the sensor frames, fitted over every confident camera frame of the
+/// session ([`fit_bone`]), hung from the stand's torso joints in
+/// hierarchical order. Limbs without a fit keep the stand's bone.
+fn fit_bones(
+    tracks: &[SensorTrack],
+    kinect: &[KinectFrame],
+    at_reference: &[UnitQuaternion<f64>],
+    stand: &[Vector3<f64>; Joint::COUNT],
+) -> ([Vector3<f64>; Joint::COUNT], Vec<String>) {
+    let mut positions = *stand;
+    let mut lines = Vec::new();
+    for segment in LIMBS_IN_ORDER {
+        let bone = segment.bone();
+        let Some((index, sensor)) = tracks
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.segment == segment)
+        else {
+            continue;
+        };
+        let observations: Vec<(UnitQuaternion<f64>, Vector3<f64>)> = kinect
+            .iter()
+            .filter(|f| {
+                f.joint(bone.proximal).confidence >= 1.0 && f.joint(bone.distal).confidence >= 1.0
+            })
+            .filter_map(|f| {
+                let d = f.position(bone.distal)? - f.position(bone.proximal)?;
+                Some((sensor.track.at(f.time_s, MAX_GAP_FOR_FIT_S)?, d))
+            })
+            .collect();
+        let stand_bone = stand[bone.distal.index()] - stand[bone.proximal.index()];
+        let vector = match fit_bone(&observations, &BoneFitSettings::default()) {
+            Some(fit) => {
+                lines.push(format!(
+                    "{segment}: {} of {} frames, spread {:.1}°, length {:.3} m, {:.1}° from the stand's bone",
+                    fit.used,
+                    fit.offered,
+                    fit.spread_deg,
+                    fit.length_m,
+                    (at_reference[index] * fit.direction).angle(&stand_bone).to_degrees()
+                ));
+                at_reference[index] * fit.direction * fit.length_m
+            }
+            None => {
+                lines.push(format!(
+                    "{segment}: too few confident frames, the stand's bone kept"
+                ));
+                stand_bone
+            }
+        };
+        positions[bone.distal.index()] = positions[bone.proximal.index()] + vector;
+    }
+    (positions, lines)
+}
+
+/// An observation is used only where the sensor's orientation is sampled
+/// densely around the camera frame.
+const MAX_GAP_FOR_FIT_S: f64 = 0.05;
+
+/// Limb segments, parents before children.
+const LIMBS_IN_ORDER: [Segment; 8] = [
+    Segment::RightUpperArm,
+    Segment::LeftUpperArm,
+    Segment::RightThigh,
+    Segment::LeftThigh,
+    Segment::RightForearm,
+    Segment::LeftForearm,
+    Segment::RightShank,
+    Segment::LeftShank,
+];
+
 /// The output instants: the nominal IMU rate over the span of the clock
 /// sensor's recording.
 fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
@@ -425,23 +629,11 @@ fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
 fn fuse_over_time(
     times: &[f64],
     tracks: &[SensorTrack],
-    reference: &ReferencePose,
+    at_reference: &[UnitQuaternion<f64>],
+    reference_positions: &[Vector3<f64>; Joint::COUNT],
     kinect: &[KinectFrame],
     options: &FuseOptions,
 ) -> Result<(Vec<Pose>, AngleSeries), FuseError> {
-    let t_ref = reference.time_s();
-    let at_reference = tracks
-        .iter()
-        .map(|s| {
-            s.track.at(t_ref, options.sensor_max_gap_s).ok_or_else(|| {
-                FuseError::NoReferenceOrientation {
-                    sensor: s.name.clone(),
-                    time_s: t_ref,
-                }
-            })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let reference_positions = Joint::ALL.map(|j| reference.position(j));
     let camera = CameraJoints::new(kinect, options.torso_max_gap_s);
     let mut poses = Vec::with_capacity(times.len());
     let mut columns = AngleColumns::with_capacity(times.len());
@@ -454,7 +646,7 @@ fn fuse_over_time(
         // it follows the camera.
         let mut motions: Motions = [SegmentMotion::Unknown; 9];
         let mut segment_rotation = [None; 9];
-        for ((sensor, now), reference) in tracks.iter().zip(&now).zip(&at_reference) {
+        for ((sensor, now), reference) in tracks.iter().zip(&now).zip(at_reference) {
             if let Some(now) = now {
                 motions[segment_index(sensor.segment)] =
                     SegmentMotion::Rotated(now * reference.inverse());
@@ -463,7 +655,7 @@ fn fuse_over_time(
         }
         for (segment, motion) in Segment::ALL.iter().zip(&mut motions) {
             if *motion == SegmentMotion::Unknown {
-                *motion = camera.motion(*segment, t, &reference_positions);
+                *motion = camera.motion(*segment, t, reference_positions);
             }
         }
         let pose = fused_pose(
