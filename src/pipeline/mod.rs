@@ -659,7 +659,7 @@ fn fuse_over_time(
             }
         }
         let pose = fused_pose(
-            &reference_positions,
+            reference_positions,
             &motions,
             camera.position(Joint::Torso, t),
         );
