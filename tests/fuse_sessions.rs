@@ -24,6 +24,21 @@ fn fuse(session: &Path, out: &Path) -> Output {
     skelfuse(&[Path::new("fuse"), session, Path::new("--out"), out])
 }
 
+fn fuse_paper(session: &Path, out: &Path) -> Output {
+    skelfuse(&[
+        Path::new("fuse"),
+        session,
+        Path::new("--out"),
+        out,
+        Path::new("--method"),
+        Path::new("paper"),
+    ])
+}
+
+fn report(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
 fn shared_session(name: &str) -> Option<PathBuf> {
     let Some(shared) = shared_data_dir() else {
         eprintln!("skipped: ../shared/data/sessions not found (set SKELFUSE_SHARED)");
@@ -116,6 +131,38 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
                 "{name} {joint}: outside the paper's range"
             );
         }
+    }
+}
+
+#[test]
+fn the_paper_method_is_kept_and_the_calibrations_improve_on_it() {
+    for name in SESSIONS {
+        let Some(session) = shared_session(name) else {
+            return;
+        };
+        let (paper_dir, full_dir) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        assert!(fuse_paper(&session, paper_dir.path()).status.success());
+        assert!(fuse(&session, full_dir.path()).status.success());
+        let paper = scores(&report(paper_dir.path()), "fused");
+        let full = scores(&report(full_dir.path()), "fused");
+        let mean = |s: &[(String, f64, f64)]| {
+            s.iter().map(|(_, rmse, _)| rmse).sum::<f64>() / s.len() as f64
+        };
+        eprintln!(
+            "{name}: mean flexion RMSE paper {:.2}°, full {:.2}°",
+            mean(&paper),
+            mean(&full)
+        );
+        // The paper's own range, and a clear gain from the calibrations.
+        assert!(
+            paper.iter().all(|(_, rmse, c)| *rmse < 14.2 && *c > 0.5),
+            "{paper:?}"
+        );
+        assert!(
+            mean(&full) < 0.6 * mean(&paper),
+            "{name}: full {full:?} vs paper {paper:?}"
+        );
+        assert!(full.iter().all(|(_, _, c)| *c > 0.99), "{name}: {full:?}");
     }
 }
 

@@ -17,7 +17,7 @@ use skelfuse::pipeline::{fuse, FuseOptions, FuseOutput};
 use skelfuse::session::{read_session, REFERENCE_COLUMNS};
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
-/// skeleton.csv and, with a reference.csv, report.md, report.json and
+/// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json and
 /// angles.png.
 #[derive(ClapArgs)]
 pub struct Args {
@@ -130,6 +130,7 @@ fn progress_bar() -> ProgressBar {
 fn write_outputs(out: &Path, output: &FuseOutput) -> Result<()> {
     write_angles_csv(&out.join("angles.csv"), &output.angles)?;
     write_angles_csv(&out.join("kinect_angles.csv"), &output.kinect_angles)?;
+    write_angles_csv(&out.join("orientations.csv"), &output.orientations)?;
     write_skeleton_csv(
         &out.join("skeleton.csv"),
         &output.angles.time_s,

@@ -115,6 +115,9 @@ pub struct FuseOutput {
     pub kinect_angles: AngleSeries,
     /// Fused joint positions at the times of `angles`.
     pub skeleton: Vec<Pose>,
+    /// Every sensor's orientation, sensor → camera, at the times of
+    /// `angles`: columns `<NAME>_qw, _qx, _qy, _qz`, NaN in gaps.
+    pub orientations: AngleSeries,
     pub sync: SyncResult,
     pub reference: ReferencePose,
     /// The motion after the jumps, session clock: what the report scores.
@@ -209,6 +212,7 @@ pub fn fuse(
         options,
     )?;
     let kinect_angles = kinect_flexion(&kinect);
+    let orientations = sample_orientations(&times, &tracks, options);
     let last_landing = sync
         .landings_session_s
         .last()
@@ -222,11 +226,37 @@ pub fn fuse(
         angles,
         kinect_angles,
         skeleton,
+        orientations,
         sync,
         reference,
         motion_s,
         notes,
     })
+}
+
+fn sample_orientations(
+    times: &[f64],
+    tracks: &[SensorTrack],
+    options: &FuseOptions,
+) -> AngleSeries {
+    let mut columns = Vec::with_capacity(4 * tracks.len());
+    for sensor in tracks {
+        let q: Vec<Option<UnitQuaternion<f64>>> = times
+            .iter()
+            .map(|&t| sensor.track.at(t, options.sensor_max_gap_s))
+            .collect();
+        for (k, part) in ["qw", "qx", "qy", "qz"].iter().enumerate() {
+            let values = q
+                .iter()
+                .map(|q| q.map_or(f64::NAN, |q| q.coords[(k + 3) % 4]))
+                .collect();
+            columns.push((format!("{}_{part}", sensor.name), values));
+        }
+    }
+    AngleSeries {
+        time_s: times.to_vec(),
+        columns,
+    }
 }
 
 fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
