@@ -5,3 +5,4 @@
 pub mod bones;
 pub mod plank;
 pub mod reference;
+pub mod stand_prior;

@@ -39,6 +39,10 @@ pub struct Args {
     /// Keep the gyro bias instead of removing the plank's.
     #[arg(long)]
     no_gyro_bias: bool,
+    /// Take the stand's knee and elbow angles as the skeleton shows them,
+    /// even when the manifest declares a neutral stand.
+    #[arg(long)]
+    no_stand_prior: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -60,6 +64,7 @@ impl Args {
             beta: self.beta,
             fit_bones: base.fit_bones && !self.no_bone_fit,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
+            stand_prior: base.stand_prior && !self.no_stand_prior,
             ..base
         })
     }

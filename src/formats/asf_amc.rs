@@ -918,6 +918,16 @@ mod tests {
     }
 
     #[test]
+    fn commas_separate_like_spaces() {
+        let s = parse_asf(
+            &ASF.replace("direction 0 -1 0", "direction 0, -1, 0"),
+            "t.asf",
+        )
+        .unwrap();
+        assert_eq!(s.joints[1].direction, Vector3::new(0.0, -1.0, 0.0));
+    }
+
+    #[test]
     fn units_come_from_the_asf() {
         let s = parse_asf(ASF, "t.asf").unwrap();
         assert_eq!(s.length_unit, Some(0.45));

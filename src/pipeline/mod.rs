@@ -17,13 +17,14 @@ use crate::calibration::plank::{
 use crate::calibration::reference::{
     most_stable_window, reference_pose, ReferenceError, ReferencePose,
 };
+use crate::calibration::stand_prior::{apply_stand_prior, StandPrior};
 use crate::eval::angles::AngleSeries;
 use crate::fusion::camera::CameraJoints;
 use crate::fusion::track::RotationTrack;
 use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion};
 use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
-use crate::session::Session;
+use crate::session::{Session, StandPose};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
 use crate::sync::{
     synchronise, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
@@ -51,6 +52,9 @@ pub struct FuseOptions {
     pub fit_bones: bool,
     /// Remove each gyroscope's bias, measured on the plank (issue 5).
     pub plank_gyro_bias: bool,
+    /// With `stand_pose = "neutral"`, pull the reference knees and elbows
+    /// toward how people stand (issue 5).
+    pub stand_prior: bool,
     /// An automatically chosen stand ends at least this long before the
     /// first jump landing, seconds (the crouch and take-off come first).
     pub stand_before_landing_s: f64,
@@ -67,6 +71,7 @@ impl Default for FuseOptions {
             stand_before_landing_s: 2.0,
             fit_bones: true,
             plank_gyro_bias: true,
+            stand_prior: true,
         }
     }
 }
@@ -77,6 +82,7 @@ impl FuseOptions {
         Self {
             fit_bones: false,
             plank_gyro_bias: false,
+            stand_prior: false,
             ..Self::default()
         }
     }
@@ -200,6 +206,10 @@ pub fn fuse(
         let (fitted, lines) = fit_bones(&tracks, &kinect, &at_reference, &reference_positions);
         reference_positions = fitted;
         notes.push(("Bone calibration".into(), lines));
+    }
+    if options.stand_prior && session.manifest.calibration.stand_pose == Some(StandPose::Neutral) {
+        let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default());
+        notes.push(("Neutral-stand prior".into(), lines));
     }
     progress("fusing the skeleton");
     let times = output_times(session, &tracks);

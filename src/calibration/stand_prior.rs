@@ -1,0 +1,121 @@
+//! The neutral stand as a prior on the reference skeleton (spec:
+//! `stand_pose = "neutral"`: upright, arms hanging, knees and elbows nearly
+//! straight). The camera's knee and elbow angles in a still stand are off by
+//! several degrees (joint centres placed centimetres wrong, knees bent the
+//! wrong way near full extension), while people stand with their knees
+//! nearly straight and their elbows at the carrying angle. Each stand angle
+//! is the precision-weighted mean of what the skeleton shows and what people
+//! do, and the distal bone is turned within its plane to that angle.
+
+use nalgebra::{Unit, UnitQuaternion, Vector3};
+
+use crate::angles::flexion_deg;
+use crate::skeleton::{Joint, Segment};
+
+/// What people do in a neutral stand, and how much to trust each source.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StandPrior {
+    /// Knee flexion in a relaxed upright stand, degrees, and its spread
+    /// between people (slight flexion or hyperextension of a few degrees).
+    pub knee_deg: (f64, f64),
+    /// Elbow angle between the bone axes with the arms hanging: the carrying
+    /// angle, about 10–15° in adults (Zampagni et al. 2008), and its spread.
+    pub elbow_deg: (f64, f64),
+    /// Spread of the skeleton's own stand angle, degrees.
+    pub measured_sd_deg: f64,
+}
+
+impl Default for StandPrior {
+    fn default() -> Self {
+        Self {
+            knee_deg: (2.0, 2.0),
+            elbow_deg: (11.0, 3.0),
+            measured_sd_deg: 4.0,
+        }
+    }
+}
+
+/// The joints the prior speaks of: (proximal segment, distal segment).
+const JOINTS: [(Segment, Segment, bool); 4] = [
+    (Segment::RightThigh, Segment::RightShank, true),
+    (Segment::LeftThigh, Segment::LeftShank, true),
+    (Segment::RightUpperArm, Segment::RightForearm, false),
+    (Segment::LeftUpperArm, Segment::LeftForearm, false),
+];
+
+/// The reference skeleton with each knee and elbow set to its posterior
+/// stand angle; returns a line per joint for the report.
+pub fn apply_stand_prior(
+    positions: &mut [Vector3<f64>; Joint::COUNT],
+    prior: &StandPrior,
+) -> Vec<String> {
+    let mut lines = Vec::new();
+    for (proximal, distal, knee) in JOINTS {
+        let (p, d) = (proximal.bone(), distal.bone());
+        let upper = positions[p.distal.index()] - positions[p.proximal.index()];
+        let lower = positions[d.distal.index()] - positions[d.proximal.index()];
+        let measured = flexion_deg(upper, lower);
+        let (mean, sd) = if knee {
+            prior.knee_deg
+        } else {
+            prior.elbow_deg
+        };
+        let (w_prior, w_measured) = (sd.powi(-2), prior.measured_sd_deg.powi(-2));
+        let target = (mean * w_prior + measured * w_measured) / (w_prior + w_measured);
+        // The plane of the two bones keeps the joint's bending direction;
+        // a straight limb has none, and is left alone.
+        let Some(axis) = Unit::try_new(upper.cross(&lower), 1e-12) else {
+            continue;
+        };
+        let turn = UnitQuaternion::from_axis_angle(&axis, (target - measured).to_radians());
+        let end = positions[d.proximal.index()] + turn * lower;
+        shift_subtree(positions, d.distal, end - positions[d.distal.index()]);
+        lines.push(format!("{}: stand angle {measured:.1}° in the skeleton, {target:.1}° with the neutral-stand prior", joint_name(distal)));
+    }
+    lines
+}
+
+/// Moves a joint (the distal ends of the limbs have no children).
+fn shift_subtree(positions: &mut [Vector3<f64>; Joint::COUNT], joint: Joint, by: Vector3<f64>) {
+    positions[joint.index()] += by;
+}
+
+fn joint_name(distal: Segment) -> &'static str {
+    match distal {
+        Segment::RightShank => "right knee",
+        Segment::LeftShank => "left knee",
+        Segment::RightForearm => "right elbow",
+        _ => "left elbow",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn leg(knee_deg: f64) -> [Vector3<f64>; Joint::COUNT] {
+        let mut p = [Vector3::new(0.0, 1.0, 2.5); Joint::COUNT];
+        p[Joint::RightHip.index()] = Vector3::new(0.1, 0.0, 2.5);
+        p[Joint::RightKnee.index()] = Vector3::new(0.1, -0.45, 2.5);
+        let a = knee_deg.to_radians();
+        p[Joint::RightFoot.index()] =
+            p[Joint::RightKnee.index()] + Vector3::new(0.0, -a.cos(), a.sin()) * 0.42;
+        p
+    }
+
+    #[test]
+    fn the_stand_angle_moves_to_the_weighted_mean_and_the_bone_keeps_its_length() {
+        let mut p = leg(10.0);
+        let prior = StandPrior::default();
+        apply_stand_prior(&mut p, &prior);
+        let knee = p[Joint::RightKnee.index()];
+        let shank = p[Joint::RightFoot.index()] - knee;
+        let thigh = knee - p[Joint::RightHip.index()];
+        // (2/2² + 10/4²) / (1/2² + 1/4²) = 3.6
+        assert_relative_eq!(flexion_deg(thigh, shank), 3.6, epsilon = 1e-9);
+        assert_relative_eq!(shank.norm(), 0.42, epsilon = 1e-12);
+        // Still bending backwards (+z), in the same plane.
+        assert!(shank.z > 0.0 && shank.x.abs() < 1e-12);
+    }
+}
