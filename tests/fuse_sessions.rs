@@ -61,7 +61,11 @@ fn copy_session(from: &Path, to: &Path) {
 
 /// (RMSE, C) per joint for one method, from report.json.
 fn scores(report: &serde_json::Value, method: &str) -> Vec<(String, f64, f64)> {
-    let methods = report["methods"].as_array().expect("methods");
+    scores_in(report, "methods", method)
+}
+
+fn scores_in(report: &serde_json::Value, table: &str, method: &str) -> Vec<(String, f64, f64)> {
+    let methods = report[table].as_array().expect("methods");
     let m = methods
         .iter()
         .find(|m| m["name"] == method)

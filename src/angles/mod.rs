@@ -31,6 +31,7 @@
 
 pub mod flexion;
 pub mod jcs;
+pub mod velocity;
 
 pub use crate::skeleton::Side;
 pub use flexion::{

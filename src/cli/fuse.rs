@@ -8,12 +8,13 @@ use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use skelfuse::angles::velocity::VelocitySettings;
 use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
 use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, PlotOptions};
 use skelfuse::formats::report::{write_report, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
-use skelfuse::pipeline::{fuse, FuseOptions, FuseOutput};
+use skelfuse::pipeline::{fuse, with_velocities, FuseOptions, FuseOutput};
 use skelfuse::session::{read_session, REFERENCE_COLUMNS};
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
@@ -84,7 +85,10 @@ pub fn run(args: Args) -> Result<()> {
     // written, so a failed run leaves no partial result set.
     let report = match &session.reference {
         Some(reference) => {
-            let reference = AngleSeries::from(reference.clone());
+            let reference = with_velocities(
+                AngleSeries::from(reference.clone()),
+                &VelocitySettings::default(),
+            );
             let report = evaluate(&output, &reference, &args.session)?;
             Some((reference, report))
         }
@@ -167,6 +171,18 @@ fn evaluate(output: &FuseOutput, reference: &AngleSeries, session: &Path) -> Res
             &REFERENCE_COLUMNS,
             &options,
         )?,
+    );
+    let velocities: Vec<String> = REFERENCE_COLUMNS
+        .iter()
+        .map(|c| c.replace("_deg", "_velocity_dps"))
+        .collect();
+    report.add_velocity_method(
+        "fused",
+        score(&output.angles, reference, &velocities, &options)?,
+    );
+    report.add_velocity_method(
+        "Kinect",
+        score(&output.kinect_angles, reference, &velocities, &options)?,
     );
     report.add_note(
         "Scored interval",

@@ -23,6 +23,8 @@ pub struct Report {
     pub title: String,
     /// One entry per method compared with the reference, in table order.
     pub methods: Vec<MethodScores>,
+    /// The same for the angles' time derivatives (deg/s), when scored.
+    pub velocities: Vec<MethodScores>,
     pub notes: Vec<Note>,
 }
 
@@ -62,16 +64,24 @@ impl Report {
         });
     }
 
-    /// The joint-angle columns of all methods, in first-seen order.
-    fn columns(&self) -> Vec<&str> {
-        let mut seen: Vec<&str> = Vec::new();
-        for s in self.methods.iter().flat_map(|m| &m.scores) {
-            if !seen.contains(&s.column.as_str()) {
-                seen.push(&s.column);
-            }
-        }
-        seen
+    /// Scores of the angular velocities of one method.
+    pub fn add_velocity_method(&mut self, name: impl Into<String>, scores: Vec<ColumnScore>) {
+        self.velocities.push(MethodScores {
+            name: name.into(),
+            scores,
+        });
     }
+}
+
+/// The columns of some methods' scores, in first-seen order.
+fn columns_of(methods: &[MethodScores]) -> Vec<&str> {
+    let mut seen: Vec<&str> = Vec::new();
+    for s in methods.iter().flat_map(|m| &m.scores) {
+        if !seen.contains(&s.column.as_str()) {
+            seen.push(&s.column);
+        }
+    }
+    seen
 }
 
 /// Writes `report.md` and `report.json` into `dir`; returns their paths.
@@ -99,8 +109,19 @@ pub fn write_report_json(path: &Path, report: &Report) -> Result<(), WriteError>
 pub fn render_markdown(report: &Report) -> String {
     let mut md = format!("# {}\n\n", one_line(&report.title));
     if !report.methods.is_empty() {
-        md.push_str(&table_1(report));
+        md.push_str(&table_1(
+            "Joint angles against the reference",
+            &report.methods,
+            "°",
+        ));
         md.push_str(&details_table(report));
+    }
+    if !report.velocities.is_empty() {
+        md.push_str(&table_1(
+            "Angular velocities against the reference's derivative",
+            &report.velocities,
+            "°/s",
+        ));
     }
     for note in &report.notes {
         md.push_str(&format!("## {}\n\n", one_line(&note.heading)));
@@ -113,26 +134,23 @@ pub fn render_markdown(report: &Report) -> String {
 }
 
 /// RMSE and C per joint and method, the paper's layout.
-fn table_1(report: &Report) -> String {
+fn table_1(heading: &str, methods: &[MethodScores], unit: &str) -> String {
     let mut header = vec!["Joint angle".to_string()];
-    for m in &report.methods {
+    for m in methods {
         let name = cell(&m.name);
-        header.push(format!("{name} RMSE (°)"));
+        header.push(format!("{name} RMSE ({unit})"));
         header.push(format!("{name} C"));
     }
-    let rows = report.columns().into_iter().map(|column| {
+    let rows = columns_of(methods).into_iter().map(|column| {
         let mut row = vec![joint_label(column)];
-        for m in &report.methods {
+        for m in methods {
             let s = find(m, column);
             row.push(number(s.map(|s| s.rmse_deg), 2));
             row.push(number(s.map(|s| s.pearson_c), 3));
         }
         row
     });
-    format!(
-        "## Joint angles against the reference\n\n{}\n",
-        markdown_table(&header, rows)
-    )
+    format!("## {heading}\n\n{}\n", markdown_table(&header, rows))
 }
 
 /// Offset, RMSE after offset, lag and samples per joint and method.
@@ -185,7 +203,10 @@ fn markdown_table(header: &[String], rows: impl Iterator<Item = Vec<String>>) ->
 /// `right_knee_flexion_deg` → `Right knee flexion`: the unit moves to the
 /// column header.
 pub fn joint_label(column: &str) -> String {
-    let stem = column.strip_suffix("_deg").unwrap_or(column);
+    let stem = column
+        .strip_suffix("_deg")
+        .or_else(|| column.strip_suffix("_dps"))
+        .unwrap_or(column);
     let words = stem.replace('_', " ");
     let mut chars = words.chars();
     let label = match chars.next() {

@@ -7,6 +7,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+use crate::angles::velocity::{derivative, VelocitySettings};
 use crate::angles::{
     elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
 };
@@ -221,7 +222,8 @@ pub fn fuse(
         &kinect,
         options,
     )?;
-    let kinect_angles = kinect_flexion(&kinect);
+    let angles = with_velocities(angles, &VelocitySettings::default());
+    let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
     let orientations = sample_orientations(&times, &tracks, options);
     let last_landing = sync
         .landings_session_s
@@ -242,6 +244,31 @@ pub fn fuse(
         motion_s,
         notes,
     })
+}
+
+/// The Kinect's ~30 Hz frames need a wider window than the IMU rate for a
+/// quadratic to see two frames on each side.
+pub const KINECT_VELOCITY: VelocitySettings = VelocitySettings {
+    half_window_s: 0.07,
+    min_each_side: 2,
+};
+
+/// Appends `<name>_velocity_dps` for every `<name>_deg` column: its time
+/// derivative by the zero-lag differentiator of [`crate::angles::velocity`].
+pub fn with_velocities(mut series: AngleSeries, settings: &VelocitySettings) -> AngleSeries {
+    let velocities: Vec<(String, Vec<f64>)> = series
+        .columns
+        .iter()
+        .filter_map(|(name, values)| {
+            let stem = name.strip_suffix("_deg")?;
+            Some((
+                format!("{stem}_velocity_dps"),
+                derivative(&series.time_s, values, settings),
+            ))
+        })
+        .collect();
+    series.columns.extend(velocities);
+    series
 }
 
 fn sample_orientations(

@@ -1,0 +1,742 @@
+//! The protocol in true time, drawn once per seed: the timeline (plank,
+//! mounting, stand, jumps, motion, final stand), the neutral stand, the
+//! jumps, where each sensor sits and how it gets there, and the clocks.
+//! [`Scenario::body_at`] and [`Scenario::sensor_pose`] are pure functions
+//! of true time, so every output stream can be generated independently,
+//! in parallel, in one pass, with constant memory.
+//!
+//! # Jumps
+//!
+//! Each jump is a crouch, a push-off, a ballistic flight of the rigid body
+//! and a landing, written as three smooth signals: the pelvis' vertical
+//! displacement `u`, the ankles' lift `a` (heel raise) and the leg
+//! compression `c = a - u >= 0`, which two-bone inverse kinematics turns
+//! into hip and knee flexion with the feet kept on their spots.
+//! - crouch: `c` 0 → depth (quintic), feet flat;
+//! - push-off: `c` depth → 0 (quintic) while the heels rise at the end, a
+//!   quintic that leaves the ground at the take-off velocity `v0 = g T/2`
+//!   with acceleration -g, so the support force declines to zero at
+//!   take-off, as the sync detector expects;
+//! - flight: `u = a = e + v0 t - g t²/2`, the body rigid: every sensor reads
+//!   zero specific force;
+//! - landing: at touch-down the ankle is stopped as fast as a heel drop of
+//!   `e` allows without going below the floor (`a = e exp(-v0 t / e)`, an
+//!   initial deceleration `v0²/e` of several g on the shanks) and the pelvis
+//!   by a critically damped response (`u = (e + (w e - v0) t) exp(-w t)`,
+//!   ~2-3 g), which never overshoots the standing height. Every segment's
+//!   specific force jumps from 0 to more than 1 g at the same instant.
+//! The trunk leans forward in proportion to the compression.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use super::body::{
+    forward, BodyState, Dims, LocalPose, BODIES, CHEST, HEAD, L_FOREARM, L_SHANK, L_THIGH,
+    L_UPPER_ARM, PELVIS, R_FOREARM, R_SHANK, R_THIGH, R_UPPER_ARM,
+};
+use super::motion::{Motion, Placement};
+use super::presets::Params;
+use super::rig::{ClipRig, ANKLE_HEIGHT_M};
+use super::rng::Rng;
+use super::signal::{axis_angle, bump, frame_from_xz, quintic_hermite, slerp, smoothstep5};
+use super::{SimError, SimSettings, SENSORS};
+use crate::skeleton::{Joint, Segment};
+
+pub const G: f64 = crate::sync::STANDARD_GRAVITY;
+
+/// A device clock: `own = offset_s + (1 + drift_ppm 1e-6) true`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ClockModel {
+    pub offset_s: f64,
+    pub drift_ppm: f64,
+}
+
+impl ClockModel {
+    pub fn rate(&self) -> f64 {
+        1.0 + self.drift_ppm * 1e-6
+    }
+
+    pub fn own(&self, true_s: f64) -> f64 {
+        self.offset_s + self.rate() * true_s
+    }
+
+    pub fn true_of(&self, own_s: f64) -> f64 {
+        (own_s - self.offset_s) / self.rate()
+    }
+}
+
+/// Phase boundaries, true time, s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timeline {
+    pub plank: (f64, f64),
+    pub mounting: (f64, f64),
+    pub stand: (f64, f64),
+    pub jumps: (f64, f64),
+    pub motion: (f64, f64),
+    pub end_stand: (f64, f64),
+}
+
+/// One jump, true time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Jump {
+    pub crouch_start: f64,
+    pub crouch_s: f64,
+    pub pushoff_s: f64,
+    pub flight_s: f64,
+    pub depth_m: f64,
+    pub heel_m: f64,
+    pub stiffness: f64,
+    pub lean_rad: f64,
+}
+
+impl Jump {
+    pub fn takeoff(&self) -> f64 {
+        self.crouch_start + self.crouch_s + self.pushoff_s
+    }
+
+    pub fn landing(&self) -> f64 {
+        self.takeoff() + self.flight_s
+    }
+
+    fn v0(&self) -> f64 {
+        G * self.flight_s / 2.0
+    }
+
+    /// (compression c, ankle lift a); the pelvis moves by u = a - c.
+    pub fn profile(&self, t: f64) -> (f64, f64) {
+        let t0 = self.crouch_start;
+        if t <= t0 {
+            return (0.0, 0.0);
+        }
+        let t1 = t0 + self.crouch_s;
+        if t < t1 {
+            return (self.depth_m * smoothstep5((t - t0) / self.crouch_s), 0.0);
+        }
+        let (v0, e) = (self.v0(), self.heel_m);
+        let t2 = self.takeoff();
+        if t < t2 {
+            let c = self.depth_m * (1.0 - smoothstep5((t - t1) / self.pushoff_s));
+            let raise = (2.0 * e / v0).min(self.pushoff_s);
+            let a = if t > t2 - raise {
+                quintic_hermite((0.0, 0.0, 0.0), (e, v0, -G), raise, t - (t2 - raise))
+            } else {
+                0.0
+            };
+            return (c, a);
+        }
+        let t3 = self.landing();
+        if t < t3 {
+            let s = t - t2;
+            return (0.0, e + v0 * s - 0.5 * G * s * s);
+        }
+        let s = t - t3;
+        let w = self.stiffness;
+        let a = e * (-v0 * s / e).exp();
+        let u = (e + (w * e - v0) * s) * (-w * s).exp();
+        ((a - u).max(0.0), a)
+    }
+}
+
+/// A sensor: where it sits, how it gets there, its clock.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorPlan {
+    pub name: &'static str,
+    pub segment: Segment,
+    /// Sensor centre in the segment frame (origin: the bone's proximal
+    /// joint; the torso joint for the torso).
+    pub position: Vector3<f64>,
+    /// Sensor frame in the segment frame: `q_sensor = q_segment ⊗ this`.
+    pub misalignment: UnitQuaternion<f64>,
+    pub plank_position: Vector3<f64>,
+    pub pickup: f64,
+    pub arrive: f64,
+    pub fixed: f64,
+    pub lift_m: f64,
+    pub twist_axis: Vector3<f64>,
+    pub twist_rad: f64,
+    pub wobble_axis: Vector3<f64>,
+    pub wobble_rad: f64,
+    pub clock: ClockModel,
+    /// First and last sample, true time.
+    pub recording: (f64, f64),
+}
+
+/// The neutral stand as drawn, degrees, for the truth file.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct NeutralDraw {
+    pub right_knee_deg: f64,
+    pub left_knee_deg: f64,
+    pub right_elbow_deg: f64,
+    pub left_elbow_deg: f64,
+    pub right_elbow_lateral_dir_deg: f64,
+    pub left_elbow_lateral_dir_deg: f64,
+    pub right_hip_flexion_deg: f64,
+    pub left_hip_flexion_deg: f64,
+    pub right_hip_abduction_deg: f64,
+    pub left_hip_abduction_deg: f64,
+    pub right_shoulder_flexion_deg: f64,
+    pub left_shoulder_flexion_deg: f64,
+    pub right_shoulder_abduction_deg: f64,
+    pub left_shoulder_abduction_deg: f64,
+    pub trunk_pitch_deg: f64,
+    pub trunk_roll_deg: f64,
+}
+
+/// Quiet-stance sway: a small tilt of the whole body about the ankles.
+#[derive(Debug, Clone, PartialEq)]
+struct Sway {
+    pivot_start: Vector3<f64>,
+    pivot_end: Vector3<f64>,
+    /// (amplitude rad, frequency Hz, phase) for the forward and the
+    /// sideways tilt.
+    forward: [(f64, f64, f64); 3],
+    sideways: [(f64, f64, f64); 3],
+}
+
+/// Everything drawn for one seed.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub params: Params,
+    pub settings: SimSettings,
+    pub dims: Dims,
+    pub motion: Motion,
+    pub timeline: Timeline,
+    pub jumps: Vec<Jump>,
+    pub blend_in_s: f64,
+    pub blend_out_s: f64,
+    pub neutral: NeutralDraw,
+    neutral_start: LocalPose,
+    neutral_end: LocalPose,
+    sway: Sway,
+    /// The subject's forward and left (horizontal, camera frame) at the
+    /// stand.
+    pub forward: Vector3<f64>,
+    pub left: Vector3<f64>,
+    pub camera_height_m: f64,
+    pub floor_y: f64,
+    pub spot: Vector3<f64>,
+    pub heading_jitter_deg: f64,
+    pub plank_to_kinect: UnitQuaternion<f64>,
+    pub sensors: Vec<SensorPlan>,
+    pub kinect_clock: ClockModel,
+    pub kinect_recording: (f64, f64),
+    /// The whole recording, true time.
+    pub recording: (f64, f64),
+}
+
+/// Up in the camera frame.
+pub fn up() -> Vector3<f64> {
+    Vector3::y()
+}
+
+impl Scenario {
+    pub fn new(rig: &ClipRig, settings: &SimSettings) -> Result<Scenario, SimError> {
+        let params = Params::for_preset(settings.preset);
+        let mut rng = Rng::stream(settings.seed, "scenario");
+        let tl = &params.timeline;
+        let deg = f64::to_radians;
+
+        // Placement: the subject faces the camera (-z), with a jitter.
+        let jitter = rng.range(-1.0, 1.0) * tl.heading_jitter_deg;
+        let forward = super::signal::yaw(deg(jitter)) * -Vector3::z();
+        let left = up().cross(&forward);
+        let camera_height_m = rng.within(tl.camera_height_m);
+        let floor_y = -camera_height_m;
+        let spot = Vector3::new(rng.within(tl.lateral_m), 0.0, rng.within(tl.distance_m));
+
+        // The neutral stand.
+        let ns = &params.neutral_stand;
+        let mut limited = |sd: f64| rng.normal_limited(sd, 2.0);
+        let draw_hip_flex = [limited(ns.hip_flexion_sd_deg), limited(ns.hip_flexion_sd_deg)];
+        let draw_sh_flex = [
+            limited(ns.shoulder_flexion_sd_deg),
+            limited(ns.shoulder_flexion_sd_deg),
+        ];
+        let trunk_pitch = limited(ns.trunk_pitch_sd_deg);
+        let trunk_roll = limited(ns.trunk_roll_sd_deg);
+        let neutral = NeutralDraw {
+            right_knee_deg: rng.within(ns.knee_deg),
+            left_knee_deg: rng.within(ns.knee_deg),
+            right_elbow_deg: rng.within(ns.elbow_deg),
+            left_elbow_deg: rng.within(ns.elbow_deg),
+            right_elbow_lateral_dir_deg: rng.within(ns.elbow_lateral_dir_deg),
+            left_elbow_lateral_dir_deg: rng.within(ns.elbow_lateral_dir_deg),
+            right_hip_flexion_deg: draw_hip_flex[0],
+            left_hip_flexion_deg: draw_hip_flex[1],
+            right_hip_abduction_deg: rng.within(ns.hip_abduction_deg),
+            left_hip_abduction_deg: rng.within(ns.hip_abduction_deg),
+            right_shoulder_flexion_deg: draw_sh_flex[0],
+            left_shoulder_flexion_deg: draw_sh_flex[1],
+            right_shoulder_abduction_deg: rng.within(ns.shoulder_abduction_deg),
+            left_shoulder_abduction_deg: rng.within(ns.shoulder_abduction_deg),
+            trunk_pitch_deg: trunk_pitch,
+            trunk_roll_deg: trunk_roll,
+        };
+        let neutral_start = neutral_pose(&rig.dims, &neutral, forward, spot, floor_y)?;
+
+        // Timeline.
+        let lead = rng.within(tl.record_lead_s);
+        let plank0 = lead + 0.35;
+        let plank1 = plank0 + rng.within(tl.plank_s);
+        let mp = &params.mounting;
+        let order = ["T", "RA", "RF", "LA", "LF", "RT", "RS", "LT", "LS"];
+        let mut pickups = Vec::new();
+        let mut t = plank1 + 0.2;
+        for name in order {
+            let transport = rng.within(mp.transport_s);
+            let strap = rng.within(mp.strap_s);
+            pickups.push((name, t, t + transport, t + transport + strap));
+            t += rng.within(tl.pickup_gap_s);
+        }
+        let mount_end = pickups.iter().map(|p| p.3).fold(0.0, f64::max) + 0.3;
+        let stand = (mount_end, mount_end + rng.within(tl.stand_s));
+        let jp = &params.jumps;
+        let mut jumps = Vec::new();
+        let mut t = stand.1 + jp.lead_s;
+        for _ in 0..jp.count {
+            let j = Jump {
+                crouch_start: t,
+                crouch_s: rng.within(jp.crouch_s),
+                pushoff_s: rng.within(jp.pushoff_s),
+                flight_s: rng.within(jp.flight_s),
+                depth_m: rng.within(jp.crouch_depth_m),
+                heel_m: rng.within(jp.heel_raise_m),
+                stiffness: rng.within(jp.landing_stiffness_rad_s),
+                lean_rad: deg(rng.within(jp.trunk_lean_deg)),
+            };
+            t = j.landing() + rng.within(jp.recovery_s);
+            jumps.push(j);
+        }
+        let jumps_phase = (stand.1, jumps.last().map_or(stand.1, |j| j.landing() + 1.2));
+        let motion_start = jumps_phase.1 + tl.after_jumps_s;
+        let clip_s = (rig.frames.len() - 1) as f64 * rig.frame_time_s;
+        let crossfade = tl.loop_crossfade_s.min(0.4 * clip_s);
+        let duration = match settings.duration_s {
+            Some(d) => d,
+            None if clip_s >= tl.motion_default_s => clip_s,
+            None => {
+                let loops = ((tl.motion_default_s - crossfade) / (clip_s - crossfade)).ceil();
+                loops * (clip_s - crossfade) + crossfade
+            }
+        };
+        let blend_in_s = rng.within(tl.blend_s).min(duration / 3.0);
+        let blend_out_s = rng.within(tl.blend_s).min(duration / 3.0);
+        let motion_phase = (motion_start, motion_start + duration);
+        let end_stand = (motion_phase.1, motion_phase.1 + rng.within(tl.end_stand_s));
+        let motion = Motion::new(
+            rig,
+            duration,
+            crossfade,
+            tl.mocap_lowpass_hz,
+            tl.treadmill_sigma_s,
+            tl.turntable_sigma_s,
+            Placement {
+                spot,
+                heading: super::signal::heading_of(forward),
+                floor_y,
+            },
+        );
+        // The final stand: neutral, facing the camera, where the motion ends.
+        let end_root = motion.at(duration).root;
+        let end_spot = Vector3::new(end_root.x, 0.0, end_root.z);
+        let neutral_end = neutral_pose(&rig.dims, &neutral, forward, end_spot, floor_y)?;
+
+        let sway_amp = deg(tl.sway_deg);
+        let mut comps = |rng: &mut Rng| -> [(f64, f64, f64); 3] {
+            let w = [0.6, 0.3, 0.1];
+            std::array::from_fn(|i| {
+                (
+                    sway_amp * w[i],
+                    rng.range(0.08, 0.45),
+                    rng.range(0.0, std::f64::consts::TAU),
+                )
+            })
+        };
+        let pivot = |p: &LocalPose| {
+            let s = forward_state(&rig.dims, p);
+            0.5 * (s.joint(Joint::RightFoot) + s.joint(Joint::LeftFoot))
+        };
+        let sway = Sway {
+            pivot_start: pivot(&neutral_start),
+            pivot_end: pivot(&neutral_end),
+            forward: comps(&mut rng),
+            sideways: comps(&mut rng),
+        };
+
+        let record_end = end_stand.1;
+        let timeline = Timeline {
+            plank: (plank0, plank1),
+            mounting: (plank1, mount_end),
+            stand,
+            jumps: jumps_phase,
+            motion: motion_phase,
+            end_stand,
+        };
+
+        // The plank: on a table to the subject's right, z up, random yaw.
+        let plank_yaw = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+        let tilt = rng.unit3();
+        let tilt = axis_angle(
+            Vector3::new(tilt.x, 0.0, tilt.z).try_normalize(1e-9).unwrap_or(Vector3::x()),
+            deg(mp.table_tilt_deg) * rng.uniform(),
+        );
+        // Plank x -> camera x, plank y -> -camera z, plank z -> camera y (up).
+        let base = frame_from_xz(Vector3::x(), Vector3::y()).expect("axes");
+        let plank_to_kinect = tilt * super::signal::yaw(plank_yaw) * base;
+        let plank_centre = spot - 0.9 * left + Vector3::new(0.0, floor_y + 0.75, 0.0);
+        let plank_axis = plank_to_kinect * Vector3::x();
+
+        let ip = &params.imu;
+        let mut sensors = Vec::new();
+        for (k, (name, segment)) in SENSORS.iter().enumerate() {
+            let misalignment = axis_angle(rng.unit3(), deg(rng.within(mp.misalignment_deg)));
+            let r = rng.within(mp.offset_from_bone_m);
+            let around = deg(rng.range(-20.0, 20.0));
+            let position = match segment {
+                Segment::Torso => Vector3::new(
+                    -rng.within(mp.torso_above_m),
+                    rng.range(-0.02, 0.02),
+                    -rng.within(mp.torso_depth_m),
+                ),
+                _ => {
+                    let along = match segment {
+                        Segment::RightUpperArm | Segment::LeftUpperArm => mp.along_upper_arm,
+                        Segment::RightForearm | Segment::LeftForearm => mp.along_forearm,
+                        Segment::RightThigh | Segment::LeftThigh => mp.along_thigh,
+                        _ => mp.along_shank,
+                    };
+                    let len = rig.dims.length(super::body::segment_body(*segment));
+                    Vector3::new(
+                        rng.within(along) * len,
+                        r * around.sin(),
+                        -r * around.cos(),
+                    )
+                }
+            };
+            let &(_, pickup, arrive, fixed) = pickups
+                .iter()
+                .find(|p| p.0 == *name)
+                .expect("every sensor is picked up");
+            let slot = order.iter().position(|n| n == name).unwrap_or(k) as f64;
+            let plank_position = plank_centre + plank_axis * (0.045 * (slot - 4.0));
+            let drift = rng.within(ip.drift_ppm) * rng.sign();
+            let clock = ClockModel {
+                offset_s: rng.within(ip.start_offset_s),
+                drift_ppm: (drift * 1000.0).round() / 1000.0,
+            };
+            let start = rng.range(0.0, lead);
+            let end = record_end + rng.within(tl.record_tail_s);
+            sensors.push(SensorPlan {
+                name,
+                segment: *segment,
+                position,
+                misalignment,
+                plank_position,
+                pickup,
+                arrive,
+                fixed,
+                lift_m: rng.within(mp.lift_m),
+                twist_axis: rng.unit3(),
+                twist_rad: deg(rng.within(mp.path_twist_deg)),
+                wobble_axis: rng.unit3(),
+                wobble_rad: deg(mp.strap_wobble_deg),
+                clock: ClockModel {
+                    offset_s: (clock.offset_s * 1e6).round() / 1e6,
+                    ..clock
+                },
+                recording: (start, end),
+            });
+        }
+        let kp = &params.kinect;
+        let kinect_drift = rng.within(kp.drift_ppm) * rng.sign();
+        let kinect_clock = ClockModel {
+            offset_s: (rng.within(kp.start_offset_s) * 1e6).round() / 1e6,
+            drift_ppm: (kinect_drift * 1000.0).round() / 1000.0,
+        };
+        let kinect_start = (stand.0 - rng.within(kp.lead_before_stand_s)).max(plank1);
+        let kinect_recording = (kinect_start, record_end);
+        let recording = (
+            sensors.iter().map(|s| s.recording.0).fold(f64::INFINITY, f64::min),
+            sensors.iter().map(|s| s.recording.1).fold(0.0, f64::max),
+        );
+        Ok(Scenario {
+            dims: rig.dims.clone(),
+            params,
+            settings: settings.clone(),
+            motion,
+            timeline,
+            jumps,
+            blend_in_s,
+            blend_out_s,
+            neutral,
+            neutral_start,
+            neutral_end,
+            sway,
+            forward,
+            left,
+            camera_height_m,
+            floor_y,
+            spot,
+            heading_jitter_deg: jitter,
+            plank_to_kinect,
+            sensors,
+            kinect_clock,
+            kinect_recording,
+            recording,
+        })
+    }
+
+    /// The session clock (the clock sensor T's).
+    pub fn session_clock(&self) -> ClockModel {
+        self.sensors[0].clock
+    }
+
+    fn sway_rotation(&self, t: f64) -> UnitQuaternion<f64> {
+        let sum = |c: &[(f64, f64, f64); 3]| {
+            c.iter()
+                .map(|(a, f, p)| a * (std::f64::consts::TAU * f * t + p).sin())
+                .sum::<f64>()
+        };
+        let (fw, sw) = (sum(&self.sway.forward), sum(&self.sway.sideways));
+        if fw == 0.0 && sw == 0.0 {
+            return UnitQuaternion::identity();
+        }
+        axis_angle(self.left, fw) * axis_angle(self.forward, sw)
+    }
+
+    fn swayed(&self, pose: &LocalPose, pivot: Vector3<f64>, t: f64) -> LocalPose {
+        let q = self.sway_rotation(t);
+        pose.transformed(&q, &(pivot - q * pivot))
+    }
+
+    /// The stand before the motion, with sway and the jumps.
+    fn before_motion(&self, t: f64) -> LocalPose {
+        let neutral = self.swayed(&self.neutral_start, self.sway.pivot_start, t);
+        match self.jumps.first() {
+            Some(j) if t > j.crouch_start => self.with_jumps(&neutral, t),
+            _ => neutral,
+        }
+    }
+
+    fn with_jumps(&self, neutral: &LocalPose, t: f64) -> LocalPose {
+        let (mut c, mut a, mut lean) = (0.0, 0.0, 0.0);
+        for j in &self.jumps {
+            let (cj, aj) = j.profile(t);
+            c += cj;
+            a += aj;
+            lean += j.lean_rad * cj / j.depth_m;
+        }
+        let u = a - c;
+        let base = forward(&self.dims, neutral);
+        let mut g = base.rot;
+        let pelvis_tilt = axis_angle(self.left, 0.4 * lean);
+        let trunk_tilt = axis_angle(self.left, lean);
+        g[PELVIS] = pelvis_tilt * base.rot[PELVIS];
+        for b in [CHEST, HEAD, R_UPPER_ARM, L_UPPER_ARM, R_FOREARM, L_FOREARM] {
+            g[b] = trunk_tilt * base.rot[b];
+        }
+        let root = neutral.root + up() * u;
+        let hips = [
+            root + g[PELVIS] * self.dims.hips[0],
+            root + g[PELVIS] * self.dims.hips[1],
+        ];
+        for (side, (thigh, shank, hip0, knee0, foot0)) in [
+            (R_THIGH, R_SHANK, Joint::RightHip, Joint::RightKnee, Joint::RightFoot),
+            (L_THIGH, L_SHANK, Joint::LeftHip, Joint::LeftKnee, Joint::LeftFoot),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let (h0, k0, f0) = (base.joint(hip0), base.joint(knee0), base.joint(foot0));
+            let axis = (f0 - h0).normalize();
+            let hint = (k0 - h0) - axis * axis.dot(&(k0 - h0));
+            let hint = hint.try_normalize(1e-9).unwrap_or(self.forward);
+            let ankle = f0 + up() * a;
+            let knee = two_bone(
+                hips[side],
+                ankle,
+                self.dims.length(thigh),
+                self.dims.length(shank),
+                hint,
+            );
+            let swing = |from: Vector3<f64>, to: Vector3<f64>| {
+                UnitQuaternion::rotation_between(&from, &to).unwrap_or_else(UnitQuaternion::identity)
+            };
+            g[thigh] = swing(k0 - h0, knee - hips[side]) * base.rot[thigh];
+            g[shank] = swing(f0 - k0, ankle - knee) * base.rot[shank];
+        }
+        LocalPose::from_globals(root, &g)
+    }
+
+    fn end_neutral(&self, t: f64) -> LocalPose {
+        self.swayed(&self.neutral_end, self.sway.pivot_end, t)
+    }
+
+    /// The subject's pose at true time `t`.
+    pub fn local_pose_at(&self, t: f64) -> LocalPose {
+        let (m0, m1) = self.timeline.motion;
+        if t <= m0 {
+            return self.before_motion(t);
+        }
+        if t >= m1 {
+            return self.end_neutral(t);
+        }
+        let m = self.motion.at(t - m0);
+        if t < m0 + self.blend_in_s {
+            let w = smoothstep5((t - m0) / self.blend_in_s);
+            return self.before_motion(t).blend(&m, w);
+        }
+        if t > m1 - self.blend_out_s {
+            let w = smoothstep5((t - (m1 - self.blend_out_s)) / self.blend_out_s);
+            return m.blend(&self.end_neutral(t), w);
+        }
+        m
+    }
+
+    pub fn body_at(&self, t: f64) -> BodyState {
+        forward(&self.dims, &self.local_pose_at(t))
+    }
+
+    /// Sensor `i`'s position and orientation (sensor → camera) at true time
+    /// `t`; `body` must be `body_at(t)` when given (saves recomputing it).
+    pub fn sensor_pose(
+        &self,
+        i: usize,
+        t: f64,
+        body: Option<&BodyState>,
+    ) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        let s = &self.sensors[i];
+        let plank = (s.plank_position, self.plank_to_kinect);
+        if t <= s.pickup {
+            return plank;
+        }
+        let own;
+        let body = match body {
+            Some(b) => b,
+            None => {
+                own = self.body_at(t);
+                &own
+            }
+        };
+        let (origin, q_seg) = body.segment(s.segment);
+        let mounted = (origin + q_seg * s.position, q_seg * s.misalignment);
+        if t < s.arrive {
+            let w = smoothstep5((t - s.pickup) / (s.arrive - s.pickup));
+            let arc = (std::f64::consts::PI * w).sin();
+            let p = plank.0 + (mounted.0 - plank.0) * w + up() * (s.lift_m * arc);
+            let q = slerp(&plank.1, &mounted.1, w) * axis_angle(s.twist_axis, s.twist_rad * arc);
+            return (p, q);
+        }
+        if t < s.fixed {
+            let u = (t - s.arrive) / (s.fixed - s.arrive);
+            let wobble = s.wobble_rad * bump(u) * (std::f64::consts::TAU * 1.5 * u).sin();
+            return (mounted.0, mounted.1 * axis_angle(s.wobble_axis, wobble));
+        }
+        mounted
+    }
+
+    /// Landing and take-off times, true time.
+    pub fn landings(&self) -> Vec<f64> {
+        self.jumps.iter().map(Jump::landing).collect()
+    }
+
+    pub fn takeoffs(&self) -> Vec<f64> {
+        self.jumps.iter().map(Jump::takeoff).collect()
+    }
+
+    /// Body count, for callers that iterate over bodies.
+    pub const BODIES: usize = BODIES;
+}
+
+fn forward_state(dims: &Dims, p: &LocalPose) -> BodyState {
+    forward(dims, p)
+}
+
+/// The knee (elbow) of a two-bone chain from `hip` to `ankle`, bent toward
+/// `hint` (perpendicular to the chain).
+pub fn two_bone(
+    hip: Vector3<f64>,
+    ankle: Vector3<f64>,
+    l1: f64,
+    l2: f64,
+    hint: Vector3<f64>,
+) -> Vector3<f64> {
+    let d = ankle - hip;
+    let dist = d.norm().clamp(1e-9, (l1 + l2) * (1.0 - 1e-12));
+    let e = d / d.norm().max(1e-12);
+    let x = (l1 * l1 - l2 * l2 + dist * dist) / (2.0 * dist);
+    let y = (l1 * l1 - x * x).max(0.0).sqrt();
+    let n = (hint - e * e.dot(&hint))
+        .try_normalize(1e-12)
+        .unwrap_or_else(|| e.cross(&Vector3::x()).normalize());
+    hip + e * x + n * y
+}
+
+/// The neutral stand facing `forward`, pelvis above `spot`, ankles on the
+/// floor.
+fn neutral_pose(
+    dims: &Dims,
+    draw: &NeutralDraw,
+    forward_dir: Vector3<f64>,
+    spot: Vector3<f64>,
+    floor_y: f64,
+) -> Result<LocalPose, SimError> {
+    let deg = f64::to_radians;
+    let (f, u) = (forward_dir, up());
+    let l = u.cross(&f);
+    let frame = |x: Vector3<f64>, z: Vector3<f64>| {
+        frame_from_xz(x, z).ok_or_else(|| SimError::BadSettings("degenerate neutral pose".into()))
+    };
+    let mut g = [UnitQuaternion::identity(); BODIES];
+    g[PELVIS] = frame(-u, -f)?;
+    let tilt = axis_angle(f, deg(draw.trunk_roll_deg)) * axis_angle(l, deg(draw.trunk_pitch_deg));
+    g[CHEST] = tilt * g[PELVIS];
+    g[HEAD] = g[CHEST];
+    for (side, lateral) in [(0usize, -l), (1, l)] {
+        let medial = -lateral;
+        let (hip_flex, hip_abd, knee, sh_flex, sh_abd, elbow, elbow_dir) = if side == 0 {
+            (
+                draw.right_hip_flexion_deg,
+                draw.right_hip_abduction_deg,
+                draw.right_knee_deg,
+                draw.right_shoulder_flexion_deg,
+                draw.right_shoulder_abduction_deg,
+                draw.right_elbow_deg,
+                draw.right_elbow_lateral_dir_deg,
+            )
+        } else {
+            (
+                draw.left_hip_flexion_deg,
+                draw.left_hip_abduction_deg,
+                draw.left_knee_deg,
+                draw.left_shoulder_flexion_deg,
+                draw.left_shoulder_abduction_deg,
+                draw.left_elbow_deg,
+                draw.left_elbow_lateral_dir_deg,
+            )
+        };
+        let (thigh, shank, ua, fa) = if side == 0 {
+            (R_THIGH, R_SHANK, R_UPPER_ARM, R_FOREARM)
+        } else {
+            (L_THIGH, L_SHANK, L_UPPER_ARM, L_FOREARM)
+        };
+        let d_th =
+            (-u + f * deg(hip_flex).tan() + lateral * deg(hip_abd).tan()).normalize();
+        g[thigh] = frame(d_th, medial)?;
+        // Knee flexion: the shank turns backward about the body's left axis.
+        let d_sh = axis_angle(l, deg(knee)) * d_th;
+        g[shank] = frame(d_sh, medial)?;
+        let d_ua = (-u + f * deg(sh_flex).tan() + lateral * deg(sh_abd).tan()).normalize();
+        g[ua] = tilt * frame(d_ua, medial)?;
+        let bend = f * deg(elbow_dir).cos() + lateral * deg(elbow_dir).sin();
+        let bend = (bend - d_ua * d_ua.dot(&bend)).normalize();
+        let d_fa = d_ua * deg(elbow).cos() + bend * deg(elbow).sin();
+        g[fa] = tilt * frame(d_fa, medial)?;
+    }
+    let at_origin = forward(dims, &LocalPose::from_globals(Vector3::zeros(), &g));
+    let lowest = at_origin
+        .joint(Joint::RightFoot)
+        .y
+        .min(at_origin.joint(Joint::LeftFoot).y);
+    let root = Vector3::new(spot.x, floor_y + ANKLE_HEIGHT_M - lowest, spot.z);
+    Ok(LocalPose::from_globals(root, &g))
+}
