@@ -132,7 +132,7 @@ mod tests {
         let moved: [Vector3<f64>; Joint::COUNT] = std::array::from_fn(|k| {
             torso + Vector3::new(0.1, 0.0, 0.0) + turn * (reference[k] - torso)
         });
-        let camera = CameraJoints::new(&frames(&moved, &[0.0, 1.0]), 0.5);
+        let camera = CameraJoints::new(&frames(&moved, &[0.0, 1.0]), 2.0);
         match camera.motion(Segment::Torso, 0.5, &reference) {
             SegmentMotion::Rotated(q) => assert!(q.angle_to(&turn) < 1e-9),
             other => panic!("{other:?}"),
