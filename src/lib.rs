@@ -21,6 +21,7 @@
 pub mod angles;
 pub mod calibration;
 pub mod eval;
+pub mod events;
 pub mod formats;
 pub mod fusion;
 pub mod imu;

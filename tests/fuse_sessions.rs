@@ -240,3 +240,61 @@ fn a_folder_that_is_not_a_session_is_named() {
     assert!(message.contains("no session.toml"), "{message}");
     assert!(!out.exists());
 }
+
+#[test]
+fn every_jump_landing_is_found_on_every_sensor_within_one_sample() {
+    for name in SESSIONS {
+        let Some(session) = shared_session(name) else {
+            return;
+        };
+        let out = tempfile::tempdir().unwrap();
+        let run = skelfuse(&[
+            Path::new("fuse"),
+            &session,
+            Path::new("--out"),
+            out.path(),
+            Path::new("--events"),
+        ]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let truth: serde_json::Value = serde_json::from_str(
+            &fs::read_to_string(session.with_extension("truth").join("truth.json")).unwrap(),
+        )
+        .unwrap();
+        let landings: Vec<f64> = truth["landings_session_s"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let events = fs::read_to_string(out.path().join("events.csv")).unwrap();
+        let mut lines = events.lines();
+        assert!(lines
+            .next()
+            .unwrap()
+            .starts_with("time_s,kind,sensor,peak_acc_m_s2,right_knee_flexion_deg"));
+        let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+        for sensor in ["T", "RA", "LA", "RF", "LF", "RT", "LT", "RS", "LS"] {
+            let times: Vec<f64> = rows
+                .iter()
+                .filter(|r| r[1] == "landing" && r[2] == sensor)
+                .map(|r| r[0].parse().unwrap())
+                .collect();
+            for truth_s in &landings {
+                let nearest = times
+                    .iter()
+                    .map(|t| t - truth_s)
+                    .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+                    .expect("a landing");
+                assert!(
+                    nearest.abs() <= 1.0 / 256.0,
+                    "{name} {sensor}: landing at {truth_s} found {:.2} samples off",
+                    nearest * 256.0
+                );
+            }
+        }
+    }
+}

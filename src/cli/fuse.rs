@@ -10,12 +10,15 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use skelfuse::angles::velocity::VelocitySettings;
 use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
+use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, PlotOptions};
 use skelfuse::formats::report::{write_report, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
-use skelfuse::pipeline::{fuse, with_velocities, FuseOptions, FuseOutput};
+use skelfuse::pipeline::{fuse, session_events, with_velocities, FuseOptions, FuseOutput};
 use skelfuse::session::{read_session, REFERENCE_COLUMNS};
+use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
 /// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json and
@@ -40,6 +43,13 @@ pub struct Args {
     /// Keep the gyro bias instead of removing the plank's.
     #[arg(long)]
     no_gyro_bias: bool,
+    /// Also detect key events (landings on every sensor, impacts on the
+    /// shank sensors) and write events.csv.
+    #[arg(long)]
+    events: bool,
+    /// Impact threshold for --events, m/s².
+    #[arg(long, default_value_t = EventSettings::default().impact_threshold_m_s2)]
+    impact_threshold: f64,
     /// Take the stand's knee and elbow angles as the skeleton shows them,
     /// even when the manifest declares a neutral stand.
     #[arg(long)]
@@ -76,6 +86,12 @@ pub fn run(args: Args) -> Result<()> {
     bar.set_message(format!("reading {}", args.session.display()));
     let session = read_session(&args.session)?;
     let options = args.options()?;
+    if !(args.impact_threshold.is_finite() && args.impact_threshold > 0.0) {
+        anyhow::bail!(
+            "--impact-threshold must be > 0 m/s², got {}",
+            args.impact_threshold
+        );
+    }
     let output = fuse(&session, &options, &mut |stage| {
         bar.inc(1);
         bar.set_message(stage.to_string());
@@ -94,8 +110,24 @@ pub fn run(args: Args) -> Result<()> {
         }
         None => None,
     };
+    let events = args.events.then(|| {
+        let settings = EventSettings {
+            impact_threshold_m_s2: args.impact_threshold,
+            impact_sensors: session
+                .imus
+                .iter()
+                .filter(|r| matches!(r.segment, Segment::RightShank | Segment::LeftShank))
+                .map(|r| r.name.clone())
+                .collect(),
+            ..EventSettings::default()
+        };
+        session_events(&session, &output, &settings)
+    });
     bar.set_message("writing results");
     write_outputs(&args.out, &output)?;
+    if let Some(events) = &events {
+        write_events_csv(&args.out.join("events.csv"), events)?;
+    }
     if let Some((reference, report)) = report {
         write_report(&args.out, &report)?;
         // Figure 2 shows the scored motion, where the comparison means something.

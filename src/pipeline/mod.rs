@@ -19,7 +19,8 @@ use crate::calibration::reference::{
     most_stable_window, reference_pose, ReferenceError, ReferencePose,
 };
 use crate::calibration::stand_prior::{apply_stand_prior, StandPrior};
-use crate::eval::angles::AngleSeries;
+use crate::eval::angles::{resample_linear, AngleSeries};
+use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
 use crate::fusion::track::RotationTrack;
 use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion};
@@ -246,6 +247,65 @@ pub fn fuse(
     })
 }
 
+/// The key events of the session (landings on every sensor, impacts on the
+/// shank sensors), each with the fused angles, angular velocities and joint
+/// positions at its instant.
+pub fn session_events(
+    session: &Session,
+    output: &FuseOutput,
+    settings: &EventSettings,
+) -> Vec<EventRow> {
+    let times = session_times(session, &output.sync);
+    let sensors: Vec<SensorSeries<'_>> = session
+        .imus
+        .iter()
+        .zip(&times)
+        .map(|(r, t)| SensorSeries {
+            name: &r.name,
+            samples: &r.series.samples,
+            session_time_s: t,
+        })
+        .collect();
+    let columns: Vec<&str> = FLEXION_COLUMNS.iter().map(|(name, _)| *name).collect();
+    let velocity_columns: Vec<String> = columns
+        .iter()
+        .map(|c| c.replace("_deg", "_velocity_dps"))
+        .collect();
+    detect_events(&sensors, settings)
+        .into_iter()
+        .map(|event| {
+            let at = [event.time_s];
+            let value = |name: &str| {
+                output.angles.column(name).map_or(f64::NAN, |v| {
+                    resample_linear(&output.angles.time_s, v, &at)[0]
+                })
+            };
+            let nearest = output
+                .angles
+                .time_s
+                .partition_point(|&t| t < event.time_s)
+                .min(output.skeleton.len().saturating_sub(1));
+            EventRow {
+                angles_deg: columns.iter().map(|c| value(c)).collect(),
+                velocities_dps: velocity_columns.iter().map(|c| value(c)).collect(),
+                pose: output.skeleton.get(nearest).copied().unwrap_or_default(),
+                event,
+            }
+        })
+        .collect()
+}
+
+/// An event with the skeleton's state at its instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventRow {
+    pub event: Event,
+    /// The four flexion angles, in [`FLEXION_COLUMNS`] order.
+    pub angles_deg: Vec<f64>,
+    pub velocities_dps: Vec<f64>,
+    /// The fused skeleton at the output instant nearest the event.
+    pub pose: Pose,
+}
+
 /// The Kinect's ~30 Hz frames need a wider window than the IMU rate for a
 /// quadratic to see two frames on each side.
 pub const KINECT_VELOCITY: VelocitySettings = VelocitySettings {
@@ -363,7 +423,7 @@ fn sensor_clock(sync: &SyncResult, name: &str) -> ClockMap {
 }
 
 /// Each sensor's sample times on the session clock.
-fn session_times(session: &Session, sync: &SyncResult) -> Vec<Vec<f64>> {
+pub fn session_times(session: &Session, sync: &SyncResult) -> Vec<Vec<f64>> {
     session
         .imus
         .iter()

@@ -1,0 +1,71 @@
+//! `events.csv`, what `fuse --events` writes: one row per event and sensor,
+//! `time_s,kind,sensor,peak_acc_m_s2`, then the four flexion angles and their
+//! velocities at the event, then the fused joint positions (`_x,_y,_z` in
+//! kinect.csv order; empty where unknown).
+
+use std::io::{self, Write};
+use std::path::Path;
+
+use super::atomic::{write_atomically, WriteError};
+use crate::angles::FLEXION_COLUMNS;
+use crate::pipeline::EventRow;
+use crate::skeleton::Joint;
+
+pub fn header() -> String {
+    let mut columns: Vec<String> = ["time_s", "kind", "sensor", "peak_acc_m_s2"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    columns.extend(FLEXION_COLUMNS.iter().map(|(name, _)| name.to_string()));
+    columns.extend(
+        FLEXION_COLUMNS
+            .iter()
+            .map(|(name, _)| name.replace("_deg", "_velocity_dps")),
+    );
+    for joint in Joint::ALL {
+        for axis in ["x", "y", "z"] {
+            columns.push(format!("{}_{axis}", joint.as_str()));
+        }
+    }
+    columns.join(",")
+}
+
+pub fn write_events_csv(path: &Path, rows: &[EventRow]) -> Result<(), WriteError> {
+    write_atomically(path, |out| write_rows(out, rows))
+}
+
+fn write_rows(out: &mut dyn Write, rows: &[EventRow]) -> io::Result<()> {
+    writeln!(out, "{}", header())?;
+    for row in rows {
+        let e = &row.event;
+        let mut fields = vec![
+            e.time_s.to_string(),
+            e.kind.as_str().to_string(),
+            e.sensor.clone(),
+            format!("{:.3}", e.peak_acc_m_s2),
+        ];
+        fields.extend(
+            row.angles_deg
+                .iter()
+                .chain(&row.velocities_dps)
+                .map(|v| number(*v, 3)),
+        );
+        for joint in Joint::ALL {
+            match row.pose.position(joint) {
+                Some(p) => fields.extend(p.iter().map(|c| number(*c, 6))),
+                None => fields.extend(["", "", ""].map(String::from)),
+            }
+        }
+        writeln!(out, "{}", fields.join(","))?;
+    }
+    Ok(())
+}
+
+/// An empty field for an unknown value, as in the other outputs.
+fn number(v: f64, decimals: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        String::new()
+    }
+}
