@@ -12,5 +12,4 @@ pub mod mocap_error;
 pub mod plot;
 pub mod quaternion_csv;
 pub mod report;
-pub mod session_writer;
 pub mod skeleton_csv;
