@@ -82,9 +82,6 @@ impl Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let bar = progress_bar();
-    bar.set_message(format!("reading {}", args.session.display()));
-    let session = read_session(&args.session)?;
     let options = args.options()?;
     if !(args.impact_threshold.is_finite() && args.impact_threshold > 0.0) {
         anyhow::bail!(
@@ -92,11 +89,29 @@ pub fn run(args: Args) -> Result<()> {
             args.impact_threshold
         );
     }
-    let output = fuse(&session, &options, &mut |stage| {
+    let events = args.events.then_some(args.impact_threshold);
+    fuse_folder(&args.session, &args.out, &options, events)?;
+    eprintln!("{} -> {}", args.session.display(), args.out.display());
+    Ok(())
+}
+
+/// Fuses the session in `session_dir` and writes every output into `out`;
+/// with `events` (the impact threshold, m/s²) also events.csv. Returns the
+/// report when the session has a reference. Used by `fuse` and `demo`.
+pub fn fuse_folder(
+    session_dir: &Path,
+    out: &Path,
+    options: &FuseOptions,
+    events: Option<f64>,
+) -> Result<Option<Report>> {
+    let bar = progress_bar();
+    bar.set_message(format!("reading {}", session_dir.display()));
+    let session = read_session(session_dir)?;
+    let output = fuse(&session, options, &mut |stage| {
         bar.inc(1);
         bar.set_message(stage.to_string());
     })
-    .with_context(|| format!("fusing {}", args.session.display()))?;
+    .with_context(|| format!("fusing {}", session_dir.display()))?;
     // Everything that can fail on the data is done before anything is
     // written, so a failed run leaves no partial result set.
     let report = match &session.reference {
@@ -105,14 +120,14 @@ pub fn run(args: Args) -> Result<()> {
                 AngleSeries::from(reference.clone()),
                 &VelocitySettings::default(),
             );
-            let report = evaluate(&output, &reference, &args.session)?;
+            let report = evaluate(&output, &reference, session_dir)?;
             Some((reference, report))
         }
         None => None,
     };
-    let events = args.events.then(|| {
+    let events = events.map(|threshold| {
         let settings = EventSettings {
-            impact_threshold_m_s2: args.impact_threshold,
+            impact_threshold_m_s2: threshold,
             impact_sensors: session
                 .imus
                 .iter()
@@ -124,40 +139,37 @@ pub fn run(args: Args) -> Result<()> {
         session_events(&session, &output, &settings)
     });
     bar.set_message("writing results");
-    write_outputs(&args.out, &output)?;
+    write_outputs(out, &output)?;
     if let Some(events) = &events {
-        write_events_csv(&args.out.join("events.csv"), events)?;
+        write_events_csv(&out.join("events.csv"), events)?;
     }
-    if let Some((reference, report)) = report {
-        write_report(&args.out, &report)?;
-        // Figure 2 shows the scored motion, where the comparison means something.
-        let (from, to) = output.motion_s;
-        let (fused, kinect, reference) = (
-            output.angles.between(from, to),
-            output.kinect_angles.between(from, to),
-            reference.between(from, to),
-        );
-        let sources = [
-            ("fused", &fused),
-            ("Kinect", &kinect),
-            ("reference", &reference),
-        ];
-        let plot = PlotOptions {
-            title: Some(format!(
-                "{}: fused vs Kinect vs reference",
-                session_name(&args.session)
-            )),
-            ..PlotOptions::default()
-        };
-        plot_angles_png(
-            &args.out.join("angles.png"),
-            &flexion_panels(&sources),
-            &plot,
-        )?;
-    }
+    let Some((reference, report)) = report else {
+        bar.finish_and_clear();
+        return Ok(None);
+    };
+    write_report(out, &report)?;
+    // Figure 2 shows the scored motion, where the comparison means something.
+    let (from, to) = output.motion_s;
+    let (fused, kinect, reference) = (
+        output.angles.between(from, to),
+        output.kinect_angles.between(from, to),
+        reference.between(from, to),
+    );
+    let sources = [
+        ("fused", &fused),
+        ("Kinect", &kinect),
+        ("reference", &reference),
+    ];
+    let plot = PlotOptions {
+        title: Some(format!(
+            "{}: fused vs Kinect vs reference",
+            session_name(session_dir)
+        )),
+        ..PlotOptions::default()
+    };
+    plot_angles_png(&out.join("angles.png"), &flexion_panels(&sources), &plot)?;
     bar.finish_and_clear();
-    eprintln!("{} -> {}", args.session.display(), args.out.display());
-    Ok(())
+    Ok(Some(report))
 }
 
 fn progress_bar() -> ProgressBar {
