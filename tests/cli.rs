@@ -201,3 +201,41 @@ fn eval_orientation_rejects_files_of_different_samples() {
         stderr(&out)
     );
 }
+
+#[test]
+fn demo_runs_the_whole_method_on_the_bundled_clip() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let run = skelfuse(&["demo", "--out", out.to_str().unwrap(), "--duration", "8"]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    assert!(stdout(&run).contains("What you are looking at"));
+    for file in [
+        "kick_cmu11_01/session.toml",
+        "kick_cmu11_01.truth/truth.json",
+        "fused/angles.csv",
+        "fused/events.csv",
+        "fused/angles.png",
+        "README.txt",
+    ] {
+        assert!(out.join(file).exists(), "no {file}");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("fused/report.json")).unwrap()).unwrap();
+    let method = |name: &str| -> Vec<f64> {
+        let m = report["methods"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == name)
+            .unwrap();
+        m["scores"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["rmse_deg"].as_f64().unwrap())
+            .collect()
+    };
+    for (fused, kinect) in method("fused").iter().zip(method("Kinect")) {
+        assert!(*fused < kinect, "fused {fused} vs Kinect {kinect}");
+    }
+}

@@ -1,10 +1,12 @@
 //! Command-line parsing and dispatch. Commands only: every computation lives
 //! in the library.
 
+mod demo;
 mod eval;
 mod eval_orientation;
 mod fuse;
 mod orient;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -21,7 +23,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    Demo(demo::Args),
     Fuse(fuse::Args),
+    Simulate(simulate::Args),
     Eval(eval::Args),
     Orient(orient::Args),
     EvalOrientation(eval_orientation::Args),
@@ -30,7 +34,9 @@ enum Command {
 pub fn run() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(args) => demo::run(args),
         Command::Fuse(args) => fuse::run(args),
+        Command::Simulate(args) => simulate::run(args),
         Command::Orient(args) => orient::run(args),
         Command::Eval(args) => eval::run(args),
         Command::EvalOrientation(args) => eval_orientation::run(args),

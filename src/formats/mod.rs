@@ -12,4 +12,5 @@ pub mod mocap_error;
 pub mod plot;
 pub mod quaternion_csv;
 pub mod report;
+pub mod session_writer;
 pub mod skeleton_csv;

@@ -229,8 +229,16 @@ pub fn forward(dims: &Dims, pose: &LocalPose) -> BodyState {
     set(&mut j, Joint::LeftHip, p + g[PELVIS] * dims.hips[1]);
     let neck = torso + g[CHEST] * Vector3::new(-dims.neck_length, 0.0, 0.0);
     set(&mut j, Joint::Neck, neck);
-    set(&mut j, Joint::RightShoulder, torso + g[CHEST] * dims.shoulders[0]);
-    set(&mut j, Joint::LeftShoulder, torso + g[CHEST] * dims.shoulders[1]);
+    set(
+        &mut j,
+        Joint::RightShoulder,
+        torso + g[CHEST] * dims.shoulders[0],
+    );
+    set(
+        &mut j,
+        Joint::LeftShoulder,
+        torso + g[CHEST] * dims.shoulders[1],
+    );
     set(&mut j, Joint::Head, neck + g[HEAD] * dims.head);
     for (body, prox, dist) in LIMBS {
         let start = j[prox.index()];

@@ -12,6 +12,10 @@
 //! for motion low-passed at 8 Hz, the round-off ~1e-8 m/s²; at touch-down
 //! the force rises within ±h, as on a real impact.
 //!
+//! With the preset's `anti_aliasing` (realistic, hard) the window is
+//! ±1/2 sample period instead: the sensors' own low-pass, which turns the
+//! touch-down step into a ramp over one sample, as in real recordings.
+//!
 //! Errors, in this order (see [`super::presets`] for values and sources):
 //! scale `(1 + s)` per axis, bias (initial + random walk), white noise,
 //! saturation at full scale, 16-bit quantisation; single samples dropped
@@ -54,7 +58,10 @@ pub struct ImuStats {
 /// not matter).
 pub fn draw_errors(sc: &Scenario, i: usize) -> ImuErrors {
     let p = &sc.params.imu;
-    let mut rng = Rng::stream(sc.settings.seed, &format!("imu-errors/{}", sc.sensors[i].name));
+    let mut rng = Rng::stream(
+        sc.settings.seed,
+        &format!("imu-errors/{}", sc.sensors[i].name),
+    );
     let mut sym = |a: f64| -> [f64; 3] { std::array::from_fn(|_| rng.range(-a, a)) };
     let acc_scale = sym(p.scale_error);
     let gyr_scale = sym(p.scale_error);
@@ -73,12 +80,18 @@ pub fn draw_errors(sc: &Scenario, i: usize) -> ImuErrors {
 /// True angular rate (sensor frame, rad/s) and specific force (sensor
 /// frame, m/s²) of sensor `i` at true time `t`.
 pub fn kinematics(sc: &Scenario, i: usize, t: f64) -> (Vector3<f64>, Vector3<f64>) {
-    let (pm, qm) = sc.sensor_pose(i, t - H, None);
+    kinematics_with(sc, i, t, H)
+}
+
+/// [`kinematics`] averaged over ±`h`: the gyro gives the mean rate over the
+/// window, the accelerometer a triangular-kernel mean of p''.
+pub fn kinematics_with(sc: &Scenario, i: usize, t: f64, h: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let (pm, qm) = sc.sensor_pose(i, t - h, None);
     let (p0, q0) = sc.sensor_pose(i, t, None);
-    let (pp, qp) = sc.sensor_pose(i, t + H, None);
-    let acc = (pp - 2.0 * p0 + pm) / (H * H);
+    let (pp, qp) = sc.sensor_pose(i, t + h, None);
+    let acc = (pp - 2.0 * p0 + pm) / (h * h);
     let f = q0.inverse() * (acc + Vector3::new(0.0, G, 0.0));
-    let w = (qm.inverse() * qp).scaled_axis() / (2.0 * H);
+    let w = (qm.inverse() * qp).scaled_axis() / (2.0 * h);
     (w, f)
 }
 
@@ -172,7 +185,8 @@ impl Iterator for ImuStream<'_> {
                 continue;
             }
             self.previous_dropped = false;
-            let (w, f) = kinematics(self.sc, self.i, t);
+            let h = if p.anti_aliasing { 0.5 * dt } else { H };
+            let (w, f) = kinematics_with(self.sc, self.i, t, h);
             self.stats.peak_acc_m_s2 = self.stats.peak_acc_m_s2.max(f.norm());
             self.stats.peak_gyr_rad_s = self.stats.peak_gyr_rad_s.max(w.norm());
             let mut gyr = Vector3::zeros();

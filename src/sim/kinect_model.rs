@@ -150,7 +150,10 @@ pub fn draw_plan(sc: &Scenario) -> KinectPlan {
         bone_length_cv: rng.within(p.bone_length_cv),
         outlier_fraction: rng.within(p.outlier_fraction),
         drop_fraction: rng.within(p.drop_fraction),
-        knee_wrong_bend_deg: [rng.within(p.knee_wrong_bend_deg), rng.within(p.knee_wrong_bend_deg)],
+        knee_wrong_bend_deg: [
+            rng.within(p.knee_wrong_bend_deg),
+            rng.within(p.knee_wrong_bend_deg),
+        ],
         slow_stretches,
         tracking_loss,
     }
@@ -342,7 +345,12 @@ impl<'a> KinectStream<'a> {
 
     fn frame(&mut self, t: f64, stamp: f64) -> KinectFrame {
         let p = &self.sc.params.kinect;
-        let lost = |t: f64| self.plan.tracking_loss.iter().any(|&(a, b)| t >= a && t <= b);
+        let lost = |t: f64| {
+            self.plan
+                .tracking_loss
+                .iter()
+                .any(|&(a, b)| t >= a && t <= b)
+        };
         let reacquiring = self
             .plan
             .tracking_loss
@@ -355,7 +363,9 @@ impl<'a> KinectStream<'a> {
             confidence: 0.0,
         };
         // Draws happen whatever the branch, so that the streams stay aligned.
-        let normals: Vec<Vector3<f64>> = (0..3 * Joint::COUNT + 3).map(|_| self.rng.normal3()).collect();
+        let normals: Vec<Vector3<f64>> = (0..3 * Joint::COUNT + 3)
+            .map(|_| self.rng.normal3())
+            .collect();
         let outlier_u = self.rng.uniform();
         let outlier_joint = self.rng.uniform();
         let outlier_len = self.rng.uniform();

@@ -28,7 +28,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::body::{Dims, LocalPose, BODIES, PELVIS};
+use super::body::{LocalPose, BODIES, PELVIS};
 use super::rig::ClipRig;
 use super::signal::{
     continuous, gaussian_sigma_for_cutoff, gaussian_smooth, heading_of, quat_from, smoothstep5,
@@ -66,8 +66,6 @@ fn flat(v: Vector3<f64>) -> Vector3<f64> {
 #[derive(Debug, Clone)]
 pub struct Motion {
     channels: SplineSet,
-    /// Clip length, s.
-    clip_s: f64,
     crossfade_s: f64,
     /// Loop period: clip length minus the cross-fade.
     period_s: f64,
@@ -150,7 +148,6 @@ impl Motion {
         let period_s = clip_s - crossfade_s;
         let mut motion = Motion {
             channels,
-            clip_s,
             crossfade_s,
             period_s,
             duration_s,
@@ -254,8 +251,11 @@ impl Motion {
         let start = flat(motion.corrected(0.0).root);
         motion.placement = Rigid {
             q: turn,
-            t: Vector3::new(placement.spot.x, placement.floor_y - rig.floor_y, placement.spot.z)
-                - turn * start,
+            t: Vector3::new(
+                placement.spot.x,
+                placement.floor_y - rig.floor_y,
+                placement.spot.z,
+            ) - turn * start,
         };
         motion.report.placement_heading_deg = placement.heading.to_degrees();
         motion
@@ -266,7 +266,9 @@ impl Motion {
     }
 
     fn loop_count(&self) -> usize {
-        ((self.duration_s - self.crossfade_s).max(0.0) / self.period_s).ceil().max(1.0) as usize
+        ((self.duration_s - self.crossfade_s).max(0.0) / self.period_s)
+            .ceil()
+            .max(1.0) as usize
     }
 
     /// The filtered clip at clip time `s` (clamped to the clip).
@@ -299,7 +301,10 @@ impl Motion {
 
     fn slow_at(&self, tau: f64) -> (Vector3<f64>, f64) {
         let c = &self.slow.channels;
-        (Vector3::new(c[0].eval(tau), 0.0, c[1].eval(tau)), c[2].eval(tau))
+        (
+            Vector3::new(c[0].eval(tau), 0.0, c[1].eval(tau)),
+            c[2].eval(tau),
+        )
     }
 
     /// Kept in place: `x -> r0 + Yaw(-(h - h0)) (x - r)` horizontally.
@@ -315,9 +320,6 @@ impl Motion {
     pub fn at(&self, tau: f64) -> LocalPose {
         self.placement.apply(&self.corrected(tau))
     }
-
-    /// Dims are the rig's; kept here for callers that only hold the motion.
-    pub fn check_dims(_dims: &Dims) {}
 }
 
 /// An angle wrapped into (-pi, pi].

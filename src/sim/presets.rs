@@ -126,8 +126,17 @@ pub struct JumpParams {
     pub flight_s: [f64; 2],
     /// Heel raise at take-off and touch-down (the ankle's height then).
     pub heel_raise_m: [f64; 2],
+    /// Knee flexion held through the (rigid) flight: people land on bent
+    /// knees (~10-20°, e.g. Yeow et al., J. Biomech. 42(12), 2009).
+    pub flight_knee_deg: [f64; 2],
     /// Natural frequency of the (critically damped) landing, rad/s.
     pub landing_stiffness_rad_s: [f64; 2],
+    /// Time constant tau of the contact force's rise at touch-down (the
+    /// deceleration is reached after 0.6 tau, its peak near 1.6 tau): the
+    /// heel pad and the shoe make the impact rise in 5-10 ms (Whittle,
+    /// "Generation and attenuation of transient impulsive forces beneath the
+    /// foot", Gait & Posture 10(3), 1999).
+    pub impact_rise_s: [f64; 2],
     /// From touch-down to the next crouch.
     pub recovery_s: [f64; 2],
     /// Forward trunk lean at the deepest crouch.
@@ -179,6 +188,12 @@ pub struct ImuParams {
     pub gyro_range_rad_s: f64,
     pub acc_range_m_s2: f64,
     pub drop_fraction: [f64; 2],
+    /// Model the sensors' anti-aliasing: each output is the mean of the
+    /// true signal over one sample period around its time (gyro: the mean
+    /// rate; accelerometer: a triangular kernel of ±1/2 period), as the
+    /// digital low-pass filters of MEMS sensors do (MPU-9150 DLPF 98 Hz at
+    /// this rate). Off: the instantaneous values (exact physics).
+    pub anti_aliasing: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -282,7 +297,9 @@ fn realistic() -> Params {
             pushoff_s: [0.25, 0.32],
             flight_s: [0.33, 0.42],
             heel_raise_m: [0.07, 0.10],
+            flight_knee_deg: [10.0, 18.0],
             landing_stiffness_rad_s: [6.0, 8.0],
+            impact_rise_s: [0.008, 0.012],
             recovery_s: [1.5, 1.9],
             trunk_lean_deg: [10.0, 20.0],
         },
@@ -317,6 +334,7 @@ fn realistic() -> Params {
             gyro_range_rad_s: deg(2000.0),
             acc_range_m_s2: 16.0 * G,
             drop_fraction: [0.001, 0.005],
+            anti_aliasing: true,
         },
         kinect: KinectParams {
             start_offset_s: [5.0, 80.0],
@@ -380,6 +398,7 @@ fn clean() -> Params {
         gyro_range_rad_s: f64::INFINITY,
         acc_range_m_s2: f64::INFINITY,
         drop_fraction: [0.0, 0.0],
+        anti_aliasing: false,
         ..p.imu
     };
     p.kinect = KinectParams {

@@ -42,8 +42,8 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::body::{
-    forward, Dims, LocalPose, BODIES, CHEST, HEAD, LIMBS, L_FOREARM, L_SHANK, L_THIGH,
-    L_UPPER_ARM, PELVIS, R_FOREARM, R_SHANK, R_THIGH, R_UPPER_ARM,
+    forward, Dims, LocalPose, BODIES, CHEST, HEAD, LIMBS, L_FOREARM, L_SHANK, L_THIGH, L_UPPER_ARM,
+    PELVIS, R_FOREARM, R_SHANK, R_THIGH, R_UPPER_ARM,
 };
 use super::clip::MotionClip;
 use super::signal::frame_from_xz;
@@ -160,7 +160,11 @@ fn find_roles(clip: &MotionClip) -> Result<Roles, SimError> {
         let elbow = find_name(clip, &elbow_names)
             .ok_or_else(|| missing(clip, &format!("{word} elbow"), &elbow_names))?;
         let hip = clip.parents[knee].ok_or_else(|| {
-            missing(clip, &format!("{word} hip (parent of the knee)"), &knee_names)
+            missing(
+                clip,
+                &format!("{word} hip (parent of the knee)"),
+                &knee_names,
+            )
         })?;
         let shoulder = clip.parents[elbow].ok_or_else(|| {
             missing(
@@ -170,10 +174,18 @@ fn find_roles(clip: &MotionClip) -> Result<Roles, SimError> {
             )
         })?;
         let foot = *children(clip, knee).first().ok_or_else(|| {
-            missing(clip, &format!("{word} ankle (child of the knee)"), &knee_names)
+            missing(
+                clip,
+                &format!("{word} ankle (child of the knee)"),
+                &knee_names,
+            )
         })?;
         let hand = *children(clip, elbow).first().ok_or_else(|| {
-            missing(clip, &format!("{word} wrist (child of the elbow)"), &elbow_names)
+            missing(
+                clip,
+                &format!("{word} wrist (child of the elbow)"),
+                &elbow_names,
+            )
         })?;
         legs[i] = (hip, knee, foot);
         arms[i] = (shoulder, elbow, hand);
@@ -213,7 +225,10 @@ fn check_clip(clip: &MotionClip) -> Result<(), SimError> {
     }
     for (f, (p, r)) in clip.positions.iter().zip(&clip.rotations).enumerate() {
         if p.len() != n || r.len() != n {
-            return Err(bad(format!("frame {f} has {} positions for {n} joints", p.len())));
+            return Err(bad(format!(
+                "frame {f} has {} positions for {n} joints",
+                p.len()
+            )));
         }
         if p.iter().any(|v| !v.iter().all(|c| c.is_finite()))
             || r.iter().any(|q| !q.coords.iter().all(|c| c.is_finite()))
@@ -232,7 +247,12 @@ fn carrier_spread(clip: &MotionClip, c: usize, a: usize, b: usize) -> f64 {
         .collect();
     let mean = locals.iter().sum::<Vector3<f64>>() / locals.len() as f64;
     let len = mean.norm().max(1e-9);
-    (locals.iter().map(|v| (v - mean).norm_squared()).sum::<f64>() / locals.len() as f64).sqrt()
+    (locals
+        .iter()
+        .map(|v| (v - mean).norm_squared())
+        .sum::<f64>()
+        / locals.len() as f64)
+        .sqrt()
         / len
 }
 
@@ -312,7 +332,8 @@ pub fn rig_from_clip(clip: &MotionClip) -> Result<ClipRig, SimError> {
                 Some(top) if (pos[top] - base).norm() > 1e-6 => base + 0.5 * (pos[top] - base),
                 _ => base + (base - neck).try_normalize(1e-9).unwrap_or(Vector3::y()) * 0.1,
             };
-            j[Joint::Torso.index()] = along_path(&spine.iter().map(|&s| pos[s]).collect::<Vec<_>>(), 0.5);
+            j[Joint::Torso.index()] =
+                along_path(&spine.iter().map(|&s| pos[s]).collect::<Vec<_>>(), 0.5);
             j
         })
         .collect();
@@ -381,9 +402,12 @@ pub fn rig_from_clip(clip: &MotionClip) -> Result<ClipRig, SimError> {
         let (a, b, cjoint, sign) = match body {
             R_THIGH | R_SHANK => (Joint::RightHip, Joint::RightKnee, Joint::RightFoot, 1.0),
             L_THIGH | L_SHANK => (Joint::LeftHip, Joint::LeftKnee, Joint::LeftFoot, -1.0),
-            R_UPPER_ARM | R_FOREARM => {
-                (Joint::RightShoulder, Joint::RightElbow, Joint::RightHand, -1.0)
-            }
+            R_UPPER_ARM | R_FOREARM => (
+                Joint::RightShoulder,
+                Joint::RightElbow,
+                Joint::RightHand,
+                -1.0,
+            ),
             _ => (Joint::LeftShoulder, Joint::LeftElbow, Joint::LeftHand, 1.0),
         };
         let is_leg = matches!(body, R_THIGH | L_THIGH | R_SHANK | L_SHANK);
@@ -394,8 +418,12 @@ pub fn rig_from_clip(clip: &MotionClip) -> Result<ClipRig, SimError> {
             let bone = at(f, dist) - at(f, prox);
             x += inv * bone;
             len += bone.norm();
-            let u = (at(f, b) - at(f, a)).try_normalize(1e-12).unwrap_or_default();
-            let w = (at(f, cjoint) - at(f, b)).try_normalize(1e-12).unwrap_or_default();
+            let u = (at(f, b) - at(f, a))
+                .try_normalize(1e-12)
+                .unwrap_or_default();
+            let w = (at(f, cjoint) - at(f, b))
+                .try_normalize(1e-12)
+                .unwrap_or_default();
             axis += inv * (u.cross(&w) * sign);
             // Fallback medial direction: toward the body's midline.
             let across = if is_leg {
@@ -462,7 +490,9 @@ pub fn rig_from_clip(clip: &MotionClip) -> Result<ClipRig, SimError> {
     let torso = mean_in(PELVIS, &|f| at(f, Joint::Torso) - root_pos(f));
     let neck = mean_in(CHEST, &|f| at(f, Joint::Neck) - at(f, Joint::Torso));
     let shoulders = [
-        mean_in(CHEST, &|f| at(f, Joint::RightShoulder) - at(f, Joint::Torso)),
+        mean_in(CHEST, &|f| {
+            at(f, Joint::RightShoulder) - at(f, Joint::Torso)
+        }),
         mean_in(CHEST, &|f| at(f, Joint::LeftShoulder) - at(f, Joint::Torso)),
     ];
     let head = mean_in(HEAD, &|f| at(f, Joint::Head) - at(f, Joint::Neck));
@@ -506,7 +536,11 @@ pub fn rig_from_clip(clip: &MotionClip) -> Result<ClipRig, SimError> {
             "torso joint".to_string(),
             format!(
                 "half-way along {}",
-                spine.iter().map(|&j| name(j)).collect::<Vec<_>>().join(" > ")
+                spine
+                    .iter()
+                    .map(|&j| name(j))
+                    .collect::<Vec<_>>()
+                    .join(" > ")
             ),
         ),
         ("neck".to_string(), name(neck_joint)),

@@ -17,14 +17,18 @@
 //!   quintic that leaves the ground at the take-off velocity `v0 = g T/2`
 //!   with acceleration -g, so the support force declines to zero at
 //!   take-off, as the sync detector expects;
-//! - flight: `u = a = e + v0 t - g t²/2`, the body rigid: every sensor reads
-//!   zero specific force;
+//! - flight: `a = e + v0 t - g t²/2`, `u = a - c`, the body rigid: every
+//!   sensor reads zero specific force;
+//! - flight: rigid, knees bent for the landing (`c` = the compression of
+//!   `flight_knee_deg`);
 //! - landing: at touch-down the ankle is stopped as fast as a heel drop of
-//!   `e` allows without going below the floor (`a = e exp(-v0 t / e)`, an
-//!   initial deceleration `v0²/e` of several g on the shanks) and the pelvis
-//!   by a critically damped response (`u = (e + (w e - v0) t) exp(-w t)`,
-//!   ~2-3 g), which never overshoots the standing height. Every segment's
-//!   specific force jumps from 0 to more than 1 g at the same instant.
+//!   `e` allows without going below the floor (`a = e exp(-v0 t / e)`, a
+//!   deceleration `v0²/e` of several g on the shanks) and the pelvis by a
+//!   critically damped response (`u = (u0 + (w u0 - v0) t) exp(-w t)`,
+//!   ~2-3 g), which never overshoots the standing height. The contact force
+//!   rises over 5-7 ms (heel pad and shoe; time constant `impact_rise_s`),
+//!   so every segment's specific force starts rising from 0 at the same
+//!   instant, the touch-down, and crosses 0.4 g about 1 ms after it.
 //! The trunk leans forward in proportion to the compression.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -44,7 +48,7 @@ use crate::skeleton::{Joint, Segment};
 pub const G: f64 = crate::sync::STANDARD_GRAVITY;
 
 /// A device clock: `own = offset_s + (1 + drift_ppm 1e-6) true`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ClockModel {
     pub offset_s: f64,
     pub drift_ppm: f64,
@@ -83,8 +87,13 @@ pub struct Jump {
     pub pushoff_s: f64,
     pub flight_s: f64,
     pub depth_m: f64,
+    /// Leg compression held through the flight (knees bent for landing).
+    pub flight_compression_m: f64,
+    pub flight_knee_deg: f64,
     pub heel_m: f64,
     pub stiffness: f64,
+    /// Time constant of the contact force's rise at touch-down, s.
+    pub impact_rise_s: f64,
     pub lean_rad: f64,
 }
 
@@ -111,10 +120,10 @@ impl Jump {
         if t < t1 {
             return (self.depth_m * smoothstep5((t - t0) / self.crouch_s), 0.0);
         }
-        let (v0, e) = (self.v0(), self.heel_m);
+        let (v0, e, cf) = (self.v0(), self.heel_m, self.flight_compression_m);
         let t2 = self.takeoff();
         if t < t2 {
-            let c = self.depth_m * (1.0 - smoothstep5((t - t1) / self.pushoff_s));
+            let c = self.depth_m + (cf - self.depth_m) * smoothstep5((t - t1) / self.pushoff_s);
             let raise = (2.0 * e / v0).min(self.pushoff_s);
             let a = if t > t2 - raise {
                 quintic_hermite((0.0, 0.0, 0.0), (e, v0, -G), raise, t - (t2 - raise))
@@ -126,13 +135,27 @@ impl Jump {
         let t3 = self.landing();
         if t < t3 {
             let s = t - t2;
-            return (0.0, e + v0 * s - 0.5 * G * s * s);
+            return (cf, e + v0 * s - 0.5 * G * s * s);
         }
+        // Touch-down: the ankle stopped by the heel drop, the pelvis by a
+        // critically damped return to the stand.
+        // The contact force does not jump: both start from free fall
+        // (acceleration -g) and reach their deceleration after 0.6 tau
+        // (`impact_rise_s`), through `phi = s²/2 exp(-s/tau)` (phi'' = 1 at
+        // 0, changes sign at 0.59 tau, gone after ~10 tau).
         let s = t - t3;
         let w = self.stiffness;
-        let a = e * (-v0 * s / e).exp();
-        let u = (e + (w * e - v0) * s) * (-w * s).exp();
-        ((a - u).max(0.0), a)
+        let tau = self.impact_rise_s;
+        let phi = 0.5 * s * s * (-s / tau).exp();
+        let a_base = e * (-v0 * s / e).exp();
+        let a_acc0 = v0 * v0 / e;
+        let u0 = e - cf;
+        let b = w * u0 - v0;
+        let u_base = (u0 + b * s) * (-w * s).exp();
+        let u_acc0 = w * w * u0 - 2.0 * w * b;
+        let a = a_base - (G + a_acc0) * phi;
+        let u = u_base - (G + u_acc0) * phi;
+        (a - u, a)
     }
 }
 
@@ -246,7 +269,10 @@ impl Scenario {
         // The neutral stand.
         let ns = &params.neutral_stand;
         let mut limited = |sd: f64| rng.normal_limited(sd, 2.0);
-        let draw_hip_flex = [limited(ns.hip_flexion_sd_deg), limited(ns.hip_flexion_sd_deg)];
+        let draw_hip_flex = [
+            limited(ns.hip_flexion_sd_deg),
+            limited(ns.hip_flexion_sd_deg),
+        ];
         let draw_sh_flex = [
             limited(ns.shoulder_flexion_sd_deg),
             limited(ns.shoulder_flexion_sd_deg),
@@ -299,9 +325,16 @@ impl Scenario {
                 pushoff_s: rng.within(jp.pushoff_s),
                 flight_s: rng.within(jp.flight_s),
                 depth_m: rng.within(jp.crouch_depth_m),
+                flight_compression_m: 0.0,
+                flight_knee_deg: rng.within(jp.flight_knee_deg),
                 heel_m: rng.within(jp.heel_raise_m),
                 stiffness: rng.within(jp.landing_stiffness_rad_s),
+                impact_rise_s: rng.within(jp.impact_rise_s),
                 lean_rad: deg(rng.within(jp.trunk_lean_deg)),
+            };
+            let j = Jump {
+                flight_compression_m: leg_compression(&rig.dims, &neutral, j.flight_knee_deg),
+                ..j
             };
             t = j.landing() + rng.within(jp.recovery_s);
             jumps.push(j);
@@ -341,7 +374,7 @@ impl Scenario {
         let neutral_end = neutral_pose(&rig.dims, &neutral, forward, end_spot, floor_y)?;
 
         let sway_amp = deg(tl.sway_deg);
-        let mut comps = |rng: &mut Rng| -> [(f64, f64, f64); 3] {
+        let comps = |rng: &mut Rng| -> [(f64, f64, f64); 3] {
             let w = [0.6, 0.3, 0.1];
             std::array::from_fn(|i| {
                 (
@@ -376,7 +409,9 @@ impl Scenario {
         let plank_yaw = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
         let tilt = rng.unit3();
         let tilt = axis_angle(
-            Vector3::new(tilt.x, 0.0, tilt.z).try_normalize(1e-9).unwrap_or(Vector3::x()),
+            Vector3::new(tilt.x, 0.0, tilt.z)
+                .try_normalize(1e-9)
+                .unwrap_or(Vector3::x()),
             deg(mp.table_tilt_deg) * rng.uniform(),
         );
         // Plank x -> camera x, plank y -> -camera z, plank z -> camera y (up).
@@ -405,11 +440,7 @@ impl Scenario {
                         _ => mp.along_shank,
                     };
                     let len = rig.dims.length(super::body::segment_body(*segment));
-                    Vector3::new(
-                        rng.within(along) * len,
-                        r * around.sin(),
-                        -r * around.cos(),
-                    )
+                    Vector3::new(rng.within(along) * len, r * around.sin(), -r * around.cos())
                 }
             };
             let &(_, pickup, arrive, fixed) = pickups
@@ -455,7 +486,10 @@ impl Scenario {
         let kinect_start = (stand.0 - rng.within(kp.lead_before_stand_s)).max(plank1);
         let kinect_recording = (kinect_start, record_end);
         let recording = (
-            sensors.iter().map(|s| s.recording.0).fold(f64::INFINITY, f64::min),
+            sensors
+                .iter()
+                .map(|s| s.recording.0)
+                .fold(f64::INFINITY, f64::min),
             sensors.iter().map(|s| s.recording.1).fold(0.0, f64::max),
         );
         Ok(Scenario {
@@ -540,8 +574,20 @@ impl Scenario {
             root + g[PELVIS] * self.dims.hips[1],
         ];
         for (side, (thigh, shank, hip0, knee0, foot0)) in [
-            (R_THIGH, R_SHANK, Joint::RightHip, Joint::RightKnee, Joint::RightFoot),
-            (L_THIGH, L_SHANK, Joint::LeftHip, Joint::LeftKnee, Joint::LeftFoot),
+            (
+                R_THIGH,
+                R_SHANK,
+                Joint::RightHip,
+                Joint::RightKnee,
+                Joint::RightFoot,
+            ),
+            (
+                L_THIGH,
+                L_SHANK,
+                Joint::LeftHip,
+                Joint::LeftKnee,
+                Joint::LeftFoot,
+            ),
         ]
         .into_iter()
         .enumerate()
@@ -559,7 +605,8 @@ impl Scenario {
                 hint,
             );
             let swing = |from: Vector3<f64>, to: Vector3<f64>| {
-                UnitQuaternion::rotation_between(&from, &to).unwrap_or_else(UnitQuaternion::identity)
+                UnitQuaternion::rotation_between(&from, &to)
+                    .unwrap_or_else(UnitQuaternion::identity)
             };
             g[thigh] = swing(k0 - h0, knee - hips[side]) * base.rot[thigh];
             g[shank] = swing(f0 - k0, ankle - knee) * base.rot[shank];
@@ -647,6 +694,21 @@ impl Scenario {
     pub const BODIES: usize = BODIES;
 }
 
+/// How much shorter (hip to ankle) the legs are with the knees at
+/// `knee_deg` than in the neutral stand, m (mean of both legs).
+fn leg_compression(dims: &Dims, neutral: &NeutralDraw, knee_deg: f64) -> f64 {
+    let reach = |l1: f64, l2: f64, k: f64| {
+        (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * k.to_radians().cos()).sqrt()
+    };
+    let (r1, r2) = (dims.length(R_THIGH), dims.length(R_SHANK));
+    let (l1, l2) = (dims.length(L_THIGH), dims.length(L_SHANK));
+    let right =
+        reach(r1, r2, neutral.right_knee_deg) - reach(r1, r2, knee_deg.max(neutral.right_knee_deg));
+    let left =
+        reach(l1, l2, neutral.left_knee_deg) - reach(l1, l2, knee_deg.max(neutral.left_knee_deg));
+    0.5 * (right + left)
+}
+
 fn forward_state(dims: &Dims, p: &LocalPose) -> BodyState {
     forward(dims, p)
 }
@@ -719,8 +781,7 @@ fn neutral_pose(
         } else {
             (L_THIGH, L_SHANK, L_UPPER_ARM, L_FOREARM)
         };
-        let d_th =
-            (-u + f * deg(hip_flex).tan() + lateral * deg(hip_abd).tan()).normalize();
+        let d_th = (-u + f * deg(hip_flex).tan() + lateral * deg(hip_abd).tan()).normalize();
         g[thigh] = frame(d_th, medial)?;
         // Knee flexion: the shank turns backward about the body's left axis.
         let d_sh = axis_angle(l, deg(knee)) * d_th;

@@ -10,7 +10,8 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 /// A Gaussian has no overshoot and no ringing, so a low-pass mocap
 /// trajectory stays a plausible human motion.
 pub fn gaussian_sigma_for_cutoff(cutoff_hz: f64) -> f64 {
-    (std::f64::consts::LN_2 / 2.0).sqrt() / (std::f64::consts::PI * std::f64::consts::SQRT_2)
+    (std::f64::consts::LN_2 / 2.0).sqrt()
+        / (std::f64::consts::PI * std::f64::consts::SQRT_2)
         / cutoff_hz
 }
 
@@ -154,12 +155,7 @@ pub fn bump(u: f64) -> f64 {
 
 /// The quintic on [0, duration] that starts at (p0, v0, a0) and ends at
 /// (p1, v1, a1) (position, velocity, acceleration), evaluated at `t`.
-pub fn quintic_hermite(
-    start: (f64, f64, f64),
-    end: (f64, f64, f64),
-    duration: f64,
-    t: f64,
-) -> f64 {
+pub fn quintic_hermite(start: (f64, f64, f64), end: (f64, f64, f64), duration: f64, t: f64) -> f64 {
     let (p0, v0, a0) = start;
     let (p1, v1, a1) = end;
     let s = (t / duration).clamp(0.0, 1.0);

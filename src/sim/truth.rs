@@ -104,7 +104,12 @@ pub fn reference_series(rows: &[TruthRow]) -> AngleSeries {
         time_s: rows.iter().map(|r| r.time_s).collect(),
         columns: crate::angles::FLEXION_COLUMNS
             .iter()
-            .map(|(name, get)| (name.to_string(), rows.iter().map(|r| get(&r.angles)).collect()))
+            .map(|(name, get)| {
+                (
+                    name.to_string(),
+                    rows.iter().map(|r| get(&r.angles)).collect(),
+                )
+            })
             .collect(),
     }
 }

@@ -1,0 +1,126 @@
+//! `skelfuse demo`: the whole method in one command on a real clip that
+//! ships inside the binary (CMU subject 11 kicking a ball): simulate a
+//! session with realistic sensor and camera errors, fuse it, score it
+//! against the truth, and say what the files are.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args as ClapArgs;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use skelfuse::events::EventSettings;
+use skelfuse::formats::asf_amc::{asf_amc_clip, parse_amc, parse_asf, Units, CMU_FRAME_TIME_S};
+use skelfuse::formats::atomic::write_atomically;
+use skelfuse::formats::report::render_markdown;
+use skelfuse::pipeline::FuseOptions;
+use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
+
+use super::fuse::fuse_folder;
+
+/// The bundled clip (assets/mocap: obtained from mocap.cs.cmu.edu, created
+/// with funding from NSF EIA-0196217). In the binary, so the demo runs from
+/// any folder.
+const ASF: &str = include_str!("../../assets/mocap/11.asf");
+const AMC: &str = include_str!("../../assets/mocap/11_01.amc");
+
+/// Run the whole method on a bundled real motion: simulate a session (nine
+/// IMUs and a Kinect with realistic errors) from CMU motion capture of a
+/// kick, fuse it, and print the paper's Table 1 against the truth.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// Where the session and the results go.
+    #[arg(long, default_value = "skelfuse-demo")]
+    out: PathBuf,
+    /// Seed of the simulated errors.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Sensor and camera model: clean, realistic or hard.
+    #[arg(long, default_value = "realistic", value_parser = parse_preset)]
+    preset: Preset,
+    /// Length of the kicking phase, seconds.
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+}
+
+fn parse_preset(s: &str) -> Result<Preset, String> {
+    s.parse()
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let skeleton = parse_asf(ASF, "assets/mocap/11.asf")?;
+    let motion = parse_amc(AMC, "assets/mocap/11_01.amc", &skeleton)?;
+    let clip = asf_amc_clip(&skeleton, &motion, Units::Detect, CMU_FRAME_TIME_S)?;
+    let settings = SimSettings {
+        preset: args.preset,
+        seed: args.seed,
+        duration_s: Some(args.duration),
+        ..SimSettings::default()
+    };
+    let session_dir = args.out.join(SESSION);
+    let results = args.out.join("fused");
+    let sim = Simulator::new(&clip, &settings).context("simulating the demo session")?;
+    let bar = ProgressBar::new(sim.work_units());
+    if let Ok(style) = ProgressStyle::with_template("{bar:30} {percent}% {msg}") {
+        bar.set_style(style);
+    }
+    bar.set_message(format!("simulating {}", session_dir.display()));
+    write_simulator(sim, &session_dir, &|n| bar.inc(n))?;
+    bar.finish_and_clear();
+    let report = fuse_folder(
+        &session_dir,
+        &results,
+        &FuseOptions::default(),
+        Some(EventSettings::default().impact_threshold_m_s2),
+    )?
+    .context("the simulated session has no reference.csv")?;
+    let guide = guide(&args);
+    write_atomically(&args.out.join("README.txt"), |w| {
+        w.write_all(guide.as_bytes())
+    })?;
+    let table = render_markdown(&report);
+    // The tables, not the long notes: those are in report.md.
+    let tables = table.split("\n## Scored interval").next().unwrap_or(&table);
+    println!("{tables}");
+    println!("{guide}");
+    Ok(())
+}
+
+/// The simulated session's folder name in `--out`.
+const SESSION: &str = "kick_cmu11_01";
+
+fn guide(args: &Args) -> String {
+    let out = args.out.display();
+    format!(
+        "What you are looking at
+=======================
+A subject (real motion capture of a kick, CMU subject 11) wore nine IMUs and
+stood in front of a Kinect; the recording was simulated with realistic
+errors (preset {preset}, seed {seed}): own clocks, drift, noise, gyro bias,
+dropped samples, mounting misalignment; Kinect jitter, noise, outliers,
+occlusion, a tracking loss, wrong-direction knees. Following the paper: the
+sensors lie on a plank, are strapped on, the subject stands still, jumps five
+times (to synchronise the clocks), then kicks.
+
+The tables compare each joint's flexion with the truth over the kicks: RMSE
+in degrees and correlation C, for the fused skeleton (IMUs + Kinect) and for
+the Kinect alone, then the angular velocities in deg/s.
+
+{out}/{SESSION}/
+    the session as a real recording would be: session.toml, imu/*.csv,
+    kinect.csv, reference.csv (the truth's angles, the gold standard)
+{out}/{SESSION}.truth/
+    what really happened, for checking (fuse never reads it)
+{out}/fused/
+    skelfuse fuse's results: angles.csv, kinect_angles.csv, skeleton.csv,
+    orientations.csv, events.csv, report.md, report.json, angles.png (the
+    paper's Figure 2)
+
+Next: open {out}/fused/angles.png, read {out}/fused/report.md, or run
+  skelfuse fuse {out}/{SESSION} --out {out}/paper --method paper
+to see the paper's method as published on the same data.
+",
+        preset = args.preset,
+        seed = args.seed,
+    )
+}

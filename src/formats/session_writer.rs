@@ -1,0 +1,499 @@
+//! Writes a session folder in the layout of ../shared/spec/session-format.md
+//! (session.toml, imu/NAME.csv, kinect.csv, reference.csv), and the truth
+//! folder `DIR.truth/` that simulated sessions carry beside them
+//! (truth.json, truth_skeleton.csv, truth_orientations.csv, reference.csv).
+//! Every file goes through [`write_atomically`]: it appears whole or not at
+//! all.
+//!
+//! Each CSV has a streaming writer taking an iterator of rows (an hour of
+//! 256 Hz samples never needs to be in memory) and [`write_session`] /
+//! [`write_truth`] write in-memory data with the same functions, so both
+//! give the same bytes. Numbers are fixed-point with the resolution the
+//! data has: times to 1 µs (IMU, Kinect) or 0.1 ms (250 Hz truth), specific
+//! force 1e-5 m/s², angular rate 1e-6 rad/s, Kinect positions 0.1 mm, truth
+//! positions 10 µm, quaternions 1e-6, angles 1e-4 degrees. A value that is
+//! not finite is an empty field (a gap, as the readers take it).
+
+use std::io;
+use std::path::{Path, PathBuf};
+
+use nalgebra::UnitQuaternion;
+
+use super::atomic::{write_atomically, WriteError};
+use crate::eval::angles::AngleSeries;
+use crate::imu::ImuSample;
+use crate::session::{
+    kinect_columns, Manifest, Session, StandPose, SyncMethod, FORMAT, IMU_COLUMNS, KINECT_FILE,
+    MAG_COLUMNS, MANIFEST_FILE, REFERENCE_FILE,
+};
+use crate::sim::truth::{Truth, TruthInfo};
+use crate::sim::Simulated;
+use crate::skeleton::{Joint, KinectFrame, Pose};
+
+pub const TRUTH_JSON_FILE: &str = "truth.json";
+pub const TRUTH_SKELETON_FILE: &str = "truth_skeleton.csv";
+pub const TRUTH_ORIENTATIONS_FILE: &str = "truth_orientations.csv";
+
+/// `DIR.truth` beside the session folder `DIR`.
+pub fn truth_dir(session_dir: &Path) -> PathBuf {
+    match session_dir.file_name() {
+        Some(name) => {
+            let mut name = name.to_os_string();
+            name.push(".truth");
+            session_dir.with_file_name(name)
+        }
+        None => session_dir.join("truth"),
+    }
+}
+
+/// Appends `x` with `decimals` digits after the point (round half away
+/// from zero); nothing when `x` is not finite. Much faster than `format!`
+/// for the millions of numbers of a long session, and exact for |x| < 9e9.
+pub fn push_fixed(out: &mut String, x: f64, decimals: u32) {
+    if !x.is_finite() {
+        return;
+    }
+    let scale = 10u64.pow(decimals);
+    let scaled = (x * scale as f64).round();
+    if scaled.abs() >= 9.0e18 {
+        out.push_str(&format!("{x:.*}", decimals as usize));
+        return;
+    }
+    let v = scaled as i64;
+    if v < 0 {
+        out.push('-');
+    }
+    let v = v.unsigned_abs();
+    let (int, frac) = (v / scale, v % scale);
+    let mut digits = [0u8; 20];
+    let mut n = 0;
+    let mut i = int;
+    loop {
+        digits[n] = b'0' + (i % 10) as u8;
+        n += 1;
+        i /= 10;
+        if i == 0 {
+            break;
+        }
+    }
+    for k in (0..n).rev() {
+        out.push(digits[k] as char);
+    }
+    if decimals > 0 {
+        out.push('.');
+        let mut f = frac;
+        let mut fd = [b'0'; 20];
+        for k in (0..decimals as usize).rev() {
+            fd[k] = b'0' + (f % 10) as u8;
+            f /= 10;
+        }
+        for &d in &fd[..decimals as usize] {
+            out.push(d as char);
+        }
+    }
+}
+
+fn invalid(msg: impl Into<String>) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, msg.into())
+}
+
+/// A TOML key: bare when it can be, quoted otherwise.
+fn toml_key(key: &str) -> String {
+    let bare = !key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if bare {
+        key.to_string()
+    } else {
+        toml_string(key)
+    }
+}
+
+fn toml_string(s: &str) -> String {
+    toml::Value::String(s.to_string()).to_string()
+}
+
+/// The manifest as TOML text in the spec's layout, `comments` as `#` lines
+/// on top; sensors in segment order.
+pub fn manifest_toml(manifest: &Manifest, comments: &[String]) -> String {
+    let mut s = String::new();
+    for c in comments {
+        for line in c.lines() {
+            s.push_str("# ");
+            s.push_str(line);
+            s.push('\n');
+        }
+    }
+    s.push_str(&format!("format = {}\n\n[imu]\n", toml_string(FORMAT)));
+    s.push_str(&format!("rate_hz = {:?}\n", manifest.imu.rate_hz));
+    s.push_str(&format!("clock = {}\n", toml_string(&manifest.imu.clock)));
+    let mut sensors: Vec<_> = manifest.imu.sensors.iter().collect();
+    sensors.sort_by_key(|(name, cfg)| (cfg.segment, (*name).clone()));
+    for (name, cfg) in sensors {
+        s.push_str(&format!("\n[imu.sensors.{}]\n", toml_key(name)));
+        s.push_str(&format!(
+            "file = {}\n",
+            toml_string(&cfg.file.to_string_lossy().replace('\\', "/"))
+        ));
+        s.push_str(&format!(
+            "segment = {}\n",
+            toml_string(cfg.segment.as_str())
+        ));
+    }
+    let interval = |i: &crate::session::Interval| format!("[{:.6}, {:.6}]", i.start_s, i.end_s);
+    let c = &manifest.calibration;
+    s.push_str("\n[calibration]\n");
+    if let Some(p) = &c.plank {
+        s.push_str(&format!("plank = {}\n", interval(p)));
+    }
+    let q = c.plank_to_kinect;
+    s.push_str(&format!(
+        "plank_to_kinect = [{:.9}, {:.9}, {:.9}, {:.9}]\n",
+        q.w, q.i, q.j, q.k
+    ));
+    if let Some(st) = &c.stand {
+        s.push_str(&format!("stand = {}\n", interval(st)));
+    }
+    if let Some(StandPose::Neutral) = c.stand_pose {
+        s.push_str("stand_pose = \"neutral\"\n");
+    }
+    s.push_str("\n[sync]\n");
+    match manifest.sync.method {
+        SyncMethod::Jumps => s.push_str("method = \"jumps\"\n"),
+    }
+    s.push_str(&format!("jumps = {}\n", manifest.sync.jumps));
+    if let Some(w) = &manifest.sync.window {
+        s.push_str(&format!("window = {}\n", interval(w)));
+    }
+    s
+}
+
+pub fn write_manifest(
+    path: &Path,
+    manifest: &Manifest,
+    comments: &[String],
+) -> Result<(), WriteError> {
+    let text = manifest_toml(manifest, comments);
+    write_atomically(path, |out| out.write_all(text.as_bytes()))
+}
+
+/// Writes an IMU CSV (`time_s,acc_*,gyr_*[,mag_*]`); times must strictly
+/// increase.
+pub fn write_imu_csv<I>(path: &Path, samples: I, has_mag: bool) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = ImuSample>,
+{
+    write_atomically(path, |out| {
+        let mut header: Vec<&str> = IMU_COLUMNS.to_vec();
+        if has_mag {
+            header.extend(MAG_COLUMNS);
+        }
+        writeln!(out, "{}", header.join(","))?;
+        let mut line = String::with_capacity(96);
+        let mut previous = f64::NEG_INFINITY;
+        for s in samples {
+            if !(s.time_s.is_finite() && s.time_s > previous) {
+                return Err(invalid(format!(
+                    "IMU time {} does not come after {previous}",
+                    s.time_s
+                )));
+            }
+            previous = s.time_s;
+            line.clear();
+            push_fixed(&mut line, s.time_s, 6);
+            for v in s.acc.iter() {
+                line.push(',');
+                push_fixed(&mut line, *v, 5);
+            }
+            for v in s.gyr.iter() {
+                line.push(',');
+                push_fixed(&mut line, *v, 6);
+            }
+            if has_mag {
+                for k in 0..3 {
+                    line.push(',');
+                    if let Some(m) = s.mag {
+                        push_fixed(&mut line, m[k], 4);
+                    }
+                }
+            }
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes kinect.csv: confidence-0 joints have empty coordinates.
+pub fn write_kinect_csv<I>(path: &Path, frames: I) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = KinectFrame>,
+{
+    write_atomically(path, |out| {
+        writeln!(out, "{}", kinect_columns().join(","))?;
+        let mut line = String::with_capacity(512);
+        let mut previous = f64::NEG_INFINITY;
+        for f in frames {
+            if !(f.time_s.is_finite() && f.time_s > previous) {
+                return Err(invalid(format!(
+                    "Kinect time {} does not come after {previous}",
+                    f.time_s
+                )));
+            }
+            previous = f.time_s;
+            line.clear();
+            push_fixed(&mut line, f.time_s, 6);
+            for j in &f.joints {
+                let c = j.confidence;
+                match j.position {
+                    Some(p) if c > 0.0 && p.iter().all(|v| v.is_finite()) => {
+                        for v in p.iter() {
+                            line.push(',');
+                            push_fixed(&mut line, *v, 4);
+                        }
+                    }
+                    _ => line.push_str(",,,"),
+                }
+                line.push(',');
+                line.push_str(if c >= 1.0 {
+                    "1"
+                } else if c > 0.0 {
+                    "0.5"
+                } else {
+                    "0"
+                });
+            }
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+fn reference_header() -> String {
+    std::iter::once("time_s")
+        .chain(crate::angles::FLEXION_COLUMNS.iter().map(|(n, _)| *n))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// Writes reference.csv from rows of (session time, the four flexion
+/// angles in `FLEXION_COLUMNS` order).
+pub fn write_reference_rows<I>(path: &Path, rows: I) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = (f64, [f64; 4])>,
+{
+    write_atomically(path, |out| {
+        writeln!(out, "{}", reference_header())?;
+        let mut line = String::with_capacity(64);
+        for (t, values) in rows {
+            line.clear();
+            push_fixed(&mut line, t, 4);
+            for v in values {
+                line.push(',');
+                push_fixed(&mut line, v, 4);
+            }
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes an [`AngleSeries`] in the reference.csv layout (any columns, in
+/// the series' order), with the same number format as
+/// [`write_reference_rows`].
+pub fn write_reference_csv(path: &Path, series: &AngleSeries) -> Result<(), WriteError> {
+    write_atomically(path, |out| {
+        series.check().map_err(|e| invalid(e.to_string()))?;
+        let names: Vec<&str> = std::iter::once("time_s")
+            .chain(series.column_names())
+            .collect();
+        writeln!(out, "{}", names.join(","))?;
+        let mut line = String::with_capacity(64);
+        for (row, t) in series.time_s.iter().enumerate() {
+            line.clear();
+            push_fixed(&mut line, *t, 4);
+            for (_, values) in &series.columns {
+                line.push(',');
+                push_fixed(&mut line, values[row], 4);
+            }
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes truth_skeleton.csv: `time_s` then the 15 joints' `_x,_y,_z`.
+pub fn write_truth_skeleton<I>(path: &Path, rows: I) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = (f64, Pose)>,
+{
+    write_atomically(path, |out| {
+        writeln!(out, "{}", super::skeleton_csv::header())?;
+        let mut line = String::with_capacity(512);
+        for (t, pose) in rows {
+            line.clear();
+            push_fixed(&mut line, t, 4);
+            for joint in Joint::ALL {
+                match pose.position(joint) {
+                    Some(p) => {
+                        for v in p.iter() {
+                            line.push(',');
+                            push_fixed(&mut line, *v, 5);
+                        }
+                    }
+                    None => line.push_str(",,,"),
+                }
+            }
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+/// Writes truth_orientations.csv: `time_s` then `NAME_qw,_qx,_qy,_qz` per
+/// sensor (sensor → camera).
+pub fn write_truth_orientations<I, Q>(
+    path: &Path,
+    names: &[&str],
+    rows: I,
+) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = (f64, Q)>,
+    Q: AsRef<[UnitQuaternion<f64>]>,
+{
+    write_atomically(path, |out| {
+        let mut header = vec!["time_s".to_string()];
+        for n in names {
+            for c in ["qw", "qx", "qy", "qz"] {
+                header.push(format!("{n}_{c}"));
+            }
+        }
+        writeln!(out, "{}", header.join(","))?;
+        let mut line = String::with_capacity(512);
+        for (t, qs) in rows {
+            let qs = qs.as_ref();
+            if qs.len() != names.len() {
+                return Err(invalid(format!(
+                    "{} orientations for {} sensors",
+                    qs.len(),
+                    names.len()
+                )));
+            }
+            line.clear();
+            push_fixed(&mut line, t, 4);
+            for q in qs {
+                // One hemisphere (w >= 0) so the columns are continuous at rest.
+                let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+                for v in [q.w, q.i, q.j, q.k] {
+                    line.push(',');
+                    push_fixed(&mut line, s * v, 6);
+                }
+            }
+            line.push('\n');
+            out.write_all(line.as_bytes())?;
+        }
+        Ok(())
+    })
+}
+
+pub fn write_truth_json(path: &Path, info: &TruthInfo) -> Result<(), WriteError> {
+    write_atomically(path, |out| {
+        serde_json::to_writer_pretty(&mut *out, info).map_err(io::Error::other)?;
+        out.write_all(b"\n")
+    })
+}
+
+/// Writes a whole session (manifest, the manifest's sensor files, kinect.csv
+/// and reference.csv when there is one) into `dir`.
+pub fn write_session(dir: &Path, session: &Session, comments: &[String]) -> Result<(), WriteError> {
+    write_manifest(&dir.join(MANIFEST_FILE), &session.manifest, comments)?;
+    for rec in &session.imus {
+        let file = session
+            .manifest
+            .imu
+            .sensors
+            .get(&rec.name)
+            .map(|c| c.file.clone())
+            .unwrap_or_else(|| PathBuf::from(format!("imu/{}.csv", rec.name)));
+        write_imu_csv(
+            &dir.join(file),
+            rec.series.samples.iter().copied(),
+            rec.series.has_mag,
+        )?;
+    }
+    write_kinect_csv(&dir.join(KINECT_FILE), session.kinect.iter().cloned())?;
+    if let Some(r) = &session.reference {
+        let series = AngleSeries {
+            time_s: r.time_s.clone(),
+            columns: r.columns.clone(),
+        };
+        write_reference_csv(&dir.join(REFERENCE_FILE), &series)?;
+    }
+    Ok(())
+}
+
+/// Writes the truth folder.
+pub fn write_truth(truth_dir: &Path, truth: &Truth) -> Result<(), WriteError> {
+    write_reference_csv(&truth_dir.join(REFERENCE_FILE), &truth.reference())?;
+    write_truth_skeleton(
+        &truth_dir.join(TRUTH_SKELETON_FILE),
+        truth.rows.iter().map(|r| (r.time_s, r.pose)),
+    )?;
+    let names = crate::sim::SENSORS.map(|s| s.0);
+    write_truth_orientations(
+        &truth_dir.join(TRUTH_ORIENTATIONS_FILE),
+        &names,
+        truth.rows.iter().map(|r| (r.time_s, r.orientations)),
+    )?;
+    write_truth_json(&truth_dir.join(TRUTH_JSON_FILE), &truth.info)
+}
+
+/// Writes a simulated session into `dir` and its truth into `DIR.truth`
+/// (the same bytes as [`crate::sim::write_session`] for the same clip and
+/// settings). truth.json's `name` becomes the folder's name.
+pub fn write_simulated(dir: &Path, sim: &Simulated, comments: &[String]) -> Result<(), WriteError> {
+    write_session(dir, &sim.session, comments)?;
+    let mut truth = sim.truth.clone();
+    if let Some(name) = dir.file_name() {
+        truth.info.name = name.to_string_lossy().into_owned();
+    }
+    write_truth(&truth_dir(dir), &truth)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fixed_point_numbers() {
+        let f = |x: f64, d: u32| {
+            let mut s = String::new();
+            push_fixed(&mut s, x, d);
+            s
+        };
+        assert_eq!(f(1.5, 3), "1.500");
+        assert_eq!(f(-0.00390625, 6), "-0.003906");
+        assert_eq!(f(36.42578125, 6), "36.425781");
+        assert_eq!(f(-0.00001, 4), "0.0000");
+        assert_eq!(f(9.80665, 0), "10");
+        assert_eq!(f(f64::NAN, 3), "");
+        assert_eq!(f(123456.0, 2), "123456.00");
+        for x in [0.1234567, -2.5, 1e-9, 987.654321] {
+            assert_eq!(f(x, 6), format!("{x:.6}").replace("-0.000000", "0.000000"));
+        }
+    }
+
+    #[test]
+    fn truth_folder_is_beside_the_session() {
+        assert_eq!(
+            truth_dir(Path::new("/a/b/kick")),
+            PathBuf::from("/a/b/kick.truth")
+        );
+        assert_eq!(truth_dir(Path::new("kick")), PathBuf::from("kick.truth"));
+    }
+}
