@@ -106,16 +106,7 @@ fn true_skeleton(
     for j in skelfuse::fusion::TORSO_JOINTS {
         p[j.index()] = torso_at + rotation[0] * (rest[j.index()] - torso_rest);
     }
-    for s in [
-        Segment::RightUpperArm,
-        Segment::LeftUpperArm,
-        Segment::RightThigh,
-        Segment::LeftThigh,
-        Segment::RightForearm,
-        Segment::LeftForearm,
-        Segment::RightShank,
-        Segment::LeftShank,
-    ] {
+    for s in skelfuse::fusion::LIMBS {
         let b = s.bone();
         p[b.distal.index()] = p[b.proximal.index()]
             + rotation[segment_index(s)] * (rest[b.distal.index()] - rest[b.proximal.index()]);

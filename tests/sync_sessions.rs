@@ -11,7 +11,7 @@ use std::time::Instant;
 use serde_json::Value;
 use skelfuse::session::{read_session, shared_data_dir, Session};
 use skelfuse::skeleton::Joint;
-use skelfuse::sync::{synchronise, ClockMap, SensorData, SyncRequest, SyncResult, SyncSettings};
+use skelfuse::sync::{synchronise, ClockMap, SyncRequest, SyncResult, SyncSettings};
 
 const IMU_STEP_S: f64 = 1.0 / 256.0;
 const KINECT_FRAME_S: f64 = 1.0 / 30.0;
@@ -84,20 +84,7 @@ impl Truth {
 }
 
 fn request(session: &Session) -> SyncRequest<'_> {
-    SyncRequest {
-        sensors: session
-            .imus
-            .iter()
-            .map(|r| SensorData {
-                name: &r.name,
-                samples: &r.series.samples,
-            })
-            .collect(),
-        clock: &session.manifest.imu.clock,
-        kinect: Some(&session.kinect),
-        jumps: session.manifest.sync.jumps,
-        window: session.manifest.sync.window.map(|w| (w.start_s, w.end_s)),
-    }
+    skelfuse::pipeline::sync_request(session)
 }
 
 fn mean(v: &[f64]) -> f64 {

@@ -47,7 +47,7 @@ pub const TORSO_JOINTS: [Joint; 7] = [
 ];
 
 /// Limb segments in hierarchical order: parents before children.
-const LIMBS: [Segment; 8] = [
+pub const LIMBS: [Segment; 8] = [
     Segment::RightUpperArm,
     Segment::LeftUpperArm,
     Segment::RightThigh,

@@ -23,7 +23,7 @@ use crate::eval::angles::{resample_linear, AngleSeries};
 use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
 use crate::fusion::track::RotationTrack;
-use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion};
+use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion, LIMBS};
 use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
 use crate::session::{Session, StandPose};
@@ -356,9 +356,11 @@ fn sample_orientations(
     }
 }
 
-fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
+/// What the synchronisation needs from a session: every sensor, the clock
+/// sensor, the camera, the jumps announced and where.
+pub fn sync_request(session: &Session) -> SyncRequest<'_> {
     let sync = &session.manifest.sync;
-    let request = SyncRequest {
+    SyncRequest {
         sensors: session
             .imus
             .iter()
@@ -371,8 +373,11 @@ fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
         kinect: Some(&session.kinect),
         jumps: sync.jumps,
         window: sync.window.map(|w| (w.start_s, w.end_s)),
-    };
-    synchronise(&request, &SyncSettings::default())
+    }
+}
+
+fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
+    synchronise(&sync_request(session), &SyncSettings::default())
 }
 
 /// One line per device: its map, its residuals, what it noticed.
@@ -675,7 +680,7 @@ fn fit_bones(
 ) -> ([Vector3<f64>; Joint::COUNT], Vec<String>) {
     let mut positions = *stand;
     let mut lines = Vec::new();
-    for segment in LIMBS_IN_ORDER {
+    for segment in LIMBS {
         let bone = segment.bone();
         let Some((index, sensor)) = tracks
             .iter()
@@ -722,18 +727,6 @@ fn fit_bones(
 /// An observation is used only where the sensor's orientation is sampled
 /// densely around the camera frame.
 const MAX_GAP_FOR_FIT_S: f64 = 0.05;
-
-/// Limb segments, parents before children.
-const LIMBS_IN_ORDER: [Segment; 8] = [
-    Segment::RightUpperArm,
-    Segment::LeftUpperArm,
-    Segment::RightThigh,
-    Segment::LeftThigh,
-    Segment::RightForearm,
-    Segment::LeftForearm,
-    Segment::RightShank,
-    Segment::LeftShank,
-];
 
 /// The output instants: the nominal IMU rate over the span of the clock
 /// sensor's recording.
