@@ -7,10 +7,10 @@
 mod sim_support;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use sim_support::synthetic_clip;
 use skelfuse::angles::FlexionAngles;
 use skelfuse::imu::ImuSample;
 use skelfuse::sim::{simulate, Preset, SimSettings, Simulator, SENSORS};
-use sim_support::synthetic_clip;
 
 const G: f64 = 9.80665;
 
@@ -49,12 +49,12 @@ fn qdot(q: &Quaternion<f64>, w: &Vector3<f64>) -> Quaternion<f64> {
 }
 
 #[test]
-fn integrating_the_gyro_follows_the_true_orientation() {
+fn sim_integrating_the_gyro_follows_the_true_orientation() {
     let clip = synthetic_clip(4.0);
     let sim = Simulator::new(&clip, &clean(11, 14.0)).unwrap();
     let sc = &sim.scenario;
     let (m0, _) = sc.timeline.motion;
-    for i in 0..SENSORS.len() {
+    for (i, (name, _)) in SENSORS.iter().enumerate() {
         let all = samples_true(&sim, i);
         let window: Vec<&(f64, ImuSample)> = all
             .iter()
@@ -65,7 +65,11 @@ fn integrating_the_gyro_follows_the_true_orientation() {
         let mut worst: f64 = 0.0;
         for k in 0..w.len() - 1 {
             let dt = window[k + 1].0 - window[k].0;
-            let (a, b, c) = (rate_at(&w, k, 0.0), rate_at(&w, k, 0.5), rate_at(&w, k, 1.0));
+            let (a, b, c) = (
+                rate_at(&w, k, 0.0),
+                rate_at(&w, k, 0.5),
+                rate_at(&w, k, 1.0),
+            );
             let k1 = qdot(&q, &a);
             let k2 = qdot(&(q + k1 * (dt / 2.0)), &b);
             let k3 = qdot(&(q + k2 * (dt / 2.0)), &b);
@@ -80,20 +84,20 @@ fn integrating_the_gyro_follows_the_true_orientation() {
         let span = window.last().unwrap().0 - window[0].0;
         eprintln!(
             "{}: {span:.1} s of gyro integration, largest error {worst:.4}°",
-            SENSORS[i].0
+            name
         );
         assert!(span > 9.9);
-        assert!(worst < 0.1, "{}: {worst}°", SENSORS[i].0);
+        assert!(worst < 0.1, "{}: {worst}°", name);
     }
 }
 
 #[test]
-fn at_rest_the_accelerometer_reads_gravity_on_the_up_axis() {
+fn sim_at_rest_the_accelerometer_reads_gravity_on_the_up_axis() {
     let clip = synthetic_clip(4.0);
     let sim = Simulator::new(&clip, &clean(12, 8.0)).unwrap();
     let sc = &sim.scenario;
     let tl = sc.timeline;
-    for i in 0..SENSORS.len() {
+    for (i, (name, _)) in SENSORS.iter().enumerate() {
         let plank_end = sc.sensors[i].pickup;
         let (mut on_plank, mut standing) = (0, 0);
         for (t, s) in samples_true(&sim, i) {
@@ -104,9 +108,20 @@ fn at_rest_the_accelerometer_reads_gravity_on_the_up_axis() {
             }
             let q = sc.sensor_pose(i, t, None).1;
             let expected = q.inverse() * Vector3::new(0.0, G, 0.0);
-            assert!((s.acc.norm() - G).abs() < 1e-6, "{}: |a| = {}", SENSORS[i].0, s.acc.norm());
-            assert!((s.acc - expected).norm() < 1e-6, "{}: {:?} vs {:?}", SENSORS[i].0, s.acc, expected);
-            assert!(s.gyr.norm() < 1e-9, "{}: gyro {:?}", SENSORS[i].0, s.gyr);
+            assert!(
+                (s.acc.norm() - G).abs() < 1e-6,
+                "{}: |a| = {}",
+                name,
+                s.acc.norm()
+            );
+            assert!(
+                (s.acc - expected).norm() < 1e-6,
+                "{}: {:?} vs {:?}",
+                name,
+                s.acc,
+                expected
+            );
+            assert!(s.gyr.norm() < 1e-9, "{}: gyro {:?}", name, s.gyr);
             if plank {
                 // Every sensor lies with the plank's orientation.
                 assert!((q.inverse() * sc.plank_to_kinect).angle() < 1e-12);
@@ -120,12 +135,12 @@ fn at_rest_the_accelerometer_reads_gravity_on_the_up_axis() {
 }
 
 #[test]
-fn free_fall_reads_zero_and_landings_hit_every_sensor_at_once() {
+fn sim_free_fall_reads_zero_and_landings_hit_every_sensor_at_once() {
     let clip = synthetic_clip(4.0);
     let sim = Simulator::new(&clip, &clean(13, 6.0)).unwrap();
     let sc = &sim.scenario;
     assert_eq!(sc.jumps.len(), 5);
-    for i in 0..SENSORS.len() {
+    for (i, (name, _)) in SENSORS.iter().enumerate() {
         let samples = samples_true(&sim, i);
         for j in &sc.jumps {
             let (up, down) = (j.takeoff(), j.landing());
@@ -135,18 +150,33 @@ fn free_fall_reads_zero_and_landings_hit_every_sensor_at_once() {
                 .collect();
             assert!(flight.len() > 60, "{}", flight.len());
             for (_, s) in &flight {
-                assert!(s.acc.norm() < 1e-3, "{}: {} in flight", SENSORS[i].0, s.acc.norm());
-                assert!(s.gyr.norm() < 1e-4, "{}: gyro {} in flight", SENSORS[i].0, s.gyr.norm());
+                assert!(s.acc.norm() < 1e-3, "{}: {} in flight", name, s.acc.norm());
+                assert!(
+                    s.gyr.norm() < 1e-3,
+                    "{}: gyro {} in flight",
+                    name,
+                    s.gyr.norm()
+                );
             }
             // The impact: above 0.4 g within 3 ms, several g within 40 ms.
             let first = samples.iter().find(|(t, _)| *t >= down + 0.003).unwrap();
-            assert!(first.1.acc.norm() > 0.4 * G, "{}: {}", SENSORS[i].0, first.1.acc.norm());
+            assert!(
+                first.1.acc.norm() > 0.4 * G,
+                "{}: {}",
+                name,
+                first.1.acc.norm()
+            );
             let peak = samples
                 .iter()
                 .filter(|(t, _)| *t >= down && *t < down + 0.04)
                 .map(|(_, s)| s.acc.norm())
                 .fold(0.0, f64::max);
-            assert!(peak > 2.0 * G && peak < 16.0 * G, "{}: peak {}", SENSORS[i].0, peak / G);
+            assert!(
+                peak > 2.0 * G && peak < 16.0 * G,
+                "{}: peak {}",
+                name,
+                peak / G
+            );
         }
     }
 }
@@ -154,12 +184,12 @@ fn free_fall_reads_zero_and_landings_hit_every_sensor_at_once() {
 /// Simpson-free check: double integration of the accelerometer (rotated to
 /// the camera frame, gravity added back) reproduces the sensor's path.
 #[test]
-fn the_accelerometer_is_the_second_derivative_of_the_sensor_path() {
+fn sim_the_accelerometer_is_the_second_derivative_of_the_sensor_path() {
     let clip = synthetic_clip(4.0);
     let sim = Simulator::new(&clip, &clean(14, 10.0)).unwrap();
     let sc = &sim.scenario;
     let (m0, m1) = sc.timeline.motion;
-    for i in 0..SENSORS.len() {
+    for (i, (name, _)) in SENSORS.iter().enumerate() {
         let samples = samples_true(&sim, i);
         for start in [m0 + 0.3, m0 + 2.1, 0.5 * (m0 + m1), m1 - 1.0] {
             let win: Vec<&(f64, ImuSample)> = samples
@@ -185,13 +215,13 @@ fn the_accelerometer_is_the_second_derivative_of_the_sensor_path() {
                 a_prev = a;
             }
             let err = (p - pos(win.last().unwrap().0)).norm();
-            assert!(err < 1e-3, "{} at {start:.2} s: {err} m", SENSORS[i].0);
+            assert!(err < 1e-3, "{} at {start:.2} s: {err} m", name);
         }
     }
 }
 
 #[test]
-fn the_reference_is_the_flexion_of_the_true_skeleton() {
+fn sim_the_reference_is_the_flexion_of_the_true_skeleton() {
     let clip = synthetic_clip(4.0);
     let settings = SimSettings {
         seed: 15,
@@ -218,14 +248,18 @@ fn the_reference_is_the_flexion_of_the_true_skeleton() {
     let dir = tmp.path().join("s");
     skelfuse::formats::session_writer::write_simulated(&dir, &sim, &[]).unwrap();
     let truth_dir = tmp.path().join("s.truth");
-    let written =
-        skelfuse::session::read_reference_csv(&truth_dir.join("reference.csv")).unwrap();
+    let written = skelfuse::session::read_reference_csv(&truth_dir.join("reference.csv")).unwrap();
     let session_ref = skelfuse::session::read_reference_csv(&dir.join("reference.csv")).unwrap();
     assert_eq!(written.time_s, session_ref.time_s);
     assert_eq!(written.columns, session_ref.columns);
     let mut reader = csv::Reader::from_path(truth_dir.join("truth_skeleton.csv")).unwrap();
     assert_eq!(
-        reader.headers().unwrap().iter().collect::<Vec<_>>().join(","),
+        reader
+            .headers()
+            .unwrap()
+            .iter()
+            .collect::<Vec<_>>()
+            .join(","),
         skelfuse::formats::skeleton_csv::header()
     );
     let mut worst: f64 = 0.0;
@@ -245,7 +279,7 @@ fn the_reference_is_the_flexion_of_the_true_skeleton() {
 }
 
 #[test]
-fn the_clocks_of_truth_json_are_the_clocks_of_the_samples() {
+fn sim_the_clocks_of_truth_json_are_the_clocks_of_the_samples() {
     let clip = synthetic_clip(4.0);
     let settings = SimSettings {
         seed: 16,

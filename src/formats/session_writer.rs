@@ -375,6 +375,9 @@ where
         }
         writeln!(out, "{}", header.join(","))?;
         let mut line = String::with_capacity(512);
+        // Each sensor's quaternion keeps the sign of its previous row (w >= 0
+        // on the first), so that the columns are continuous in time.
+        let mut previous: Vec<Option<UnitQuaternion<f64>>> = vec![None; names.len()];
         for (t, qs) in rows {
             let qs = qs.as_ref();
             if qs.len() != names.len() {
@@ -386,9 +389,13 @@ where
             }
             line.clear();
             push_fixed(&mut line, t, 4);
-            for q in qs {
-                // One hemisphere (w >= 0) so the columns are continuous at rest.
-                let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+            for (q, prev) in qs.iter().zip(previous.iter_mut()) {
+                let flip = match prev {
+                    Some(p) => p.coords.dot(&q.coords) < 0.0,
+                    None => q.w < 0.0,
+                };
+                let s = if flip { -1.0 } else { 1.0 };
+                *prev = Some(UnitQuaternion::new_unchecked(q.into_inner() * s));
                 for v in [q.w, q.i, q.j, q.k] {
                     line.push(',');
                     push_fixed(&mut line, s * v, 6);

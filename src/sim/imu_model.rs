@@ -8,6 +8,7 @@
 //! - specific force `f = q(t)^-1 (p''(t) - g)` with `g = (0, -9.80665, 0)`
 //!   (camera y is up, so a sensor at rest reads +9.81 on its up axis) and
 //!   `p'' = (p(t+h) - 2 p(t) + p(t-h)) / h²`,
+//!
 //! with h = 0.5 ms: the truncation error is below 1e-3 m/s² and 1e-4 rad/s
 //! for motion low-passed at 8 Hz, the round-off ~1e-8 m/s²; at touch-down
 //! the force rises within ±h, as on a real impact.

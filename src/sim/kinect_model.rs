@@ -428,7 +428,7 @@ impl<'a> KinectStream<'a> {
             let flex = flexion_deg(k - h, f - k);
             let below = p.knee_wrong_bend_below_deg;
             let amount = self.plan.knee_wrong_bend_deg[side];
-            if amount <= 0.0 || !(flex < below) {
+            if amount <= 0.0 || flex.is_nan() || flex >= below {
                 continue;
             }
             let w = super::signal::smoothstep5(1.0 - flex / below);

@@ -56,7 +56,7 @@ use crate::session::{
     CalibrationConfig, ImuConfig, ImuSeries, Interval, Manifest, ReferenceAngles, SensorConfig,
     SensorRecording, Session, StandPose, SyncConfig, SyncMethod,
 };
-use crate::skeleton::{Pose, Segment};
+use crate::skeleton::Segment;
 
 use clip::MotionClip;
 use imu_model::{ImuErrors, ImuStats, ImuStream};
@@ -809,10 +809,3 @@ pub fn write_simulator(
     session_writer::write_truth_json(&truth_dir.join(session_writer::TRUTH_JSON_FILE), &info)?;
     Ok(info)
 }
-
-/// The true poses of the rows, for tests.
-pub fn poses(rows: &[TruthRow]) -> Vec<Pose> {
-    rows.iter().map(|r| r.pose).collect()
-}
-#[cfg(test)]
-mod scratch;

@@ -29,6 +29,7 @@
 //!   rises over 5-7 ms (heel pad and shoe; time constant `impact_rise_s`),
 //!   so every segment's specific force starts rising from 0 at the same
 //!   instant, the touch-down, and crosses 0.4 g about 1 ms after it.
+//!
 //! The trunk leans forward in proportion to the compression.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -264,7 +265,7 @@ impl Scenario {
         let left = up().cross(&forward);
         let camera_height_m = rng.within(tl.camera_height_m);
         let floor_y = -camera_height_m;
-        let spot = Vector3::new(rng.within(tl.lateral_m), 0.0, rng.within(tl.distance_m));
+        let mut spot = Vector3::new(rng.within(tl.lateral_m), 0.0, rng.within(tl.distance_m));
 
         // The neutral stand.
         let ns = &params.neutral_stand;
@@ -297,7 +298,21 @@ impl Scenario {
             trunk_pitch_deg: trunk_pitch,
             trunk_roll_deg: trunk_roll,
         };
-        let neutral_start = neutral_pose(&rig.dims, &neutral, forward, spot, floor_y)?;
+        let mut neutral_start = neutral_pose(&rig.dims, &neutral, forward, spot, floor_y)?;
+        // Far enough for the camera to see the head and the feet in the stand.
+        let stand = forward_state(&rig.dims, &neutral_start);
+        let tan_v = (params.kinect.fov_deg[1].to_radians() / 2.0).tan();
+        let highest = stand.joint(Joint::Head).y + 0.12;
+        let lowest = stand
+            .joint(Joint::RightFoot)
+            .y
+            .min(stand.joint(Joint::LeftFoot).y)
+            - 0.08;
+        let needed = highest.max(-lowest) / tan_v;
+        if spot.z < needed {
+            spot.z = needed;
+            neutral_start = neutral_pose(&rig.dims, &neutral, forward, spot, floor_y)?;
+        }
 
         // Timeline.
         let lead = rng.within(tl.record_lead_s);
@@ -689,9 +704,6 @@ impl Scenario {
     pub fn takeoffs(&self) -> Vec<f64> {
         self.jumps.iter().map(Jump::takeoff).collect()
     }
-
-    /// Body count, for callers that iterate over bodies.
-    pub const BODIES: usize = BODIES;
 }
 
 /// How much shorter (hip to ankle) the legs are with the knees at
@@ -800,4 +812,94 @@ fn neutral_pose(
         .min(at_origin.joint(Joint::LeftFoot).y);
     let root = Vector3::new(spot.x, floor_y + ANKLE_HEIGHT_M - lowest, spot.z);
     Ok(LocalPose::from_globals(root, &g))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn jumps() -> Vec<Jump> {
+        let mut out = Vec::new();
+        for depth in [0.12, 0.18] {
+            for flight in [0.33, 0.42] {
+                for heel in [0.07, 0.1] {
+                    for stiffness in [6.0, 8.0] {
+                        for (cf, tau) in [(0.004, 0.008), (0.012, 0.012)] {
+                            out.push(Jump {
+                                crouch_start: 1.0,
+                                crouch_s: 0.45,
+                                pushoff_s: 0.28,
+                                flight_s: flight,
+                                depth_m: depth,
+                                flight_compression_m: cf,
+                                flight_knee_deg: 15.0,
+                                heel_m: heel,
+                                stiffness,
+                                impact_rise_s: tau,
+                                lean_rad: 0.3,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn jumps_keep_the_feet_above_the_floor_and_the_legs_compressed() {
+        for j in jumps() {
+            let mut t = 0.5;
+            while t < j.landing() + 3.0 {
+                let (c, a) = j.profile(t);
+                assert!(c >= -1e-12, "{j:?} at {t}: c = {c}");
+                assert!(a >= -1e-12, "{j:?} at {t}: a = {a}");
+                t += 1e-4;
+            }
+        }
+    }
+
+    #[test]
+    fn jumps_are_smooth_except_at_touch_down_and_free_fall_is_ballistic() {
+        let acc =
+            |f: &dyn Fn(f64) -> f64, t: f64, h: f64| (f(t + h) - 2.0 * f(t) + f(t - h)) / (h * h);
+        for j in jumps() {
+            let u = |t: f64| {
+                let (c, a) = j.profile(t);
+                a - c
+            };
+            let h = 1e-5;
+            // Free fall between take-off and landing: the pelvis at -g.
+            let mid = 0.5 * (j.takeoff() + j.landing());
+            assert!((acc(&u, mid, 1e-3) + G).abs() < 1e-6);
+            // At take-off and at touch-down the acceleration is continuous
+            // (-g on both sides), then rises.
+            for edge in [j.takeoff(), j.landing()] {
+                let before = acc(&u, edge - 3.0 * h, h);
+                let after = acc(&u, edge + 3.0 * h, h);
+                assert!((before + G).abs() < 0.5, "{before}");
+                assert!((after + G).abs() < 0.5, "{after}");
+            }
+            // The landing decelerates by several g within 20 ms.
+            let peak = (1..200)
+                .map(|k| acc(&u, j.landing() + k as f64 * 1e-4, 1e-4))
+                .fold(f64::MIN, f64::max);
+            assert!(peak > 1.0 * G && peak < 6.0 * G, "{peak}");
+            // Back at the stand, still, after the recovery.
+            let (c, a) = j.profile(j.landing() + 3.0);
+            assert!(c.abs() < 1e-5 && a.abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn clocks_invert() {
+        let c = ClockModel {
+            offset_s: 12.5,
+            drift_ppm: -37.0,
+        };
+        for t in [0.0, 1.0, 3600.0] {
+            assert!((c.true_of(c.own(t)) - t).abs() < 1e-9);
+        }
+        assert!((c.own(100.0) - 12.5 - 100.0 * (1.0 - 37e-6)).abs() < 1e-12);
+    }
 }

@@ -64,8 +64,16 @@ fn channels(name: &str, t: f64) -> [f64; 3] {
         "LeftArm" => [0.0, 20.0 * s(1.0, pi), 8.0],
         "RightArm" => [0.0, 20.0 * s(1.0, 0.0), -8.0],
         // Negative pitch bends the elbow (forearm forward): 15-55 degrees.
-        "LeftForeArm" => [10.0 * s(1.0, 0.0), -(15.0 + 20.0 * (1.0 - c(1.0, 0.2))), 0.0],
-        "RightForeArm" => [-10.0 * s(1.0, 0.0), -(15.0 + 20.0 * (1.0 - c(1.0, 0.2 + pi))), 0.0],
+        "LeftForeArm" => [
+            10.0 * s(1.0, 0.0),
+            -(15.0 + 20.0 * (1.0 - c(1.0, 0.2))),
+            0.0,
+        ],
+        "RightForeArm" => [
+            -10.0 * s(1.0, 0.0),
+            -(15.0 + 20.0 * (1.0 - c(1.0, 0.2 + pi))),
+            0.0,
+        ],
         _ => [0.0; 3],
     }
 }
@@ -80,9 +88,8 @@ fn root_position(t: f64) -> Vector3<f64> {
 }
 
 fn local_rotation(ch: [f64; 3]) -> UnitQuaternion<f64> {
-    let r = |axis: Vector3<f64>, deg: f64| {
-        UnitQuaternion::from_scaled_axis(axis * deg.to_radians())
-    };
+    let r =
+        |axis: Vector3<f64>, deg: f64| UnitQuaternion::from_scaled_axis(axis * deg.to_radians());
     // Channel order "Yrotation Xrotation Zrotation": R = Ry Rx Rz.
     r(Vector3::y(), ch[0]) * r(Vector3::x(), ch[1]) * r(Vector3::z(), ch[2])
 }
@@ -160,7 +167,9 @@ pub fn synthetic_bvh(seconds: f64) -> String {
                 "{pad}  CHANNELS 6 Xposition Yposition Zposition Yrotation Xrotation Zrotation\n"
             ));
         } else {
-            out.push_str(&format!("{pad}  CHANNELS 3 Yrotation Xrotation Zrotation\n"));
+            out.push_str(&format!(
+                "{pad}  CHANNELS 3 Yrotation Xrotation Zrotation\n"
+            ));
         }
         for c in children {
             write(out, h, c, depth + 1, order);
