@@ -165,16 +165,7 @@ pub fn fuse(
         notes: mut plank_notes,
     } = align_to_camera(session, earth_tracks, plank)?;
     if options.plank_gyro_bias {
-        plank_notes.extend(tracks.iter().zip(&gyro_bias).map(|(t, b)| {
-            format!(
-                "{}: gyro bias {:.3} °/s removed ({:.3}, {:.3}, {:.3})",
-                t.name,
-                b.norm().to_degrees(),
-                b.x.to_degrees(),
-                b.y.to_degrees(),
-                b.z.to_degrees()
-            )
-        }));
+        plank_notes.extend(describe_gyro_bias(&tracks, &gyro_bias));
     }
     notes.push(("Plank frame".into(), plank_notes));
     progress("taking the reference skeleton");
@@ -187,20 +178,7 @@ pub fn fuse(
     let before_jumps = (plank.1, first_landing - options.stand_before_landing_s);
     let reference = choose_reference(session, &kinect, &tracks, before_jumps, options)?;
     notes.push(("Reference skeleton".into(), describe_reference(&reference)));
-    let without_sensor: Vec<&str> = Segment::ALL
-        .iter()
-        .filter(|s| !tracks.iter().any(|t| t.segment == **s))
-        .map(|s| s.as_str())
-        .collect();
-    if !without_sensor.is_empty() {
-        notes.push((
-            "Segments without a sensor".into(),
-            vec![format!(
-                "{} follow the Kinect alone",
-                without_sensor.join(", ")
-            )],
-        ));
-    }
+    notes.extend(missing_segments_note(&tracks));
     let at_reference = orientations_at(&tracks, reference.time_s(), options)?;
     let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
     if options.fit_bones {
@@ -374,6 +352,39 @@ pub fn sync_request(session: &Session) -> SyncRequest<'_> {
         jumps: sync.jumps,
         window: sync.window.map(|w| (w.start_s, w.end_s)),
     }
+}
+
+fn describe_gyro_bias(tracks: &[SensorTrack], bias: &[Vector3<f64>]) -> Vec<String> {
+    tracks
+        .iter()
+        .zip(bias)
+        .map(|(t, b)| {
+            let deg = b.map(f64::to_degrees);
+            format!(
+                "{}: gyro bias {:.3} °/s removed ({:.3}, {:.3}, {:.3})",
+                t.name,
+                deg.norm(),
+                deg.x,
+                deg.y,
+                deg.z
+            )
+        })
+        .collect()
+}
+
+/// The report's note on the segments that follow the camera alone.
+fn missing_segments_note(tracks: &[SensorTrack]) -> Option<(String, Vec<String>)> {
+    let without: Vec<&str> = Segment::ALL
+        .iter()
+        .filter(|s| !tracks.iter().any(|t| t.segment == **s))
+        .map(|s| s.as_str())
+        .collect();
+    (!without.is_empty()).then(|| {
+        (
+            "Segments without a sensor".to_string(),
+            vec![format!("{} follow the Kinect alone", without.join(", "))],
+        )
+    })
 }
 
 fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
