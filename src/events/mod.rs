@@ -9,6 +9,8 @@
 //!
 //! Times are on the session clock; every event names its sensor.
 
+pub mod gait;
+
 use crate::imu::ImuSample;
 use crate::sync::{landing_candidates, LandingSettings, STANDARD_GRAVITY};
 

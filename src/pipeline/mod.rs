@@ -714,11 +714,14 @@ fn fit_bones(
         let vector = match fit_bone(&observations, &BoneFitSettings::default()) {
             Some(fit) => {
                 lines.push(format!(
-                    "{segment}: {} of {} frames, spread {:.1}°, length {:.3} m, {:.1}° from the stand's bone",
+                    "{segment} ({}): bone {:.1}° off the sensor's x axis (the tilt part of its mounting misalignment), length {:.3} m, camera offset {:.0} mm, {} of {} frames, spread {:.1}°, {:.1}° from the stand's bone",
+                    sensor.name,
+                    fit.direction.angle(&Vector3::x()).to_degrees(),
+                    fit.length_m,
+                    fit.camera_offset_m.norm() * 1000.0,
                     fit.used,
                     fit.offered,
                     fit.spread_deg,
-                    fit.length_m,
                     (at_reference[index] * fit.direction).angle(&stand_bone).to_degrees()
                 ));
                 at_reference[index] * fit.direction * fit.length_m
