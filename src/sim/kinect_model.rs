@@ -63,15 +63,8 @@ pub struct KinectStats {
     pub wrong_bend_frames: usize,
 }
 
-const TRUNK: [Joint; 7] = [
-    Joint::Head,
-    Joint::Neck,
-    Joint::Torso,
-    Joint::RightShoulder,
-    Joint::LeftShoulder,
-    Joint::RightHip,
-    Joint::LeftHip,
-];
+/// The trunk's joints: the ones the torso carries.
+const TRUNK: [Joint; 7] = crate::fusion::TORSO_JOINTS;
 const MID: [Joint; 4] = [
     Joint::RightElbow,
     Joint::LeftElbow,
