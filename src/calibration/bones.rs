@@ -193,6 +193,36 @@ mod tests {
     }
 
     #[test]
+    fn an_outlier_frame_changes_nothing() {
+        // Issue 5: a gross Kinect outlier (a 40 cm jump of a joint) among
+        // ordinary frames is gated out and leaves the fit as it was.
+        let truth = Vector3::new(0.97, -0.1, 0.2).normalize() * 0.4;
+        let offset = Vector3::new(0.01, 0.02, -0.01);
+        let clean: Vec<_> = (0..500)
+            .map(|k| {
+                let t = k as f64 * 0.04;
+                let r = UnitQuaternion::from_euler_angles(
+                    1.0 * t.sin(),
+                    0.7 * (0.6 * t).cos(),
+                    0.8 * (0.4 * t).sin(),
+                );
+                let noise = Vector3::new((7.1 * t).sin(), (5.3 * t).cos(), (3.7 * t).sin()) * 0.01;
+                (r, r * truth + offset + noise)
+            })
+            .collect();
+        let mut with_outlier = clean.clone();
+        with_outlier[250].1 += Vector3::new(0.4, -0.3, 0.1);
+        // The same frames without the spoiled one: what the fit should equal.
+        let mut without = clean.clone();
+        without.remove(250);
+        let a = fit_bone(&without, &BoneFitSettings::default()).unwrap();
+        let b = fit_bone(&with_outlier, &BoneFitSettings::default()).unwrap();
+        assert_eq!(b.used, a.used, "the outlier is left out");
+        assert!(a.direction.angle(&b.direction) < 1e-12, "{a:?} vs {b:?}");
+        assert!((a.length_m - b.length_m).abs() < 1e-12);
+    }
+
+    #[test]
     fn too_few_observations_give_no_fit() {
         let obs = vec![(UnitQuaternion::identity(), Vector3::x()); 5];
         assert!(fit_bone(&obs, &BoneFitSettings::default()).is_none());
