@@ -1,15 +1,36 @@
 //! The `skelfuse` command as a user runs it: outputs, exit codes, and the
 //! errors for bad input (file, line, column; no partial output file).
 
+mod report_support;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+use report_support::{read_report, scores};
 
 fn skelfuse(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .args(args)
         .output()
         .expect("run skelfuse")
+}
+
+/// Writes `csv` as an IMU file, runs `orient` on it with `extra` arguments;
+/// returns the run, the folder (kept alive) and the output path.
+fn orient_text(name: &str, csv: &str, extra: &[&str]) -> (Output, tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let imu = dir.path().join(name);
+    fs::write(&imu, csv).unwrap();
+    let q = dir.path().join("q.csv");
+    let mut args = vec![
+        "orient",
+        imu.to_str().unwrap(),
+        "--out",
+        q.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    (skelfuse(&args), dir, q)
 }
 
 fn excerpt(file: &str) -> PathBuf {
@@ -119,20 +140,9 @@ fn vqf_orients_the_excerpt() {
 
 #[test]
 fn bad_field_names_file_line_and_column_and_writes_nothing() {
-    let dir = tempfile::tempdir().unwrap();
-    let imu = dir.path().join("bad.csv");
-    fs::write(
-        &imu,
-        "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n0.0,0,0,9.8,0,0,0\n0.01,0,zero,9.8,0,0,0\n",
-    )
-    .unwrap();
-    let q = dir.path().join("q.csv");
-    let out = skelfuse(&[
-        "orient",
-        imu.to_str().unwrap(),
-        "--out",
-        q.to_str().unwrap(),
-    ]);
+    let csv =
+        "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n0.0,0,0,9.8,0,0,0\n0.01,0,zero,9.8,0,0,0\n";
+    let (out, dir, q) = orient_text("bad.csv", csv, &[]);
     assert!(!out.status.success());
     let message = stderr(&out);
     assert!(
@@ -149,21 +159,8 @@ fn bad_field_names_file_line_and_column_and_writes_nothing() {
 
 #[test]
 fn asking_for_a_missing_magnetometer_is_an_error() {
-    let dir = tempfile::tempdir().unwrap();
-    let imu = dir.path().join("six_axis.csv");
-    fs::write(
-        &imu,
-        "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n0.0,0,0,9.8,0,0,0\n0.01,0,0,9.8,0,0,0\n",
-    )
-    .unwrap();
-    let q = dir.path().join("q.csv");
-    let out = skelfuse(&[
-        "orient",
-        imu.to_str().unwrap(),
-        "--out",
-        q.to_str().unwrap(),
-        "--mag",
-    ]);
+    let csv = "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n0.0,0,0,9.8,0,0,0\n0.01,0,0,9.8,0,0,0\n";
+    let (out, _dir, q) = orient_text("six_axis.csv", csv, &["--mag"]);
     assert!(!out.status.success());
     assert!(
         stderr(&out).contains("no mag_x,mag_y,mag_z columns"),
@@ -219,23 +216,11 @@ fn demo_runs_the_whole_method_on_the_bundled_clip() {
     ] {
         assert!(out.join(file).exists(), "no {file}");
     }
-    let report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("fused/report.json")).unwrap()).unwrap();
-    let method = |name: &str| -> Vec<f64> {
-        let m = report["methods"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|m| m["name"] == name)
-            .unwrap();
-        m["scores"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|s| s["rmse_deg"].as_f64().unwrap())
-            .collect()
-    };
-    for (fused, kinect) in method("fused").iter().zip(method("Kinect")) {
-        assert!(*fused < kinect, "fused {fused} vs Kinect {kinect}");
+    let report = read_report(&out.join("fused"));
+    for ((joint, fused, _), (_, kinect, _)) in scores(&report, "fused")
+        .iter()
+        .zip(scores(&report, "Kinect"))
+    {
+        assert!(*fused < kinect, "{joint}: fused {fused} vs Kinect {kinect}");
     }
 }

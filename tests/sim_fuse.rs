@@ -3,34 +3,15 @@
 //! always; on real CMU clips (BVH and ASF/AMC, through the readers) when the
 //! shared data folder is there.
 
+mod report_support;
 mod sim_support;
 
 use std::process::Command;
 
+use report_support::scores;
 use sim_support::{shared_mocap, synthetic_clip};
 use skelfuse::sim::clip::MotionClip;
 use skelfuse::sim::{write_session, Preset, SimSettings};
-
-/// (column, RMSE, C) of one method in report.json.
-fn scores(report: &serde_json::Value, method: &str) -> Vec<(String, f64, f64)> {
-    report["methods"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|m| m["name"] == method)
-        .unwrap_or_else(|| panic!("no method {method} in the report"))["scores"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| {
-            (
-                s["column"].as_str().unwrap().to_string(),
-                s["rmse_deg"].as_f64().unwrap(),
-                s["pearson_c"].as_f64().unwrap(),
-            )
-        })
-        .collect()
-}
 
 /// Simulates, fuses with the binary, returns (joint, fused RMSE, Kinect RMSE).
 fn simulate_and_fuse(
