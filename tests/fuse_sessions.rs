@@ -4,10 +4,13 @@
 //! normal field conditions: a missing sensor, bad input. Needs ../shared;
 //! skips with a message without it.
 
+mod report_support;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use report_support::{read_report as report, scores, scores_in};
 use skelfuse::formats::angles_csv::read_angles_csv;
 use skelfuse::session::{shared_data_dir, REFERENCE_COLUMNS};
 
@@ -35,10 +38,6 @@ fn fuse_paper(session: &Path, out: &Path) -> Output {
     ])
 }
 
-fn report(out: &Path) -> serde_json::Value {
-    serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
-}
-
 fn shared_session(name: &str) -> Option<PathBuf> {
     let Some(shared) = shared_data_dir() else {
         eprintln!("skipped: ../shared/data/sessions not found (set SKELFUSE_SHARED)");
@@ -57,31 +56,6 @@ fn copy_session(from: &Path, to: &Path) {
         let entry = entry.unwrap();
         fs::copy(entry.path(), to.join("imu").join(entry.file_name())).unwrap();
     }
-}
-
-/// (RMSE, C) per joint for one method, from report.json.
-fn scores(report: &serde_json::Value, method: &str) -> Vec<(String, f64, f64)> {
-    scores_in(report, "methods", method)
-}
-
-fn scores_in(report: &serde_json::Value, table: &str, method: &str) -> Vec<(String, f64, f64)> {
-    let methods = report[table].as_array().expect("methods");
-    let m = methods
-        .iter()
-        .find(|m| m["name"] == method)
-        .expect("method");
-    m["scores"]
-        .as_array()
-        .expect("scores")
-        .iter()
-        .map(|s| {
-            (
-                s["column"].as_str().unwrap().to_string(),
-                s["rmse_deg"].as_f64().unwrap(),
-                s["pearson_c"].as_f64().unwrap(),
-            )
-        })
-        .collect()
 }
 
 #[test]
@@ -117,9 +91,7 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
                 "{name}: angles.csv lacks {column}"
             );
         }
-        let report: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(out.path().join("report.json")).unwrap())
-                .unwrap();
+        let report = report(out.path());
         let fused = scores(&report, "fused");
         let kinect = scores(&report, "Kinect");
         assert_eq!(fused.len(), 4);
@@ -134,6 +106,15 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
                 *rmse < 14.2 && *c > 0.5,
                 "{name} {joint}: outside the paper's range"
             );
+        }
+        // What the 256 Hz sensors are for: angular velocities the 30 Hz
+        // camera cannot give (issue 6 expects several times smaller errors).
+        let fused = scores_in(&report, "velocities", "fused");
+        let kinect = scores_in(&report, "velocities", "Kinect");
+        assert_eq!(fused.len(), 4);
+        for ((joint, rmse, _), (_, kinect_rmse, _)) in fused.iter().zip(&kinect) {
+            eprintln!("{name} {joint}: fused {rmse:.1} deg/s, Kinect {kinect_rmse:.1} deg/s");
+            assert!(rmse * 5.0 < *kinect_rmse, "{name} {joint}");
         }
     }
 }
