@@ -16,7 +16,9 @@ use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, PlotOptions};
 use skelfuse::formats::report::{write_report, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
-use skelfuse::pipeline::{fuse, session_events, with_velocities, FuseOptions, FuseOutput};
+use skelfuse::pipeline::{
+    fuse, session_events, with_velocities, FilterChoice, FuseOptions, FuseOutput,
+};
 use skelfuse::session::{read_session, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Segment;
 
@@ -30,6 +32,9 @@ pub struct Args {
     /// Output folder (created if missing).
     #[arg(long)]
     out: PathBuf,
+    /// Orientation filter of every sensor.
+    #[arg(long, value_enum, default_value_t = Filter::Madgwick)]
+    filter: Filter,
     /// Madgwick gain beta, rad/s.
     #[arg(long, default_value_t = FuseOptions::default().beta)]
     beta: f64,
@@ -57,6 +62,14 @@ pub struct Args {
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Filter {
+    /// Madgwick 6-axis (the paper's).
+    Madgwick,
+    /// VQF 6-axis.
+    Vqf,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Method {
     Paper,
     Full,
@@ -73,6 +86,10 @@ impl Args {
         };
         Ok(FuseOptions {
             beta: self.beta,
+            filter: match self.filter {
+                Filter::Madgwick => FilterChoice::Madgwick,
+                Filter::Vqf => FilterChoice::Vqf,
+            },
             fit_bones: base.fit_bones && !self.no_bone_fit,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
             stand_prior: base.stand_prior && !self.no_stand_prior,

@@ -26,6 +26,7 @@ use crate::fusion::track::RotationTrack;
 use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion, LIMBS};
 use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
+use crate::orientation::{orient_all, vqf};
 use crate::session::{Session, StandPose};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
 use crate::sync::{
@@ -35,7 +36,9 @@ use crate::sync::{
 /// Choices of the run, with their units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FuseOptions {
-    /// Madgwick gain β, rad/s.
+    /// Which orientation filter runs on each sensor.
+    pub filter: FilterChoice,
+    /// Madgwick gain β, rad/s (used when `filter` is Madgwick).
     pub beta: f64,
     /// Longest gap in a sensor's samples, seconds, that orientation
     /// interpolation bridges; outputs are NaN across longer ones.
@@ -65,6 +68,7 @@ pub struct FuseOptions {
 impl Default for FuseOptions {
     fn default() -> Self {
         Self {
+            filter: FilterChoice::Madgwick,
             beta: 0.033,
             sensor_max_gap_s: 0.1,
             torso_max_gap_s: 1.0,
@@ -88,6 +92,17 @@ impl FuseOptions {
             ..Self::default()
         }
     }
+}
+
+/// The orientation filter of each sensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FilterChoice {
+    /// Madgwick's gradient descent, 6-axis (the paper's filter).
+    Madgwick,
+    /// VQF (Laidig & Seel 2023), 6-axis: its tilt correction low-passes the
+    /// accelerometer in an almost-inertial frame, so a limb's centripetal
+    /// acceleration pulls it less than Madgwick's instantaneous gradient.
+    Vqf,
 }
 
 /// Why a session could not be fused.
@@ -507,10 +522,6 @@ fn orient_sensors(
     gyro_bias: &[Vector3<f64>],
     options: &FuseOptions,
 ) -> Vec<SensorTrack> {
-    let settings = madgwick::Settings {
-        beta: options.beta,
-        ..madgwick::Settings::default()
-    };
     let corrected: Vec<Vec<ImuSample>> = session
         .imus
         .iter()
@@ -526,8 +537,24 @@ fn orient_sensors(
                 .collect()
         })
         .collect();
-    let recordings: Vec<&[ImuSample]> = corrected.iter().map(|r| &r[..]).collect();
-    let orientations = orient_session(settings, &recordings);
+    let orientations = match options.filter {
+        FilterChoice::Madgwick => {
+            let settings = madgwick::Settings {
+                beta: options.beta,
+                ..madgwick::Settings::default()
+            };
+            let recordings: Vec<&[ImuSample]> = corrected.iter().map(|r| &r[..]).collect();
+            orient_session(settings, &recordings)
+        }
+        FilterChoice::Vqf => {
+            use rayon::prelude::*;
+            let settings = vqf::Settings::new(session.manifest.imu.rate_hz);
+            corrected
+                .par_iter()
+                .map(|samples| orient_all(&mut vqf::Vqf::new(settings), samples))
+                .collect()
+        }
+    };
     session
         .imus
         .iter()
