@@ -16,6 +16,7 @@ use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, PlotOptions};
 use skelfuse::formats::report::{write_report, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
+use skelfuse::fusion::camera_aid::CameraAidPass;
 use skelfuse::pipeline::{
     fuse, session_events, with_velocities, FilterChoice, FuseOptions, FuseOutput,
 };
@@ -42,6 +43,12 @@ pub struct Args {
     /// with skelfuse's calibrations.
     #[arg(long, value_enum, default_value_t = Method::Full)]
     method: Method,
+    /// Drift correction of each limb sensor from the camera's view of its
+    /// bone: `smoothed` (forward–backward, offline), `causal` (what a live
+    /// view can do), or `off` (default: on a minute-long recording the
+    /// camera's errors outweigh the drift it would remove).
+    #[arg(long, value_enum, default_value_t = CameraAid::Off)]
+    camera_aid: CameraAid,
     /// Keep the stand's bones instead of fitting them over the session.
     #[arg(long)]
     no_bone_fit: bool,
@@ -70,6 +77,13 @@ enum Filter {
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum CameraAid {
+    Off,
+    Causal,
+    Smoothed,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum Method {
     Paper,
     Full,
@@ -93,6 +107,11 @@ impl Args {
             fit_bones: base.fit_bones && !self.no_bone_fit,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
             stand_prior: base.stand_prior && !self.no_stand_prior,
+            camera_aid: match self.camera_aid {
+                CameraAid::Off => None,
+                CameraAid::Causal => base.fit_bones.then_some(CameraAidPass::Causal),
+                CameraAid::Smoothed => base.fit_bones.then_some(CameraAidPass::Smoothed),
+            },
             ..base
         })
     }

@@ -12,6 +12,7 @@
 //! the bone length.
 
 pub mod camera;
+pub mod camera_aid;
 pub mod track;
 
 use nalgebra::{UnitQuaternion, Vector3};

@@ -11,9 +11,9 @@ use crate::angles::velocity::{derivative, VelocitySettings};
 use crate::angles::{
     elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
 };
-use crate::calibration::bones::{fit_bone, BoneFitSettings};
+use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
 use crate::calibration::plank::{
-    all_still, detect_plank, earth_to_camera, mean_rotation, PlankDetection,
+    all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
 };
 use crate::calibration::reference::{
     most_stable_window, reference_pose, ReferenceError, ReferencePose,
@@ -22,6 +22,7 @@ use crate::calibration::stand_prior::{apply_stand_prior, StandPrior};
 use crate::eval::angles::{resample_linear, AngleSeries};
 use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
+use crate::fusion::camera_aid::{estimate_correction, CameraAidPass, CameraAidSettings, Sighting};
 use crate::fusion::track::RotationTrack;
 use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion, LIMBS};
 use crate::imu::ImuSample;
@@ -57,6 +58,9 @@ pub struct FuseOptions {
     pub fit_bones: bool,
     /// Remove each gyroscope's bias, measured on the plank (issue 5).
     pub plank_gyro_bias: bool,
+    /// Correct each limb sensor's drift from the camera's view of its bone
+    /// (needs `fit_bones`): `None` off, else causal or forward–backward.
+    pub camera_aid: Option<CameraAidPass>,
     /// With `stand_pose = "neutral"`, pull the reference knees and elbows
     /// toward how people stand (issue 5).
     pub stand_prior: bool,
@@ -78,6 +82,10 @@ impl Default for FuseOptions {
             fit_bones: true,
             plank_gyro_bias: true,
             stand_prior: true,
+            // Measured on the shared and simulated sessions, the camera's
+            // pose-dependent errors outweigh the filters' drift over a
+            // minute: the correction is for longer recordings (README).
+            camera_aid: None,
         }
     }
 }
@@ -89,6 +97,7 @@ impl FuseOptions {
             fit_bones: false,
             plank_gyro_bias: false,
             stand_prior: false,
+            camera_aid: None,
             ..Self::default()
         }
     }
@@ -194,11 +203,24 @@ pub fn fuse(
     let reference = choose_reference(session, &kinect, &tracks, before_jumps, options)?;
     notes.push(("Reference skeleton".into(), describe_reference(&reference)));
     notes.extend(missing_segments_note(&tracks));
-    let at_reference = orientations_at(&tracks, reference.time_s(), options)?;
+    let mut tracks = tracks;
     let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
+    let mut fitted_bones = Vec::new();
     if options.fit_bones {
         progress("fitting the bones over the session");
-        let (fitted, lines) = fit_bones(&tracks, &kinect, &at_reference, &reference_positions);
+        fitted_bones = fit_limb_bones(&tracks, &kinect);
+        if let Some(pass) = options.camera_aid {
+            progress("correcting drift from the camera");
+            let lines = correct_drift(&mut tracks, &fitted_bones, &kinect, pass);
+            notes.push(("Drift correction from the camera".into(), lines));
+            // The bones again, now seen through the corrected orientations.
+            fitted_bones = fit_limb_bones(&tracks, &kinect);
+        }
+    }
+    let at_reference = orientations_at(&tracks, reference.time_s(), options)?;
+    if options.fit_bones {
+        let (fitted, lines) =
+            place_fitted_bones(&fitted_bones, &tracks, &at_reference, &reference_positions);
         reference_positions = fitted;
         notes.push(("Bone calibration".into(), lines));
     }
@@ -495,21 +517,7 @@ fn plank_gyro_bias(session: &Session, times: &[Vec<f64>], plank: (f64, f64)) -> 
     times
         .iter()
         .zip(&session.imus)
-        .map(|(t, r)| {
-            let still: Vec<Vector3<f64>> = t
-                .iter()
-                .zip(&r.series.samples)
-                .filter(|(t, s)| {
-                    (plank.0..=plank.1).contains(*t) && s.gyr.iter().all(|c| c.is_finite())
-                })
-                .map(|(_, s)| s.gyr)
-                .collect();
-            if still.is_empty() {
-                Vector3::zeros()
-            } else {
-                still.iter().sum::<Vector3<f64>>() / still.len() as f64
-            }
-        })
+        .map(|(t, r)| gyro_bias_at_rest(t, &r.series.samples, plank).unwrap_or_else(Vector3::zeros))
         .collect()
 }
 
@@ -706,52 +714,116 @@ fn orientations_at(
         .collect()
 }
 
-/// The limb bones of the reference skeleton re-made from their directions
-/// in the sensor frames, fitted over every confident camera frame of the
-/// session ([`fit_bone`]), hung from the stand's torso joints in
-/// hierarchical order. Limbs without a fit keep the stand's bone.
-fn fit_bones(
-    tracks: &[SensorTrack],
+/// One limb's bone fitted over the session: its sensor's index in the
+/// tracks and the fit (`None`: too few confident frames).
+struct LimbFit {
+    segment: Segment,
+    sensor: usize,
+    fit: Option<BoneFit>,
+}
+
+/// Every limb with a sensor, its bone's direction in the sensor frame fitted
+/// over every confident camera frame of the session ([`fit_bone`]).
+fn fit_limb_bones(tracks: &[SensorTrack], kinect: &[KinectFrame]) -> Vec<LimbFit> {
+    LIMBS
+        .iter()
+        .filter_map(|&segment| {
+            let sensor = tracks.iter().position(|t| t.segment == segment)?;
+            let observations: Vec<(UnitQuaternion<f64>, Vector3<f64>)> =
+                confident_bones(kinect, segment)
+                    .filter_map(|(t, d)| Some((tracks[sensor].track.at(t, MAX_GAP_FOR_FIT_S)?, d)))
+                    .collect();
+            Some(LimbFit {
+                segment,
+                sensor,
+                fit: fit_bone(&observations, &BoneFitSettings::default()),
+            })
+        })
+        .collect()
+}
+
+/// The camera frames that see both ends of a segment's bone confidently:
+/// (time, bone vector in the camera frame).
+fn confident_bones(
     kinect: &[KinectFrame],
+    segment: Segment,
+) -> impl Iterator<Item = (f64, Vector3<f64>)> + '_ {
+    let bone = segment.bone();
+    kinect
+        .iter()
+        .filter(move |f| {
+            f.joint(bone.proximal).confidence >= 1.0 && f.joint(bone.distal).confidence >= 1.0
+        })
+        .filter(move |f| !straight_kinect_knee(f, segment))
+        .filter_map(move |f| {
+            Some((
+                f.time_s,
+                f.position(bone.distal)? - f.position(bone.proximal)?,
+            ))
+        })
+}
+
+/// Below this knee flexion the Kinect's knee is not trusted for the thigh
+/// and shank bones, degrees. Near full extension the tracker cannot tell
+/// which way the knee bends and often bends it backwards by 5–15° (the
+/// issue's measurements; Kinect v1/v2 skeletons are known to hyperextend
+/// the knee in a stand), which tilts both bones the wrong way; bent knees
+/// have no such ambiguity. Frames of a straight leg are plenty in any
+/// recording, so leaving them out costs little.
+const STRAIGHT_KNEE_DEG: f64 = 25.0;
+
+/// Whether the frame shows the knee of this leg segment nearly straight (or
+/// not at all); `false` for arm and torso segments.
+fn straight_kinect_knee(f: &KinectFrame, segment: Segment) -> bool {
+    let (thigh, shank) = match segment {
+        Segment::RightThigh | Segment::RightShank => {
+            (Segment::RightThigh.bone(), Segment::RightShank.bone())
+        }
+        Segment::LeftThigh | Segment::LeftShank => {
+            (Segment::LeftThigh.bone(), Segment::LeftShank.bone())
+        }
+        _ => return false,
+    };
+    let get = |j| f.position(j);
+    match (get(thigh.proximal), get(thigh.distal), get(shank.distal)) {
+        (Some(h), Some(k), Some(a)) => crate::angles::flexion_deg(k - h, a - k) < STRAIGHT_KNEE_DEG,
+        _ => true,
+    }
+}
+
+/// The limb bones of the reference skeleton re-made from their fitted
+/// directions in the sensor frames, hung from the stand's torso joints in
+/// hierarchical order. Limbs without a fit keep the stand's bone.
+fn place_fitted_bones(
+    fits: &[LimbFit],
+    tracks: &[SensorTrack],
     at_reference: &[UnitQuaternion<f64>],
     stand: &[Vector3<f64>; Joint::COUNT],
 ) -> ([Vector3<f64>; Joint::COUNT], Vec<String>) {
     let mut positions = *stand;
     let mut lines = Vec::new();
-    for segment in LIMBS {
+    for LimbFit {
+        segment,
+        sensor,
+        fit,
+    } in fits
+    {
         let bone = segment.bone();
-        let Some((index, sensor)) = tracks
-            .iter()
-            .enumerate()
-            .find(|(_, t)| t.segment == segment)
-        else {
-            continue;
-        };
-        let observations: Vec<(UnitQuaternion<f64>, Vector3<f64>)> = kinect
-            .iter()
-            .filter(|f| {
-                f.joint(bone.proximal).confidence >= 1.0 && f.joint(bone.distal).confidence >= 1.0
-            })
-            .filter_map(|f| {
-                let d = f.position(bone.distal)? - f.position(bone.proximal)?;
-                Some((sensor.track.at(f.time_s, MAX_GAP_FOR_FIT_S)?, d))
-            })
-            .collect();
         let stand_bone = stand[bone.distal.index()] - stand[bone.proximal.index()];
-        let vector = match fit_bone(&observations, &BoneFitSettings::default()) {
+        let vector = match fit {
             Some(fit) => {
                 lines.push(format!(
                     "{segment} ({}): bone {:.1}° off the sensor's x axis (the tilt part of its mounting misalignment), length {:.3} m, camera offset {:.0} mm, {} of {} frames, spread {:.1}°, {:.1}° from the stand's bone",
-                    sensor.name,
+                    tracks[*sensor].name,
                     fit.direction.angle(&Vector3::x()).to_degrees(),
                     fit.length_m,
                     fit.camera_offset_m.norm() * 1000.0,
                     fit.used,
                     fit.offered,
                     fit.spread_deg,
-                    (at_reference[index] * fit.direction).angle(&stand_bone).to_degrees()
+                    (at_reference[*sensor] * fit.direction).angle(&stand_bone).to_degrees()
                 ));
-                at_reference[index] * fit.direction * fit.length_m
+                at_reference[*sensor] * fit.direction * fit.length_m
             }
             None => {
                 lines.push(format!(
@@ -763,6 +835,46 @@ fn fit_bones(
         positions[bone.distal.index()] = positions[bone.proximal.index()] + vector;
     }
     (positions, lines)
+}
+
+/// Each limb sensor's orientation corrected toward what the camera shows of
+/// its bone ([`estimate_correction`]); returns a line per sensor.
+fn correct_drift(
+    tracks: &mut [SensorTrack],
+    fits: &[LimbFit],
+    kinect: &[KinectFrame],
+    pass: CameraAidPass,
+) -> Vec<String> {
+    let mut lines = Vec::new();
+    for LimbFit {
+        segment,
+        sensor,
+        fit,
+    } in fits
+    {
+        let Some(fit) = fit else { continue };
+        let sightings: Vec<Sighting> = confident_bones(kinect, *segment)
+            .map(|(time_s, d)| Sighting {
+                time_s,
+                bone_m: d - fit.camera_offset_m,
+            })
+            .collect();
+        let track = &mut tracks[*sensor];
+        let correction = estimate_correction(
+            &track.track,
+            &(fit.direction * fit.length_m),
+            &sightings,
+            MAX_GAP_FOR_FIT_S,
+            pass,
+            &CameraAidSettings::default(),
+        );
+        track.track = correction.apply(&track.track);
+        lines.push(format!(
+            "{} ({segment}): {} camera frames used, {} left out by the gates, largest correction {:.1}°",
+            track.name, correction.used, correction.rejected, correction.max_deg()
+        ));
+    }
+    lines
 }
 
 /// An observation is used only where the sensor's orientation is sampled
