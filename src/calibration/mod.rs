@@ -3,6 +3,7 @@
 //! skeleton from a still stand. (Sensor-to-segment mounting: issue 5.)
 
 pub mod bones;
+pub mod hinge;
 pub mod plank;
 pub mod reference;
 pub mod stand_prior;
