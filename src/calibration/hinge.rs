@@ -79,7 +79,11 @@ pub struct HingeSettings {
     pub max_gap_s: f64,
     /// Only samples in this interval of the callers' (session) clock, s;
     /// `None`: all. The sensors must be on the body throughout (not on the
-    /// plank or being strapped on).
+    /// plank or being strapped on). On the shared simulated sessions the
+    /// sync jumps turn the limbs too little (weakest direction 0.004–0.024
+    /// rad/s, axes 3–80° off) and the simulator's jump knees hinge about the
+    /// segment z, its clip knees about the clip's own axis (up to 14° from
+    /// it): fit over the motion.
     pub window_s: Option<(f64, f64)>,
     /// At most this many sample pairs go into the fit (evenly spread).
     pub max_samples: usize,
