@@ -155,6 +155,28 @@ fn still_gravity(
         .collect()
 }
 
+/// A still sensor's gyroscope bias: the mean rate over the samples (times
+/// on any one clock) within `interval`, where the sensor does not turn, so
+/// the mean is the bias and the noise averages away (0.1°/s of white noise
+/// at 256 Hz over 2 s leaves 0.005°/s). Non-finite rates are skipped;
+/// `None` when no sample lies in the interval.
+pub fn gyro_bias_at_rest(
+    times: &[f64],
+    samples: &[ImuSample],
+    interval: (f64, f64),
+) -> Option<Vector3<f64>> {
+    let (sum, count) = times
+        .iter()
+        .zip(samples)
+        .filter(|(t, s)| {
+            (interval.0..=interval.1).contains(*t) && s.gyr.iter().all(|c| c.is_finite())
+        })
+        .fold((Vector3::zeros(), 0usize), |(sum, n), (_, s)| {
+            (sum + s.gyr, n + 1)
+        });
+    (count > 0).then(|| sum / count as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -229,26 +251,4 @@ mod tests {
             None
         );
     }
-}
-
-/// A still sensor's gyroscope bias: the mean rate over the samples (times
-/// on any one clock) within `interval`, where the sensor does not turn, so
-/// the mean is the bias and the noise averages away (0.1°/s of white noise
-/// at 256 Hz over 2 s leaves 0.005°/s). Non-finite rates are skipped;
-/// `None` when no sample lies in the interval.
-pub fn gyro_bias_at_rest(
-    times: &[f64],
-    samples: &[ImuSample],
-    interval: (f64, f64),
-) -> Option<Vector3<f64>> {
-    let (sum, count) = times
-        .iter()
-        .zip(samples)
-        .filter(|(t, s)| {
-            (interval.0..=interval.1).contains(*t) && s.gyr.iter().all(|c| c.is_finite())
-        })
-        .fold((Vector3::zeros(), 0usize), |(sum, n), (_, s)| {
-            (sum + s.gyr, n + 1)
-        });
-    (count > 0).then(|| sum / count as f64)
 }

@@ -45,16 +45,29 @@ const JOINTS: [(Segment, Segment, bool); 4] = [
 
 /// The reference skeleton with each knee and elbow set to its posterior
 /// stand angle; returns a line per joint for the report.
+///
+/// `flexion_axes` gives, per joint in the order right knee, left knee,
+/// right elbow, left elbow, the joint's hinge axis in the skeleton's frame
+/// where it is known, signed so that flexion turns the distal bone
+/// positively about it. With an axis, the distal bone turns about it, and
+/// the measured angle is signed (a hyperextended knee reads negative):
+/// near full extension the plane of two almost parallel bones is set by
+/// their errors, not by the joint. Without one, the bone turns in that plane.
 pub fn apply_stand_prior(
     positions: &mut [Vector3<f64>; Joint::COUNT],
     prior: &StandPrior,
+    flexion_axes: &[Option<Vector3<f64>>; 4],
 ) -> Vec<String> {
     let mut lines = Vec::new();
-    for (proximal, distal, knee) in JOINTS {
+    for ((proximal, distal, knee), axis) in JOINTS.into_iter().zip(flexion_axes) {
         let (p, d) = (proximal.bone(), distal.bone());
         let upper = positions[p.distal.index()] - positions[p.proximal.index()];
         let lower = positions[d.distal.index()] - positions[d.proximal.index()];
-        let measured = flexion_deg(upper, lower);
+        let hinge = axis.and_then(|a| Unit::try_new(a, 1e-12));
+        let measured = match hinge {
+            Some(a) => signed_flexion_deg(&upper, &lower, &a),
+            None => flexion_deg(upper, lower),
+        };
         let (mean, sd) = if knee {
             prior.knee_deg
         } else {
@@ -62,9 +75,9 @@ pub fn apply_stand_prior(
         };
         let (w_prior, w_measured) = (sd.powi(-2), prior.measured_sd_deg.powi(-2));
         let target = (mean * w_prior + measured * w_measured) / (w_prior + w_measured);
-        // The plane of the two bones keeps the joint's bending direction;
-        // a straight limb has none, and is left alone.
-        let Some(axis) = Unit::try_new(upper.cross(&lower), 1e-12) else {
+        // Without a hinge, the plane of the two bones keeps the joint's
+        // bending direction; a straight limb has none, and is left alone.
+        let Some(axis) = hinge.or_else(|| Unit::try_new(upper.cross(&lower), 1e-12)) else {
             continue;
         };
         let turn = UnitQuaternion::from_axis_angle(&axis, (target - measured).to_radians());
@@ -73,6 +86,18 @@ pub fn apply_stand_prior(
         lines.push(format!("{}: stand angle {measured:.1}° in the skeleton, {target:.1}° with the neutral-stand prior", joint_name(distal)));
     }
     lines
+}
+
+/// The angle from `upper` to `lower` about `axis`, in the plane across it,
+/// degrees: positive in flexion.
+fn signed_flexion_deg(
+    upper: &Vector3<f64>,
+    lower: &Vector3<f64>,
+    axis: &Unit<Vector3<f64>>,
+) -> f64 {
+    let across = |v: &Vector3<f64>| v - axis.into_inner() * axis.dot(v);
+    let (u, l) = (across(upper), across(lower));
+    u.cross(&l).dot(axis).atan2(u.dot(&l)).to_degrees()
 }
 
 /// Moves a joint (the distal ends of the limbs have no children).
@@ -108,7 +133,7 @@ mod tests {
     fn the_stand_angle_moves_to_the_weighted_mean_and_the_bone_keeps_its_length() {
         let mut p = leg(10.0);
         let prior = StandPrior::default();
-        apply_stand_prior(&mut p, &prior);
+        apply_stand_prior(&mut p, &prior, &[None; 4]);
         let knee = p[Joint::RightKnee.index()];
         let shank = p[Joint::RightFoot.index()] - knee;
         let thigh = knee - p[Joint::RightHip.index()];
@@ -117,5 +142,26 @@ mod tests {
         assert_relative_eq!(shank.norm(), 0.42, epsilon = 1e-12);
         // Still bending backwards (+z), in the same plane.
         assert!(shank.z > 0.0 && shank.x.abs() < 1e-12);
+    }
+
+    #[test]
+    fn with_a_hinge_axis_a_hyperextended_knee_is_bent_forward_about_it() {
+        // The skeleton shows the knee 4° the wrong way (−4° about the
+        // hinge): the plane of the bones would bend it further back; the
+        // axis turns it to (2/2² − 4/4²) / (1/2² + 1/4²) = 0.8° of flexion.
+        let mut p = leg(-4.0);
+        // Flexion turns the shank from −y toward +z: positive about −x.
+        let axis = -Vector3::x();
+        apply_stand_prior(
+            &mut p,
+            &StandPrior::default(),
+            &[Some(axis), None, None, None],
+        );
+        let knee = p[Joint::RightKnee.index()];
+        let shank = p[Joint::RightFoot.index()] - knee;
+        let thigh = knee - p[Joint::RightHip.index()];
+        assert_relative_eq!(flexion_deg(thigh, shank), 0.8, epsilon = 1e-9);
+        assert!(shank.z > 0.0, "bent forward now: {shank:?}");
+        assert_relative_eq!(shank.norm(), 0.42, epsilon = 1e-12);
     }
 }

@@ -49,6 +49,11 @@ pub struct Args {
     /// camera's errors outweigh the drift it would remove).
     #[arg(long, value_enum, default_value_t = CameraAid::Off)]
     camera_aid: CameraAid,
+    /// Do not fit the knees' and elbows' hinge axes (the fitted bones are
+    /// then not held perpendicular to them, and the knees' stand prior
+    /// works in the plane of the bones).
+    #[arg(long)]
+    no_hinge: bool,
     /// Keep the stand's bones instead of fitting them over the session.
     #[arg(long)]
     no_bone_fit: bool,
@@ -107,6 +112,7 @@ impl Args {
             fit_bones: base.fit_bones && !self.no_bone_fit,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
             stand_prior: base.stand_prior && !self.no_stand_prior,
+            hinge_axes: base.hinge_axes && !self.no_hinge,
             camera_aid: match self.camera_aid {
                 CameraAid::Off => None,
                 CameraAid::Causal => base.fit_bones.then_some(CameraAidPass::Causal),

@@ -12,6 +12,7 @@ use crate::angles::{
     elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
 };
 use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
+use crate::calibration::hinge::{hinge_axes, mounting_rotation, HingeFit, HingeSettings};
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
 };
@@ -61,6 +62,9 @@ pub struct FuseOptions {
     /// Correct each limb sensor's drift from the camera's view of its bone
     /// (needs `fit_bones`): `None` off, else causal or forward–backward.
     pub camera_aid: Option<CameraAidPass>,
+    /// Fit the knees' and elbows' hinge axes from their sensors' rates and
+    /// keep each fitted bone perpendicular to its hinge (needs `fit_bones`).
+    pub hinge_axes: bool,
     /// With `stand_pose = "neutral"`, pull the reference knees and elbows
     /// toward how people stand (issue 5).
     pub stand_prior: bool,
@@ -86,6 +90,7 @@ impl Default for FuseOptions {
             // pose-dependent errors outweigh the filters' drift over a
             // minute: the correction is for longer recordings (README).
             camera_aid: None,
+            hinge_axes: true,
         }
     }
 }
@@ -98,6 +103,7 @@ impl FuseOptions {
             plank_gyro_bias: false,
             stand_prior: false,
             camera_aid: None,
+            hinge_axes: false,
             ..Self::default()
         }
     }
@@ -176,6 +182,10 @@ pub fn fuse(
     notes.push(("Synchronisation".into(), describe_sync(&sync)));
     let times = session_times(session, &sync);
     let plank = plank_interval(session, &times)?;
+    let hinges = match options.fit_bones && options.hinge_axes {
+        true => fit_hinges(session, &times, &sync, options),
+        false => Vec::new(),
+    };
     let gyro_bias = match options.plank_gyro_bias {
         true => plank_gyro_bias(session, &times, plank.0),
         false => vec![Vector3::zeros(); session.imus.len()],
@@ -217,15 +227,25 @@ pub fn fuse(
             fitted_bones = fit_limb_bones(&tracks, &kinect);
         }
     }
+    if !hinges.is_empty() {
+        let lines = describe_hinges(&hinges, &fitted_bones, &tracks);
+        notes.push(("Hinge axes and sensor mounting".into(), lines));
+    }
     let at_reference = orientations_at(&tracks, reference.time_s(), options)?;
     if options.fit_bones {
-        let (fitted, lines) =
-            place_fitted_bones(&fitted_bones, &tracks, &at_reference, &reference_positions);
+        let (fitted, lines) = place_fitted_bones(
+            &fitted_bones,
+            &hinges,
+            &tracks,
+            &at_reference,
+            &reference_positions,
+        );
         reference_positions = fitted;
         notes.push(("Bone calibration".into(), lines));
     }
     if options.stand_prior && session.manifest.calibration.stand_pose == Some(StandPose::Neutral) {
-        let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default());
+        let axes = flexion_axes(&hinges, &at_reference);
+        let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
         notes.push(("Neutral-stand prior".into(), lines));
     }
     progress("fusing the skeleton");
@@ -796,6 +816,7 @@ fn straight_kinect_knee(f: &KinectFrame, segment: Segment) -> bool {
 /// hierarchical order. Limbs without a fit keep the stand's bone.
 fn place_fitted_bones(
     fits: &[LimbFit],
+    hinges: &[JointHinge],
     tracks: &[SensorTrack],
     at_reference: &[UnitQuaternion<f64>],
     stand: &[Vector3<f64>; Joint::COUNT],
@@ -812,6 +833,10 @@ fn place_fitted_bones(
         let stand_bone = stand[bone.distal.index()] - stand[bone.proximal.index()];
         let vector = match fit {
             Some(fit) => {
+                let direction = match hinge_axis_of(hinges, *sensor) {
+                    Some(axis) => on_hinge_plane(&fit.direction, &axis),
+                    None => fit.direction,
+                };
                 lines.push(format!(
                     "{segment} ({}): bone {:.1}° off the sensor's x axis (the tilt part of its mounting misalignment), length {:.3} m, camera offset {:.0} mm, {} of {} frames, spread {:.1}°, {:.1}° from the stand's bone",
                     tracks[*sensor].name,
@@ -823,7 +848,7 @@ fn place_fitted_bones(
                     fit.spread_deg,
                     (at_reference[*sensor] * fit.direction).angle(&stand_bone).to_degrees()
                 ));
-                at_reference[*sensor] * fit.direction * fit.length_m
+                at_reference[*sensor] * direction * fit.length_m
             }
             None => {
                 lines.push(format!(
@@ -835,6 +860,166 @@ fn place_fitted_bones(
         positions[bone.distal.index()] = positions[bone.proximal.index()] + vector;
     }
     (positions, lines)
+}
+
+/// A knee's or elbow's functional hinge axis, fitted from its two sensors'
+/// angular rates over the motion ([`hinge_axes`]).
+struct JointHinge {
+    name: &'static str,
+    proximal: usize,
+    distal: usize,
+    fit: HingeFit,
+}
+
+/// The joints with a hinge: (name, proximal segment, distal segment).
+const HINGE_JOINTS: [(&str, Segment, Segment); 4] = [
+    ("right knee", Segment::RightThigh, Segment::RightShank),
+    ("left knee", Segment::LeftThigh, Segment::LeftShank),
+    ("right elbow", Segment::RightUpperArm, Segment::RightForearm),
+    ("left elbow", Segment::LeftUpperArm, Segment::LeftForearm),
+];
+
+/// A hinge fit is trusted when the joint turned enough about every
+/// direction the fit needs (the weakest excitation, rad/s; the per-axis
+/// spreads are optimistic on time-correlated samples, so the excitation is
+/// the gate that separates good fits from bad, hinge module tests) and its
+/// residual says the joint behaved as a hinge (rad/s).
+const HINGE_MIN_EXCITATION_RAD_S: f64 = 0.1;
+const HINGE_MAX_RESIDUAL_RAD_S: f64 = 0.15;
+
+/// Hinge axes of the knees and elbows whose two sensors are present, fitted
+/// over the motion after the jumps (the jumps' knees bend about another
+/// axis than the motion's, and the elbows hardly move in them).
+fn fit_hinges(
+    session: &Session,
+    times: &[Vec<f64>],
+    sync: &SyncResult,
+    options: &FuseOptions,
+) -> Vec<JointHinge> {
+    let start = sync
+        .landings_session_s
+        .last()
+        .map_or(f64::NEG_INFINITY, |l| l + options.motion_after_landing_s);
+    let settings = HingeSettings {
+        window_s: Some((start, f64::INFINITY)),
+        ..HingeSettings::default()
+    };
+    let sensor_of = |segment| session.imus.iter().position(|r| r.segment == segment);
+    HINGE_JOINTS
+        .iter()
+        .filter_map(|&(name, p, d)| {
+            let (proximal, distal) = (sensor_of(p)?, sensor_of(d)?);
+            let fit = hinge_axes(
+                &session.imus[proximal].series.samples,
+                &times[proximal],
+                &session.imus[distal].series.samples,
+                &times[distal],
+                &settings,
+            )
+            .ok()?;
+            Some(JointHinge {
+                name,
+                proximal,
+                distal,
+                fit,
+            })
+        })
+        .collect()
+}
+
+impl JointHinge {
+    fn trusted(&self) -> bool {
+        self.fit.observability.weakest_rad_s >= HINGE_MIN_EXCITATION_RAD_S
+            && self.fit.residual_rms_rad_s <= HINGE_MAX_RESIDUAL_RAD_S
+    }
+}
+
+/// A line per hinge joint (its fit) and per sensor on it (the mounting
+/// from the fitted bone and the hinge axis).
+fn describe_hinges(hinges: &[JointHinge], fits: &[LimbFit], tracks: &[SensorTrack]) -> Vec<String> {
+    let mut lines = Vec::new();
+    for hinge in hinges {
+        let fit = &hinge.fit;
+        lines.push(format!(
+            "{}: hinge fit over {} samples, residual {:.3} rad/s, weakest excitation {:.2} rad/s: {}",
+            hinge.name,
+            fit.used,
+            fit.residual_rms_rad_s,
+            fit.observability.weakest_rad_s,
+            if hinge.trusted() { "used" } else { "not trusted, not used" }
+        ));
+        for (sensor, axis) in [
+            (hinge.proximal, fit.proximal_axis),
+            (hinge.distal, fit.distal_axis),
+        ] {
+            let bone = fits
+                .iter()
+                .find(|f| f.sensor == sensor)
+                .and_then(|f| f.fit.as_ref());
+            let mounting =
+                bone.map(|b| mounting_rotation(&on_hinge_plane(&b.direction, &axis), &axis));
+            let name = &tracks[sensor].name;
+            lines.push(match mounting {
+                Some(Ok(m)) => format!(
+                    "  {name}: axis ({:.3}, {:.3}, {:.3}) in the sensor frame; mounting {:.1}° off the nominal (sensor x along the bone, z medial), bone {:.1}° from the axis before projection",
+                    axis.x, axis.y, axis.z, m.misalignment_deg,
+                    bone.map_or(f64::NAN, |b| b.direction.angle(&axis).to_degrees())
+                ),
+                _ => format!(
+                    "  {name}: axis ({:.3}, {:.3}, {:.3}) in the sensor frame; no fitted bone, so no mounting",
+                    axis.x, axis.y, axis.z
+                ),
+            });
+        }
+    }
+    lines
+}
+
+/// Each hinge joint's axis in the camera frame at the reference instant,
+/// signed so that flexion is a positive turn of the distal bone about it
+/// (the fit's axes point medially: the right knee and left elbow flex
+/// positively about them, the left knee and right elbow negatively, as
+/// measured on the shared sessions), in the order of [`HINGE_JOINTS`].
+fn flexion_axes(
+    hinges: &[JointHinge],
+    at_reference: &[UnitQuaternion<f64>],
+) -> [Option<Vector3<f64>>; 4] {
+    HINGE_JOINTS.map(|(name, _, _)| {
+        // Elbows stand bent by 5–15°, where the bones' own plane is well
+        // defined, and the axis-signed angle did worse on the measured
+        // sessions; the knees stand nearly straight, where it is not.
+        if !name.ends_with("knee") {
+            return None;
+        }
+        let hinge = hinges.iter().find(|h| h.name == name && h.trusted())?;
+        // A medial axis points to the other side on the left limbs.
+        let knee = name.ends_with("knee");
+        let right = name.starts_with("right");
+        let sign = if knee == right { 1.0 } else { -1.0 };
+        Some(at_reference[hinge.distal] * hinge.fit.distal_axis * sign)
+    })
+}
+
+/// The trusted hinge axis of a sensor, in its frame.
+fn hinge_axis_of(hinges: &[JointHinge], sensor: usize) -> Option<Vector3<f64>> {
+    hinges.iter().filter(|h| h.trusted()).find_map(|h| {
+        (h.proximal == sensor)
+            .then_some(h.fit.proximal_axis)
+            .or((h.distal == sensor).then_some(h.fit.distal_axis))
+    })
+}
+
+/// The bone turned onto the plane across the hinge axis: the bones of a
+/// hinge are perpendicular to it (to 0.3° on the shared sessions' knees and
+/// elbows, hinge module), while the camera's fit leaves a few degrees of
+/// error in every direction; out of that plane, an error reads as flexion
+/// wherever the joint is near straight.
+fn on_hinge_plane(direction: &Vector3<f64>, axis: &Vector3<f64>) -> Vector3<f64> {
+    let across = direction - axis * axis.dot(direction);
+    match across.try_normalize(1e-9) {
+        Some(d) => d,
+        None => *direction,
+    }
 }
 
 /// Each limb sensor's orientation corrected toward what the camera shows of
