@@ -41,10 +41,10 @@ pub struct GaitEvent {
     /// Session clock, seconds.
     pub time_s: f64,
     pub kind: GaitKind,
-    /// Session time of the mid-swing peak the event belongs to.
-    pub mid_swing_s: f64,
-    /// Filtered forward sagittal rate at that peak, °/s.
-    pub mid_swing_dps: f64,
+    /// Session time of the swing the event belongs to: its mid-swing peak
+    /// of the shank's rate (this module) or the ankle's highest point
+    /// ([`super::contacts`]).
+    pub swing_peak_s: f64,
 }
 
 /// Settings of the detection.
@@ -107,8 +107,7 @@ pub fn gait_events(
         let event = |i: usize, kind| GaitEvent {
             time_s: times[i],
             kind,
-            mid_swing_s: times[peak],
-            mid_swing_dps: rate[peak],
+            swing_peak_s: times[peak],
         };
         events.extend(to.map(|i| event(i, GaitKind::ToeOff)));
         events.extend(ic.map(|i| event(i, GaitKind::InitialContact)));
@@ -267,39 +266,63 @@ fn range_within((times, values): (&[f64], &[f64]), start_s: f64, end_s: f64) -> 
     }
 }
 
-/// The gait of one or both legs in a few numbers.
+/// The gait of one or both legs in a few numbers; standard deviations are
+/// over the strides (NaN with fewer than two).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GaitSummary {
     pub strides: usize,
     /// Steps (two per stride) per minute.
     pub cadence_steps_per_min: f64,
+    pub mean_stride_s: f64,
+    pub sd_stride_s: f64,
     pub mean_stance_s: f64,
+    pub sd_stance_s: f64,
     pub mean_swing_s: f64,
+    pub sd_swing_s: f64,
     /// Stance as a share of the stride, percent.
     pub stance_percent: f64,
+    /// Swing as a share of the stride, percent.
+    pub swing_percent: f64,
     pub mean_knee_rom_deg: f64,
+    pub sd_knee_rom_deg: f64,
+}
+
+/// Mean and sample standard deviation of the finite values.
+fn mean_sd(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let sd = if v.len() < 2 {
+        f64::NAN
+    } else {
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+    };
+    (mean, sd)
 }
 
 /// The summary of the strides given (of one leg or of both): NaN fields
 /// when there is nothing to average.
 pub fn gait_summary(strides: &[Stride]) -> GaitSummary {
-    let mean = |f: &dyn Fn(&Stride) -> f64| {
-        let v: Vec<f64> = strides.iter().map(f).filter(|x| x.is_finite()).collect();
-        if v.is_empty() {
-            f64::NAN
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
-        }
-    };
-    let stride_s = mean(&|s| s.end_s - s.start_s);
-    let stance = mean(&|s| s.stance_s);
+    let of = |f: &dyn Fn(&Stride) -> f64| mean_sd(strides.iter().map(f));
+    let (stride_s, sd_stride_s) = of(&|s| s.end_s - s.start_s);
+    let (stance, sd_stance_s) = of(&|s| s.stance_s);
+    let (swing, sd_swing_s) = of(&|s| s.swing_s);
+    let (rom, sd_rom) = of(&|s| s.knee_rom_deg);
     GaitSummary {
         strides: strides.len(),
         cadence_steps_per_min: 120.0 / stride_s,
+        mean_stride_s: stride_s,
+        sd_stride_s,
         mean_stance_s: stance,
-        mean_swing_s: mean(&|s| s.swing_s),
+        sd_stance_s,
+        mean_swing_s: swing,
+        sd_swing_s,
         stance_percent: 100.0 * stance / stride_s,
-        mean_knee_rom_deg: mean(&|s| s.knee_rom_deg),
+        swing_percent: 100.0 * swing / stride_s,
+        mean_knee_rom_deg: rom,
+        sd_knee_rom_deg: sd_rom,
     }
 }
 

@@ -9,7 +9,9 @@
 //!
 //! Times are on the session clock; every event names its sensor.
 
+pub mod contacts;
 pub mod gait;
+pub mod session_gait;
 
 use crate::imu::ImuSample;
 use crate::sync::{landing_candidates, LandingSettings, STANDARD_GRAVITY};
@@ -19,6 +21,10 @@ use crate::sync::{landing_candidates, LandingSettings, STANDARD_GRAVITY};
 pub enum EventKind {
     Landing,
     Impact,
+    /// Gait: the foot's initial contact ([`contacts`]).
+    InitialContact,
+    /// Gait: the foot leaving the floor ([`contacts`]).
+    ToeOff,
 }
 
 impl EventKind {
@@ -26,6 +32,8 @@ impl EventKind {
         match self {
             EventKind::Landing => "landing",
             EventKind::Impact => "impact",
+            EventKind::InitialContact => "initial_contact",
+            EventKind::ToeOff => "toe_off",
         }
     }
 }
