@@ -10,16 +10,18 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use skelfuse::angles::velocity::VelocitySettings;
 use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
+use skelfuse::events::contacts::ContactSettings;
+use skelfuse::events::session_gait::{gait_event_rows, gait_report, session_gait};
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::events_csv::write_events_csv;
-use skelfuse::formats::plot::{flexion_panels, plot_angles_png, PlotOptions};
+use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
 use skelfuse::formats::report::{write_report, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::pipeline::{
-    fuse, session_events, with_velocities, FilterChoice, FuseOptions, FuseOutput,
+    fuse, session_events, with_velocities, EventRow, FilterChoice, FuseOptions, FuseOutput,
 };
-use skelfuse::session::{read_session, REFERENCE_COLUMNS};
+use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
@@ -153,17 +155,25 @@ pub fn fuse_folder(
                 .collect(),
             ..EventSettings::default()
         };
-        session_events(&session, &output, &settings)
+        // Gait (issue 6): foot contacts on the shanks beside the impacts.
+        let legs = session_gait(&session, &output, &ContactSettings::default());
+        let mut rows = session_events(&session, &output, &settings);
+        rows.extend(gait_event_rows(&session, &output, &legs));
+        rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
+        (rows, gait_report(&legs))
     });
     bar.set_message("writing results");
     write_outputs(out, &output)?;
-    if let Some(events) = &events {
-        write_events_csv(&out.join("events.csv"), events)?;
+    if let Some((rows, _)) = &events {
+        write_events_csv(&out.join("events.csv"), rows)?;
     }
-    let Some((reference, report)) = report else {
+    let Some((reference, mut report)) = report else {
         bar.finish_and_clear();
         return Ok(None);
     };
+    if let Some((_, gait)) = &events {
+        report.gait = gait.clone();
+    }
     write_report(out, &report)?;
     // Figure 2 shows the scored motion, where the comparison means something.
     let (from, to) = output.motion_s;
@@ -182,11 +192,39 @@ pub fn fuse_folder(
             "{}: fused vs Kinect vs reference",
             session_name(session_dir)
         )),
+        markers: events
+            .as_ref()
+            .map(|(rows, _)| event_markers(rows, (from, to), &session))
+            .unwrap_or_default(),
         ..PlotOptions::default()
     };
     plot_angles_png(&out.join("angles.png"), &flexion_panels(&sources), &plot)?;
     bar.finish_and_clear();
     Ok(Some(report))
+}
+
+/// Events as plot markers on the flexion panel of the joint their sensor's
+/// segment moves; events of the torso sensor on every panel.
+fn event_markers(rows: &[EventRow], (from, to): (f64, f64), session: &Session) -> Vec<Marker> {
+    let panel = |sensor: &str| {
+        let segment = session.imus.iter().find(|r| r.name == sensor)?.segment;
+        let joint = match segment {
+            Segment::RightShank | Segment::RightThigh => "right knee",
+            Segment::LeftShank | Segment::LeftThigh => "left knee",
+            Segment::RightUpperArm | Segment::RightForearm => "right elbow",
+            Segment::LeftUpperArm | Segment::LeftForearm => "left elbow",
+            _ => return None,
+        };
+        Some(format!("{joint} flexion"))
+    };
+    rows.iter()
+        .filter(|r| r.event.time_s >= from && r.event.time_s <= to)
+        .map(|r| Marker {
+            time_s: r.event.time_s,
+            label: r.event.kind.as_str().to_string(),
+            panel: panel(&r.event.sensor),
+        })
+        .collect()
 }
 
 fn progress_bar() -> ProgressBar {

@@ -11,6 +11,7 @@ use super::gait::{gait_summary, strides, GaitEvent, GaitKind, GaitSummary, Strid
 use super::{Event, EventKind};
 use crate::angles::FLEXION_COLUMNS;
 use crate::eval::angles::resample_linear;
+use crate::formats::report::{GaitLeg, MeanSd};
 use crate::pipeline::{session_times, EventRow, FuseOutput};
 use crate::session::Session;
 use crate::skeleton::{Joint, Segment};
@@ -124,6 +125,32 @@ pub fn gait_event_rows(session: &Session, output: &FuseOutput, legs: &[LegGait])
         .collect();
     rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
     rows
+}
+
+/// The report's gait section: the legs with at least one contact.
+pub fn gait_report(legs: &[LegGait]) -> Vec<GaitLeg> {
+    legs.iter()
+        .filter(|l| l.events.iter().any(|e| e.kind == GaitKind::InitialContact))
+        .map(|l| {
+            let count = |k| l.events.iter().filter(|e| e.kind == k).count();
+            let s = &l.summary;
+            let pair = |mean, sd| MeanSd { mean, sd };
+            GaitLeg {
+                leg: l.leg.to_string(),
+                sensor: l.sensor.clone(),
+                initial_contacts: count(GaitKind::InitialContact),
+                toe_offs: count(GaitKind::ToeOff),
+                strides: s.strides,
+                cadence_steps_per_min: s.cadence_steps_per_min,
+                stride_s: pair(s.mean_stride_s, s.sd_stride_s),
+                stance_s: pair(s.mean_stance_s, s.sd_stance_s),
+                swing_s: pair(s.mean_swing_s, s.sd_swing_s),
+                stance_percent: s.stance_percent,
+                swing_percent: s.swing_percent,
+                knee_rom_deg: pair(s.mean_knee_rom_deg, s.sd_knee_rom_deg),
+            }
+        })
+        .collect()
 }
 
 /// The fused state at an event, as `pipeline::session_events` gives it for

@@ -59,6 +59,19 @@ pub struct PlotOptions {
     pub height: u32,
     /// Drawn above the panels when present.
     pub title: Option<String>,
+    /// Events drawn as vertical lines, one colour and legend entry per
+    /// label.
+    pub markers: Vec<Marker>,
+}
+
+/// An event on the figure: a vertical line at its time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    pub time_s: f64,
+    /// Its kind (`initial_contact`, `landing`, ...): the legend's entry.
+    pub label: String,
+    /// The title of the panel it belongs to; `None`: every panel.
+    pub panel: Option<String>,
 }
 
 impl Default for PlotOptions {
@@ -67,6 +80,7 @@ impl Default for PlotOptions {
             width: 1600,
             height: 1000,
             title: None,
+            markers: Vec::new(),
         }
     }
 }
@@ -229,8 +243,16 @@ where
     };
     let cols = panels.len().clamp(1, 2);
     let rows = panels.len().div_ceil(cols).max(1);
+    // Marker colours follow the curves' from the palette's other end, so
+    // one kind has one colour in every panel.
+    let mut labels: Vec<&str> = Vec::new();
+    for m in &options.markers {
+        if !labels.contains(&m.label.as_str()) {
+            labels.push(&m.label);
+        }
+    }
     for (panel, cell) in panels.iter().zip(area.split_evenly((rows, cols))) {
-        draw_panel(&cell, panel)?;
+        draw_panel(&cell, panel, &options.markers, &labels)?;
     }
     Ok(())
 }
@@ -238,6 +260,8 @@ where
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
+    markers: &[Marker],
+    labels: &[&str],
 ) -> Result<(), PlotError>
 where
     DB::ErrorType: 'static,
@@ -248,7 +272,7 @@ where
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d(x_range, y_range)
+        .build_cartesian_2d(x_range.clone(), y_range.clone())
         .map_err(draw_error)?;
     chart
         .configure_mesh()
@@ -274,6 +298,27 @@ where
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
             }
         }
+    }
+    for (k, label) in labels.iter().enumerate() {
+        let colour = PALETTE[(PALETTE.len() - 1 - k % PALETTE.len()) % PALETTE.len()];
+        let style = ShapeStyle::from(&colour).stroke_width(1);
+        let lines: Vec<Vec<(f64, f64)>> = markers
+            .iter()
+            .filter(|m| m.label == *label && m.time_s.is_finite())
+            .filter(|m| m.panel.as_ref().is_none_or(|p| *p == panel.title))
+            .filter(|m| x_range.contains(&m.time_s))
+            .map(|m| vec![(m.time_s, y_range.start), (m.time_s, y_range.end)])
+            .collect();
+        if lines.is_empty() {
+            continue;
+        }
+        let drawn = chart
+            .draw_series(lines.into_iter().map(|l| PathElement::new(l, style)))
+            .map_err(draw_error)?;
+        labelled = true;
+        drawn
+            .label(*label)
+            .legend(move |(x, y)| PathElement::new(vec![(x + 10, y - 6), (x + 10, y + 6)], style));
     }
     if labelled {
         chart
@@ -378,6 +423,7 @@ mod tests {
             width: 800,
             height: 500,
             title: Some("kick".into()),
+            markers: Vec::new(),
         }
     }
 
@@ -403,6 +449,32 @@ mod tests {
         // Glyph edges blend into the background: many distinct greys.
         let distinct: HashSet<[u8; 3]> = pixels.iter().copied().collect();
         assert!(distinct.len() > 50, "{} colours", distinct.len());
+    }
+
+    #[test]
+    fn markers_are_drawn_in_their_own_colour_on_their_panel_only() {
+        let count = |options: &PlotOptions, c: RGBColor| {
+            let rgb = render_rgb(&panels(), options).unwrap();
+            rgb.chunks_exact(3)
+                .filter(|p| *p == [c.0, c.1, c.2])
+                .count()
+        };
+        let colour = PALETTE[PALETTE.len() - 1];
+        let marked = |panel: Option<&str>| PlotOptions {
+            markers: (1..9)
+                .map(|k| Marker {
+                    time_s: k as f64,
+                    label: "initial_contact".into(),
+                    panel: panel.map(String::from),
+                })
+                .collect(),
+            ..small()
+        };
+        assert_eq!(count(&small(), colour), 0);
+        let one = count(&marked(Some("right knee flexion")), colour);
+        let all = count(&marked(None), colour);
+        assert!(one > 300, "{one} marker pixels");
+        assert!(all > 3 * one, "{all} vs {one}: every panel");
     }
 
     #[test]

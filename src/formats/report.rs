@@ -26,6 +26,34 @@ pub struct Report {
     /// The same for the angles' time derivatives (deg/s), when scored.
     pub velocities: Vec<MethodScores>,
     pub notes: Vec<Note>,
+    /// Gait per leg (`fuse --events`), when steps were found.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub gait: Vec<GaitLeg>,
+}
+
+/// The gait of one leg: strides from initial contact to initial contact.
+/// Means and standard deviations over the strides; NaN (JSON `null`) when
+/// undefined.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GaitLeg {
+    pub leg: String,
+    pub sensor: String,
+    pub initial_contacts: usize,
+    pub toe_offs: usize,
+    pub strides: usize,
+    pub cadence_steps_per_min: f64,
+    pub stride_s: MeanSd,
+    pub stance_s: MeanSd,
+    pub swing_s: MeanSd,
+    pub stance_percent: f64,
+    pub swing_percent: f64,
+    pub knee_rom_deg: MeanSd,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MeanSd {
+    pub mean: f64,
+    pub sd: f64,
 }
 
 /// The scores of one method (a source of estimated angles).
@@ -123,6 +151,9 @@ pub fn render_markdown(report: &Report) -> String {
             "°/s",
         ));
     }
+    if !report.gait.is_empty() {
+        md.push_str(&gait_table(&report.gait));
+    }
     for note in &report.notes {
         md.push_str(&format!("## {}\n\n", one_line(&note.heading)));
         for line in &note.lines {
@@ -131,6 +162,50 @@ pub fn render_markdown(report: &Report) -> String {
         md.push('\n');
     }
     md
+}
+
+/// One row per leg: strides, cadence, phases, knee range of motion.
+fn gait_table(legs: &[GaitLeg]) -> String {
+    let header: Vec<String> = [
+        "Leg",
+        "Sensor",
+        "ICs / TOs",
+        "Strides",
+        "Cadence (steps/min)",
+        "Stride (s)",
+        "Stance (s)",
+        "Swing (s)",
+        "Stance / swing (% of stride)",
+        "Knee flexion ROM per stride (°)",
+    ]
+    .map(String::from)
+    .to_vec();
+    let pm =
+        |m: MeanSd, d: usize| format!("{} ± {}", number(Some(m.mean), d), number(Some(m.sd), d));
+    let rows = legs.iter().map(|g| {
+        vec![
+            cell(&g.leg),
+            cell(&g.sensor),
+            format!("{} / {}", g.initial_contacts, g.toe_offs),
+            g.strides.to_string(),
+            number(Some(g.cadence_steps_per_min), 1),
+            pm(g.stride_s, 3),
+            pm(g.stance_s, 3),
+            pm(g.swing_s, 3),
+            format!(
+                "{} / {}",
+                number(Some(g.stance_percent), 1),
+                number(Some(g.swing_percent), 1)
+            ),
+            pm(g.knee_rom_deg, 1),
+        ]
+    });
+    format!(
+        "## Gait\n\nFoot contacts from each shank sensor (the ankle's height by \
+         strapdown integration between rests) within the motion; a stride runs from \
+         an initial contact to the next, with one toe-off between.\n\n{}\n",
+        markdown_table(&header, rows)
+    )
 }
 
 /// RMSE and C per joint and method, the paper's layout.
