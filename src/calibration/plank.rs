@@ -251,4 +251,32 @@ mod tests {
             None
         );
     }
+
+    #[test]
+    fn a_known_gyro_bias_is_recovered_within_a_tenth_of_a_degree_per_second() {
+        use crate::sim::rng::Rng;
+        let bias = Vector3::new(0.4, -0.7, 0.25).map(f64::to_radians);
+        let mut rng = Rng::stream(3, "gyro_bias");
+        // 3 s at 256 Hz with the realistic preset's noise (0.0017 rad/s),
+        // every 50th sample dropped to NaN; the interval is the middle 2 s.
+        let samples: Vec<ImuSample> = (0..768)
+            .map(|k| {
+                let noise = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * 0.0017;
+                let gyr = match k % 50 {
+                    0 => Vector3::repeat(f64::NAN),
+                    _ => bias + noise,
+                };
+                ImuSample {
+                    time_s: k as f64 / 256.0,
+                    acc: Vector3::new(0.0, 0.0, 9.81),
+                    gyr,
+                    mag: None,
+                }
+            })
+            .collect();
+        let times: Vec<f64> = samples.iter().map(|s| s.time_s + 100.0).collect();
+        let found = gyro_bias_at_rest(&times, &samples, (100.5, 102.5)).unwrap();
+        assert!((found - bias).norm().to_degrees() < 0.1, "{found:?}");
+        assert!(gyro_bias_at_rest(&times, &samples, (0.0, 1.0)).is_none());
+    }
 }
