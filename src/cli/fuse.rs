@@ -35,9 +35,10 @@ pub struct Args {
     /// Output folder (created if missing).
     #[arg(long)]
     out: PathBuf,
-    /// Orientation filter of every sensor.
-    #[arg(long, value_enum, default_value_t = Filter::Madgwick)]
-    filter: Filter,
+    /// Orientation filter of every sensor [default: vqf; madgwick with
+    /// --method paper].
+    #[arg(long, value_enum)]
+    filter: Option<Filter>,
     /// Madgwick gain beta, rad/s.
     #[arg(long, default_value_t = FuseOptions::default().beta)]
     beta: f64,
@@ -108,8 +109,9 @@ impl Args {
         Ok(FuseOptions {
             beta: self.beta,
             filter: match self.filter {
-                Filter::Madgwick => FilterChoice::Madgwick,
-                Filter::Vqf => FilterChoice::Vqf,
+                None => base.filter,
+                Some(Filter::Madgwick) => FilterChoice::Madgwick,
+                Some(Filter::Vqf) => FilterChoice::Vqf,
             },
             fit_bones: base.fit_bones && !self.no_bone_fit,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,

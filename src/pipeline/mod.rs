@@ -76,7 +76,11 @@ pub struct FuseOptions {
 impl Default for FuseOptions {
     fn default() -> Self {
         Self {
-            filter: FilterChoice::Madgwick,
+            // VQF's tilt correction suits fast limbs better: over the two
+            // shared and eight simulated sessions, mean flexion RMSE 1.95°
+            // against Madgwick's 1.97°, median 1.48° against 1.67°
+            // (README). Madgwick stays the paper's method.
+            filter: FilterChoice::Vqf,
             beta: 0.033,
             sensor_max_gap_s: 0.1,
             torso_max_gap_s: 1.0,
@@ -104,6 +108,7 @@ impl FuseOptions {
             stand_prior: false,
             camera_aid: None,
             hinge_axes: false,
+            filter: FilterChoice::Madgwick,
             ..Self::default()
         }
     }
