@@ -9,10 +9,8 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use super::contacts::{ankle_vertical_acceleration, foot_contacts, ContactSettings};
 use super::gait::{gait_summary, strides, GaitEvent, GaitKind, GaitSummary, Stride};
 use super::{Event, EventKind};
-use crate::angles::FLEXION_COLUMNS;
-use crate::eval::angles::resample_linear;
 use crate::formats::report::{GaitLeg, MeanSd};
-use crate::pipeline::{session_times, EventRow, FuseOutput};
+use crate::pipeline::{event_row, session_times, EventRow, FuseOutput};
 use crate::session::Session;
 use crate::skeleton::{Joint, Segment};
 
@@ -151,31 +149,6 @@ pub fn gait_report(legs: &[LegGait]) -> Vec<GaitLeg> {
             }
         })
         .collect()
-}
-
-/// The fused state at an event, as `pipeline::session_events` gives it for
-/// landings and impacts.
-pub fn event_row(output: &FuseOutput, event: Event) -> EventRow {
-    let at = [event.time_s];
-    let value = |name: &str| {
-        output.angles.column(name).map_or(f64::NAN, |v| {
-            resample_linear(&output.angles.time_s, v, &at)[0]
-        })
-    };
-    let nearest = output
-        .angles
-        .time_s
-        .partition_point(|&t| t < event.time_s)
-        .min(output.skeleton.len().saturating_sub(1));
-    EventRow {
-        angles_deg: FLEXION_COLUMNS.iter().map(|(c, _)| value(c)).collect(),
-        velocities_dps: FLEXION_COLUMNS
-            .iter()
-            .map(|(c, _)| value(&c.replace("_deg", "_velocity_dps")))
-            .collect(),
-        pose: output.skeleton.get(nearest).copied().unwrap_or_default(),
-        event,
-    }
 }
 
 /// The sensor's orientation at the output times, `None` where unknown.

@@ -306,33 +306,35 @@ pub fn session_events(
             session_time_s: t,
         })
         .collect();
-    let columns: Vec<&str> = FLEXION_COLUMNS.iter().map(|(name, _)| *name).collect();
-    let velocity_columns: Vec<String> = columns
-        .iter()
-        .map(|c| c.replace("_deg", "_velocity_dps"))
-        .collect();
     detect_events(&sensors, settings)
         .into_iter()
-        .map(|event| {
-            let at = [event.time_s];
-            let value = |name: &str| {
-                output.angles.column(name).map_or(f64::NAN, |v| {
-                    resample_linear(&output.angles.time_s, v, &at)[0]
-                })
-            };
-            let nearest = output
-                .angles
-                .time_s
-                .partition_point(|&t| t < event.time_s)
-                .min(output.skeleton.len().saturating_sub(1));
-            EventRow {
-                angles_deg: columns.iter().map(|c| value(c)).collect(),
-                velocities_dps: velocity_columns.iter().map(|c| value(c)).collect(),
-                pose: output.skeleton.get(nearest).copied().unwrap_or_default(),
-                event,
-            }
-        })
+        .map(|event| event_row(output, event))
         .collect()
+}
+
+/// The fused state at an event's instant: the four flexions and their
+/// velocities interpolated there, the skeleton of the nearest output row.
+pub fn event_row(output: &FuseOutput, event: Event) -> EventRow {
+    let at = [event.time_s];
+    let value = |name: &str| {
+        output.angles.column(name).map_or(f64::NAN, |v| {
+            resample_linear(&output.angles.time_s, v, &at)[0]
+        })
+    };
+    let nearest = output
+        .angles
+        .time_s
+        .partition_point(|&t| t < event.time_s)
+        .min(output.skeleton.len().saturating_sub(1));
+    EventRow {
+        angles_deg: FLEXION_COLUMNS.iter().map(|(c, _)| value(c)).collect(),
+        velocities_dps: FLEXION_COLUMNS
+            .iter()
+            .map(|(c, _)| value(&c.replace("_deg", "_velocity_dps")))
+            .collect(),
+        pose: output.skeleton.get(nearest).copied().unwrap_or_default(),
+        event,
+    }
 }
 
 /// An event with the skeleton's state at its instant.
