@@ -57,6 +57,10 @@ pub struct Args {
     /// works in the plane of the bones).
     #[arg(long)]
     no_hinge: bool,
+    /// Take the torso joint from the camera alone (default: fused with the
+    /// torso sensor's acceleration).
+    #[arg(long)]
+    no_torso_fusion: bool,
     /// Keep the stand's bones instead of fitting them over the session.
     #[arg(long)]
     no_bone_fit: bool,
@@ -117,6 +121,7 @@ impl Args {
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
             stand_prior: base.stand_prior && !self.no_stand_prior,
             hinge_axes: base.hinge_axes && !self.no_hinge,
+            torso_fusion: base.torso_fusion && !self.no_torso_fusion,
             camera_aid: match self.camera_aid {
                 CameraAid::Off => None,
                 CameraAid::Causal => base.fit_bones.then_some(CameraAidPass::Causal),

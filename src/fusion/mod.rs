@@ -13,6 +13,7 @@
 
 pub mod camera;
 pub mod camera_aid;
+pub mod torso;
 pub mod track;
 
 use nalgebra::{UnitQuaternion, Vector3};

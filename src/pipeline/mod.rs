@@ -24,7 +24,8 @@ use crate::eval::angles::{resample_linear, AngleSeries};
 use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
 use crate::fusion::camera_aid::{estimate_correction, CameraAidPass, CameraAidSettings, Sighting};
-use crate::fusion::track::RotationTrack;
+use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSighting};
+use crate::fusion::track::{PositionTrack, RotationTrack};
 use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion, LIMBS};
 use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
@@ -65,6 +66,10 @@ pub struct FuseOptions {
     /// Fit the knees' and elbows' hinge axes from their sensors' rates and
     /// keep each fitted bone perpendicular to its hinge (needs `fit_bones`).
     pub hinge_axes: bool,
+    /// The torso joint from the torso sensor's acceleration and the camera
+    /// (smoothed, without lag, bridging short losses) instead of the
+    /// camera's joint alone.
+    pub torso_fusion: bool,
     /// With `stand_pose = "neutral"`, pull the reference knees and elbows
     /// toward how people stand (issue 5).
     pub stand_prior: bool,
@@ -95,6 +100,7 @@ impl Default for FuseOptions {
             // minute: the correction is for longer recordings (README).
             camera_aid: None,
             hinge_axes: true,
+            torso_fusion: true,
         }
     }
 }
@@ -108,6 +114,7 @@ impl FuseOptions {
             stand_prior: false,
             camera_aid: None,
             hinge_axes: false,
+            torso_fusion: false,
             filter: FilterChoice::Madgwick,
             ..Self::default()
         }
@@ -253,6 +260,13 @@ pub fn fuse(
         let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
         notes.push(("Neutral-stand prior".into(), lines));
     }
+    let torso_path = match options.torso_fusion {
+        true => fused_torso_path(session, &tracks, &kinect, plank),
+        false => None,
+    };
+    if let Some((_, lines)) = &torso_path {
+        notes.push(("Torso path".into(), lines.clone()));
+    }
     progress("fusing the skeleton");
     let times = output_times(session, &tracks);
     let (skeleton, angles) = fuse_over_time(
@@ -261,6 +275,7 @@ pub fn fuse(
         &at_reference,
         &reference_positions,
         &kinect,
+        torso_path.as_ref().map(|(path, _)| path),
         options,
     )?;
     let angles = with_velocities(angles, &VelocitySettings::default());
@@ -1097,9 +1112,16 @@ fn fuse_over_time(
     at_reference: &[UnitQuaternion<f64>],
     reference_positions: &[Vector3<f64>; Joint::COUNT],
     kinect: &[KinectFrame],
+    torso_path: Option<&PositionTrack>,
     options: &FuseOptions,
 ) -> Result<(Vec<Pose>, AngleSeries), FuseError> {
     let camera = CameraJoints::new(kinect, options.torso_max_gap_s);
+    // The fused path has a sample at every torso-sensor sample; a gap
+    // there means no position.
+    let torso_at = |t: f64| match torso_path {
+        Some(path) => path.at(t, TORSO_PATH_MAX_STEP_S),
+        None => camera.position(Joint::Torso, t),
+    };
     let mut poses = Vec::with_capacity(times.len());
     let mut columns = AngleColumns::with_capacity(times.len());
     for &t in times {
@@ -1123,15 +1145,69 @@ fn fuse_over_time(
                 *motion = camera.motion(*segment, t, reference_positions);
             }
         }
-        let pose = fused_pose(
-            reference_positions,
-            &motions,
-            camera.position(Joint::Torso, t),
-        );
+        let pose = fused_pose(reference_positions, &motions, torso_at(t));
         columns.push(&pose, &segment_rotation);
         poses.push(pose);
     }
     Ok((poses, columns.into_table(times.to_vec())))
+}
+
+/// Longest step of the fused torso path that is interpolated across,
+/// seconds: a few missing samples at 256 Hz.
+const TORSO_PATH_MAX_STEP_S: f64 = 0.05;
+
+/// The torso joint's path from the torso sensor's acceleration and the
+/// camera ([`fuse_torso`]), and the report's lines; `None` without a torso
+/// sensor.
+fn fused_torso_path(
+    session: &Session,
+    tracks: &[SensorTrack],
+    kinect: &[KinectFrame],
+    plank: (f64, f64),
+) -> Option<(PositionTrack, Vec<String>)> {
+    let index = tracks.iter().position(|t| t.segment == Segment::Torso)?;
+    let track = &tracks[index].track;
+    let samples = &session.imus[index].series.samples;
+    let in_camera = |i: usize| track.rotation[i] * samples[i].acc;
+    // Gravity as the sensor feels it on the plank, in the camera frame:
+    // its own accelerometer bias and the plank alignment's tilt come off
+    // with it.
+    let on_plank: Vec<Vector3<f64>> = (0..samples.len())
+        .filter(|&i| (plank.0..=plank.1).contains(&track.time_s[i]))
+        .map(in_camera)
+        .filter(|a| a.iter().all(|c| c.is_finite()))
+        .collect();
+    if on_plank.is_empty() {
+        return None;
+    }
+    let gravity = on_plank.iter().sum::<Vector3<f64>>() / on_plank.len() as f64;
+    let accelerations: Vec<TorsoAcceleration> = (0..samples.len())
+        .map(|i| TorsoAcceleration {
+            time_s: track.time_s[i],
+            acc: in_camera(i) - gravity,
+        })
+        .filter(|a| a.acc.iter().all(|c| c.is_finite()))
+        .collect();
+    let sightings: Vec<TorsoSighting> = kinect
+        .iter()
+        .filter(|f| f.joint(Joint::Torso).confidence >= 1.0)
+        .filter_map(|f| {
+            Some(TorsoSighting {
+                time_s: f.time_s,
+                position: f.position(Joint::Torso)?,
+            })
+        })
+        .collect();
+    let path = fuse_torso(&accelerations, &sightings, &TorsoSettings::default());
+    let lines = vec![format!(
+        "torso joint from sensor {}'s acceleration and the camera (Kalman + RTS): {} camera frames used, {} left out by the gate; gravity on the plank {:.3} m/s²",
+        tracks[index].name,
+        path.used,
+        path.rejected,
+        gravity.norm()
+    )];
+    let track = PositionTrack::from_samples(path.time_s.into_iter().zip(path.position));
+    Some((track, lines))
 }
 
 /// Equation-7 columns: each joint's three angles from its two sensors.
