@@ -190,6 +190,72 @@ fn a_missing_sensor_falls_back_to_the_kinect() {
 }
 
 #[test]
+fn a_sensor_that_dies_mid_session_is_followed_by_the_kinect_and_reported() {
+    let Some(session) = shared_session("walk_cmu131_01") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("session");
+    copy_session(&session, &copy);
+    // The right shank's sensor stops for good at 85 % of its recording,
+    // in the middle of the walking.
+    let rs = fs::read_to_string(copy.join("imu/RS.csv")).unwrap();
+    let lines: Vec<&str> = rs.lines().collect();
+    let kept = lines.len() * 85 / 100;
+    fs::write(copy.join("imu/RS.csv"), lines[..kept].join("\n") + "\n").unwrap();
+    let out = dir.path().join("out");
+    let run = fuse(&copy, &out);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report = fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("RS (right_shank): its recording stops at"),
+        "{report}"
+    );
+    // After the sensor stops, the knee still has an angle (from the
+    // camera's shank) nearly everywhere, and it is the camera's kind of
+    // angle: within the Kinect's error of the reference, not NaN.
+    let angles = read_angles_csv(&out.join("angles.csv")).unwrap();
+    let reference = read_angles_csv(&copy.join("reference.csv")).unwrap();
+    let knee = angles.column("right_knee_flexion_deg").unwrap();
+    let n = knee.len();
+    let tail = &knee[n * 9 / 10..];
+    let known = tail.iter().filter(|v| v.is_finite()).count();
+    assert!(known > tail.len() * 9 / 10, "{known} of {}", tail.len());
+    let truth = reference.column("right_knee_flexion_deg").unwrap();
+    let at = |t: f64| {
+        let i = reference
+            .time_s
+            .partition_point(|&x| x < t)
+            .min(truth.len() - 1);
+        truth[i]
+    };
+    let from = angles.time_s[n * 9 / 10];
+    let rmse = |times: &[f64], values: &[f64]| {
+        let errors: Vec<f64> = times
+            .iter()
+            .zip(values)
+            .filter(|(t, v)| **t >= from && v.is_finite())
+            .map(|(&t, v)| (v - at(t)).powi(2))
+            .collect();
+        (errors.iter().sum::<f64>() / errors.len() as f64).sqrt()
+    };
+    let fused = rmse(&angles.time_s, knee);
+    let kinect = read_angles_csv(&out.join("kinect_angles.csv")).unwrap();
+    let raw = rmse(
+        &kinect.time_s,
+        kinect.column("right_knee_flexion_deg").unwrap(),
+    );
+    eprintln!("right knee after the sensor died: fused {fused:.2}°, raw Kinect {raw:.2}°");
+    // The thigh keeps its sensor and the shank follows the camera's
+    // smoothed joints: no worse than the camera's own knee.
+    assert!(fused < raw, "fused {fused}° vs raw Kinect {raw}°");
+}
+
+#[test]
 fn jumps_that_are_not_there_are_a_clear_error_and_write_nothing() {
     let Some(session) = shared_session("walk_cmu131_01") else {
         return;

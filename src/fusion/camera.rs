@@ -1,7 +1,8 @@
 //! What the camera alone says about a segment, for segments whose sensor is
 //! absent or has a gap (the spec: "the missing segments then follow the
 //! Kinect alone"): a limb's bone direction from its two joints, the torso's
-//! rotation since the reference from the joints it carries.
+//! rotation since the reference from the joints it carries. The camera's
+//! tracks are smoothed first (zero-phase local lines, outliers dropped).
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
@@ -23,7 +24,10 @@ impl CameraJoints {
         let tracks = Joint::ALL
             .iter()
             .map(|&joint| {
-                PositionTrack::from_samples(frames.iter().map(|f| (f.time_s, f.position(joint))))
+                let raw = PositionTrack::from_samples(
+                    frames.iter().map(|f| (f.time_s, f.position(joint))),
+                );
+                smooth_track(&raw, SMOOTHING_HALF_WINDOW_S, OUTLIER_DISTANCE_M)
             })
             .collect();
         Self { tracks, max_gap_s }
@@ -95,6 +99,73 @@ fn kabsch(covariance: &Matrix3<f64>) -> Option<UnitQuaternion<f64>> {
     ))
 }
 
+/// Half the window of the camera tracks' smoothing, seconds: ±0.1 s holds
+/// 7 frames at 30 Hz, enough to average the tracker's jitter, short next
+/// to a limb's motion, which a local line follows without lag.
+const SMOOTHING_HALF_WINDOW_S: f64 = 0.1;
+/// A frame further than this from its window's median is an outlier (the
+/// tracker jumping to another body part), metres.
+const OUTLIER_DISTANCE_M: f64 = 0.1;
+
+/// Each position replaced by a local straight line through the frames within
+/// `half_window_s` of it, least squares, evaluated at its own time: zero
+/// phase (the window is centred), so the track does not lag. Frames further
+/// than `outlier_m` from the window's component-wise median are left out of
+/// every fit and dropped from the track (their instant is bridged by its
+/// neighbours).
+pub fn smooth_track(track: &PositionTrack, half_window_s: f64, outlier_m: f64) -> PositionTrack {
+    let times = &track.time_s;
+    let window = |t: f64| {
+        let from = times.partition_point(|&x| x < t - half_window_s);
+        let to = times.partition_point(|&x| x <= t + half_window_s);
+        from..to
+    };
+    let median_of = |range: std::ops::Range<usize>| {
+        Vector3::from_fn(|k, _| {
+            let mut v: Vec<f64> = track.position[range.clone()].iter().map(|p| p[k]).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        })
+    };
+    let inlier: Vec<bool> = times
+        .iter()
+        .zip(&track.position)
+        .map(|(&t, p)| (p - median_of(window(t))).norm() <= outlier_m)
+        .collect();
+    let samples = times
+        .iter()
+        .zip(&track.position)
+        .zip(&inlier)
+        .filter(|(_, ok)| **ok)
+        .map(|((&t, _), _)| {
+            let used: Vec<usize> = window(t).filter(|&j| inlier[j]).collect();
+            (t, Some(local_line(&used, times, &track.position, t)))
+        });
+    PositionTrack::from_samples(samples)
+}
+
+/// The least-squares line through the positions at `indices`, at `t`.
+fn local_line(
+    indices: &[usize],
+    times: &[f64],
+    positions: &[Vector3<f64>],
+    t: f64,
+) -> Vector3<f64> {
+    let n = indices.len() as f64;
+    let mean_t = indices.iter().map(|&j| times[j]).sum::<f64>() / n;
+    let mean_p = indices.iter().map(|&j| positions[j]).sum::<Vector3<f64>>() / n;
+    let spread: f64 = indices.iter().map(|&j| (times[j] - mean_t).powi(2)).sum();
+    if spread <= 0.0 {
+        return mean_p;
+    }
+    let slope = indices
+        .iter()
+        .map(|&j| (positions[j] - mean_p) * (times[j] - mean_t))
+        .sum::<Vector3<f64>>()
+        / spread;
+    mean_p + slope * (t - mean_t)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -122,6 +193,22 @@ mod tests {
                 2.5 + 0.05 * (k % 3) as f64,
             )
         })
+    }
+
+    #[test]
+    fn smoothing_follows_a_line_exactly_and_drops_an_outlier() {
+        let times: Vec<f64> = (0..60).map(|k| k as f64 / 30.0).collect();
+        let line = |t: f64| Vector3::new(0.5 * t, 1.0 - 0.2 * t, 2.5);
+        let mut track = PositionTrack {
+            time_s: times.clone(),
+            position: times.iter().map(|&t| line(t)).collect(),
+        };
+        track.position[30] += Vector3::new(0.0, 0.4, 0.0);
+        let smoothed = smooth_track(&track, 0.1, 0.1);
+        assert_eq!(smoothed.time_s.len(), 59, "the outlier frame is dropped");
+        for (&t, p) in smoothed.time_s.iter().zip(&smoothed.position) {
+            assert_relative_eq!(*p, line(t), epsilon = 1e-12);
+        }
     }
 
     #[test]

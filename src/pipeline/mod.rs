@@ -224,7 +224,7 @@ pub fn fuse(
     let before_jumps = (plank.1, first_landing - options.stand_before_landing_s);
     let reference = choose_reference(session, &kinect, &tracks, before_jumps, options)?;
     notes.push(("Reference skeleton".into(), describe_reference(&reference)));
-    notes.extend(missing_segments_note(&tracks));
+    notes.extend(missing_segments_note(&tracks, options.sensor_max_gap_s));
     let mut tracks = tracks;
     let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
     let mut fitted_bones = Vec::new();
@@ -452,18 +452,54 @@ fn describe_gyro_bias(tracks: &[SensorTrack], bias: &[Vector3<f64>]) -> Vec<Stri
 }
 
 /// The report's note on the segments that follow the camera alone.
-fn missing_segments_note(tracks: &[SensorTrack]) -> Option<(String, Vec<String>)> {
+fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(String, Vec<String>)> {
     let without: Vec<&str> = Segment::ALL
         .iter()
         .filter(|s| !tracks.iter().any(|t| t.segment == **s))
         .map(|s| s.as_str())
         .collect();
-    (!without.is_empty()).then(|| {
-        (
-            "Segments without a sensor".to_string(),
-            vec![format!("{} follow the Kinect alone", without.join(", "))],
-        )
-    })
+    let mut lines = Vec::new();
+    if !without.is_empty() {
+        lines.push(format!(
+            "{} follow the Kinect alone (its smoothed joints)",
+            without.join(", ")
+        ));
+    }
+    let session_end = tracks
+        .iter()
+        .filter_map(|t| t.track.time_s.last().copied())
+        .fold(f64::NEG_INFINITY, f64::max);
+    for track in tracks {
+        if let Some(&end) = track.track.time_s.last() {
+            if session_end - end > max_gap_s {
+                lines.push(format!(
+                    "{} ({}): its recording stops at {end:.2} s, {:.2} s before the last sensor's: the segment follows the Kinect from there",
+                    track.name,
+                    track.segment,
+                    session_end - end
+                ));
+            }
+        }
+        let gaps: Vec<f64> = track
+            .track
+            .time_s
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|&d| d > max_gap_s)
+            .collect();
+        if !gaps.is_empty() {
+            lines.push(format!(
+                "{} ({}): {} gaps longer than {:.2} s, {:.2} s in all, longest {:.2} s: the segment follows the Kinect there",
+                track.name,
+                track.segment,
+                gaps.len(),
+                max_gap_s,
+                gaps.iter().sum::<f64>(),
+                gaps.iter().copied().fold(0.0, f64::max)
+            ));
+        }
+    }
+    (!lines.is_empty()).then(|| ("Segments without a working sensor".to_string(), lines))
 }
 
 fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
