@@ -1,0 +1,65 @@
+//! Throughput of the whole method on one session: the bundled demo clip
+//! (CMU 11_01 kick) simulated with the realistic preset, 20 s of motion.
+//!
+//! `orient_nine_sensors` (Madgwick on the nine recordings, what the paper's
+//! method needs at the least) is the baseline the others are ratios to:
+//! `fuse` with `--method paper`, `fuse` with every calibration (VQF, bone
+//! and hinge fits, torso fusion), and reading the session folder.
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+
+use skelfuse::formats::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
+use skelfuse::imu::ImuSample;
+use skelfuse::orientation::madgwick::{self, orient_session};
+use skelfuse::pipeline::{fuse, FuseOptions};
+use skelfuse::session::read_session;
+use skelfuse::sim::{write_session, Preset, SimSettings};
+
+fn demo_session(dir: &Path) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/mocap");
+    let clip = read_asf_amc_with(
+        root.join("11.asf"),
+        root.join("11_01.amc"),
+        Units::Detect,
+        CMU_FRAME_TIME_S,
+    )
+    .expect("bundled clip");
+    let settings = SimSettings {
+        preset: Preset::Realistic,
+        seed: 1,
+        duration_s: Some(20.0),
+        ..SimSettings::default()
+    };
+    write_session(&clip, &settings, dir, &|_| {}).expect("simulated session");
+}
+
+fn bench(c: &mut Criterion) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let session_dir = dir.path().join("kick");
+    demo_session(&session_dir);
+    let session = read_session(&session_dir).expect("session");
+    let recordings: Vec<&[ImuSample]> =
+        session.imus.iter().map(|r| &r.series.samples[..]).collect();
+    let samples: usize = recordings.iter().map(|r| r.len()).sum();
+    eprintln!("session: {} sensors, {samples} samples", recordings.len());
+    let mut group = c.benchmark_group("session");
+    group.sample_size(10);
+    group.bench_function("orient_nine_sensors", |b| {
+        b.iter(|| orient_session(madgwick::Settings::default(), &recordings))
+    });
+    group.bench_function("fuse_paper", |b| {
+        b.iter(|| fuse(&session, &FuseOptions::paper(), &mut |_| {}).expect("fuse"))
+    });
+    group.bench_function("fuse_full", |b| {
+        b.iter(|| fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse"))
+    });
+    group.bench_function("read_session", |b| {
+        b.iter(|| read_session(&session_dir).expect("session"))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
