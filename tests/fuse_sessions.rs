@@ -151,6 +151,17 @@ fn the_paper_method_is_kept_and_the_calibrations_improve_on_it() {
     }
 }
 
+/// Fuses a session that must succeed; returns its report.md.
+fn fuse_successfully(session: &Path, out: &Path) -> String {
+    let run = fuse(session, out);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    fs::read_to_string(out.join("report.md")).unwrap()
+}
+
 #[test]
 fn a_missing_sensor_falls_back_to_the_kinect() {
     let Some(session) = shared_session("kick_cmu11_01") else {
@@ -168,13 +179,7 @@ fn a_missing_sensor_falls_back_to_the_kinect() {
     fs::write(copy.join("session.toml"), without_rf).unwrap();
     fs::remove_file(copy.join("imu/RF.csv")).unwrap();
     let out = dir.path().join("out");
-    let run = fuse(&copy, &out);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let report = fs::read_to_string(out.join("report.md")).unwrap();
+    let report = fuse_successfully(&copy, &out);
     assert!(
         report.contains("right_forearm follow the Kinect alone"),
         "{report}"
@@ -204,20 +209,13 @@ fn a_sensor_that_dies_mid_session_is_followed_by_the_kinect_and_reported() {
     let kept = lines.len() * 85 / 100;
     fs::write(copy.join("imu/RS.csv"), lines[..kept].join("\n") + "\n").unwrap();
     let out = dir.path().join("out");
-    let run = fuse(&copy, &out);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let report = fs::read_to_string(out.join("report.md")).unwrap();
+    let report = fuse_successfully(&copy, &out);
     assert!(
         report.contains("RS (right_shank): its recording stops at"),
         "{report}"
     );
     // After the sensor stops, the knee still has an angle (from the
-    // camera's shank) nearly everywhere, and it is the camera's kind of
-    // angle: within the Kinect's error of the reference, not NaN.
+    // camera's shank) nearly everywhere.
     let angles = read_angles_csv(&out.join("angles.csv")).unwrap();
     let reference = read_angles_csv(&copy.join("reference.csv")).unwrap();
     let knee = angles.column("right_knee_flexion_deg").unwrap();
