@@ -49,6 +49,11 @@ pub struct CameraAidSettings {
     pub length_tolerance: f64,
     /// The correction starts at zero with this spread, degrees.
     pub initial_sd_deg: f64,
+    /// `Some(up)` (camera frame): correct only the heading, the rotation
+    /// about the vertical, which gravity leaves unobserved; the filter's
+    /// tilt, held by the accelerometer, is better than the camera's.
+    /// `None`: all three axes.
+    pub heading_only: Option<Vector3<f64>>,
 }
 
 impl Default for CameraAidSettings {
@@ -59,6 +64,7 @@ impl Default for CameraAidSettings {
             gate_sigmas: 3.0,
             length_tolerance: 0.2,
             initial_sd_deg: 1.0,
+            heading_only: None,
         }
     }
 }
@@ -164,7 +170,14 @@ pub fn estimate_correction(
     let r = settings.sighting_sd_deg.to_radians().powi(2);
     let gate = settings.gate_sigmas.powi(2);
     let mut delta = Vector3::zeros();
-    let mut cov = Matrix3::identity() * settings.initial_sd_deg.to_radians().powi(2);
+    // The axes the correction may turn about: a covariance confined to the
+    // vertical (plus a trace, so the smoother can invert it) keeps every
+    // update on it.
+    let shape = match settings.heading_only.and_then(|up| up.try_normalize(1e-12)) {
+        Some(up) => up * up.transpose() + Matrix3::identity() * 1e-9,
+        None => Matrix3::identity(),
+    };
+    let mut cov = shape * settings.initial_sd_deg.to_radians().powi(2);
     let mut last_time: Option<f64> = None;
     let mut steps: Vec<Step> = Vec::new();
     for sighting in sightings {
@@ -179,7 +192,7 @@ pub fn estimate_correction(
             continue;
         }
         let dt = last_time.map_or(0.0, |t| (sighting.time_s - t).max(0.0));
-        let prior = (delta, cov + Matrix3::identity() * (q * dt));
+        let prior = (delta, cov + shape * (q * dt));
         let predicted = Rotation3::from_scaled_axis(prior.0) * (rotation * bone_in_sensor);
         let p = predicted.normalize();
         let u = sighting.bone_m / seen_length;
@@ -335,14 +348,24 @@ mod tests {
         let scene = scene(30.0, 0.2, 3.0, None);
         let uncorrected = worst_bone_error_deg(&scene, &scene.drifting, (20.0, 30.0));
         assert!(uncorrected > 3.5, "the drift is visible: {uncorrected}");
-        for pass in [CameraAidPass::Causal, CameraAidPass::Smoothed] {
+        // Both with all three axes free and with the heading alone (the
+        // drift here is about the vertical, y).
+        let variants = [None, Some(Vector3::y())];
+        for (pass, heading_only) in [CameraAidPass::Causal, CameraAidPass::Smoothed]
+            .into_iter()
+            .flat_map(|p| variants.map(|v| (p, v)))
+        {
+            let settings = CameraAidSettings {
+                heading_only,
+                ..CameraAidSettings::default()
+            };
             let correction = estimate_correction(
                 &scene.drifting,
                 &scene.bone,
                 &scene.sightings,
                 0.05,
                 pass,
-                &CameraAidSettings::default(),
+                &settings,
             );
             let corrected = correction.apply(&scene.drifting);
             let error = worst_bone_error_deg(&scene, &corrected, (5.0, 30.0));
@@ -350,8 +373,15 @@ mod tests {
                 CameraAidPass::Causal => 2.0,
                 CameraAidPass::Smoothed => 1.0,
             };
-            assert!(error < allowed, "{pass:?}: {error}° after correction");
+            assert!(
+                error < allowed,
+                "{pass:?}, heading only {heading_only:?}: {error}° after correction"
+            );
             assert_eq!(correction.rejected, 0);
+            if heading_only.is_some() {
+                let off_axis = correction.delta.iter().map(|d| d.x.abs().max(d.z.abs()));
+                assert!(off_axis.fold(0.0, f64::max) < 1e-5, "turned about y only");
+            }
         }
     }
 

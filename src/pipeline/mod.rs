@@ -233,7 +233,7 @@ pub fn fuse(
         fitted_bones = fit_limb_bones(&tracks, &kinect);
         if let Some(pass) = options.camera_aid {
             progress("correcting drift from the camera");
-            let lines = correct_drift(&mut tracks, &fitted_bones, &kinect, pass);
+            let lines = correct_drift(session, plank, &mut tracks, &fitted_bones, &kinect, pass);
             notes.push(("Drift correction from the camera".into(), lines));
             // The bones again, now seen through the corrected orientations.
             fitted_bones = fit_limb_bones(&tracks, &kinect);
@@ -1083,6 +1083,8 @@ fn on_hinge_plane(direction: &Vector3<f64>, axis: &Vector3<f64>) -> Vector3<f64>
 /// Each limb sensor's orientation corrected toward what the camera shows of
 /// its bone ([`estimate_correction`]); returns a line per sensor.
 fn correct_drift(
+    session: &Session,
+    plank: (f64, f64),
     tracks: &mut [SensorTrack],
     fits: &[LimbFit],
     kinect: &[KinectFrame],
@@ -1102,6 +1104,9 @@ fn correct_drift(
                 bone_m: d - fit.camera_offset_m,
             })
             .collect();
+        // Heading only: correcting the tilt too made every joint worse on
+        // the measured sessions (README), the accelerometer holds it better.
+        let heading_only = up_in_camera(session, &tracks[*sensor], *sensor, plank);
         let track = &mut tracks[*sensor];
         let correction = estimate_correction(
             &track.track,
@@ -1109,7 +1114,10 @@ fn correct_drift(
             &sightings,
             MAX_GAP_FOR_FIT_S,
             pass,
-            &CameraAidSettings::default(),
+            &CameraAidSettings {
+                heading_only,
+                ..CameraAidSettings::default()
+            },
         );
         track.track = correction.apply(&track.track);
         lines.push(format!(
@@ -1186,6 +1194,29 @@ fn fuse_over_time(
         poses.push(pose);
     }
     Ok((poses, columns.into_table(times.to_vec())))
+}
+
+/// The vertical in the camera frame as sensor `index` felt it on the plank
+/// (its mean specific force there, turned into the camera frame).
+fn up_in_camera(
+    session: &Session,
+    track: &SensorTrack,
+    index: usize,
+    plank: (f64, f64),
+) -> Option<Vector3<f64>> {
+    let samples = &session.imus[index].series.samples;
+    let felt: Vec<Vector3<f64>> = track
+        .track
+        .time_s
+        .iter()
+        .zip(&track.track.rotation)
+        .zip(samples)
+        .filter(|((t, _), _)| (plank.0..=plank.1).contains(*t))
+        .map(|((_, r), s)| r * s.acc)
+        .filter(|a| a.iter().all(|c| c.is_finite()))
+        .collect();
+    let sum: Vector3<f64> = felt.iter().sum();
+    sum.try_normalize(1e-9)
 }
 
 /// Longest step of the fused torso path that is interpolated across,
