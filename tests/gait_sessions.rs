@@ -289,6 +289,118 @@ fn walking_session_contacts_match_the_truth() {
     assert!(all_false <= 1, "{all_false} false ICs");
 }
 
+/// Walking sessions our own simulator makes from the CMU walks in
+/// ../shared (other clips and noise draws than the shared session), into a
+/// temporary folder: the same truth, so the method is not fitted to one
+/// clip.
+fn simulated_walk(tmp: &Path, clip: &str, seed: u64) -> Option<PathBuf> {
+    let bvh = shared_data_dir()?
+        .join("data/mocap/cmu")
+        .join(format!("{clip}.bvh"));
+    if !bvh.is_file() {
+        eprintln!("skipped: {} not found", bvh.display());
+        return None;
+    }
+    let out = tmp.join(format!("walk_{clip}_{seed}"));
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(["simulate", "--motion"])
+        .arg(&bvh)
+        .arg("--out")
+        .arg(&out)
+        .args(["--seed", &seed.to_string(), "--preset", "realistic"])
+        .output()
+        .expect("run skelfuse simulate");
+    assert!(
+        run.status.success(),
+        "simulate: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    Some(out)
+}
+
+/// Per leg of each session: the IC and TO errors against the truth, and
+/// the false ICs.
+fn session_figures(label: &str, dir: &Path) -> (Vec<f64>, Vec<f64>, usize, usize) {
+    let (mut ic_all, mut to_all, mut false_all, mut detected) = (Vec::new(), Vec::new(), 0, 0);
+    for leg in legs(dir) {
+        let name = format!("{label} {}", leg.gait.leg);
+        let ic = errors(&leg.gait.events, GaitKind::InitialContact, &leg.contacts);
+        let to = errors(&leg.gait.events, GaitKind::ToeOff, &leg.offs);
+        figures(&format!("{name} IC"), &ic);
+        figures(&format!("{name} TO"), &to);
+        let false_ic = false_events(&leg.gait.events, GaitKind::InitialContact, &leg.contacts);
+        eprintln!("{name}: false ICs {false_ic:.2?}");
+        false_all += false_ic.len();
+        detected += leg
+            .gait
+            .events
+            .iter()
+            .filter(|e| e.kind == GaitKind::InitialContact)
+            .count();
+        ic_all.extend(ic);
+        to_all.extend(to);
+    }
+    (ic_all, to_all, false_all, detected)
+}
+
+/// Three more noise draws of the shared walk's clip (CMU 131_01): the
+/// figures hold beyond the one session.
+#[test]
+fn simulated_walks_contacts_match_the_truth() {
+    if shared_data_dir().is_none() {
+        eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let (mut all_ic, mut all_to, mut all_false) = (Vec::new(), Vec::new(), 0);
+    for seed in [11, 12, 13] {
+        let Some(dir) = simulated_walk(tmp.path(), "131_01", seed) else {
+            return;
+        };
+        let (ic, to, false_ic, _) = session_figures(&format!("sim 131_01/{seed}"), &dir);
+        all_ic.extend(ic);
+        all_to.extend(to);
+        all_false += false_ic;
+    }
+    let f = figures("sim 131_01 IC", &all_ic);
+    figures("sim 131_01 TO", &all_to);
+    assert!(f.count >= 50, "only {} truth contacts", f.count);
+    // Measured: see the walking session's test; the simulated draws miss
+    // more (slow landings after long, turning swings).
+    assert!(
+        f.within * 100 >= 70 * f.count,
+        "{}/{} ICs within 20 ms",
+        f.within,
+        f.count
+    );
+    assert!(
+        f.median <= 0.015,
+        "median IC error {:.1} ms",
+        f.median * 1e3
+    );
+    assert!(all_false <= 2, "{all_false} false ICs");
+}
+
+/// CMU 131_03 is not a plain walk: high knee lifts (the ankle 50-60 cm up)
+/// and stances of 0.1-0.3 s, too short for a rest, on the right leg. The
+/// detector finds little there; it must not make junk of it.
+#[test]
+fn simulated_high_steps_give_no_junk_contacts() {
+    if shared_data_dir().is_none() {
+        eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let Some(dir) = simulated_walk(tmp.path(), "131_03", 12) else {
+        return;
+    };
+    let (_, _, false_ic, detected) = session_figures("sim 131_03/12", &dir);
+    assert!(
+        false_ic * 2 <= detected,
+        "{false_ic} of {detected} ICs are not near a contact"
+    );
+}
+
 /// The kick (CMU 11_01) has few, irregular steps; the detector must not
 /// make junk of it: every IC it reports is near a true contact.
 #[test]
