@@ -209,15 +209,24 @@ fn swing_events(times: &[f64], acc: &[f64], settings: &ContactSettings) -> Vec<G
     }
     let height = trapezoid(&velocity);
     let (start_h, end_h) = (height[0], height[height.len() - 1]);
-    let above_start: Vec<f64> = height.iter().map(|h| h - start_h).collect();
-    let above_end: Vec<f64> = height.iter().map(|h| h - end_h).collect();
     let lift = settings.min_lift_m;
     let (Some(first_high), Some(last_high)) = (
-        above_start.iter().position(|&h| h >= lift),
-        above_end.iter().rposition(|&h| h >= lift),
+        height.iter().position(|&h| h - start_h >= lift),
+        height.iter().rposition(|&h| h - end_h >= lift),
     ) else {
         return Vec::new();
     };
+    // TO is measured from the lowest height before the swing, IC from the
+    // rest after it. A rest ends when the ankle's acceleration first
+    // exceeds the threshold, which in push-off is after the heel began to
+    // rise (slowly: the ankle's vertical acceleration stays below 1 m/s²
+    // for the first few cm), and the integration from there can dip below
+    // its start; a rest begins at foot-flat, the stance's lowest point.
+    let start_level = height[..first_high]
+        .iter()
+        .fold(start_h, |m, &h| m.min(h));
+    let above_start: Vec<f64> = height.iter().map(|h| h - start_level).collect();
+    let above_end: Vec<f64> = height.iter().map(|h| h - end_h).collect();
     let peak = (0..height.len())
         .max_by(|&a, &b| height[a].total_cmp(&height[b]))
         .unwrap_or(0);
