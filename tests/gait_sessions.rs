@@ -426,5 +426,15 @@ fn kicking_session_gives_no_junk_contacts() {
             "kick {name}: {} of {detected} ICs are not near a contact",
             false_ic.len()
         );
+        // A leg with true contacts but none detected says why.
+        eprintln!("kick {name}: note {:?}", leg.gait.note);
+        if detected == 0 && !leg.contacts.is_empty() {
+            let note = leg.gait.note.as_deref().unwrap_or("");
+            assert!(
+                note.starts_with("no contact found: "),
+                "kick {name}: {note:?}"
+            );
+        }
+        assert_eq!(leg.gait.note.is_some(), detected == 0, "kick {name}");
     }
 }

@@ -133,21 +133,58 @@ pub fn foot_contacts(
     vertical_acc: &[f64],
     settings: &ContactSettings,
 ) -> Vec<GaitEvent> {
+    contact_search(times, vertical_acc, settings).events
+}
+
+/// What [`contact_search`] found, with the movements it could not measure,
+/// so a leg without steps says why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContactSearch {
+    pub events: Vec<GaitEvent>,
+    /// Each movement between two rests, `(start, end)` in s.
+    pub swings: Vec<(f64, f64)>,
+    /// Those longer than `max_swing_s`, not integrated.
+    pub too_long: Vec<(f64, f64)>,
+    /// Those through a missing sample, not integrated.
+    pub with_gaps: Vec<(f64, f64)>,
+}
+
+/// [`foot_contacts`] with the account of the movements between rests.
+pub fn contact_search(
+    times: &[f64],
+    vertical_acc: &[f64],
+    settings: &ContactSettings,
+) -> ContactSearch {
     let n = times.len().min(vertical_acc.len());
     let rests = rest_runs(&times[..n], &vertical_acc[..n], settings);
-    let mut events = Vec::new();
+    let mut search = ContactSearch {
+        events: Vec::new(),
+        swings: Vec::new(),
+        too_long: Vec::new(),
+        with_gaps: Vec::new(),
+    };
     for pair in rests.windows(2) {
         let (from, to) = (pair[0].1, pair[1].0);
-        if to <= from + 1 || times[to] - times[from] > settings.max_swing_s {
+        if to <= from + 1 {
             continue;
         }
-        events.extend(swing_events(
+        let span = (times[from], times[to]);
+        search.swings.push(span);
+        if span.1 - span.0 > settings.max_swing_s {
+            search.too_long.push(span);
+            continue;
+        }
+        if vertical_acc[from..=to].iter().any(|a| !a.is_finite()) {
+            search.with_gaps.push(span);
+            continue;
+        }
+        search.events.extend(swing_events(
             &times[from..=to],
             &vertical_acc[from..=to],
             settings,
         ));
     }
-    events
+    search
 }
 
 /// Runs `(first, last)` of rest samples.
@@ -222,9 +259,7 @@ fn swing_events(times: &[f64], acc: &[f64], settings: &ContactSettings) -> Vec<G
     // rise (slowly: the ankle's vertical acceleration stays below 1 m/s²
     // for the first few cm), and the integration from there can dip below
     // its start; a rest begins at foot-flat, the stance's lowest point.
-    let start_level = height[..first_high]
-        .iter()
-        .fold(start_h, |m, &h| m.min(h));
+    let start_level = height[..first_high].iter().fold(start_h, |m, &h| m.min(h));
     let above_start: Vec<f64> = height.iter().map(|h| h - start_level).collect();
     let above_end: Vec<f64> = height.iter().map(|h| h - end_h).collect();
     let peak = (0..height.len())
@@ -358,6 +393,24 @@ mod tests {
         let events = foot_contacts(&times, &acc, &ContactSettings::default());
         assert_eq!(events.len(), 4, "the swing through the gap is skipped");
         assert!(foot_contacts(&[], &[], &ContactSettings::default()).is_empty());
+    }
+
+    #[test]
+    fn swings_too_long_to_integrate_are_accounted_for() {
+        // Three 0.6 s steps: measured with the default limit, skipped with
+        // a shorter one.
+        let (times, acc, _) = ankle(0.15, 0.6);
+        let search = contact_search(&times, &acc, &ContactSettings::default());
+        assert!(search.too_long.is_empty() && search.with_gaps.is_empty());
+        assert_eq!((search.swings.len(), search.events.len()), (3, 6));
+        let settings = ContactSettings {
+            max_swing_s: 0.5,
+            ..ContactSettings::default()
+        };
+        let search = contact_search(&times, &acc, &settings);
+        assert!(search.events.is_empty());
+        assert_eq!(search.too_long, search.swings);
+        assert_eq!(search.too_long.len(), 3);
     }
 
     #[test]

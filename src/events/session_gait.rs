@@ -6,7 +6,9 @@
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::contacts::{ankle_vertical_acceleration, foot_contacts, ContactSettings};
+use super::contacts::{
+    ankle_vertical_acceleration, contact_search, ContactSearch, ContactSettings,
+};
 use super::gait::{gait_summary, strides, GaitEvent, GaitKind, GaitSummary, Stride};
 use super::{Event, EventKind};
 use crate::formats::report::{GaitLeg, MeanSd};
@@ -28,6 +30,9 @@ pub struct LegGait {
     pub events: Vec<GaitEvent>,
     pub strides: Vec<Stride>,
     pub summary: GaitSummary,
+    /// Why no contact was found, when none was: a leg that yields nothing
+    /// says so in the report instead of vanishing from it.
+    pub note: Option<String>,
 }
 
 /// Each leg that has a shank sensor, right first.
@@ -70,10 +75,15 @@ pub fn session_gait(
         let lever = Vector3::new(settings.lever_fraction * shank_m, 0.0, 0.0);
         let vertical = ankle_vertical_acceleration(grid, &acc, &gyr, &orientation, lever);
         let (from, to) = output.motion_s;
-        let events: Vec<GaitEvent> = foot_contacts(grid, &vertical, settings)
-            .into_iter()
+        let search = contact_search(grid, &vertical, settings);
+        let events: Vec<GaitEvent> = search
+            .events
+            .iter()
             .filter(|e| e.time_s >= from && e.time_s <= to)
+            .cloned()
             .collect();
+        let note = (!events.iter().any(|e| e.kind == GaitKind::InitialContact))
+            .then(|| no_contact_note(&search, (from, to), settings));
         let knee_column = format!("{leg}_knee_flexion_deg");
         let knee_deg = output.angles.column(&knee_column).unwrap_or(&[]);
         let strides = strides(
@@ -87,9 +97,66 @@ pub fn session_gait(
             summary: gait_summary(&strides),
             events,
             strides,
+            note,
         });
     }
     result
+}
+
+/// Why a leg has no contact in the motion `phase`, from what the search
+/// met there.
+fn no_contact_note(
+    search: &ContactSearch,
+    phase: (f64, f64),
+    settings: &ContactSettings,
+) -> String {
+    let inside = |spans: &[(f64, f64)]| -> Vec<(f64, f64)> {
+        spans
+            .iter()
+            .filter(|(a, b)| *b >= phase.0 && *a <= phase.1)
+            .copied()
+            .collect()
+    };
+    let (swings, long, gaps) = (
+        inside(&search.swings),
+        inside(&search.too_long),
+        inside(&search.with_gaps),
+    );
+    if swings.is_empty() {
+        return format!(
+            "no contact found: the ankle was never at rest twice in the motion (its vertical \
+             acceleration below {} m/s² for ±{:.0} ms), so no movement could be integrated",
+            settings.rest_acc_m_s2,
+            settings.rest_half_window_s * 1e3
+        );
+    }
+    let mut parts = Vec::new();
+    if !long.is_empty() {
+        let longest = long.iter().map(|(a, b)| b - a).fold(0.0, f64::max);
+        parts.push(format!(
+            "{} of {} movements between rests lasted longer than {:.1} s (up to {:.2} s) and were \
+             not integrated (the height's drift grows with the square of the time; stances too \
+             short to be rests join several steps into one movement)",
+            long.len(),
+            swings.len(),
+            settings.max_swing_s,
+            longest
+        ));
+    }
+    if !gaps.is_empty() {
+        parts.push(format!(
+            "{} of {} movements run through missing samples",
+            gaps.len(),
+            swings.len()
+        ));
+    }
+    if parts.len() < 2 && long.len() + gaps.len() < swings.len() {
+        parts.push(format!(
+            "no other movement lifted the ankle {:.0} cm above both rests",
+            settings.min_lift_m * 1e2
+        ));
+    }
+    format!("no contact found: {}", parts.join("; "))
 }
 
 /// The gait events as events.csv rows: kind `initial_contact` or
@@ -125,10 +192,11 @@ pub fn gait_event_rows(session: &Session, output: &FuseOutput, legs: &[LegGait])
     rows
 }
 
-/// The report's gait section: the legs with at least one contact.
+/// The report's gait section: every leg with a shank sensor, those without
+/// a contact with the reason.
 pub fn gait_report(legs: &[LegGait]) -> Vec<GaitLeg> {
     legs.iter()
-        .filter(|l| l.events.iter().any(|e| e.kind == GaitKind::InitialContact))
+        .filter(|l| l.note.is_some() || l.events.iter().any(|e| e.kind == GaitKind::InitialContact))
         .map(|l| {
             let count = |k| l.events.iter().filter(|e| e.kind == k).count();
             let s = &l.summary;
@@ -146,6 +214,7 @@ pub fn gait_report(legs: &[LegGait]) -> Vec<GaitLeg> {
                 stance_percent: s.stance_percent,
                 swing_percent: s.swing_percent,
                 knee_rom_deg: pair(s.mean_knee_rom_deg, s.sd_knee_rom_deg),
+                note: l.note.clone(),
             }
         })
         .collect()

@@ -48,6 +48,9 @@ pub struct GaitLeg {
     pub stance_percent: f64,
     pub swing_percent: f64,
     pub knee_rom_deg: MeanSd,
+    /// Why the leg has no contact, when it has none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -200,11 +203,27 @@ fn gait_table(legs: &[GaitLeg]) -> String {
             pm(g.knee_rom_deg, 1),
         ]
     });
+    let notes: String = legs
+        .iter()
+        .filter_map(|g| {
+            Some(format!(
+                "- {} ({}): {}\n",
+                cell(&g.leg),
+                cell(&g.sensor),
+                one_line(g.note.as_ref()?)
+            ))
+        })
+        .collect();
     format!(
         "## Gait\n\nFoot contacts from each shank sensor (the ankle's height by \
          strapdown integration between rests) within the motion; a stride runs from \
-         an initial contact to the next, with one toe-off between.\n\n{}\n",
-        markdown_table(&header, rows)
+         an initial contact to the next, with one toe-off between.\n\n{}\n{}",
+        markdown_table(&header, rows),
+        if notes.is_empty() {
+            String::new()
+        } else {
+            format!("{notes}\n")
+        }
     )
 }
 
