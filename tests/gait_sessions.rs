@@ -438,3 +438,55 @@ fn kicking_session_gives_no_junk_contacts() {
         assert_eq!(leg.gait.note.is_some(), detected == 0, "kick {name}");
     }
 }
+
+/// Truth kicks: the local maxima of the truth skeleton's ankle speed above
+/// `KICK_SPEED_M_S` within the motion, per foot column prefix.
+const KICK_SPEED_M_S: f64 = 8.0;
+
+fn truth_kicks(dir: &Path, foot: &str) -> Vec<f64> {
+    let names = [0, 1, 2].map(|a| format!("{foot}_{}", ["x", "y", "z"][a]));
+    let (time, p) = truth_columns(dir, &names.each_ref().map(|s| s.as_str()));
+    let phase = motion_phase(dir);
+    let speed: Vec<f64> = (0..time.len())
+        .map(|k| {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(time.len() - 1));
+            let d: f64 = p.iter().map(|c| (c[b] - c[a]).powi(2)).sum::<f64>().sqrt();
+            d / (time[b] - time[a])
+        })
+        .collect();
+    (1..time.len().saturating_sub(1))
+        .filter(|&k| time[k] >= phase.0 && time[k] <= phase.1)
+        .filter(|&k| {
+            speed[k] >= KICK_SPEED_M_S && speed[k] >= speed[k - 1] && speed[k] > speed[k + 1]
+        })
+        .map(|k| time[k])
+        .collect()
+}
+
+/// CMU 11_01 kicks a ball five times (the clip looped): each kick's ball
+/// contact (the shank's rate peak) within 20 ms of the truth foot's speed
+/// peak, where a kicked ball leaves the foot, and nothing else.
+#[test]
+fn kicking_session_ball_contacts_match_the_foot_speed_peaks() {
+    use skelfuse::events::kicks::KickSettings;
+    use skelfuse::events::session_gait::ball_contact_rows;
+    let Some(dir) = session_dir("kick_cmu11_01") else {
+        return;
+    };
+    let session = read_session(&dir).expect("session");
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let rows = ball_contact_rows(&session, &output, &KickSettings::default());
+    for (foot, sensor) in [("right_foot", "RS"), ("left_foot", "LS")] {
+        let truth = truth_kicks(&dir, foot);
+        let found: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.event.sensor == sensor)
+            .map(|r| r.event.time_s)
+            .collect();
+        eprintln!("{sensor}: truth kicks {truth:.3?}, ball contacts {found:.3?}");
+        assert_eq!(found.len(), truth.len(), "{sensor}");
+        for (f, t) in found.iter().zip(&truth) {
+            assert!((f - t).abs() <= 0.020, "{sensor}: {f:.3} vs {t:.3}");
+        }
+    }
+}

@@ -72,6 +72,7 @@ pub fn run(args: Args) -> Result<()> {
         &results,
         &FuseOptions::default(),
         Some(EventSettings::default().impact_threshold_m_s2),
+        false,
     )?
     .context("the simulated session has no reference.csv")?;
     let guide = guide(&args);

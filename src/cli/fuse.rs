@@ -11,7 +11,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use skelfuse::angles::velocity::VelocitySettings;
 use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
 use skelfuse::events::contacts::ContactSettings;
-use skelfuse::events::session_gait::{gait_event_rows, gait_report, session_gait};
+use skelfuse::events::kicks::KickSettings;
+use skelfuse::events::session_gait::{
+    ball_contact_rows, gait_event_rows, gait_report, session_gait,
+};
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::events_csv::write_events_csv;
@@ -67,6 +70,10 @@ pub struct Args {
     /// shank sensors) and write events.csv.
     #[arg(long)]
     events: bool,
+    /// With --events: the trial is a kick, also detect ball contacts (the
+    /// kicking shank's angular-rate peak).
+    #[arg(long)]
+    kick: bool,
     /// Impact threshold for --events, m/s².
     #[arg(long, default_value_t = EventSettings::default().impact_threshold_m_s2)]
     impact_threshold: f64,
@@ -136,19 +143,21 @@ pub fn run(args: Args) -> Result<()> {
         );
     }
     let events = args.events.then_some(args.impact_threshold);
-    fuse_folder(&args.session, &args.out, &options, events)?;
+    fuse_folder(&args.session, &args.out, &options, events, args.kick)?;
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
 }
 
 /// Fuses the session in `session_dir` and writes every output into `out`;
 /// with `events` (the impact threshold, m/s²) also events.csv. Returns the
-/// report when the session has a reference. Used by `fuse` and `demo`.
+/// report when the session has a reference; `kick` adds ball contacts to
+/// the events. Used by `fuse` and `demo`.
 pub fn fuse_folder(
     session_dir: &Path,
     out: &Path,
     options: &FuseOptions,
     events: Option<f64>,
+    kick: bool,
 ) -> Result<Option<Report>> {
     let bar = progress_bar();
     bar.set_message(format!("reading {}", session_dir.display()));
@@ -186,6 +195,13 @@ pub fn fuse_folder(
         let legs = session_gait(&session, &output, &ContactSettings::default());
         let mut rows = session_events(&session, &output, &settings);
         rows.extend(gait_event_rows(&session, &output, &legs));
+        if kick {
+            rows.extend(ball_contact_rows(
+                &session,
+                &output,
+                &KickSettings::default(),
+            ));
+        }
         rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
         (rows, gait_report(&legs))
     });

@@ -1,7 +1,7 @@
 //! Foot contacts from a shank sensor by the ankle's height: initial contact
 //! (IC) is when the ankle comes down to within `contact_margin_m` of where
 //! it rests in the following stance, foot-off (reported as toe-off, TO) when
-//! it first rises that much above where it rested in the preceding one.
+//! it last leaves that margin above its lowest height in the preceding one.
 //! That is the same definition a motion-capture lab applies to a foot
 //! marker's height (e.g. the foot-velocity/height algorithms compared by
 //! O'Connor et al. 2007, Gait Posture 25:469), measured here by the shank's

@@ -11,6 +11,7 @@
 
 pub mod contacts;
 pub mod gait;
+pub mod kicks;
 pub mod session_gait;
 
 use crate::imu::ImuSample;
@@ -25,6 +26,8 @@ pub enum EventKind {
     InitialContact,
     /// Gait: the foot leaving the floor ([`contacts`]).
     ToeOff,
+    /// A kick's ball contact ([`kicks`]).
+    BallContact,
 }
 
 impl EventKind {
@@ -34,6 +37,7 @@ impl EventKind {
             EventKind::Impact => "impact",
             EventKind::InitialContact => "initial_contact",
             EventKind::ToeOff => "toe_off",
+            EventKind::BallContact => "ball_contact",
         }
     }
 }

@@ -10,6 +10,7 @@ use super::contacts::{
     ankle_vertical_acceleration, contact_search, ContactSearch, ContactSettings,
 };
 use super::gait::{gait_summary, strides, GaitEvent, GaitKind, GaitSummary, Stride};
+use super::kicks::{ball_contacts, KickSettings};
 use super::{Event, EventKind};
 use crate::formats::report::{GaitLeg, MeanSd};
 use crate::pipeline::{event_row, session_times, EventRow, FuseOutput};
@@ -186,6 +187,45 @@ pub fn gait_event_rows(session: &Session, output: &FuseOutput, legs: &[LegGait])
                     },
                 )
             })
+        })
+        .collect();
+    rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
+    rows
+}
+
+/// A kick's ball contacts ([`super::kicks`]) on each shank sensor within
+/// the motion, as events.csv rows (kind `ball_contact`), in time order.
+pub fn ball_contact_rows(
+    session: &Session,
+    output: &FuseOutput,
+    settings: &KickSettings,
+) -> Vec<EventRow> {
+    let times = session_times(session, &output.sync);
+    let (from, to) = output.motion_s;
+    let mut rows: Vec<EventRow> = session
+        .imus
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| matches!(r.segment, Segment::RightShank | Segment::LeftShank))
+        .flat_map(|(i, recording)| {
+            let samples = &recording.series.samples;
+            let gyr: Vec<Vector3<f64>> = samples.iter().map(|s| s.gyr).collect();
+            let n = times[i].len().min(gyr.len());
+            ball_contacts(&times[i][..n], &gyr[..n], settings)
+                .into_iter()
+                .filter(|t| *t >= from && *t <= to)
+                .map(|t| {
+                    event_row(
+                        output,
+                        Event {
+                            time_s: t,
+                            kind: EventKind::BallContact,
+                            sensor: recording.name.clone(),
+                            peak_acc_m_s2: peak_norm(&times[i], samples, t, 0.05),
+                        },
+                    )
+                })
+                .collect::<Vec<_>>()
         })
         .collect();
     rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
