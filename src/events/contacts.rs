@@ -71,7 +71,9 @@ impl Default for ContactSettings {
             // heel raise lifts it 2–4 cm with the toes down.
             min_lift_m: 0.05,
             // A walking or running swing lasts under a second; twice that
-            // still allows slow, high steps.
+            // still allows slow, high steps. Longer is not usable: with 3 s
+            // the CMU kick's right shank (2.26 s between rests: a kick and
+            // two brief taps) gives 5 ICs, 4 of them 0.3 s off a contact.
             max_swing_s: 2.0,
             // Sensors are strapped around mid-shank (spec: on the side of
             // the segment; the mounting position along it is not known).
