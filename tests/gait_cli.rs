@@ -116,3 +116,57 @@ fn fuse_events_writes_the_gait_events_and_section() {
         );
     }
 }
+
+/// `fuse --events --kick` on the kick session adds the library's ball
+/// contacts; without `--kick` there are none (a fast swing is a kick only
+/// when the user says the trial is one).
+#[test]
+fn fuse_kick_writes_the_ball_contacts() {
+    use skelfuse::events::kicks::KickSettings;
+    use skelfuse::events::session_gait::ball_contact_rows;
+    let Some(shared) = shared_data_dir() else {
+        eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
+        return;
+    };
+    let dir = shared.join("data/sessions/kick_cmu11_01");
+    if !dir.is_dir() {
+        eprintln!("skipped: {} not found", dir.display());
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let ball_rows = |extra: &[&str]| -> Vec<(f64, String)> {
+        let out = tmp.path().join(format!("out{}", extra.len()));
+        let run = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+            .arg("fuse")
+            .arg(&dir)
+            .arg("--out")
+            .arg(&out)
+            .arg("--events")
+            .args(extra)
+            .output()
+            .expect("run skelfuse");
+        assert!(
+            run.status.success(),
+            "fuse failed: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let text = std::fs::read_to_string(out.join("events.csv")).expect("events.csv");
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|c| c[1] == "ball_contact")
+            .map(|c| (c[0].parse().expect("time"), c[2].to_string()))
+            .collect()
+    };
+    assert!(ball_rows(&[]).is_empty());
+    let written = ball_rows(&["--kick"]);
+    let session = read_session(&dir).expect("session");
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let library = ball_contact_rows(&session, &output, &KickSettings::default());
+    assert!(!library.is_empty(), "the kick has ball contacts");
+    assert_eq!(written.len(), library.len(), "{written:?}");
+    for (w, l) in written.iter().zip(&library) {
+        assert!((w.0 - l.event.time_s).abs() < SAME_TIME_S, "{w:?} vs {l:?}");
+        assert_eq!(w.1, l.event.sensor);
+    }
+}
