@@ -276,9 +276,10 @@ fn walking_session_contacts_match_the_truth() {
         all_false += false_ic.len();
         all_ic.extend(ic);
     }
-    // Measured: 17 of 21 within 20 ms (the others 21-39 ms, slow landings
-    // where a 1 cm margin is 20-100 ms of descent); the 90 % is not
-    // reached, so this asserts what is.
+    // Measured (VQF the default filter): 20 of 21 within 20 ms, median
+    // 8 ms, the other 24 ms (a slow landing, where a 1 cm margin is 20-100
+    // ms of descent); with Madgwick it was 17 of 21. The simulated draws of
+    // the same clip reach 80 % (see below), so this asserts 80 %.
     let f = figures("both IC", &all_ic);
     assert!(
         f.within * 100 >= 80 * f.count,
