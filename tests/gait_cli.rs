@@ -6,7 +6,7 @@ use std::process::Command;
 
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::gait::GaitKind;
-use skelfuse::events::session_gait::session_gait;
+use skelfuse::pipeline::gait::session_gait;
 use skelfuse::pipeline::{fuse, FuseOptions};
 use skelfuse::session::{read_session, shared_data_dir};
 
@@ -123,7 +123,7 @@ fn fuse_events_writes_the_gait_events_and_section() {
 #[test]
 fn fuse_kick_writes_the_ball_contacts() {
     use skelfuse::events::kicks::KickSettings;
-    use skelfuse::events::session_gait::ball_contact_rows;
+    use skelfuse::pipeline::gait::ball_contact_rows;
     let Some(shared) = shared_data_dir() else {
         eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
         return;

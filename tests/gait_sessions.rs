@@ -21,7 +21,7 @@
 
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::gait::{GaitEvent, GaitKind};
-use skelfuse::events::session_gait::{session_gait, LegGait};
+use skelfuse::pipeline::gait::{session_gait, LegGait};
 use skelfuse::pipeline::{fuse, FuseOptions};
 use skelfuse::session::{read_session, shared_data_dir};
 use std::path::{Path, PathBuf};
@@ -470,7 +470,7 @@ fn truth_kicks(dir: &Path, foot: &str) -> Vec<f64> {
 #[test]
 fn kicking_session_ball_contacts_match_the_foot_speed_peaks() {
     use skelfuse::events::kicks::KickSettings;
-    use skelfuse::events::session_gait::ball_contact_rows;
+    use skelfuse::pipeline::gait::ball_contact_rows;
     let Some(dir) = session_dir("kick_cmu11_01") else {
         return;
     };

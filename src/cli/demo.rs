@@ -72,7 +72,7 @@ pub fn run(args: Args) -> Result<()> {
         &results,
         &FuseOptions::default(),
         Some(EventSettings::default().impact_threshold_m_s2),
-        false,
+        true,
     )?
     .context("the simulated session has no reference.csv")?;
     let guide = guide(&args);
@@ -114,8 +114,10 @@ the Kinect alone, then the angular velocities in deg/s.
     what really happened, for checking (fuse never reads it)
 {out}/fused/
     skelfuse fuse's results: angles.csv, kinect_angles.csv, skeleton.csv,
-    orientations.csv, events.csv, report.md, report.json, angles.png (the
-    paper's Figure 2)
+    orientations.csv, events.csv (jump landings, impacts, foot contacts,
+    toe-offs and the kicks' ball contacts, each with the angles, angular
+    velocities and joint positions at its instant), report.md, report.json,
+    angles.png (the paper's Figure 2, events marked)
 
 Next: open {out}/fused/angles.png, read {out}/fused/report.md, or run
   skelfuse fuse {out}/{SESSION} --out {out}/paper --method paper

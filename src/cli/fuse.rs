@@ -12,16 +12,15 @@ use skelfuse::angles::velocity::VelocitySettings;
 use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::kicks::KickSettings;
-use skelfuse::events::session_gait::{
-    ball_contact_rows, gait_event_rows, gait_report, session_gait,
-};
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
+use skelfuse::formats::report::gait_report;
 use skelfuse::formats::report::{write_report, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::fusion::camera_aid::CameraAidPass;
+use skelfuse::pipeline::gait::{ball_contact_rows, gait_event_rows, session_gait};
 use skelfuse::pipeline::{
     fuse, session_events, with_velocities, EventRow, FilterChoice, FuseOptions, FuseOutput,
 };

@@ -12,7 +12,6 @@
 pub mod contacts;
 pub mod gait;
 pub mod kicks;
-pub mod session_gait;
 
 use crate::imu::ImuSample;
 use crate::sync::{landing_candidates, LandingSettings, STANDARD_GRAVITY};

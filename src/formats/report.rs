@@ -16,6 +16,8 @@ use serde::Serialize;
 
 use super::atomic::{write_atomically, WriteError};
 use crate::eval::angles::ColumnScore;
+use crate::events::gait::GaitKind;
+use crate::pipeline::gait::LegGait;
 
 /// An evaluation report.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
@@ -324,6 +326,34 @@ fn cell(text: &str) -> String {
 
 fn one_line(text: &str) -> String {
     text.replace(['\r', '\n'], " ")
+}
+
+/// The report's gait section: every leg with a shank sensor, those without
+/// a contact with the reason.
+pub fn gait_report(legs: &[LegGait]) -> Vec<GaitLeg> {
+    legs.iter()
+        .filter(|l| l.note.is_some() || l.events.iter().any(|e| e.kind == GaitKind::InitialContact))
+        .map(|l| {
+            let count = |k| l.events.iter().filter(|e| e.kind == k).count();
+            let s = &l.summary;
+            let pair = |mean, sd| MeanSd { mean, sd };
+            GaitLeg {
+                leg: l.leg.to_string(),
+                sensor: l.sensor.clone(),
+                initial_contacts: count(GaitKind::InitialContact),
+                toe_offs: count(GaitKind::ToeOff),
+                strides: s.strides,
+                cadence_steps_per_min: s.cadence_steps_per_min,
+                stride_s: pair(s.mean_stride_s, s.sd_stride_s),
+                stance_s: pair(s.mean_stance_s, s.sd_stance_s),
+                swing_s: pair(s.mean_swing_s, s.sd_swing_s),
+                stance_percent: s.stance_percent,
+                swing_percent: s.swing_percent,
+                knee_rom_deg: pair(s.mean_knee_rom_deg, s.sd_knee_rom_deg),
+                note: l.note.clone(),
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -5,6 +5,8 @@
 //! joint angles (3.2, eq. 7). [`fuse`] reads as that list; each step lives in
 //! the module that owns it, and each reports what it noticed in [`Notes`].
 
+pub mod gait;
+
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::angles::velocity::{derivative, VelocitySettings};

@@ -1,19 +1,18 @@
 //! Gait of a fused session, per leg: the shank sensor's foot contacts
-//! ([`super::contacts`]) within the motion after the jumps, the strides
+//! ([`crate::events::contacts`]) within the motion after the jumps, the strides
 //! between them with the fused knee flexion's range, a summary, and the
 //! events as rows for events.csv. Everything it needs is in the session and
 //! the fusion's output (orientations, skeleton, angles).
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::contacts::{
+use super::{event_row, session_times, EventRow, FuseOutput};
+use crate::events::contacts::{
     ankle_vertical_acceleration, contact_search, ContactSearch, ContactSettings,
 };
-use super::gait::{gait_summary, strides, GaitEvent, GaitKind, GaitSummary, Stride};
-use super::kicks::{ball_contacts, KickSettings};
-use super::{Event, EventKind};
-use crate::formats::report::{GaitLeg, MeanSd};
-use crate::pipeline::{event_row, session_times, EventRow, FuseOutput};
+use crate::events::gait::{gait_summary, strides, GaitEvent, GaitKind, GaitSummary, Stride};
+use crate::events::kicks::{ball_contacts, KickSettings};
+use crate::events::{Event, EventKind};
 use crate::session::Session;
 use crate::skeleton::{Joint, Segment};
 
@@ -193,7 +192,7 @@ pub fn gait_event_rows(session: &Session, output: &FuseOutput, legs: &[LegGait])
     rows
 }
 
-/// A kick's ball contacts ([`super::kicks`]) on each shank sensor within
+/// A kick's ball contacts ([`crate::events::kicks`]) on each shank sensor within
 /// the motion, as events.csv rows (kind `ball_contact`), in time order.
 pub fn ball_contact_rows(
     session: &Session,
@@ -230,34 +229,6 @@ pub fn ball_contact_rows(
         .collect();
     rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
     rows
-}
-
-/// The report's gait section: every leg with a shank sensor, those without
-/// a contact with the reason.
-pub fn gait_report(legs: &[LegGait]) -> Vec<GaitLeg> {
-    legs.iter()
-        .filter(|l| l.note.is_some() || l.events.iter().any(|e| e.kind == GaitKind::InitialContact))
-        .map(|l| {
-            let count = |k| l.events.iter().filter(|e| e.kind == k).count();
-            let s = &l.summary;
-            let pair = |mean, sd| MeanSd { mean, sd };
-            GaitLeg {
-                leg: l.leg.to_string(),
-                sensor: l.sensor.clone(),
-                initial_contacts: count(GaitKind::InitialContact),
-                toe_offs: count(GaitKind::ToeOff),
-                strides: s.strides,
-                cadence_steps_per_min: s.cadence_steps_per_min,
-                stride_s: pair(s.mean_stride_s, s.sd_stride_s),
-                stance_s: pair(s.mean_stance_s, s.sd_stance_s),
-                swing_s: pair(s.mean_swing_s, s.sd_swing_s),
-                stance_percent: s.stance_percent,
-                swing_percent: s.swing_percent,
-                knee_rom_deg: pair(s.mean_knee_rom_deg, s.sd_knee_rom_deg),
-                note: l.note.clone(),
-            }
-        })
-        .collect()
 }
 
 /// The sensor's orientation at the output times, `None` where unknown.
