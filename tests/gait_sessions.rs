@@ -19,6 +19,8 @@
 //! foot on the floor and joins the two stances into one (the contact of
 //! the first part, the foot-off of the last).
 
+mod truth_support;
+
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::gait::{GaitEvent, GaitKind};
 use skelfuse::pipeline::gait::{session_gait, LegGait};
@@ -49,26 +51,7 @@ fn session_dir(name: &str) -> Option<PathBuf> {
 
 /// The truth skeleton's time column and the named columns.
 fn truth_columns(dir: &Path, names: &[&str]) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let path = dir.with_extension("truth").join("truth_skeleton.csv");
-    let text = std::fs::read_to_string(&path).expect("truth skeleton");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let index: Vec<usize> = names
-        .iter()
-        .map(|n| header.iter().position(|h| h == n).expect("column"))
-        .collect();
-    let (mut time, mut columns) = (Vec::new(), vec![Vec::new(); names.len()]);
-    for line in lines {
-        let cells: Vec<f64> = line
-            .split(',')
-            .map(|c| c.parse().unwrap_or(f64::NAN))
-            .collect();
-        time.push(cells[0]);
-        for (c, &i) in columns.iter_mut().zip(&index) {
-            c.push(cells[i]);
-        }
-    }
-    (time, columns)
+    truth_support::truth_columns(dir, "truth_skeleton.csv", names)
 }
 
 fn motion_phase(dir: &Path) -> (f64, f64) {

@@ -9,6 +9,9 @@
 //!   true sensor orientations (`truth_orientations.csv`) and the true
 //!   mounting (`truth.json`), without any gyro.
 
+mod truth_support;
+use truth_support::truth_orientations;
+
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, UnitQuaternion, Vector3};
 use skelfuse::calibration::hinge::{
     hinge_axes, hinge_axes_from_rates, mounting_rotation, HingeSettings,
@@ -247,36 +250,6 @@ fn shared_session(name: &str) -> Option<PathBuf> {
         return None;
     }
     Some(dir)
-}
-
-/// Per sensor: the true sensor → camera rotations, at the truth's times.
-fn truth_orientations(dir: &Path, names: &[&str]) -> (Vec<f64>, Vec<Vec<UnitQuaternion<f64>>>) {
-    let path = dir.with_extension("truth").join("truth_orientations.csv");
-    let text = std::fs::read_to_string(&path).expect("truth orientations");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    let col = |n: &str| header.iter().position(|h| *h == n).expect("column");
-    let index: Vec<[usize; 4]> = names
-        .iter()
-        .map(|s| ["qw", "qx", "qy", "qz"].map(|c| col(&format!("{s}_{c}"))))
-        .collect();
-    let (mut time, mut out) = (Vec::new(), vec![Vec::new(); names.len()]);
-    for line in lines {
-        let cells: Vec<f64> = line
-            .split(',')
-            .map(|c| c.parse().unwrap_or(f64::NAN))
-            .collect();
-        time.push(cells[0]);
-        for (o, i) in out.iter_mut().zip(&index) {
-            o.push(UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                cells[i[0]],
-                cells[i[1]],
-                cells[i[2]],
-                cells[i[3]],
-            )));
-        }
-    }
-    (time, out)
 }
 
 fn truth_json(dir: &Path) -> serde_json::Value {
