@@ -6,6 +6,11 @@
 //! the module that owns it, and each reports what it noticed in [`Notes`].
 
 pub mod gait;
+mod limbs;
+
+use limbs::{
+    correct_drift, describe_hinges, fit_hinges, fit_limb_bones, flexion_axes, place_fitted_bones,
+};
 
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -13,8 +18,6 @@ use crate::angles::velocity::{derivative, VelocitySettings};
 use crate::angles::{
     elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
 };
-use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
-use crate::calibration::hinge::{hinge_axes, mounting_rotation, HingeFit, HingeSettings};
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
 };
@@ -25,10 +28,10 @@ use crate::calibration::stand_prior::{apply_stand_prior, StandPrior};
 use crate::eval::angles::{resample_linear, AngleSeries};
 use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
-use crate::fusion::camera_aid::{estimate_correction, CameraAidPass, CameraAidSettings, Sighting};
+use crate::fusion::camera_aid::CameraAidPass;
 use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSighting};
 use crate::fusion::track::{PositionTrack, RotationTrack};
-use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion, LIMBS};
+use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion};
 use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf};
@@ -794,346 +797,6 @@ fn orientations_at(
         .collect()
 }
 
-/// One limb's bone fitted over the session: its sensor's index in the
-/// tracks and the fit (`None`: too few confident frames).
-struct LimbFit {
-    segment: Segment,
-    sensor: usize,
-    fit: Option<BoneFit>,
-}
-
-/// Every limb with a sensor, its bone's direction in the sensor frame fitted
-/// over every confident camera frame of the session ([`fit_bone`]).
-fn fit_limb_bones(tracks: &[SensorTrack], kinect: &[KinectFrame]) -> Vec<LimbFit> {
-    LIMBS
-        .iter()
-        .filter_map(|&segment| {
-            let sensor = tracks.iter().position(|t| t.segment == segment)?;
-            let observations: Vec<(UnitQuaternion<f64>, Vector3<f64>)> =
-                confident_bones(kinect, segment)
-                    .filter_map(|(t, d)| Some((tracks[sensor].track.at(t, MAX_GAP_FOR_FIT_S)?, d)))
-                    .collect();
-            Some(LimbFit {
-                segment,
-                sensor,
-                fit: fit_bone(&observations, &BoneFitSettings::default()),
-            })
-        })
-        .collect()
-}
-
-/// The camera frames that see both ends of a segment's bone confidently:
-/// (time, bone vector in the camera frame).
-fn confident_bones(
-    kinect: &[KinectFrame],
-    segment: Segment,
-) -> impl Iterator<Item = (f64, Vector3<f64>)> + '_ {
-    let bone = segment.bone();
-    kinect
-        .iter()
-        .filter(move |f| {
-            f.joint(bone.proximal).confidence >= 1.0 && f.joint(bone.distal).confidence >= 1.0
-        })
-        .filter(move |f| !straight_kinect_knee(f, segment))
-        .filter_map(move |f| {
-            Some((
-                f.time_s,
-                f.position(bone.distal)? - f.position(bone.proximal)?,
-            ))
-        })
-}
-
-/// Below this knee flexion the Kinect's knee is not trusted for the thigh
-/// and shank bones, degrees. Near full extension the tracker cannot tell
-/// which way the knee bends and often bends it backwards by 5–15° (the
-/// issue's measurements; Kinect v1/v2 skeletons are known to hyperextend
-/// the knee in a stand), which tilts both bones the wrong way; bent knees
-/// have no such ambiguity. Frames of a straight leg are plenty in any
-/// recording, so leaving them out costs little.
-const STRAIGHT_KNEE_DEG: f64 = 25.0;
-
-/// Whether the frame shows the knee of this leg segment nearly straight (or
-/// not at all); `false` for arm and torso segments.
-fn straight_kinect_knee(f: &KinectFrame, segment: Segment) -> bool {
-    let (thigh, shank) = match segment {
-        Segment::RightThigh | Segment::RightShank => {
-            (Segment::RightThigh.bone(), Segment::RightShank.bone())
-        }
-        Segment::LeftThigh | Segment::LeftShank => {
-            (Segment::LeftThigh.bone(), Segment::LeftShank.bone())
-        }
-        _ => return false,
-    };
-    let get = |j| f.position(j);
-    match (get(thigh.proximal), get(thigh.distal), get(shank.distal)) {
-        (Some(h), Some(k), Some(a)) => crate::angles::flexion_deg(k - h, a - k) < STRAIGHT_KNEE_DEG,
-        _ => true,
-    }
-}
-
-/// The limb bones of the reference skeleton re-made from their fitted
-/// directions in the sensor frames, hung from the stand's torso joints in
-/// hierarchical order. Limbs without a fit keep the stand's bone.
-fn place_fitted_bones(
-    fits: &[LimbFit],
-    hinges: &[JointHinge],
-    tracks: &[SensorTrack],
-    at_reference: &[UnitQuaternion<f64>],
-    stand: &[Vector3<f64>; Joint::COUNT],
-) -> ([Vector3<f64>; Joint::COUNT], Vec<String>) {
-    let mut positions = *stand;
-    let mut lines = Vec::new();
-    for LimbFit {
-        segment,
-        sensor,
-        fit,
-    } in fits
-    {
-        let bone = segment.bone();
-        let stand_bone = stand[bone.distal.index()] - stand[bone.proximal.index()];
-        let vector = match fit {
-            Some(fit) => {
-                let direction = match hinge_axis_of(hinges, *sensor) {
-                    Some(axis) => on_hinge_plane(&fit.direction, &axis),
-                    None => fit.direction,
-                };
-                lines.push(format!(
-                    "{segment} ({}): bone {:.1}° off the sensor's x axis (the tilt part of its mounting misalignment), length {:.3} m, camera offset {:.0} mm, {} of {} frames, spread {:.1}°, {:.1}° from the stand's bone",
-                    tracks[*sensor].name,
-                    fit.direction.angle(&Vector3::x()).to_degrees(),
-                    fit.length_m,
-                    fit.camera_offset_m.norm() * 1000.0,
-                    fit.used,
-                    fit.offered,
-                    fit.spread_deg,
-                    (at_reference[*sensor] * fit.direction).angle(&stand_bone).to_degrees()
-                ));
-                at_reference[*sensor] * direction * fit.length_m
-            }
-            None => {
-                lines.push(format!(
-                    "{segment}: too few confident frames, the stand's bone kept"
-                ));
-                stand_bone
-            }
-        };
-        positions[bone.distal.index()] = positions[bone.proximal.index()] + vector;
-    }
-    (positions, lines)
-}
-
-/// A knee's or elbow's functional hinge axis, fitted from its two sensors'
-/// angular rates over the motion ([`hinge_axes`]).
-struct JointHinge {
-    name: &'static str,
-    proximal: usize,
-    distal: usize,
-    fit: HingeFit,
-}
-
-/// The joints with a hinge: (name, proximal segment, distal segment).
-const HINGE_JOINTS: [(&str, Segment, Segment); 4] = [
-    ("right knee", Segment::RightThigh, Segment::RightShank),
-    ("left knee", Segment::LeftThigh, Segment::LeftShank),
-    ("right elbow", Segment::RightUpperArm, Segment::RightForearm),
-    ("left elbow", Segment::LeftUpperArm, Segment::LeftForearm),
-];
-
-/// A hinge fit is trusted when the joint turned enough about every
-/// direction the fit needs (the weakest excitation, rad/s; the per-axis
-/// spreads are optimistic on time-correlated samples, so the excitation is
-/// the gate that separates good fits from bad, hinge module tests) and its
-/// residual says the joint behaved as a hinge (rad/s).
-const HINGE_MIN_EXCITATION_RAD_S: f64 = 0.1;
-const HINGE_MAX_RESIDUAL_RAD_S: f64 = 0.15;
-
-/// Hinge axes of the knees and elbows whose two sensors are present, fitted
-/// over the motion after the jumps (the jumps' knees bend about another
-/// axis than the motion's, and the elbows hardly move in them).
-fn fit_hinges(
-    session: &Session,
-    times: &[Vec<f64>],
-    sync: &SyncResult,
-    options: &FuseOptions,
-) -> Vec<JointHinge> {
-    let start = sync
-        .landings_session_s
-        .last()
-        .map_or(f64::NEG_INFINITY, |l| l + options.motion_after_landing_s);
-    let settings = HingeSettings {
-        window_s: Some((start, f64::INFINITY)),
-        ..HingeSettings::default()
-    };
-    let sensor_of = |segment| session.imus.iter().position(|r| r.segment == segment);
-    HINGE_JOINTS
-        .iter()
-        .filter_map(|&(name, p, d)| {
-            let (proximal, distal) = (sensor_of(p)?, sensor_of(d)?);
-            let fit = hinge_axes(
-                &session.imus[proximal].series.samples,
-                &times[proximal],
-                &session.imus[distal].series.samples,
-                &times[distal],
-                &settings,
-            )
-            .ok()?;
-            Some(JointHinge {
-                name,
-                proximal,
-                distal,
-                fit,
-            })
-        })
-        .collect()
-}
-
-impl JointHinge {
-    fn trusted(&self) -> bool {
-        self.fit.observability.weakest_rad_s >= HINGE_MIN_EXCITATION_RAD_S
-            && self.fit.residual_rms_rad_s <= HINGE_MAX_RESIDUAL_RAD_S
-    }
-}
-
-/// A line per hinge joint (its fit) and per sensor on it (the mounting
-/// from the fitted bone and the hinge axis).
-fn describe_hinges(hinges: &[JointHinge], fits: &[LimbFit], tracks: &[SensorTrack]) -> Vec<String> {
-    let mut lines = Vec::new();
-    for hinge in hinges {
-        let fit = &hinge.fit;
-        lines.push(format!(
-            "{}: hinge fit over {} samples, residual {:.3} rad/s, weakest excitation {:.2} rad/s: {}",
-            hinge.name,
-            fit.used,
-            fit.residual_rms_rad_s,
-            fit.observability.weakest_rad_s,
-            if hinge.trusted() { "used" } else { "not trusted, not used" }
-        ));
-        for (sensor, axis) in [
-            (hinge.proximal, fit.proximal_axis),
-            (hinge.distal, fit.distal_axis),
-        ] {
-            let bone = fits
-                .iter()
-                .find(|f| f.sensor == sensor)
-                .and_then(|f| f.fit.as_ref());
-            let mounting =
-                bone.map(|b| mounting_rotation(&on_hinge_plane(&b.direction, &axis), &axis));
-            let name = &tracks[sensor].name;
-            lines.push(match mounting {
-                Some(Ok(m)) => format!(
-                    "  {name}: axis ({:.3}, {:.3}, {:.3}) in the sensor frame; mounting {:.1}° off the nominal (sensor x along the bone, z medial), bone {:.1}° from the axis before projection",
-                    axis.x, axis.y, axis.z, m.misalignment_deg,
-                    bone.map_or(f64::NAN, |b| b.direction.angle(&axis).to_degrees())
-                ),
-                _ => format!(
-                    "  {name}: axis ({:.3}, {:.3}, {:.3}) in the sensor frame; no fitted bone, so no mounting",
-                    axis.x, axis.y, axis.z
-                ),
-            });
-        }
-    }
-    lines
-}
-
-/// Each hinge joint's axis in the camera frame at the reference instant,
-/// signed so that flexion is a positive turn of the distal bone about it
-/// (the fit's axes point medially: the right knee and left elbow flex
-/// positively about them, the left knee and right elbow negatively, as
-/// measured on the shared sessions), in the order of [`HINGE_JOINTS`].
-fn flexion_axes(
-    hinges: &[JointHinge],
-    at_reference: &[UnitQuaternion<f64>],
-) -> [Option<Vector3<f64>>; 4] {
-    HINGE_JOINTS.map(|(name, _, _)| {
-        // Elbows stand bent by 5–15°, where the bones' own plane is well
-        // defined, and the axis-signed angle did worse on the measured
-        // sessions; the knees stand nearly straight, where it is not.
-        if !name.ends_with("knee") {
-            return None;
-        }
-        let hinge = hinges.iter().find(|h| h.name == name && h.trusted())?;
-        // A medial axis points to the other side on the left limbs.
-        let knee = name.ends_with("knee");
-        let right = name.starts_with("right");
-        let sign = if knee == right { 1.0 } else { -1.0 };
-        Some(at_reference[hinge.distal] * hinge.fit.distal_axis * sign)
-    })
-}
-
-/// The trusted hinge axis of a sensor, in its frame.
-fn hinge_axis_of(hinges: &[JointHinge], sensor: usize) -> Option<Vector3<f64>> {
-    hinges.iter().filter(|h| h.trusted()).find_map(|h| {
-        (h.proximal == sensor)
-            .then_some(h.fit.proximal_axis)
-            .or((h.distal == sensor).then_some(h.fit.distal_axis))
-    })
-}
-
-/// The bone turned onto the plane across the hinge axis: the bones of a
-/// hinge are perpendicular to it (to 0.3° on the shared sessions' knees and
-/// elbows, hinge module), while the camera's fit leaves a few degrees of
-/// error in every direction; out of that plane, an error reads as flexion
-/// wherever the joint is near straight.
-fn on_hinge_plane(direction: &Vector3<f64>, axis: &Vector3<f64>) -> Vector3<f64> {
-    let across = direction - axis * axis.dot(direction);
-    match across.try_normalize(1e-9) {
-        Some(d) => d,
-        None => *direction,
-    }
-}
-
-/// Each limb sensor's orientation corrected toward what the camera shows of
-/// its bone ([`estimate_correction`]); returns a line per sensor.
-fn correct_drift(
-    session: &Session,
-    plank: (f64, f64),
-    tracks: &mut [SensorTrack],
-    fits: &[LimbFit],
-    kinect: &[KinectFrame],
-    pass: CameraAidPass,
-) -> Vec<String> {
-    let mut lines = Vec::new();
-    for LimbFit {
-        segment,
-        sensor,
-        fit,
-    } in fits
-    {
-        let Some(fit) = fit else { continue };
-        let sightings: Vec<Sighting> = confident_bones(kinect, *segment)
-            .map(|(time_s, d)| Sighting {
-                time_s,
-                bone_m: d - fit.camera_offset_m,
-            })
-            .collect();
-        // Heading only: correcting the tilt too made every joint worse on
-        // the measured sessions (README), the accelerometer holds it better.
-        let heading_only = up_in_camera(session, &tracks[*sensor], *sensor, plank);
-        let track = &mut tracks[*sensor];
-        let correction = estimate_correction(
-            &track.track,
-            &(fit.direction * fit.length_m),
-            &sightings,
-            MAX_GAP_FOR_FIT_S,
-            pass,
-            &CameraAidSettings {
-                heading_only,
-                ..CameraAidSettings::default()
-            },
-        );
-        track.track = correction.apply(&track.track);
-        lines.push(format!(
-            "{} ({segment}): {} camera frames used, {} left out by the gates, largest correction {:.1}°",
-            track.name, correction.used, correction.rejected, correction.max_deg()
-        ));
-    }
-    lines
-}
-
-/// An observation is used only where the sensor's orientation is sampled
-/// densely around the camera frame.
-const MAX_GAP_FOR_FIT_S: f64 = 0.05;
-
 /// The output instants: the nominal IMU rate over the span of the clock
 /// sensor's recording.
 fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
@@ -1198,9 +861,10 @@ fn fuse_over_time(
     Ok((poses, columns.into_table(times.to_vec())))
 }
 
-/// The vertical in the camera frame as sensor `index` felt it on the plank
-/// (its mean specific force there, turned into the camera frame).
-fn up_in_camera(
+/// The specific force sensor `index` felt on the plank, mean, in the camera
+/// frame: gravity as that sensor and its alignment see it (its own
+/// accelerometer bias and the plank alignment's tilt included).
+fn felt_on_plank(
     session: &Session,
     track: &SensorTrack,
     index: usize,
@@ -1217,8 +881,7 @@ fn up_in_camera(
         .map(|((_, r), s)| r * s.acc)
         .filter(|a| a.iter().all(|c| c.is_finite()))
         .collect();
-    let sum: Vector3<f64> = felt.iter().sum();
-    sum.try_normalize(1e-9)
+    (!felt.is_empty()).then(|| felt.iter().sum::<Vector3<f64>>() / felt.len() as f64)
 }
 
 /// Longest step of the fused torso path that is interpolated across,
@@ -1238,18 +901,7 @@ fn fused_torso_path(
     let track = &tracks[index].track;
     let samples = &session.imus[index].series.samples;
     let in_camera = |i: usize| track.rotation[i] * samples[i].acc;
-    // Gravity as the sensor feels it on the plank, in the camera frame:
-    // its own accelerometer bias and the plank alignment's tilt come off
-    // with it.
-    let on_plank: Vec<Vector3<f64>> = (0..samples.len())
-        .filter(|&i| (plank.0..=plank.1).contains(&track.time_s[i]))
-        .map(in_camera)
-        .filter(|a| a.iter().all(|c| c.is_finite()))
-        .collect();
-    if on_plank.is_empty() {
-        return None;
-    }
-    let gravity = on_plank.iter().sum::<Vector3<f64>>() / on_plank.len() as f64;
+    let gravity = felt_on_plank(session, &tracks[index], index, plank)?;
     let accelerations: Vec<TorsoAcceleration> = (0..samples.len())
         .map(|i| TorsoAcceleration {
             time_s: track.time_s[i],
