@@ -41,18 +41,38 @@ pub fn derivative(times: &[f64], values: &[f64], settings: &VelocitySettings) ->
         while hi < n && times[hi] <= t + settings.half_window_s {
             hi += 1;
         }
-        out[i] = quadratic_slope(&times[lo..hi], &values[lo..hi], t, settings.min_each_side);
+        out[i] = quadratic_slope(
+            &times[lo..hi],
+            &values[lo..hi],
+            t,
+            settings.half_window_s,
+            settings.min_each_side,
+        );
     }
     out
 }
 
 /// Slope at `t` of the least-squares quadratic through the finite points.
-fn quadratic_slope(times: &[f64], values: &[f64], t: f64, min_each_side: usize) -> f64 {
+/// Times are centred at `t` and scaled by the half window, so the normal
+/// equations are well conditioned and Cramer's rule (a fifth of an LU's
+/// cost, and this runs once per sample and angle) is as exact.
+fn quadratic_slope(
+    times: &[f64],
+    values: &[f64],
+    t: f64,
+    half_window_s: f64,
+    min_each_side: usize,
+) -> f64 {
+    let scale = if half_window_s > 0.0 {
+        half_window_s
+    } else {
+        1.0
+    };
     let points = times
         .iter()
         .zip(values)
         .filter(|(_, v)| v.is_finite())
-        .map(|(x, v)| (x - t, *v));
+        .map(|(x, v)| ((x - t) / scale, *v));
     let (mut before, mut after) = (0, 0);
     // Sums of x^k (k = 0..4) and x^k·y (k = 0..2), x centred at t.
     let (mut s, mut sy) = ([0.0; 5], [0.0; 3]);
@@ -71,11 +91,19 @@ fn quadratic_slope(times: &[f64], values: &[f64], t: f64, min_each_side: usize) 
     if before < min_each_side || after < min_each_side || s[0] < 3.0 {
         return f64::NAN;
     }
-    // Normal equations for y = a + b·x + c·x²; the slope at x = 0 is b.
-    let m = nalgebra::Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]);
-    match m.lu().solve(&nalgebra::Vector3::new(sy[0], sy[1], sy[2])) {
-        Some(coef) if coef[1].is_finite() => coef[1],
-        _ => f64::NAN,
+    // Normal equations for y = a + b·x + c·x²; the slope at x = 0 is b,
+    // det(M with its middle column replaced by the right side) / det(M).
+    let det3 = |c0: [f64; 3], c1: [f64; 3], c2: [f64; 3]| {
+        c0[0] * (c1[1] * c2[2] - c1[2] * c2[1]) - c1[0] * (c0[1] * c2[2] - c0[2] * c2[1])
+            + c2[0] * (c0[1] * c1[2] - c0[2] * c1[1])
+    };
+    let columns = [[s[0], s[1], s[2]], [s[1], s[2], s[3]], [s[2], s[3], s[4]]];
+    let det = det3(columns[0], columns[1], columns[2]);
+    let slope = det3(columns[0], sy, columns[2]) / det / scale;
+    if det.abs() > 1e-12 * s[0].powi(3) && slope.is_finite() {
+        slope
+    } else {
+        f64::NAN
     }
 }
 
