@@ -224,3 +224,32 @@ fn demo_runs_the_whole_method_on_the_bundled_clip() {
         assert!(*fused < kinect, "{joint}: fused {fused} vs Kinect {kinect}");
     }
 }
+
+#[test]
+fn fuse_refuses_options_that_cannot_work_together() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    // Checked before the session is read: any folder will do.
+    let session = env!("CARGO_MANIFEST_DIR");
+    let cases: [(&[&str], &str); 3] = [
+        (&["--kick"], "--events"),
+        (
+            &["--camera-aid", "smoothed", "--no-bone-fit"],
+            "needs the bone fit",
+        ),
+        (
+            &["--camera-aid", "causal", "--method", "paper"],
+            "needs the bone fit",
+        ),
+    ];
+    for (extra, expected) in cases {
+        let mut args = vec!["fuse", session, "--out", out];
+        args.extend_from_slice(extra);
+        let run = skelfuse(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{extra:?} succeeded");
+        assert!(stderr.contains(expected), "{extra:?}: {stderr}");
+        assert!(!Path::new(out).exists(), "{extra:?} wrote {out}");
+    }
+}

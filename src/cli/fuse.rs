@@ -75,7 +75,7 @@ pub struct Args {
     events: bool,
     /// With --events: the trial is a kick, also detect ball contacts (the
     /// kicking shank's angular-rate peak).
-    #[arg(long)]
+    #[arg(long, requires = "events")]
     kick: bool,
     /// Impact threshold for --events, m/s².
     #[arg(long, default_value_t = EventSettings::default().impact_threshold_m_s2)]
@@ -116,6 +116,12 @@ impl Args {
             Method::Paper => FuseOptions::paper(),
             Method::Full => FuseOptions::default(),
         };
+        let fit_bones = base.fit_bones && !self.no_bone_fit;
+        if self.camera_aid != CameraAid::Off && !fit_bones {
+            anyhow::bail!(
+                "--camera-aid turns each sensor toward its bone as fitted over the session: it needs the bone fit (drop --no-bone-fit / --method paper)"
+            );
+        }
         Ok(FuseOptions {
             beta: self.beta,
             filter: match self.filter {
@@ -123,15 +129,15 @@ impl Args {
                 Some(Filter::Madgwick) => FilterChoice::Madgwick,
                 Some(Filter::Vqf) => FilterChoice::Vqf,
             },
-            fit_bones: base.fit_bones && !self.no_bone_fit,
+            fit_bones,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
             stand_prior: base.stand_prior && !self.no_stand_prior,
             hinge_axes: base.hinge_axes && !self.no_hinge,
             torso_fusion: base.torso_fusion && !self.no_torso_fusion,
             camera_aid: match self.camera_aid {
                 CameraAid::Off => None,
-                CameraAid::Causal => base.fit_bones.then_some(CameraAidPass::Causal),
-                CameraAid::Smoothed => base.fit_bones.then_some(CameraAidPass::Smoothed),
+                CameraAid::Causal => Some(CameraAidPass::Causal),
+                CameraAid::Smoothed => Some(CameraAidPass::Smoothed),
             },
             ..base
         })
