@@ -2,6 +2,7 @@
 //! events.csv has the gait events the library detects on the same session,
 //! in the documented columns, and report.md has the gait section.
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use skelfuse::events::contacts::ContactSettings;
@@ -14,25 +15,30 @@ use skelfuse::session::{read_session, shared_data_dir};
 /// the same computation, so only float formatting separates them.
 const SAME_TIME_S: f64 = 1e-9;
 
-#[test]
-fn fuse_events_writes_the_gait_events_and_section() {
+/// A shared session's folder, or `None` (with a message) without it.
+fn shared_session(name: &str) -> Option<PathBuf> {
     let Some(shared) = shared_data_dir() else {
         eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
-        return;
+        return None;
     };
-    let dir = shared.join("data/sessions/walk_cmu131_01");
+    let dir = shared.join("data/sessions").join(name);
     if !dir.is_dir() {
         eprintln!("skipped: {} not found", dir.display());
-        return;
+        return None;
     }
-    let tmp = tempfile::tempdir().expect("temp dir");
-    let out = tmp.path().join("out");
+    Some(dir)
+}
+
+/// `skelfuse fuse DIR --out OUT --events EXTRA...`, which must succeed;
+/// returns events.csv.
+fn fuse_events(dir: &Path, out: &Path, extra: &[&str]) -> String {
     let run = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .arg("fuse")
-        .arg(&dir)
+        .arg(dir)
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .arg("--events")
+        .args(extra)
         .output()
         .expect("run skelfuse");
     assert!(
@@ -40,9 +46,19 @@ fn fuse_events_writes_the_gait_events_and_section() {
         "fuse failed: {}",
         String::from_utf8_lossy(&run.stderr)
     );
+    std::fs::read_to_string(out.join("events.csv")).expect("events.csv")
+}
+
+#[test]
+fn fuse_events_writes_the_gait_events_and_section() {
+    let Some(dir) = shared_session("walk_cmu131_01") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("out");
+    let text = fuse_events(&dir, &out, &[]);
 
     // The columns the spec and the events.csv notes name, built here.
-    let text = std::fs::read_to_string(out.join("events.csv")).expect("events.csv");
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let flexion = [
@@ -124,33 +140,13 @@ fn fuse_events_writes_the_gait_events_and_section() {
 fn fuse_kick_writes_the_ball_contacts() {
     use skelfuse::events::kicks::KickSettings;
     use skelfuse::pipeline::gait::ball_contact_rows;
-    let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
+    let Some(dir) = shared_session("kick_cmu11_01") else {
         return;
     };
-    let dir = shared.join("data/sessions/kick_cmu11_01");
-    if !dir.is_dir() {
-        eprintln!("skipped: {} not found", dir.display());
-        return;
-    }
     let tmp = tempfile::tempdir().expect("temp dir");
     let ball_rows = |extra: &[&str]| -> Vec<(f64, String)> {
         let out = tmp.path().join(format!("out{}", extra.len()));
-        let run = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
-            .arg("fuse")
-            .arg(&dir)
-            .arg("--out")
-            .arg(&out)
-            .arg("--events")
-            .args(extra)
-            .output()
-            .expect("run skelfuse");
-        assert!(
-            run.status.success(),
-            "fuse failed: {}",
-            String::from_utf8_lossy(&run.stderr)
-        );
-        let text = std::fs::read_to_string(out.join("events.csv")).expect("events.csv");
+        let text = fuse_events(&dir, &out, extra);
         text.lines()
             .skip(1)
             .map(|l| l.split(',').collect::<Vec<_>>())

@@ -321,6 +321,19 @@ mod tests {
         }
     }
 
+    /// The smoothed correction of the scene's drifting track from `sightings`,
+    /// default settings.
+    fn smoothed(scene: &Scene, sightings: &[Sighting]) -> Correction {
+        estimate_correction(
+            &scene.drifting,
+            &scene.bone,
+            sightings,
+            0.05,
+            CameraAidPass::Smoothed,
+            &CameraAidSettings::default(),
+        )
+    }
+
     /// Largest angle between the corrected and the true bone over `span`.
     fn worst_bone_error_deg(scene: &Scene, corrected: &RotationTrack, span: (f64, f64)) -> f64 {
         scene
@@ -388,39 +401,18 @@ mod tests {
     #[test]
     fn outlier_frames_are_gated_out() {
         let mut scene = scene(20.0, 0.1, 2.0, None);
-        let clean = estimate_correction(
-            &scene.drifting,
-            &scene.bone,
-            &scene.sightings,
-            0.05,
-            CameraAidPass::Smoothed,
-            &CameraAidSettings::default(),
-        );
+        let clean = smoothed(&scene, &scene.sightings);
         // A joint jumping 30° off, and one with half the bone's length.
         let wrong = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5);
         scene.sightings[200].bone_m = wrong * scene.sightings[200].bone_m;
         scene.sightings[300].bone_m *= 0.5;
-        let with_outliers = estimate_correction(
-            &scene.drifting,
-            &scene.bone,
-            &scene.sightings,
-            0.05,
-            CameraAidPass::Smoothed,
-            &CameraAidSettings::default(),
-        );
+        let with_outliers = smoothed(&scene, &scene.sightings);
         assert_eq!(with_outliers.rejected, 2);
         // Equal to the fit without those frames, not merely close to it.
         let mut without = scene.sightings.clone();
         without.remove(300);
         without.remove(200);
-        let reference = estimate_correction(
-            &scene.drifting,
-            &scene.bone,
-            &without,
-            0.05,
-            CameraAidPass::Smoothed,
-            &CameraAidSettings::default(),
-        );
+        let reference = smoothed(&scene, &without);
         for t in [1.0, 6.7, 10.0, 19.0] {
             assert!((with_outliers.at(t) - reference.at(t)).norm() < 1e-12);
         }
@@ -430,14 +422,7 @@ mod tests {
     #[test]
     fn without_sightings_nothing_changes() {
         let scene = scene(5.0, 0.5, 0.0, None);
-        let correction = estimate_correction(
-            &scene.drifting,
-            &scene.bone,
-            &[],
-            0.05,
-            CameraAidPass::Smoothed,
-            &CameraAidSettings::default(),
-        );
+        let correction = smoothed(&scene, &[]);
         assert_eq!(
             correction.apply(&scene.drifting).rotation,
             scene.drifting.rotation
