@@ -457,6 +457,11 @@ fn describe_gyro_bias(tracks: &[SensorTrack], bias: &[Vector3<f64>]) -> Vec<Stri
 }
 
 /// The report's note on the segments that follow the camera alone.
+/// A sensor whose recording ends this much before the last one's is named
+/// in the report, seconds: devices stopped by hand end a fraction of a
+/// second apart, a sensor that died mid-session much earlier.
+const EARLY_STOP_NOTE_S: f64 = 1.0;
+
 fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(String, Vec<String>)> {
     let without: Vec<&str> = Segment::ALL
         .iter()
@@ -476,7 +481,7 @@ fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(Stri
         .fold(f64::NEG_INFINITY, f64::max);
     for track in tracks {
         if let Some(&end) = track.track.time_s.last() {
-            if session_end - end > max_gap_s {
+            if session_end - end > EARLY_STOP_NOTE_S {
                 lines.push(format!(
                     "{} ({}): its recording stops at {end:.2} s, {:.2} s before the last sensor's: the segment follows the Kinect from there",
                     track.name,
