@@ -10,7 +10,7 @@
 use nalgebra::{Unit, UnitQuaternion, Vector3};
 
 use crate::angles::flexion_deg;
-use crate::skeleton::{Joint, Segment};
+use crate::skeleton::{Joint, HINGE_JOINTS};
 
 /// What people do in a neutral stand, and how much to trust each source.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,14 +35,6 @@ impl Default for StandPrior {
     }
 }
 
-/// The joints the prior speaks of: (proximal segment, distal segment).
-const JOINTS: [(Segment, Segment, bool); 4] = [
-    (Segment::RightThigh, Segment::RightShank, true),
-    (Segment::LeftThigh, Segment::LeftShank, true),
-    (Segment::RightUpperArm, Segment::RightForearm, false),
-    (Segment::LeftUpperArm, Segment::LeftForearm, false),
-];
-
 /// The reference skeleton with each knee and elbow set to its posterior
 /// stand angle; returns a line per joint for the report.
 ///
@@ -59,8 +51,8 @@ pub fn apply_stand_prior(
     flexion_axes: &[Option<Vector3<f64>>; 4],
 ) -> Vec<String> {
     let mut lines = Vec::new();
-    for ((proximal, distal, knee), axis) in JOINTS.into_iter().zip(flexion_axes) {
-        let (p, d) = (proximal.bone(), distal.bone());
+    for (joint, axis) in HINGE_JOINTS.into_iter().zip(flexion_axes) {
+        let (p, d) = (joint.proximal.bone(), joint.distal.bone());
         let upper = positions[p.distal.index()] - positions[p.proximal.index()];
         let lower = positions[d.distal.index()] - positions[d.proximal.index()];
         let hinge = axis.and_then(|a| Unit::try_new(a, 1e-12));
@@ -68,7 +60,7 @@ pub fn apply_stand_prior(
             Some(a) => signed_flexion_deg(&upper, &lower, &a),
             None => flexion_deg(upper, lower),
         };
-        let (mean, sd) = if knee {
+        let (mean, sd) = if joint.knee {
             prior.knee_deg
         } else {
             prior.elbow_deg
@@ -83,7 +75,7 @@ pub fn apply_stand_prior(
         let turn = UnitQuaternion::from_axis_angle(&axis, (target - measured).to_radians());
         let end = positions[d.proximal.index()] + turn * lower;
         shift_subtree(positions, d.distal, end - positions[d.distal.index()]);
-        lines.push(format!("{}: stand angle {measured:.1}° in the skeleton, {target:.1}° with the neutral-stand prior", joint_name(distal)));
+        lines.push(format!("{}: stand angle {measured:.1}° in the skeleton, {target:.1}° with the neutral-stand prior", joint.name));
     }
     lines
 }
@@ -103,15 +95,6 @@ fn signed_flexion_deg(
 /// Moves a joint (the distal ends of the limbs have no children).
 fn shift_subtree(positions: &mut [Vector3<f64>; Joint::COUNT], joint: Joint, by: Vector3<f64>) {
     positions[joint.index()] += by;
-}
-
-fn joint_name(distal: Segment) -> &'static str {
-    match distal {
-        Segment::RightShank => "right knee",
-        Segment::LeftShank => "left knee",
-        Segment::RightForearm => "right elbow",
-        _ => "left elbow",
-    }
 }
 
 #[cfg(test)]

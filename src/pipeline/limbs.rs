@@ -6,13 +6,13 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::{felt_on_plank, FuseOptions, SensorTrack};
+use super::{felt_on_plank, motion_start_s, FuseOptions, SensorTrack};
 use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
 use crate::calibration::hinge::{hinge_axes, mounting_rotation, HingeFit, HingeSettings};
 use crate::fusion::camera_aid::{estimate_correction, CameraAidPass, CameraAidSettings, Sighting};
 use crate::fusion::LIMBS;
 use crate::session::Session;
-use crate::skeleton::{Joint, KinectFrame, Segment};
+use crate::skeleton::{HingeJoint, Joint, KinectFrame, Segment, Side, HINGE_JOINTS};
 use crate::sync::SyncResult;
 
 /// One limb's bone fitted over the session: its sensor's index in the
@@ -76,15 +76,10 @@ const STRAIGHT_KNEE_DEG: f64 = 25.0;
 /// Whether the frame shows the knee of this leg segment nearly straight (or
 /// not at all); `false` for arm and torso segments.
 fn straight_kinect_knee(f: &KinectFrame, segment: Segment) -> bool {
-    let (thigh, shank) = match segment {
-        Segment::RightThigh | Segment::RightShank => {
-            (Segment::RightThigh.bone(), Segment::RightShank.bone())
-        }
-        Segment::LeftThigh | Segment::LeftShank => {
-            (Segment::LeftThigh.bone(), Segment::LeftShank.bone())
-        }
-        _ => return false,
+    let Some(knee) = HingeJoint::knee_of(segment) else {
+        return false;
     };
+    let (thigh, shank) = (knee.proximal.bone(), knee.distal.bone());
     let get = |j| f.position(j);
     match (get(thigh.proximal), get(thigh.distal), get(shank.distal)) {
         (Some(h), Some(k), Some(a)) => crate::angles::flexion_deg(k - h, a - k) < STRAIGHT_KNEE_DEG,
@@ -146,19 +141,11 @@ pub(super) fn place_fitted_bones(
 /// A knee's or elbow's functional hinge axis, fitted from its two sensors'
 /// angular rates over the motion ([`hinge_axes`]).
 pub(super) struct JointHinge {
-    name: &'static str,
+    joint: HingeJoint,
     proximal: usize,
     distal: usize,
     fit: HingeFit,
 }
-
-/// The joints with a hinge: (name, proximal segment, distal segment).
-const HINGE_JOINTS: [(&str, Segment, Segment); 4] = [
-    ("right knee", Segment::RightThigh, Segment::RightShank),
-    ("left knee", Segment::LeftThigh, Segment::LeftShank),
-    ("right elbow", Segment::RightUpperArm, Segment::RightForearm),
-    ("left elbow", Segment::LeftUpperArm, Segment::LeftForearm),
-];
 
 /// A hinge fit is trusted when the joint turned enough about every
 /// direction the fit needs (the weakest excitation, rad/s; the per-axis
@@ -177,19 +164,15 @@ pub(super) fn fit_hinges(
     sync: &SyncResult,
     options: &FuseOptions,
 ) -> Vec<JointHinge> {
-    let start = sync
-        .landings_session_s
-        .last()
-        .map_or(f64::NEG_INFINITY, |l| l + options.motion_after_landing_s);
     let settings = HingeSettings {
-        window_s: Some((start, f64::INFINITY)),
+        window_s: Some((motion_start_s(sync, options), f64::INFINITY)),
         ..HingeSettings::default()
     };
     let sensor_of = |segment| session.imus.iter().position(|r| r.segment == segment);
     HINGE_JOINTS
         .iter()
-        .filter_map(|&(name, p, d)| {
-            let (proximal, distal) = (sensor_of(p)?, sensor_of(d)?);
+        .filter_map(|&joint| {
+            let (proximal, distal) = (sensor_of(joint.proximal)?, sensor_of(joint.distal)?);
             let fit = hinge_axes(
                 &session.imus[proximal].series.samples,
                 &times[proximal],
@@ -199,7 +182,7 @@ pub(super) fn fit_hinges(
             )
             .ok()?;
             Some(JointHinge {
-                name,
+                joint,
                 proximal,
                 distal,
                 fit,
@@ -227,7 +210,7 @@ pub(super) fn describe_hinges(
         let fit = &hinge.fit;
         lines.push(format!(
             "{}: hinge fit over {} samples, residual {:.3} rad/s, weakest excitation {:.2} rad/s: {}",
-            hinge.name,
+            hinge.joint.name,
             fit.used,
             fit.residual_rms_rad_s,
             fit.observability.weakest_rad_s,
@@ -269,18 +252,19 @@ pub(super) fn flexion_axes(
     hinges: &[JointHinge],
     at_reference: &[UnitQuaternion<f64>],
 ) -> [Option<Vector3<f64>>; 4] {
-    HINGE_JOINTS.map(|(name, _, _)| {
+    HINGE_JOINTS.map(|joint| {
         // Elbows stand bent by 5–15°, where the bones' own plane is well
         // defined, and the axis-signed angle did worse on the measured
         // sessions; the knees stand nearly straight, where it is not.
-        if !name.ends_with("knee") {
+        if !joint.knee {
             return None;
         }
-        let hinge = hinges.iter().find(|h| h.name == name && h.trusted())?;
+        let hinge = hinges.iter().find(|h| h.joint == joint && h.trusted())?;
         // A medial axis points to the other side on the left limbs.
-        let knee = name.ends_with("knee");
-        let right = name.starts_with("right");
-        let sign = if knee == right { 1.0 } else { -1.0 };
+        let sign = match joint.side {
+            Side::Right => 1.0,
+            Side::Left => -1.0,
+        };
         Some(at_reference[hinge.distal] * hinge.fit.distal_axis * sign)
     })
 }

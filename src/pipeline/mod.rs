@@ -15,9 +15,7 @@ use limbs::{
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::angles::velocity::{derivative, VelocitySettings};
-use crate::angles::{
-    elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, Side, FLEXION_COLUMNS,
-};
+use crate::angles::{elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, FLEXION_COLUMNS};
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
 };
@@ -36,7 +34,7 @@ use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf};
 use crate::session::{Session, StandPose};
-use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
+use crate::skeleton::{Joint, KinectFrame, Pose, Segment, HINGE_JOINTS};
 use crate::sync::{
     synchronise, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
 };
@@ -286,13 +284,8 @@ pub fn fuse(
     let angles = with_velocities(angles, &VelocitySettings::default());
     let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
     let orientations = sample_orientations(&times, &tracks, options);
-    let last_landing = sync
-        .landings_session_s
-        .last()
-        .copied()
-        .unwrap_or(f64::NEG_INFINITY);
     let motion_s = (
-        last_landing + options.motion_after_landing_s,
+        motion_start_s(&sync, options),
         times.last().copied().unwrap_or(0.0),
     );
     Ok(FuseOutput {
@@ -305,6 +298,14 @@ pub fn fuse(
         motion_s,
         notes,
     })
+}
+
+/// Where the scored motion starts, session clock: a while after the last
+/// jump landing (minus infinity without landings).
+fn motion_start_s(sync: &SyncResult, options: &FuseOptions) -> f64 {
+    sync.landings_session_s
+        .last()
+        .map_or(f64::NEG_INFINITY, |l| l + options.motion_after_landing_s)
 }
 
 /// The key events of the session (landings on every sensor, impacts on the
@@ -936,38 +937,6 @@ fn fused_torso_path(
     Some((track, lines))
 }
 
-/// Equation-7 columns: each joint's three angles from its two sensors.
-const JOINT_ROTATIONS: [(&str, Segment, Segment, Side, bool); 4] = [
-    (
-        "right_knee_gs",
-        Segment::RightThigh,
-        Segment::RightShank,
-        Side::Right,
-        true,
-    ),
-    (
-        "left_knee_gs",
-        Segment::LeftThigh,
-        Segment::LeftShank,
-        Side::Left,
-        true,
-    ),
-    (
-        "right_elbow_isb",
-        Segment::RightUpperArm,
-        Segment::RightForearm,
-        Side::Right,
-        false,
-    ),
-    (
-        "left_elbow_isb",
-        Segment::LeftUpperArm,
-        Segment::LeftForearm,
-        Side::Left,
-        false,
-    ),
-];
-
 /// The three angles of a joint rotation, as column-name parts.
 type AnglePart = (&'static str, fn(&JointAngles3) -> f64);
 const ANGLE_PARTS: [AnglePart; 3] = [
@@ -992,21 +961,20 @@ impl AngleColumns {
 
     fn push(&mut self, pose: &Pose, rotation: &[Option<UnitQuaternion<f64>>; 9]) {
         self.flexion.push(FlexionAngles::from_pose(pose).values());
-        self.rotations
-            .push(JOINT_ROTATIONS.map(|(_, proximal, distal, side, knee)| {
-                match (
-                    rotation[segment_index(proximal)],
-                    rotation[segment_index(distal)],
-                ) {
-                    (Some(p), Some(d)) if knee => knee_grood_suntay(&p, &d, side),
-                    (Some(p), Some(d)) => elbow_isb(&p, &d, side),
-                    _ => JointAngles3 {
-                        flexion_deg: f64::NAN,
-                        abduction_deg: f64::NAN,
-                        rotation_deg: f64::NAN,
-                    },
-                }
-            }));
+        self.rotations.push(HINGE_JOINTS.map(|joint| {
+            match (
+                rotation[segment_index(joint.proximal)],
+                rotation[segment_index(joint.distal)],
+            ) {
+                (Some(p), Some(d)) if joint.knee => knee_grood_suntay(&p, &d, joint.side),
+                (Some(p), Some(d)) => elbow_isb(&p, &d, joint.side),
+                _ => JointAngles3 {
+                    flexion_deg: f64::NAN,
+                    abduction_deg: f64::NAN,
+                    rotation_deg: f64::NAN,
+                },
+            }
+        }));
     }
 
     fn into_table(self, time_s: Vec<f64>) -> AngleSeries {
@@ -1020,10 +988,12 @@ impl AngleColumns {
                 )
             })
             .collect();
-        for (k, (prefix, ..)) in JOINT_ROTATIONS.iter().enumerate() {
+        for (k, joint) in HINGE_JOINTS.iter().enumerate() {
+            // Equation 7 decomposed: Grood & Suntay for knees, ISB elbows.
+            let convention = if joint.knee { "gs" } else { "isb" };
             for (part, get) in ANGLE_PARTS {
                 columns.push((
-                    format!("{prefix}_{part}_deg"),
+                    format!("{}_{convention}_{part}_deg", joint.key),
                     self.rotations.iter().map(|row| get(&row[k])).collect(),
                 ));
             }

@@ -229,6 +229,67 @@ impl std::fmt::Display for Side {
     }
 }
 
+/// A knee or an elbow: the joints the angles, the hinge fits and the stand
+/// prior speak of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HingeJoint {
+    /// `right_knee`, … : the stem of the joint's column names.
+    pub key: &'static str,
+    /// `right knee`, … : for the report.
+    pub name: &'static str,
+    pub proximal: Segment,
+    pub distal: Segment,
+    pub side: Side,
+    pub knee: bool,
+}
+
+/// The four hinge joints, in the order of the flexion columns
+/// (`angles::FLEXION_COLUMNS`): right knee, left knee, right elbow, left
+/// elbow.
+pub const HINGE_JOINTS: [HingeJoint; 4] = [
+    HingeJoint {
+        key: "right_knee",
+        name: "right knee",
+        proximal: Segment::RightThigh,
+        distal: Segment::RightShank,
+        side: Side::Right,
+        knee: true,
+    },
+    HingeJoint {
+        key: "left_knee",
+        name: "left knee",
+        proximal: Segment::LeftThigh,
+        distal: Segment::LeftShank,
+        side: Side::Left,
+        knee: true,
+    },
+    HingeJoint {
+        key: "right_elbow",
+        name: "right elbow",
+        proximal: Segment::RightUpperArm,
+        distal: Segment::RightForearm,
+        side: Side::Right,
+        knee: false,
+    },
+    HingeJoint {
+        key: "left_elbow",
+        name: "left elbow",
+        proximal: Segment::LeftUpperArm,
+        distal: Segment::LeftForearm,
+        side: Side::Left,
+        knee: false,
+    },
+];
+
+impl HingeJoint {
+    /// The knee whose thigh or shank `segment` is.
+    pub fn knee_of(segment: Segment) -> Option<HingeJoint> {
+        HINGE_JOINTS
+            .into_iter()
+            .find(|j| j.knee && (j.proximal == segment || j.distal == segment))
+    }
+}
+
 /// A bone: the long axis of one segment, from its proximal joint (the one
 /// it turns about) to its distal joint, and the segment it hangs from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
