@@ -377,7 +377,7 @@ fn fit_device<E>(
                 warnings.push(SyncWarning::LandingRejected { jump, residual_s });
             }
             _ => {
-                warnings.extend(drift_warning(targets, &used, &fit));
+                warnings.extend(drift_warning(targets, &used, &fit, rule));
                 return Ok(DeviceSync {
                     name: name.to_owned(),
                     map: fit.map,
@@ -442,13 +442,14 @@ fn drift_warning(
     targets: &[Option<(f64, f64)>],
     used: &[bool],
     fit: &ClockFit,
+    rule: &DriftRule,
 ) -> Option<SyncWarning> {
     if fit.rate_fitted {
         return None;
     }
     let (own, session) = used_pairs(targets, used);
     match ClockFit::free_rate(&own, &session) {
-        Some(rate) if (rate - 1.0).abs() > DriftRule::default().max_drift => {
+        Some(rate) if (rate - 1.0).abs() > rule.max_drift => {
             Some(SyncWarning::ImplausibleRate { rate })
         }
         _ => Some(SyncWarning::RateNotObservable {
@@ -474,6 +475,36 @@ fn ambiguity(m: &PatternMatch) -> Option<SyncWarning> {
 mod tests {
     use super::*;
     use crate::sync::synth::{Clock, ImuModel, JumpPlan, KinectModel};
+
+    #[test]
+    fn a_rate_beyond_the_callers_drift_limit_is_called_implausible() {
+        // 500 ppm, exactly timed: within the default limit (1000 ppm), so
+        // the default rule fits it; a caller's 100 ppm limit refuses it,
+        // and the warning must say it was implausible by that limit.
+        let targets: Vec<Option<(f64, f64)>> = (0..5)
+            .map(|k| {
+                let own = 10.0 + 30.0 * k as f64;
+                Some((own, 2.0 + own * 1.0005))
+            })
+            .collect();
+        let used = vec![true; targets.len()];
+        let strict = DriftRule {
+            max_drift: 1e-4,
+            ..DriftRule::default()
+        };
+        let fit = fit_used(&targets, &used, &strict).unwrap();
+        assert!(!fit.rate_fitted);
+        assert!(matches!(
+            drift_warning(&targets, &used, &fit, &strict),
+            Some(SyncWarning::ImplausibleRate { .. })
+        ));
+        let fit = fit_used(&targets, &used, &DriftRule::default()).unwrap();
+        assert!(fit.rate_fitted, "{fit:?}");
+        assert_eq!(
+            drift_warning(&targets, &used, &fit, &DriftRule::default()),
+            None
+        );
+    }
 
     const STEP: f64 = 1.0 / 256.0;
     const FRAME: f64 = 1.0 / 30.0;
