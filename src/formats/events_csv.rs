@@ -38,11 +38,22 @@ fn write_rows(out: &mut dyn Write, rows: &[EventRow]) -> io::Result<()> {
     writeln!(out, "{}", header())?;
     for row in rows {
         let e = &row.event;
+        // Sensor names are the manifest's keys, which TOML lets hold any
+        // character; one that would break the row is refused, not written.
+        if e.sensor.contains([',', '"', '\n', '\r']) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!(
+                    "sensor name '{}' cannot be written into events.csv",
+                    e.sensor
+                ),
+            ));
+        }
         let mut fields = vec![
             e.time_s.to_string(),
             e.kind.as_str().to_string(),
             e.sensor.clone(),
-            format!("{:.3}", e.peak_acc_m_s2),
+            number(e.peak_acc_m_s2, 3),
         ];
         fields.extend(
             row.angles_deg
@@ -67,5 +78,38 @@ fn number(v: f64, decimals: usize) -> String {
         format!("{v:.decimals$}")
     } else {
         String::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::events::{Event, EventKind};
+    use crate::skeleton::Pose;
+
+    fn row(sensor: &str, peak: f64) -> EventRow {
+        EventRow {
+            event: Event {
+                time_s: 1.5,
+                kind: EventKind::Landing,
+                sensor: sensor.to_string(),
+                peak_acc_m_s2: peak,
+            },
+            angles_deg: vec![1.0; 4],
+            velocities_dps: vec![2.0; 4],
+            pose: Pose::default(),
+        }
+    }
+
+    #[test]
+    fn an_unknown_peak_is_an_empty_field_and_a_sensor_name_cannot_break_the_row() {
+        let mut out = Vec::new();
+        write_rows(&mut out, &[row("RS", f64::NAN)]).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let fields: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+        assert_eq!(&fields[..4], ["1.5", "landing", "RS", ""]);
+        assert_eq!(fields.len(), header().split(',').count());
+        let error = write_rows(&mut Vec::new(), &[row("R,S", 30.0)]).unwrap_err();
+        assert!(error.to_string().contains("'R,S'"), "{error}");
     }
 }
