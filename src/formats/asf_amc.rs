@@ -746,10 +746,12 @@ pub fn parse_amc(
             values: Vec::new(),
         },
         seen: Vec::new(),
+        frame_line: 0,
     };
     for (line, toks) in significant_lines(text) {
         p.line(line, &toks)?;
     }
+    p.check_frame_complete()?;
     Ok(p.motion)
 }
 
@@ -761,6 +763,8 @@ struct AmcParser<'a> {
     motion: AmcMotion,
     /// Which joints the current frame has given.
     seen: Vec<bool>,
+    /// Line of the current frame's number.
+    frame_line: usize,
 }
 
 impl AmcParser<'_> {
@@ -780,11 +784,40 @@ impl AmcParser<'_> {
         }
         match (toks, toks[0].parse::<i64>()) {
             ([_], Ok(number)) => {
+                self.check_frame_complete()?;
+                if let Some(previous) = self.motion.frame_numbers.last() {
+                    if number != previous + 1 {
+                        return Err(self.err(
+                            line,
+                            format!("frame {number} follows frame {previous}: frames must be numbered one after another"),
+                        ));
+                    }
+                }
+                self.frame_line = line;
                 self.start_frame(number);
                 Ok(())
             }
             _ => self.bone_values(line, toks),
         }
+    }
+
+    /// A frame that leaves out a moving bone (a file cut off mid-frame)
+    /// would put that bone at rest for one frame: an error naming it.
+    fn check_frame_complete(&self) -> Result<(), MocapError> {
+        let (Some(number), Some(missing)) = (
+            self.motion.frame_numbers.last(),
+            self.skeleton
+                .joints
+                .iter()
+                .zip(&self.seen)
+                .find(|(j, seen)| !j.dof.is_empty() && !**seen),
+        ) else {
+            return Ok(());
+        };
+        Err(self.err(
+            self.frame_line,
+            format!("frame {number} gives no values for '{}'", missing.0.name),
+        ))
     }
 
     fn start_frame(&mut self, number: i64) {
@@ -959,5 +992,17 @@ mod tests {
         assert_eq!(e, "t.amc line 3: 'thigh' expects 1 values, found 2");
         let e = parse_amc("thigh 1\n", "t.amc", &s).unwrap_err().to_string();
         assert_eq!(e, "t.amc line 1: bone values before the first frame number");
+        // A file cut off mid-frame, and a frame left out.
+        let full = "root 0 0 0 0 0 0\nthigh 1\nshin 0 0 0\n";
+        let cut = format!("1\n{full}2\nroot 0 0 0 0 0 0\n");
+        let e = parse_amc(&cut, "t.amc", &s).unwrap_err().to_string();
+        assert_eq!(e, "t.amc line 5: frame 2 gives no values for 'thigh'");
+        let skipped = format!("1\n{full}3\n{full}");
+        let e = parse_amc(&skipped, "t.amc", &s).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "t.amc line 5: frame 3 follows frame 1: frames must be numbered one after another"
+        );
+        assert!(parse_amc(&format!("1\n{full}2\n{full}"), "t.amc", &s).is_ok());
     }
 }
