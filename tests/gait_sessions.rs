@@ -392,6 +392,7 @@ fn kicking_session_gives_no_junk_contacts() {
     let Some(dir) = session_dir("kick_cmu11_01") else {
         return;
     };
+    let mut legs_with_contacts = 0;
     for leg in legs(&dir) {
         let name = leg.gait.leg;
         let ic = errors(&leg.gait.events, GaitKind::InitialContact, &leg.contacts);
@@ -420,7 +421,11 @@ fn kicking_session_gives_no_junk_contacts() {
             );
         }
         assert_eq!(leg.gait.note.is_some(), detected == 0, "kick {name}");
+        legs_with_contacts += usize::from(detected > 0);
     }
+    // The truth has contacts on both feet: finding none anywhere is not
+    // "no junk", it is no detector.
+    assert!(legs_with_contacts >= 1, "no contact found on either leg");
 }
 
 /// Truth kicks: the local maxima of the truth skeleton's ankle speed above
