@@ -7,7 +7,8 @@
 //! O'Connor et al. 2007, Gait Posture 25:469), measured here by the shank's
 //! inertial sensor instead of cameras.
 //!
-//! Why not only the gyroscope template ([`super::gait`], Aminian 2002): its
+//! Why not the gyroscope template (Aminian et al. 2002, J Biomech 35:689,
+//! tried here first and measured): its
 //! minima mark when the shank's rotation reverses, which is tied to contact
 //! only in ordinary level walking; high, slow or turning steps put them
 //! 50–400 ms away from the contact. The ankle's vertical motion is the
@@ -128,8 +129,7 @@ fn angular_acceleration(times: &[f64], gyr: &[Vector3<f64>], i: usize) -> Option
 }
 
 /// IC and TO events from the ankle's vertical acceleration (see the module
-/// notes), in time order. `swing_peak_s` of each event is the time of the
-/// ankle's highest point in its swing.
+/// notes), in time order.
 pub fn foot_contacts(
     times: &[f64],
     vertical_acc: &[f64],
@@ -264,9 +264,6 @@ fn swing_events(times: &[f64], acc: &[f64], settings: &ContactSettings) -> Vec<G
     let start_level = height[..first_high].iter().fold(start_h, |m, &h| m.min(h));
     let above_start: Vec<f64> = height.iter().map(|h| h - start_level).collect();
     let above_end: Vec<f64> = height.iter().map(|h| h - end_h).collect();
-    let peak = (0..height.len())
-        .max_by(|&a, &b| height[a].total_cmp(&height[b]))
-        .unwrap_or(0);
     let margin = settings.contact_margin_m;
     let mut events = Vec::new();
     // TO: the last crossing of the margin before the ankle is first high.
@@ -274,7 +271,6 @@ fn swing_events(times: &[f64], acc: &[f64], settings: &ContactSettings) -> Vec<G
         events.push(GaitEvent {
             time_s: crossing(times, &above_start, k, margin),
             kind: GaitKind::ToeOff,
-            swing_peak_s: times[peak],
         });
     }
     // IC: the first crossing of the margin after the ankle is last high.
@@ -282,7 +278,6 @@ fn swing_events(times: &[f64], acc: &[f64], settings: &ContactSettings) -> Vec<G
         events.push(GaitEvent {
             time_s: crossing(times, &above_end, k - 1, margin),
             kind: GaitKind::InitialContact,
-            swing_peak_s: times[peak],
         });
     }
     events
