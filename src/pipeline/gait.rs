@@ -6,7 +6,7 @@
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use super::{event_row, session_times, EventRow, FuseOutput};
+use super::{event_row, EventRow, FuseOutput};
 use crate::events::contacts::{
     ankle_vertical_acceleration, contact_search, ContactSearch, ContactSettings,
 };
@@ -41,7 +41,7 @@ pub fn session_gait(
     output: &FuseOutput,
     settings: &ContactSettings,
 ) -> Vec<LegGait> {
-    let times = session_times(session, &output.sync);
+    let times = &output.sensor_times_s;
     let legs = [
         (
             "right",
@@ -163,7 +163,7 @@ fn no_contact_note(
 /// `toe_off`, the shank sensor, the largest acceleration norm on it within
 /// ±50 ms, and the fused angles, velocities and pose at the instant.
 pub fn gait_event_rows(session: &Session, output: &FuseOutput, legs: &[LegGait]) -> Vec<EventRow> {
-    let times = session_times(session, &output.sync);
+    let times = &output.sensor_times_s;
     let mut rows: Vec<EventRow> = legs
         .iter()
         .flat_map(|leg| {
@@ -199,7 +199,7 @@ pub fn ball_contact_rows(
     output: &FuseOutput,
     settings: &KickSettings,
 ) -> Vec<EventRow> {
-    let times = session_times(session, &output.sync);
+    let times = &output.sensor_times_s;
     let (from, to) = output.motion_s;
     let mut rows: Vec<EventRow> = session
         .imus

@@ -172,6 +172,9 @@ pub struct FuseOutput {
     /// `angles`: columns `<NAME>_qw, _qx, _qy, _qz`, NaN in gaps.
     pub orientations: AngleSeries,
     pub sync: SyncResult,
+    /// Every sensor's sample times on the session clock, parallel to its
+    /// samples (what the event detectors need).
+    pub sensor_times_s: Vec<Vec<f64>>,
     pub reference: ReferencePose,
     /// The motion after the jumps, session clock: what the report scores.
     pub motion_s: (f64, f64),
@@ -195,18 +198,19 @@ pub fn fuse(
     progress("synchronising clocks by the jumps");
     let sync = synchronise_session(session)?;
     notes.push(("Synchronisation".into(), describe_sync(&sync)));
-    let times = session_times(session, &sync);
-    let plank = plank_interval(session, &times)?;
+    let sensor_times_s = session_times(session, &sync);
+    let times = &sensor_times_s;
+    let plank = plank_interval(session, times)?;
     let hinges = match options.fit_bones && options.hinge_axes {
-        true => fit_hinges(session, &times, &sync, options),
+        true => fit_hinges(session, times, &sync, options),
         false => Vec::new(),
     };
     let gyro_bias = match options.plank_gyro_bias {
-        true => plank_gyro_bias(session, &times, plank.0),
+        true => plank_gyro_bias(session, times, plank.0),
         false => vec![Vector3::zeros(); session.imus.len()],
     };
     progress("orienting the sensors");
-    let earth_tracks = orient_sensors(session, times, &gyro_bias, options);
+    let earth_tracks = orient_sensors(session, times.clone(), &gyro_bias, options);
     progress("aligning to the plank and the camera");
     let Aligned {
         tracks,
@@ -294,6 +298,7 @@ pub fn fuse(
         skeleton,
         orientations,
         sync,
+        sensor_times_s,
         reference,
         motion_s,
         notes,
@@ -316,11 +321,10 @@ pub fn session_events(
     output: &FuseOutput,
     settings: &EventSettings,
 ) -> Vec<EventRow> {
-    let times = session_times(session, &output.sync);
     let sensors: Vec<SensorSeries<'_>> = session
         .imus
         .iter()
-        .zip(&times)
+        .zip(&output.sensor_times_s)
         .map(|(r, t)| SensorSeries {
             name: &r.name,
             samples: &r.series.samples,
