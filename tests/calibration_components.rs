@@ -3,9 +3,8 @@
 //! simulator's true bias (truth.json), and each fitted hinge's bones.
 
 use skelfuse::calibration::plank::gyro_bias_at_rest;
-use skelfuse::pipeline::{session_times, sync_request};
+use skelfuse::pipeline::{session_times, synchronise_session};
 use skelfuse::session::{read_session, shared_data_dir};
-use skelfuse::sync::{synchronise, SyncSettings};
 
 /// The bound for a recovered gyro bias, °/s.
 const BIAS_TOLERANCE_DPS: f64 = 0.1;
@@ -23,7 +22,7 @@ fn the_plank_recovers_every_sensors_gyro_bias_within_a_tenth_of_a_degree_per_sec
             continue;
         }
         let session = read_session(&dir).expect("session");
-        let sync = synchronise(&sync_request(&session), &SyncSettings::default()).expect("sync");
+        let sync = synchronise_session(&session).expect("sync");
         let times = session_times(&session, &sync);
         let plank = session.manifest.calibration.plank.expect("plank interval");
         let truth: serde_json::Value = serde_json::from_str(

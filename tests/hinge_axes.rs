@@ -17,9 +17,8 @@ use skelfuse::calibration::hinge::{
     hinge_axes, hinge_axes_from_rates, mounting_rotation, HingeSettings,
 };
 use skelfuse::imu::ImuSample;
-use skelfuse::pipeline::{session_times, sync_request};
+use skelfuse::pipeline::{session_times, synchronise_session};
 use skelfuse::session::{read_session, shared_data_dir};
-use skelfuse::sync::{synchronise, SyncSettings};
 use std::path::{Path, PathBuf};
 
 /// A small deterministic generator (xorshift64*), so every case is the same
@@ -342,7 +341,7 @@ const WELL_DETERMINED_RAD_S: f64 = 0.1;
 fn session_axes(name: &str, phase: &str) -> Option<Vec<SensorCheck>> {
     let dir = shared_session(name)?;
     let session = read_session(&dir).expect("session");
-    let sync = synchronise(&sync_request(&session), &SyncSettings::default()).expect("sync");
+    let sync = synchronise_session(&session).expect("sync");
     let times = session_times(&session, &sync);
     let truth = truth_json(&dir);
     let names: Vec<&str> = JOINTS.iter().flat_map(|(_, p, d)| [*p, *d]).collect();

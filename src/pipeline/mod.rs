@@ -517,7 +517,9 @@ fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(Stri
     (!lines.is_empty()).then(|| ("Segments without a working sensor".to_string(), lines))
 }
 
-fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
+/// The session's clocks synchronised by its jumps, with the default
+/// settings: what `fuse` does first.
+pub fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
     synchronise(&sync_request(session), &SyncSettings::default())
 }
 

@@ -127,12 +127,6 @@ fn check_header(path: &Path, found: &[String]) -> Result<bool, SessionError> {
         .chain(MAG_COLUMNS.iter())
         .map(|s| s.to_string())
         .collect();
-    if found == required.as_slice() {
-        return Ok(false);
-    }
-    if found == with_mag.as_slice() {
-        return Ok(true);
-    }
     // Unknown names are reported as such (the likeliest fault: an exporter
     // added a temperature or a counter column); a misspelt or reordered
     // known column is a plain mismatch.
@@ -141,7 +135,10 @@ fn check_header(path: &Path, found: &[String]) -> Result<bool, SessionError> {
         .filter(|c| !with_mag.contains(c))
         .cloned()
         .collect();
-    if !unknown.is_empty() && found.len() > required.len() && found[..7] == required[..] {
+    if !unknown.is_empty()
+        && found.len() > required.len()
+        && found[..required.len()] == required[..]
+    {
         return Err(SessionError::UnknownColumns {
             path: path.to_path_buf(),
             columns: unknown,
@@ -153,15 +150,9 @@ fn check_header(path: &Path, found: &[String]) -> Result<bool, SessionError> {
     } else {
         &required
     };
+    // Accepted only when equal to the expected columns.
     expect_header(path, found, expected)?;
-    // Unreachable in practice (expect_header accepted a header we rejected
-    // above), but stay an error rather than a panic.
-    Err(SessionError::HeaderMismatch {
-        path: path.to_path_buf(),
-        detail: "unexpected layout".into(),
-        expected: expected.join(","),
-        found: found.join(","),
-    })
+    Ok(expected.len() > required.len())
 }
 
 #[cfg(test)]
