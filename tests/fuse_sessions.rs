@@ -5,14 +5,16 @@
 //! skips with a message without it.
 
 mod report_support;
+mod truth_support;
 
 use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use report_support::{read_report as report, scores, scores_in};
 use skelfuse::formats::angles_csv::read_angles_csv;
-use skelfuse::session::{shared_data_dir, REFERENCE_COLUMNS};
+use skelfuse::session::REFERENCE_COLUMNS;
+use truth_support::shared_session;
 
 const SESSIONS: [&str; 2] = ["kick_cmu11_01", "walk_cmu131_01"];
 
@@ -38,14 +40,6 @@ fn fuse_paper(session: &Path, out: &Path) -> Output {
     ])
 }
 
-fn shared_session(name: &str) -> Option<PathBuf> {
-    let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped: ../shared/data/sessions not found (set SKELFUSE_SHARED)");
-        return None;
-    };
-    Some(shared.join("data/sessions").join(name))
-}
-
 /// A writable copy of a shared session, for tests that alter it.
 fn copy_session(from: &Path, to: &Path) {
     fs::create_dir_all(to.join("imu")).unwrap();
@@ -62,7 +56,7 @@ fn copy_session(from: &Path, to: &Path) {
 fn fused_beats_the_kinect_on_every_joint_of_every_session() {
     for name in SESSIONS {
         let Some(session) = shared_session(name) else {
-            return;
+            continue;
         };
         let out = tempfile::tempdir().unwrap();
         let run = fuse(&session, out.path());
@@ -123,7 +117,7 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
 fn the_paper_method_is_kept_and_the_calibrations_improve_on_it() {
     for name in SESSIONS {
         let Some(session) = shared_session(name) else {
-            return;
+            continue;
         };
         let (paper_dir, full_dir) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
         assert!(fuse_paper(&session, paper_dir.path()).status.success());
@@ -290,7 +284,7 @@ fn a_folder_that_is_not_a_session_is_named() {
 fn every_jump_landing_is_found_on_every_sensor_within_one_sample() {
     for name in SESSIONS {
         let Some(session) = shared_session(name) else {
-            return;
+            continue;
         };
         let out = tempfile::tempdir().unwrap();
         let run = skelfuse(&[

@@ -2,32 +2,21 @@
 //! events.csv has the gait events the library detects on the same session,
 //! in the documented columns, and report.md has the gait section.
 
-use std::path::{Path, PathBuf};
+mod truth_support;
+use truth_support::shared_session;
+
+use std::path::Path;
 use std::process::Command;
 
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::gait::GaitKind;
 use skelfuse::pipeline::gait::session_gait;
 use skelfuse::pipeline::{fuse, FuseOptions};
-use skelfuse::session::{read_session, shared_data_dir};
+use skelfuse::session::read_session;
 
 /// events.csv writes times with full precision; the library's times are
 /// the same computation, so only float formatting separates them.
 const SAME_TIME_S: f64 = 1e-9;
-
-/// A shared session's folder, or `None` (with a message) without it.
-fn shared_session(name: &str) -> Option<PathBuf> {
-    let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
-        return None;
-    };
-    let dir = shared.join("data/sessions").join(name);
-    if !dir.is_dir() {
-        eprintln!("skipped: {} not found", dir.display());
-        return None;
-    }
-    Some(dir)
-}
 
 /// `skelfuse fuse DIR --out OUT --events EXTRA...`, which must succeed;
 /// returns events.csv.

@@ -20,6 +20,7 @@
 //! the first part, the foot-off of the last).
 
 mod truth_support;
+use truth_support::shared_session;
 
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::gait::{GaitEvent, GaitKind};
@@ -35,19 +36,6 @@ const FLOOR_WINDOW_S: f64 = 1.5;
 const IC_TOLERANCE_S: f64 = 0.020;
 /// A detection further than this from every truth contact is a false one.
 const MATCH_S: f64 = 0.1;
-
-fn session_dir(name: &str) -> Option<PathBuf> {
-    let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped: ../shared/data/sessions not found (set SKELFUSE_SHARED)");
-        return None;
-    };
-    let dir = shared.join("data/sessions").join(name);
-    if !dir.is_dir() {
-        eprintln!("skipped: {} not found", dir.display());
-        return None;
-    }
-    Some(dir)
-}
 
 /// The truth skeleton's time column and the named columns.
 fn truth_columns(dir: &Path, names: &[&str]) -> (Vec<f64>, Vec<Vec<f64>>) {
@@ -229,7 +217,7 @@ fn legs(dir: &Path) -> Vec<Leg> {
 
 #[test]
 fn walking_session_contacts_match_the_truth() {
-    let Some(dir) = session_dir("walk_cmu131_01") else {
+    let Some(dir) = shared_session("walk_cmu131_01") else {
         return;
     };
     let (mut all_ic, mut all_false) = (Vec::new(), 0);
@@ -389,7 +377,7 @@ fn simulated_high_steps_give_no_junk_contacts() {
 /// make junk of it: every IC it reports is near a true contact.
 #[test]
 fn kicking_session_gives_no_junk_contacts() {
-    let Some(dir) = session_dir("kick_cmu11_01") else {
+    let Some(dir) = shared_session("kick_cmu11_01") else {
         return;
     };
     let mut legs_with_contacts = 0;
@@ -459,7 +447,7 @@ fn truth_kicks(dir: &Path, foot: &str) -> Vec<f64> {
 fn kicking_session_ball_contacts_match_the_foot_speed_peaks() {
     use skelfuse::events::kicks::KickSettings;
     use skelfuse::pipeline::gait::ball_contact_rows;
-    let Some(dir) = session_dir("kick_cmu11_01") else {
+    let Some(dir) = shared_session("kick_cmu11_01") else {
         return;
     };
     let session = read_session(&dir).expect("session");

@@ -10,7 +10,7 @@
 //!   mounting (`truth.json`), without any gyro.
 
 mod truth_support;
-use truth_support::truth_orientations;
+use truth_support::{shared_session, truth_orientations};
 
 use nalgebra::{Matrix3, Matrix6, SymmetricEigen, UnitQuaternion, Vector3};
 use skelfuse::calibration::hinge::{
@@ -18,8 +18,8 @@ use skelfuse::calibration::hinge::{
 };
 use skelfuse::imu::ImuSample;
 use skelfuse::pipeline::{session_times, synchronise_session};
-use skelfuse::session::{read_session, shared_data_dir};
-use std::path::{Path, PathBuf};
+use skelfuse::session::read_session;
+use std::path::Path;
 
 /// A small deterministic generator (xorshift64*), so every case is the same
 /// on every run.
@@ -238,19 +238,6 @@ fn a_known_mounting_rotation_is_recovered_within_one_degree() {
 
 // ---------------------------------------------------------------- sessions
 
-fn shared_session(name: &str) -> Option<PathBuf> {
-    let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped: ../shared/data/sessions not found (set SKELFUSE_SHARED)");
-        return None;
-    };
-    let dir = shared.join("data/sessions").join(name);
-    if !dir.is_dir() || !dir.with_extension("truth").is_dir() {
-        eprintln!("skipped: {} (or its .truth) not found", dir.display());
-        return None;
-    }
-    Some(dir)
-}
-
 fn truth_json(dir: &Path) -> serde_json::Value {
     let path = dir.with_extension("truth").join("truth.json");
     serde_json::from_str(&std::fs::read_to_string(path).expect("truth.json")).expect("json")
@@ -439,7 +426,7 @@ fn truth_misalignment_maps_the_sensor_frame_into_the_segment_frame() {
     // sensor (truth_orientations.csv) is q⁻¹·x, for every limb sensor.
     for name in ["kick_cmu11_01", "walk_cmu131_01"] {
         let Some(dir) = shared_session(name) else {
-            return;
+            continue;
         };
         let truth = truth_json(&dir);
         let bones = [

@@ -4,9 +4,28 @@
 // Each test binary uses only some of these.
 #![allow(dead_code)]
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion};
+
+/// A session of ../shared/data/sessions by name, with its truth folder;
+/// `None`, with a message, when either is not there (a user's clone has no
+/// ../shared; CI has it).
+pub fn shared_session(name: &str) -> Option<PathBuf> {
+    let Some(shared) = skelfuse::session::shared_data_dir() else {
+        eprintln!("skipped {name}: ../shared not found (set SKELFUSE_SHARED)");
+        return None;
+    };
+    let dir = shared.join("data/sessions").join(name);
+    if !dir.is_dir() || !dir.with_extension("truth").is_dir() {
+        eprintln!(
+            "skipped {name}: {} (or its .truth) not found",
+            dir.display()
+        );
+        return None;
+    }
+    Some(dir)
+}
 
 /// The time column and the named columns of a truth CSV
 /// (`truth_skeleton.csv`, `truth_orientations.csv`, ...) in the truth
