@@ -261,6 +261,90 @@ fn walking_session_contacts_match_the_truth() {
     assert!(all_false <= 1, "{all_false} false ICs");
 }
 
+/// The true ankle's own vertical acceleration, from the truth skeleton's
+/// foot heights: a 9-sample moving average (the heights are rounded to
+/// 10 µm, which differentiated twice at 250 Hz is ±0.6 m/s² of noise, more
+/// than the rest threshold) and a central second difference.
+fn true_vertical_acceleration(time: &[f64], height: &[f64]) -> Vec<f64> {
+    const HALF: usize = 4;
+    let n = time.len().min(height.len());
+    let smooth: Vec<f64> = (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(HALF), (i + HALF + 1).min(n));
+            height[a..b].iter().sum::<f64>() / (b - a) as f64
+        })
+        .collect();
+    (0..n)
+        .map(|i| {
+            if i <= HALF || i + HALF >= n {
+                return 0.0;
+            }
+            let (back, ahead) = (time[i] - time[i - 1], time[i + 1] - time[i]);
+            2.0 * ((smooth[i + 1] - smooth[i]) / ahead - (smooth[i] - smooth[i - 1]) / back)
+                / (ahead + back)
+        })
+        .collect()
+}
+
+/// What is left of the IC and TO errors is the definition's, not the
+/// sensors': the same detector fed the true ankle's acceleration (no sensor
+/// noise, orientation error or lever guess) misses the same contacts by as
+/// much. The slow stances of CMU 131_01 (the ankle creeping up 1-2 cm over
+/// half a second before it lifts, still settling 5 mm up to 90 ms after it lands) are
+/// rests to any zero-velocity-bounded integration; only a sensor on the
+/// foot would see them.
+#[test]
+fn walking_session_errors_are_the_definitions_not_the_sensors() {
+    use skelfuse::events::contacts::foot_contacts;
+    let Some(dir) = shared_session("walk_cmu131_01") else {
+        return;
+    };
+    let phase = motion_phase(&dir);
+    let (truth_t, feet) = truth_columns(&dir, &["right_foot_y", "left_foot_y"]);
+    let mut imu_ic = Vec::new();
+    let mut ceiling_ic = Vec::new();
+    let (mut imu_to_within, mut ceiling_to_within) = (0, 0);
+    for (leg, foot) in legs(&dir).into_iter().zip(&feet) {
+        let acc = true_vertical_acceleration(&truth_t, foot);
+        let perfect: Vec<GaitEvent> = foot_contacts(&truth_t, &acc, &ContactSettings::default())
+            .into_iter()
+            .filter(|e| e.time_s >= phase.0 && e.time_s <= phase.1)
+            .collect();
+        let name = leg.gait.leg;
+        imu_ic.extend(errors(
+            &leg.gait.events,
+            GaitKind::InitialContact,
+            &leg.contacts,
+        ));
+        ceiling_ic.extend(errors(&perfect, GaitKind::InitialContact, &leg.contacts));
+        let within = |events: &[GaitEvent]| {
+            let e = errors(events, GaitKind::ToeOff, &leg.offs);
+            figures(&format!("{name} TO"), &e).within
+        };
+        imu_to_within += within(&leg.gait.events);
+        ceiling_to_within += within(&perfect);
+    }
+    let imu = figures("sensors IC", &imu_ic);
+    let ceiling = figures("true acceleration IC", &ceiling_ic);
+    eprintln!("TO within 20 ms: sensors {imu_to_within}, true acceleration {ceiling_to_within}");
+    // Measured: IC 20/21 vs 19/21 within 20 ms, max 24.4 vs 24.8 ms; TO
+    // 13/21 both.
+    assert_eq!(imu.count, ceiling.count);
+    assert!(
+        imu.within + 1 >= ceiling.within,
+        "{} vs {}",
+        imu.within,
+        ceiling.within
+    );
+    assert!(
+        imu.max <= ceiling.max + 0.010,
+        "{} vs {}",
+        imu.max,
+        ceiling.max
+    );
+    assert!(imu_to_within + 1 >= ceiling_to_within);
+}
+
 /// Walking sessions our own simulator makes from the CMU walks in
 /// ../shared (other clips and noise draws than the shared session), into a
 /// temporary folder: the same truth, so the method is not fitted to one
