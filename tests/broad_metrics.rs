@@ -10,7 +10,7 @@ use skelfuse::formats::quaternion_csv::read_quaternion_csv;
 use skelfuse::imu::median_rate_hz;
 use skelfuse::orientation::vqf::enu_to_nwu;
 use skelfuse::orientation::{madgwick, orient_all, vqf, FilterSettings};
-use skelfuse::session::{read_imu_csv, shared_data_dir};
+use skelfuse::session::{read_imu_csv, shared_data_dir, skip_without_shared};
 
 const TRIALS: [&str; 5] = [
     "02_undisturbed_slow_rotation_B",
@@ -86,7 +86,9 @@ fn check(
     peer: &PeerRow,
 ) {
     let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped {name}: ../shared/data/broad not found (set SKELFUSE_SHARED)");
+        skip_without_shared(&format!(
+            "{name}: ../shared/data/broad not found (set SKELFUSE_SHARED)"
+        ));
         return;
     };
     for (trial, expected) in TRIALS.iter().zip(peer) {

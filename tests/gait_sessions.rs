@@ -26,7 +26,7 @@ use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::gait::{GaitEvent, GaitKind};
 use skelfuse::pipeline::gait::{session_gait, LegGait};
 use skelfuse::pipeline::{fuse, FuseOptions};
-use skelfuse::session::{read_session, shared_data_dir};
+use skelfuse::session::{read_session, shared_data_dir, skip_without_shared};
 use std::path::{Path, PathBuf};
 
 const LOW_MARGIN_M: f64 = 0.01;
@@ -354,7 +354,7 @@ fn simulated_walk(tmp: &Path, clip: &str, seed: u64) -> Option<PathBuf> {
         .join("data/mocap/cmu")
         .join(format!("{clip}.bvh"));
     if !bvh.is_file() {
-        eprintln!("skipped: {} not found", bvh.display());
+        skip_without_shared(&format!("{} not found", bvh.display()));
         return None;
     }
     let out = tmp.join(format!("walk_{clip}_{seed}"));
@@ -404,7 +404,7 @@ fn session_figures(label: &str, dir: &Path) -> (Vec<f64>, Vec<f64>, usize, usize
 #[test]
 fn simulated_walks_contacts_match_the_truth() {
     if shared_data_dir().is_none() {
-        eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
+        skip_without_shared("../shared not found (set SKELFUSE_SHARED)");
         return;
     }
     let tmp = tempfile::tempdir().expect("temp dir");
@@ -443,7 +443,7 @@ fn simulated_walks_contacts_match_the_truth() {
 #[test]
 fn simulated_high_steps_give_no_junk_contacts() {
     if shared_data_dir().is_none() {
-        eprintln!("skipped: ../shared not found (set SKELFUSE_SHARED)");
+        skip_without_shared("../shared not found (set SKELFUSE_SHARED)");
         return;
     }
     let tmp = tempfile::tempdir().expect("temp dir");

@@ -13,7 +13,7 @@ use skelfuse::formats::asf_amc::{
 };
 use skelfuse::formats::bvh::{parse_bvh, read_bvh, Units};
 use skelfuse::formats::mocap_error::{MocapError, CMU_METRES_PER_UNIT};
-use skelfuse::session::shared_data_dir;
+use skelfuse::session::{shared_data_dir, skip_without_shared};
 use skelfuse::sim::clip::MotionClip;
 
 const EPS: f64 = 1e-12;
@@ -496,7 +496,7 @@ fn fixture_11_asf_amc_excerpt() {
 #[test]
 fn real_files_parse_as_their_headers_say() {
     let Some(dir) = cmu_dir() else {
-        eprintln!("skipping: shared CMU mocap not found (set SKELFUSE_SHARED)");
+        skip_without_shared("../shared/data/mocap/cmu not found (set SKELFUSE_SHARED)");
         return;
     };
     for (name, frames) in [
@@ -537,7 +537,7 @@ fn real_files_parse_as_their_headers_say() {
 #[test]
 fn fixtures_are_verbatim_excerpts() {
     let Some(dir) = cmu_dir() else {
-        eprintln!("skipping: shared CMU mocap not found (set SKELFUSE_SHARED)");
+        skip_without_shared("../shared/data/mocap/cmu not found (set SKELFUSE_SHARED)");
         return;
     };
     let full = read_bvh(dir.join("131_01.bvh")).unwrap();
@@ -598,7 +598,7 @@ const SAME_ROTATION: [(&str, &str); 12] = [
 #[test]
 fn bvh_and_asf_amc_of_one_capture_agree() {
     let Some(dir) = cmu_dir() else {
-        eprintln!("skipping: shared CMU mocap not found (set SKELFUSE_SHARED)");
+        skip_without_shared("../shared/data/mocap/cmu not found (set SKELFUSE_SHARED)");
         return;
     };
     let b = read_bvh(dir.join("01_01.bvh")).unwrap();

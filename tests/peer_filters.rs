@@ -15,8 +15,8 @@ use skelfuse::imu::ImuSample;
 use skelfuse::orientation::madgwick::{initial_orientation, Madgwick, Settings};
 use skelfuse::orientation::vqf::{self, enu_to_nwu, Vqf};
 use skelfuse::orientation::OrientationFilter;
-use skelfuse::session::read_imu_csv;
 use skelfuse::session::shared_data_dir;
+use skelfuse::session::{read_imu_csv, skip_without_shared};
 
 /// ahrs and we evaluate the same expressions in a different order; the
 /// difference stays at rounding level: measured at most 1.3e-13 over the
@@ -210,7 +210,9 @@ const TRIALS: [(&str, &str); 5] = [
 
 fn for_each_trial(check: impl Fn(&str, &[ImuSample])) {
     let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped: ../shared/data/broad not found (set SKELFUSE_SHARED); the excerpt tests still ran");
+        skip_without_shared(
+            "../shared/data/broad not found (set SKELFUSE_SHARED); the excerpt tests still ran",
+        );
         return;
     };
     for (prefix, folder) in TRIALS {

@@ -103,7 +103,9 @@ fn sim_bad_arguments_are_refused() {
 #[test]
 fn sim_simulate_reads_asf_amc_with_asf() {
     let Some(mocap) = shared_mocap() else {
-        eprintln!("skipping: shared mocap folder not found");
+        skelfuse::session::skip_without_shared(
+            "../shared/data/mocap/cmu not found (set SKELFUSE_SHARED)",
+        );
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
@@ -132,10 +134,7 @@ fn sim_the_binary_subcommand_writes_what_the_library_writes() {
         .args(["simulate", "--help"])
         .output()
         .unwrap();
-    if !help.status.success() {
-        eprintln!("skipping: the binary has no `simulate` subcommand yet");
-        return;
-    }
+    assert!(help.status.success(), "skelfuse simulate --help failed");
     let tmp = tempfile::tempdir().unwrap();
     let bvh = tmp.path().join("walk.bvh");
     std::fs::write(&bvh, synthetic_bvh(4.0)).unwrap();

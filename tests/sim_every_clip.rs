@@ -6,12 +6,12 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use skelfuse::session::{read_session, shared_data_dir};
+use skelfuse::session::{read_session, shared_data_dir, skip_without_shared};
 
 #[test]
 fn sim_simulate_runs_on_every_shared_clip() {
     let Some(shared) = shared_data_dir() else {
-        eprintln!("skipped: ../shared/data/mocap not found (set SKELFUSE_SHARED)");
+        skip_without_shared("../shared not found (set SKELFUSE_SHARED)");
         return;
     };
     let cmu = shared.join("data/mocap/cmu");

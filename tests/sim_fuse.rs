@@ -86,7 +86,9 @@ fn sim_fuse_beats_the_kinect_on_the_knees_of_a_synthetic_session() {
 #[test]
 fn sim_fuse_beats_the_kinect_on_the_knees_of_real_cmu_clips() {
     let Some(mocap) = shared_mocap() else {
-        eprintln!("skipping: shared mocap folder not found (set SKELFUSE_SHARED)");
+        skelfuse::session::skip_without_shared(
+            "../shared/data/mocap/cmu not found (set SKELFUSE_SHARED)",
+        );
         return;
     };
     type Reader<'a> = Box<dyn Fn() -> MotionClip + 'a>;

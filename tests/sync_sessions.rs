@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use serde_json::Value;
-use skelfuse::session::{read_session, shared_data_dir, Session};
+use skelfuse::session::{read_session, shared_data_dir, skip_without_shared, Session};
 use skelfuse::skeleton::Joint;
 use skelfuse::sync::{synchronise, ClockMap, SyncRequest, SyncResult, SyncSettings};
 
@@ -148,13 +148,18 @@ fn tracker_lag_s(
 
 fn check_session(name: &str) {
     let Some(shared) = shared_data_dir() else {
-        eprintln!("skipping {name}: no shared data folder");
+        skip_without_shared(&format!(
+            "{name}: ../shared not found (set SKELFUSE_SHARED)"
+        ));
         return;
     };
     let dir = shared.join("data/sessions").join(name);
     let truth_dir = shared.join("data/sessions").join(format!("{name}.truth"));
     if !dir.is_dir() || !truth_dir.is_dir() {
-        eprintln!("skipping {name}: {} or its truth is missing", dir.display());
+        skip_without_shared(&format!(
+            "{name}: {} or its truth is missing",
+            dir.display()
+        ));
         return;
     }
     let session = read_session(&dir).expect("session reads");

@@ -331,12 +331,12 @@ mod tests {
     #[test]
     fn reads_broad_trials_when_shared_data_is_present() {
         let Some(shared) = crate::session::shared_data_dir() else {
-            eprintln!("skipping: shared data folder not found (set SKELFUSE_SHARED)");
+            crate::session::skip_without_shared("../shared not found (set SKELFUSE_SHARED)");
             return;
         };
         let path = shared.join("data/broad/02_undisturbed_slow_rotation_B/imu.csv");
         if !path.exists() {
-            eprintln!("skipping: {} not found", path.display());
+            crate::session::skip_without_shared(&format!("{} not found", path.display()));
             return;
         }
         let s = read_imu_csv(&path).unwrap();

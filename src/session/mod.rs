@@ -164,6 +164,18 @@ pub fn shared_data_dir() -> Option<PathBuf> {
     dir.is_dir().then_some(dir)
 }
 
+/// Says that shared data a test or benchmark needs (`what`) is missing, so
+/// the caller skips; with `SKELFUSE_REQUIRE_SHARED` set (CI sets it when
+/// ../shared is there) it panics instead, so a moved or renamed file fails
+/// the run rather than silently turning the tests that read it into
+/// passes. Test support only: nothing a user runs calls it.
+pub fn skip_without_shared(what: &str) {
+    let required =
+        std::env::var_os("SKELFUSE_REQUIRE_SHARED").is_some_and(|v| !v.is_empty() && v != "0");
+    assert!(!required, "SKELFUSE_REQUIRE_SHARED is set, but {what}");
+    eprintln!("skipped: {what}");
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -297,13 +309,13 @@ mod tests {
     #[test]
     fn reads_the_real_shared_sessions() {
         let Some(shared) = shared_data_dir() else {
-            eprintln!("skipping: shared data folder not found (set SKELFUSE_SHARED)");
+            skip_without_shared("../shared not found (set SKELFUSE_SHARED)");
             return;
         };
         for name in ["kick_cmu11_01", "walk_cmu131_01"] {
             let dir = shared.join("data/sessions").join(name);
             if !dir.is_dir() {
-                eprintln!("skipping: {} not found", dir.display());
+                skip_without_shared(&format!("{} not found", dir.display()));
                 continue;
             }
             let s = read_session(&dir).unwrap_or_else(|e| panic!("{e}"));

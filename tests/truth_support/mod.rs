@@ -13,15 +13,17 @@ use nalgebra::{Quaternion, UnitQuaternion};
 /// ../shared; CI has it).
 pub fn shared_session(name: &str) -> Option<PathBuf> {
     let Some(shared) = skelfuse::session::shared_data_dir() else {
-        eprintln!("skipped {name}: ../shared not found (set SKELFUSE_SHARED)");
+        skelfuse::session::skip_without_shared(&format!(
+            "{name}: ../shared not found (set SKELFUSE_SHARED)"
+        ));
         return None;
     };
     let dir = shared.join("data/sessions").join(name);
     if !dir.is_dir() || !dir.with_extension("truth").is_dir() {
-        eprintln!(
-            "skipped {name}: {} (or its .truth) not found",
+        skelfuse::session::skip_without_shared(&format!(
+            "{name}: {} (or its .truth) not found",
             dir.display()
-        );
+        ));
         return None;
     }
     Some(dir)
