@@ -225,6 +225,37 @@ fn demo_runs_the_whole_method_on_the_bundled_clip() {
     }
 }
 
+/// A chosen impact sensor the session does not have is named in the
+/// error, with the ones it has, and nothing is written.
+#[test]
+fn fuse_refuses_an_unknown_impact_sensor() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let session = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/session_small");
+    let run = skelfuse(&[
+        "fuse",
+        session.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--events",
+        "--impact-sensor",
+        "RS",
+        "--impact-sensor",
+        "LF",
+    ]);
+    assert!(!run.status.success());
+    let err = stderr(&run);
+    assert!(err.contains("--impact-sensor LF"), "{err}");
+    let known = err.split("it has ").nth(1).unwrap_or("");
+    for name in ["T", "RT", "RS"] {
+        assert!(
+            known.split([',', ' ', ')']).any(|n| n == name),
+            "{name}: {err}"
+        );
+    }
+    assert!(!out.exists(), "wrote {}", out.display());
+}
+
 #[test]
 fn fuse_refuses_options_that_cannot_work_together() {
     let dir = tempfile::tempdir().unwrap();
@@ -232,8 +263,9 @@ fn fuse_refuses_options_that_cannot_work_together() {
     let out = out.to_str().unwrap();
     // Checked before the session is read: any folder will do.
     let session = env!("CARGO_MANIFEST_DIR");
-    let cases: [(&[&str], &str); 3] = [
+    let cases: [(&[&str], &str); 4] = [
         (&["--kick"], "--events"),
+        (&["--impact-sensor", "RS"], "--events"),
         (
             &["--camera-aid", "smoothed", "--no-bone-fit"],
             "needs the bone fit",

@@ -155,3 +155,65 @@ fn fuse_kick_writes_the_ball_contacts() {
         assert_eq!(w.1, l.event.sensor);
     }
 }
+
+/// `--impact-sensor` chooses where impacts are looked for: the rows are the
+/// library's detection with those sensors and that threshold, on them only.
+#[test]
+fn fuse_impacts_on_the_chosen_sensors() {
+    use skelfuse::events::EventSettings;
+    use skelfuse::pipeline::session_events;
+    let Some(dir) = shared_session("kick_cmu11_01") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("out");
+    // 2 g: the torso and the right forearm spike past it on landings and
+    // kicks, so there is something to find on both.
+    let threshold = "19.6133";
+    let text = fuse_events(
+        &dir,
+        &out,
+        &[
+            "--impact-sensor",
+            "T",
+            "--impact-sensor",
+            "RF",
+            "--impact-threshold",
+            threshold,
+        ],
+    );
+    let written: Vec<(f64, String)> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|c| c[1] == "impact")
+        .map(|c| (c[0].parse().expect("time"), c[2].to_string()))
+        .collect();
+    let session = read_session(&dir).expect("session");
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let settings = EventSettings {
+        impact_threshold_m_s2: threshold.parse().expect("threshold"),
+        impact_sensors: vec!["T".into(), "RF".into()],
+        ..EventSettings::default()
+    };
+    let library: Vec<(f64, String)> = session_events(&session, &output, &settings)
+        .into_iter()
+        .filter(|r| r.event.kind.as_str() == "impact")
+        .map(|r| (r.event.time_s, r.event.sensor))
+        .collect();
+    for sensor in ["T", "RF"] {
+        assert!(
+            written.iter().any(|w| w.1 == sensor),
+            "no impact on {sensor}: {written:?}"
+        );
+    }
+    assert!(
+        written.iter().all(|w| w.1 == "T" || w.1 == "RF"),
+        "{written:?}"
+    );
+    assert_eq!(written.len(), library.len(), "{written:?}\nvs\n{library:?}");
+    for (w, l) in written.iter().zip(&library) {
+        assert!((w.0 - l.0).abs() < SAME_TIME_S, "{w:?} vs {l:?}");
+        assert_eq!(w.1, l.1);
+    }
+}

@@ -9,14 +9,13 @@ use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use skelfuse::events::EventSettings;
 use skelfuse::formats::asf_amc::{asf_amc_clip, parse_amc, parse_asf, Units, CMU_FRAME_TIME_S};
 use skelfuse::formats::atomic::write_atomically;
 use skelfuse::formats::report::render_markdown;
 use skelfuse::pipeline::FuseOptions;
 use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
 
-use super::fuse::fuse_folder;
+use super::fuse::{fuse_folder, EventRequest};
 
 /// The bundled clip (assets/mocap: obtained from mocap.cs.cmu.edu, created
 /// with funding from NSF EIA-0196217). In the binary, so the demo runs from
@@ -71,8 +70,7 @@ pub fn run(args: Args) -> Result<()> {
         &session_dir,
         &results,
         &FuseOptions::default(),
-        Some(EventSettings::default().impact_threshold_m_s2),
-        true,
+        Some(&EventRequest::new(true)),
     )?
     .context("the simulated session has no reference.csv")?;
     let guide = guide(&args);

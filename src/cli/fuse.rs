@@ -80,6 +80,11 @@ pub struct Args {
     /// Impact threshold for --events, m/s².
     #[arg(long, default_value_t = EventSettings::default().impact_threshold_m_s2)]
     impact_threshold: f64,
+    /// With --events: a sensor (by its manifest name) whose acceleration
+    /// spikes above --impact-threshold are reported as impacts; repeat for
+    /// several. Default: the shank sensors (foot strikes).
+    #[arg(long = "impact-sensor", value_name = "NAME", requires = "events")]
+    impact_sensors: Vec<String>,
     /// Take the stand's knee and elbow angles as the skeleton shows them,
     /// even when the manifest declares a neutral stand.
     #[arg(long)]
@@ -152,26 +157,74 @@ pub fn run(args: Args) -> Result<()> {
             args.impact_threshold
         );
     }
-    let events = args.events.then_some(args.impact_threshold);
-    fuse_folder(&args.session, &args.out, &options, events, args.kick)?;
+    let events = args.events.then(|| EventRequest {
+        impact_threshold_m_s2: args.impact_threshold,
+        impact_sensors: (!args.impact_sensors.is_empty()).then(|| args.impact_sensors.clone()),
+        kick: args.kick,
+    });
+    fuse_folder(&args.session, &args.out, &options, events.as_ref())?;
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
 }
 
+/// What `--events` asks for.
+pub struct EventRequest {
+    /// Acceleration norm above which a spike is an impact, m/s².
+    pub impact_threshold_m_s2: f64,
+    /// The sensors whose impacts are reported; `None`: the shank sensors.
+    pub impact_sensors: Option<Vec<String>>,
+    /// The trial is a kick: ball contacts too.
+    pub kick: bool,
+}
+
+impl EventRequest {
+    /// The default events, with or without ball contacts.
+    pub fn new(kick: bool) -> Self {
+        Self {
+            impact_threshold_m_s2: EventSettings::default().impact_threshold_m_s2,
+            impact_sensors: None,
+            kick,
+        }
+    }
+
+    /// The impact sensors by name: the chosen ones, each of which must be
+    /// in the session, or the shank sensors.
+    fn impact_sensors(&self, session: &Session) -> Result<Vec<String>> {
+        let Some(chosen) = &self.impact_sensors else {
+            return Ok(session
+                .imus
+                .iter()
+                .filter(|r| matches!(r.segment, Segment::RightShank | Segment::LeftShank))
+                .map(|r| r.name.clone())
+                .collect());
+        };
+        for name in chosen {
+            if session.sensor(name).is_none() {
+                let known: Vec<&str> = session.imus.iter().map(|r| r.name.as_str()).collect();
+                anyhow::bail!(
+                    "--impact-sensor {name}: the session has no sensor of that name (it has {})",
+                    known.join(", ")
+                );
+            }
+        }
+        Ok(chosen.clone())
+    }
+}
+
 /// Fuses the session in `session_dir` and writes every output into `out`;
-/// with `events` (the impact threshold, m/s²) also events.csv. Returns the
-/// report when the session has a reference; `kick` adds ball contacts to
-/// the events. Used by `fuse` and `demo`.
+/// with `events` also events.csv. Returns the report when the session has a
+/// reference. Used by `fuse` and `demo`.
 pub fn fuse_folder(
     session_dir: &Path,
     out: &Path,
     options: &FuseOptions,
-    events: Option<f64>,
-    kick: bool,
+    events: Option<&EventRequest>,
 ) -> Result<Option<Report>> {
     let bar = progress_bar();
     bar.set_message(format!("reading {}", session_dir.display()));
     let session = read_session(session_dir)?;
+    // A misspelt sensor is refused before the fusion's work.
+    let impact_sensors = events.map(|e| e.impact_sensors(&session)).transpose()?;
     let output = fuse(&session, options, &mut |stage| {
         bar.inc(1);
         bar.set_message(stage.to_string());
@@ -190,22 +243,17 @@ pub fn fuse_folder(
         }
         None => None,
     };
-    let events = events.map(|threshold| {
+    let events = events.zip(impact_sensors).map(|(request, impact_sensors)| {
         let settings = EventSettings {
-            impact_threshold_m_s2: threshold,
-            impact_sensors: session
-                .imus
-                .iter()
-                .filter(|r| matches!(r.segment, Segment::RightShank | Segment::LeftShank))
-                .map(|r| r.name.clone())
-                .collect(),
+            impact_threshold_m_s2: request.impact_threshold_m_s2,
+            impact_sensors,
             ..EventSettings::default()
         };
         // Gait (issue 6): foot contacts on the shanks beside the impacts.
         let legs = session_gait(&session, &output, &ContactSettings::default());
         let mut rows = session_events(&session, &output, &settings);
         rows.extend(gait_event_rows(&session, &output, &legs));
-        if kick {
+        if request.kick {
             rows.extend(ball_contact_rows(
                 &session,
                 &output,
