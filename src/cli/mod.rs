@@ -5,6 +5,7 @@ mod demo;
 mod eval;
 mod eval_orientation;
 mod fuse;
+mod import;
 mod orient;
 mod simulate;
 
@@ -29,6 +30,7 @@ enum Command {
     Eval(eval::Args),
     Orient(orient::Args),
     EvalOrientation(eval_orientation::Args),
+    Import(import::Args),
 }
 
 pub fn run() -> ExitCode {
@@ -40,6 +42,7 @@ pub fn run() -> ExitCode {
         Command::Orient(args) => orient::run(args),
         Command::Eval(args) => eval::run(args),
         Command::EvalOrientation(args) => eval_orientation::run(args),
+        Command::Import(args) => import::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -31,11 +31,41 @@ pub(crate) struct CsvTable<R: Read> {
     /// `(start, end)` of each field of the current row in `buf`.
     fields: Vec<(usize, usize)>,
     line: u64,
+    separator: u8,
+    /// The preamble's lines, prefix removed.
+    preamble: Vec<String>,
+}
+
+/// How a device's export differs from the session tables: its field
+/// separator, and the prefix of the note lines some exporters (Xsens MT
+/// Manager: `// Update Rate: 100.0Hz`) put before the header.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Dialect {
+    pub separator: u8,
+    pub preamble: Option<&'static [u8]>,
+}
+
+impl Dialect {
+    /// The session format's: commas, the header on line 1.
+    pub(crate) const SESSION: Dialect = Dialect {
+        separator: b',',
+        preamble: None,
+    };
 }
 
 impl<R: Read> CsvTable<R> {
     /// Reads the header, which must be line 1.
     pub(crate) fn open(source: R, path: &Path) -> Result<Self, SessionError> {
+        Self::open_with(source, path, Dialect::SESSION)
+    }
+
+    /// Reads the header, the first line after the dialect's preamble lines,
+    /// which are returned by [`CsvTable::preamble`].
+    pub(crate) fn open_with(
+        source: R,
+        path: &Path,
+        dialect: Dialect,
+    ) -> Result<Self, SessionError> {
         let mut table = Self {
             reader: BufReader::with_capacity(1 << 16, source),
             path: path.to_path_buf(),
@@ -43,9 +73,19 @@ impl<R: Read> CsvTable<R> {
             buf: Vec::new(),
             fields: Vec::new(),
             line: 0,
+            separator: dialect.separator,
+            preamble: Vec::new(),
         };
-        if !table.read_line()? {
-            return Err(SessionError::EmptyFile { path: table.path });
+        loop {
+            if !table.read_line()? {
+                return Err(SessionError::EmptyFile { path: table.path });
+            }
+            match dialect.preamble {
+                Some(prefix) if table.buf.starts_with(prefix) => table
+                    .preamble
+                    .push(String::from_utf8_lossy(&table.buf[prefix.len()..]).into_owned()),
+                _ => break,
+            }
         }
         let bom: &[u8] = b"\xEF\xBB\xBF";
         let skip = if table.buf.starts_with(bom) {
@@ -60,6 +100,10 @@ impl<R: Read> CsvTable<R> {
             .map(|i| String::from_utf8_lossy(table.raw(i)).into_owned())
             .collect();
         Ok(table)
+    }
+
+    pub(crate) fn preamble(&self) -> &[String] {
+        &self.preamble
     }
 
     pub(crate) fn header(&self) -> &[String] {
@@ -93,7 +137,7 @@ impl<R: Read> CsvTable<R> {
         self.fields.clear();
         let mut start = 0;
         for (i, &b) in self.buf.iter().enumerate() {
-            if b == b',' {
+            if b == self.separator {
                 self.fields.push((start, i));
                 start = i + 1;
             }

@@ -161,6 +161,20 @@ pub enum SessionError {
     #[error("{} line 1: missing required column(s) {}", .path.display(), quote_list(.columns))]
     MissingColumns { path: PathBuf, columns: Vec<String> },
 
+    /// A device's export lacks columns its adapter needs; `line` is the
+    /// header's (after the exporter's notes).
+    #[error("{} line {line}: no column(s) {} ({why})", .path.display(), quote_list(.columns))]
+    DeviceColumns {
+        path: PathBuf,
+        line: u64,
+        columns: Vec<String>,
+        why: String,
+    },
+
+    /// A folder that should hold device recordings holds none.
+    #[error("{}: {what}", .dir.display())]
+    NoRecordings { dir: PathBuf, what: String },
+
     /// The header names one column twice.
     #[error("{} line 1: column '{column}' appears more than once", .path.display())]
     DuplicateColumn { path: PathBuf, column: String },
@@ -260,11 +274,11 @@ fn quote_list(items: &[String]) -> String {
 }
 
 impl SessionError {
-    /// The file (or, for [`SessionError::NotASession`], the folder) the
-    /// error is about.
+    /// The file (or, for [`SessionError::NotASession`] and
+    /// [`SessionError::NoRecordings`], the folder) the error is about.
     pub fn path(&self) -> &std::path::Path {
         match self {
-            SessionError::NotASession { dir } => dir,
+            SessionError::NotASession { dir } | SessionError::NoRecordings { dir, .. } => dir,
             SessionError::Io { path, .. }
             | SessionError::TomlSyntax { path, .. }
             | SessionError::TomlSchema { path, .. }
@@ -286,7 +300,8 @@ impl SessionError {
             | SessionError::NonFinite { path, .. }
             | SessionError::NonIncreasingTime { path, .. }
             | SessionError::BadConfidence { path, .. }
-            | SessionError::MissingPosition { path, .. } => path,
+            | SessionError::MissingPosition { path, .. }
+            | SessionError::DeviceColumns { path, .. } => path,
         }
     }
 
@@ -304,7 +319,8 @@ impl SessionError {
             | SessionError::NonFinite { line, .. }
             | SessionError::NonIncreasingTime { line, .. }
             | SessionError::BadConfidence { line, .. }
-            | SessionError::MissingPosition { line, .. } => Some(*line),
+            | SessionError::MissingPosition { line, .. }
+            | SessionError::DeviceColumns { line, .. } => Some(*line),
             SessionError::TomlSchema { line, .. }
             | SessionError::MissingKey { line, .. }
             | SessionError::InvalidValue { line, .. } => *line,
@@ -313,6 +329,7 @@ impl SessionError {
             | SessionError::MissingColumns { .. }
             | SessionError::DuplicateColumn { .. } => Some(1),
             SessionError::NotASession { .. }
+            | SessionError::NoRecordings { .. }
             | SessionError::Io { .. }
             | SessionError::EmptyFile { .. }
             | SessionError::NoRows { .. } => None,
