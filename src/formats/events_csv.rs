@@ -7,9 +7,9 @@ use std::io::{self, Write};
 use std::path::Path;
 
 use super::atomic::{write_atomically, WriteError};
+use super::skeleton_csv::{joint_columns, push_joint_fields};
 use crate::angles::FLEXION_COLUMNS;
 use crate::pipeline::EventRow;
-use crate::skeleton::Joint;
 
 pub fn header() -> String {
     let mut columns: Vec<String> = ["time_s", "kind", "sensor", "peak_acc_m_s2"]
@@ -22,11 +22,7 @@ pub fn header() -> String {
             .iter()
             .map(|(name, _)| name.replace("_deg", "_velocity_dps")),
     );
-    for joint in Joint::ALL {
-        for axis in ["x", "y", "z"] {
-            columns.push(format!("{}_{axis}", joint.as_str()));
-        }
-    }
+    columns.extend(joint_columns());
     columns.join(",")
 }
 
@@ -49,25 +45,19 @@ fn write_rows(out: &mut dyn Write, rows: &[EventRow]) -> io::Result<()> {
                 ),
             ));
         }
-        let mut fields = vec![
+        let mut line = [
             e.time_s.to_string(),
             e.kind.as_str().to_string(),
             e.sensor.clone(),
             number(e.peak_acc_m_s2, 3),
-        ];
-        fields.extend(
-            row.angles_deg
-                .iter()
-                .chain(&row.velocities_dps)
-                .map(|v| number(*v, 3)),
-        );
-        for joint in Joint::ALL {
-            match row.pose.position(joint) {
-                Some(p) => fields.extend(p.iter().map(|c| number(*c, 6))),
-                None => fields.extend(["", "", ""].map(String::from)),
-            }
+        ]
+        .join(",");
+        for v in row.angles_deg.iter().chain(&row.velocities_dps) {
+            line.push(',');
+            line.push_str(&number(*v, 3));
         }
-        writeln!(out, "{}", fields.join(","))?;
+        push_joint_fields(&mut line, &row.pose, |line, c| line.push_str(&number(c, 6)));
+        writeln!(out, "{line}")?;
     }
     Ok(())
 }

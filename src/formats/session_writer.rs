@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::UnitQuaternion;
 
 use super::atomic::{write_atomically, WriteError};
+use super::skeleton_csv::{self, push_joint_fields};
 use crate::eval::angles::AngleSeries;
 use crate::imu::ImuSample;
 use crate::session::{
@@ -28,7 +29,7 @@ use crate::session::{
 };
 use crate::sim::truth::{Truth, TruthInfo};
 use crate::sim::Simulated;
-use crate::skeleton::{Joint, KinectFrame, Pose};
+use crate::skeleton::{KinectFrame, Pose};
 
 pub const TRUTH_JSON_FILE: &str = "truth.json";
 pub const TRUTH_SKELETON_FILE: &str = "truth_skeleton.csv";
@@ -332,22 +333,12 @@ where
     I: IntoIterator<Item = (f64, Pose)>,
 {
     write_atomically(path, |out| {
-        writeln!(out, "{}", super::skeleton_csv::header())?;
+        writeln!(out, "{}", skeleton_csv::header())?;
         let mut line = String::with_capacity(512);
         for (t, pose) in rows {
             line.clear();
             push_fixed(&mut line, t, 4);
-            for joint in Joint::ALL {
-                match pose.position(joint) {
-                    Some(p) => {
-                        for v in p.iter() {
-                            line.push(',');
-                            push_fixed(&mut line, *v, 5);
-                        }
-                    }
-                    None => line.push_str(",,,"),
-                }
-            }
+            push_joint_fields(&mut line, &pose, |line, v| push_fixed(line, v, 5));
             line.push('\n');
             out.write_all(line.as_bytes())?;
         }

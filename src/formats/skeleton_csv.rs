@@ -8,15 +8,41 @@ use std::path::Path;
 use super::atomic::{write_atomically, WriteError};
 use crate::skeleton::{Joint, Pose};
 
-/// The header: `time_s` then `<joint>_x,<joint>_y,<joint>_z` per joint.
+/// The header: `time_s` then [`joint_columns`].
 pub fn header() -> String {
-    let mut columns = vec!["time_s".to_string()];
+    std::iter::once("time_s".to_string())
+        .chain(joint_columns())
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// `<joint>_x,<joint>_y,<joint>_z` per joint, in kinect.csv order: the
+/// joint part of skeleton.csv, truth_skeleton.csv and events.csv.
+pub fn joint_columns() -> impl Iterator<Item = String> {
+    Joint::ALL
+        .into_iter()
+        .flat_map(|joint| ["x", "y", "z"].map(|axis| format!("{}_{axis}", joint.as_str())))
+}
+
+/// Appends `,x,y,z` per joint of `pose`, each coordinate as `coordinate`
+/// writes it, and `,,,` for an unknown joint. Each file keeps its own
+/// number format, so the format is the caller's.
+pub fn push_joint_fields(
+    line: &mut String,
+    pose: &Pose,
+    mut coordinate: impl FnMut(&mut String, f64),
+) {
     for joint in Joint::ALL {
-        for axis in ["x", "y", "z"] {
-            columns.push(format!("{}_{axis}", joint.as_str()));
+        match pose.position(joint) {
+            Some(p) => {
+                for c in p.iter() {
+                    line.push(',');
+                    coordinate(line, *c);
+                }
+            }
+            None => line.push_str(",,,"),
         }
     }
-    columns.join(",")
 }
 
 /// Writes one row per pose, atomically.
@@ -30,17 +56,16 @@ fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result
     for (t, pose) in time_s.iter().zip(poses) {
         line.clear();
         line.push_str(&t.to_string());
-        for joint in Joint::ALL {
-            match pose.position(joint) {
-                Some(p) if p.iter().all(|c| c.is_finite()) => {
-                    for c in p.iter() {
-                        line.push(',');
-                        line.push_str(&format!("{c:.6}"));
-                    }
-                }
-                _ => line.push_str(",,,"),
-            }
-        }
+        // A joint with any non-finite coordinate is left empty as a whole,
+        // not written as `NaN`: readers of this file take empty as unknown.
+        let known = Pose {
+            joints: pose
+                .joints
+                .map(|p| p.filter(|p| p.iter().all(|c| c.is_finite()))),
+        };
+        push_joint_fields(&mut line, &known, |line, c| {
+            line.push_str(&format!("{c:.6}"))
+        });
         writeln!(out, "{line}")?;
     }
     Ok(())
@@ -71,5 +96,16 @@ mod tests {
         );
         assert!(row.ends_with(",,,"), "{row}");
         assert_eq!(row.split(',').count(), 1 + 45);
+    }
+
+    #[test]
+    fn a_joint_with_a_non_finite_coordinate_is_empty_as_a_whole() {
+        let mut pose = Pose::from_positions([Vector3::new(1.0, 2.0, 3.0); Joint::COUNT]);
+        pose.set(Joint::Head, Some(Vector3::new(f64::NAN, 2.0, 3.0)));
+        let mut out = Vec::new();
+        write_rows(&mut out, &[0.0], &[pose]).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let row = text.lines().nth(1).unwrap();
+        assert!(row.starts_with("0,,,,1.000000,2.000000,3.000000,"), "{row}");
     }
 }
