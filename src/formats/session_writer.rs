@@ -98,6 +98,19 @@ fn invalid(msg: impl Into<String>) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidData, msg.into())
 }
 
+/// Refuses a `what` time that is not finite or does not come after
+/// `previous` (the session format's times strictly increase), and makes
+/// it the new `previous`.
+fn check_increasing(what: &str, time_s: f64, previous: &mut f64) -> io::Result<()> {
+    if !(time_s.is_finite() && time_s > *previous) {
+        return Err(invalid(format!(
+            "{what} time {time_s} does not come after {previous}"
+        )));
+    }
+    *previous = time_s;
+    Ok(())
+}
+
 /// A TOML key: bare when it can be, quoted otherwise.
 fn toml_key(key: &str) -> String {
     let bare = !key.is_empty()
@@ -194,13 +207,7 @@ where
         let mut line = String::with_capacity(96);
         let mut previous = f64::NEG_INFINITY;
         for s in samples {
-            if !(s.time_s.is_finite() && s.time_s > previous) {
-                return Err(invalid(format!(
-                    "IMU time {} does not come after {previous}",
-                    s.time_s
-                )));
-            }
-            previous = s.time_s;
+            check_increasing("IMU", s.time_s, &mut previous)?;
             line.clear();
             push_fixed(&mut line, s.time_s, 6);
             for v in s.acc.iter() {
@@ -236,13 +243,7 @@ where
         let mut line = String::with_capacity(512);
         let mut previous = f64::NEG_INFINITY;
         for f in frames {
-            if !(f.time_s.is_finite() && f.time_s > previous) {
-                return Err(invalid(format!(
-                    "Kinect time {} does not come after {previous}",
-                    f.time_s
-                )));
-            }
-            previous = f.time_s;
+            check_increasing("Kinect", f.time_s, &mut previous)?;
             line.clear();
             push_fixed(&mut line, f.time_s, 6);
             for j in &f.joints {
@@ -272,11 +273,31 @@ where
     })
 }
 
-fn reference_header() -> String {
-    std::iter::once("time_s")
-        .chain(crate::angles::FLEXION_COLUMNS.iter().map(|(n, _)| *n))
-        .collect::<Vec<_>>()
-        .join(",")
+/// The reference.csv layout: `time_s,<names>` then, per row, the time and
+/// the angles, all to 1e-4.
+fn write_reference_lines<'a, I, V>(
+    out: &mut dyn io::Write,
+    names: impl IntoIterator<Item = &'a str>,
+    rows: I,
+) -> io::Result<()>
+where
+    I: IntoIterator<Item = (f64, V)>,
+    V: IntoIterator<Item = f64>,
+{
+    let header: Vec<&str> = std::iter::once("time_s").chain(names).collect();
+    writeln!(out, "{}", header.join(","))?;
+    let mut line = String::with_capacity(64);
+    for (t, values) in rows {
+        line.clear();
+        push_fixed(&mut line, t, 4);
+        for v in values {
+            line.push(',');
+            push_fixed(&mut line, v, 4);
+        }
+        line.push('\n');
+        out.write_all(line.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Writes reference.csv from rows of (session time, the four flexion
@@ -285,21 +306,8 @@ pub fn write_reference_rows<I>(path: &Path, rows: I) -> Result<(), WriteError>
 where
     I: IntoIterator<Item = (f64, [f64; 4])>,
 {
-    write_atomically(path, |out| {
-        writeln!(out, "{}", reference_header())?;
-        let mut line = String::with_capacity(64);
-        for (t, values) in rows {
-            line.clear();
-            push_fixed(&mut line, t, 4);
-            for v in values {
-                line.push(',');
-                push_fixed(&mut line, v, 4);
-            }
-            line.push('\n');
-            out.write_all(line.as_bytes())?;
-        }
-        Ok(())
-    })
+    let names = crate::angles::FLEXION_COLUMNS.iter().map(|(n, _)| *n);
+    write_atomically(path, |out| write_reference_lines(out, names, rows))
 }
 
 /// Writes an [`AngleSeries`] in the reference.csv layout (any columns, in
@@ -308,22 +316,11 @@ where
 pub fn write_reference_csv(path: &Path, series: &AngleSeries) -> Result<(), WriteError> {
     write_atomically(path, |out| {
         series.check().map_err(|e| invalid(e.to_string()))?;
-        let names: Vec<&str> = std::iter::once("time_s")
-            .chain(series.column_names())
-            .collect();
-        writeln!(out, "{}", names.join(","))?;
-        let mut line = String::with_capacity(64);
-        for (row, t) in series.time_s.iter().enumerate() {
-            line.clear();
-            push_fixed(&mut line, *t, 4);
-            for (_, values) in &series.columns {
-                line.push(',');
-                push_fixed(&mut line, values[row], 4);
-            }
-            line.push('\n');
-            out.write_all(line.as_bytes())?;
-        }
-        Ok(())
+        let rows = series.time_s.iter().enumerate().map(|(row, t)| {
+            let values = series.columns.iter().map(move |(_, v)| v[row]);
+            (*t, values)
+        });
+        write_reference_lines(out, series.column_names(), rows)
     })
 }
 
