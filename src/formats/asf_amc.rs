@@ -43,7 +43,8 @@ use std::path::Path;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::mocap_error::{
-    axis_rotation, checked_scale, clip_token, finite, resolve_units, span_words, vertical_span,
+    axis_rotation, checked_scale, clip_token, finite, posed_clip, read_text, resolve_units,
+    span_words, vertical_span,
 };
 pub use super::mocap_error::{MocapError, Units};
 use crate::sim::clip::MotionClip;
@@ -142,14 +143,6 @@ pub fn read_asf_amc_with(
     asf_amc_clip(&skeleton, &motion, units, frame_time_s)
 }
 
-fn read_text(path: &Path) -> Result<(String, String), MocapError> {
-    let name = path.display().to_string();
-    match std::fs::read_to_string(path) {
-        Ok(text) => Ok((name, text)),
-        Err(source) => Err(MocapError::Io { file: name, source }),
-    }
-}
-
 /// Poses `skeleton` with every frame of `motion`.
 pub fn asf_amc_clip(
     skeleton: &AsfSkeleton,
@@ -164,22 +157,15 @@ pub fn asf_amc_clip(
             format!("frame time must be finite and > 0, got {frame_time_s}"),
         ));
     }
-    let (metres_per_unit, unit_note) = skeleton.units(units)?;
-    let (positions, rotations) = motion
-        .values
-        .iter()
-        .map(|frame| skeleton.pose(frame, metres_per_unit))
-        .unzip();
-    Ok(MotionClip {
+    let units = skeleton.units(units)?;
+    Ok(posed_clip(
         source,
         frame_time_s,
-        joint_names: skeleton.joints.iter().map(|j| j.name.clone()).collect(),
-        parents: skeleton.joints.iter().map(|j| j.parent).collect(),
-        positions,
-        rotations,
-        metres_per_unit,
-        unit_note,
-    })
+        skeleton.joints.iter().map(|j| (j.name.as_str(), j.parent)),
+        &motion.values,
+        units,
+        |frame, scale| skeleton.pose(frame, scale),
+    ))
 }
 
 impl AsfSkeleton {

@@ -27,7 +27,9 @@ use std::path::Path;
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::mocap_error::{axis_rotation, clip_token, finite, resolve_units, vertical_span};
+use super::mocap_error::{
+    axis_rotation, clip_token, finite, posed_clip, read_text, resolve_units, vertical_span,
+};
 pub use super::mocap_error::{MocapError, Units};
 use crate::sim::clip::MotionClip;
 
@@ -42,12 +44,7 @@ pub fn read_bvh(path: impl AsRef<Path>) -> Result<MotionClip, MocapError> {
 
 /// Reads a BVH file with the given unit choice.
 pub fn read_bvh_with(path: impl AsRef<Path>, units: Units) -> Result<MotionClip, MocapError> {
-    let path = path.as_ref();
-    let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| MocapError::Io {
-        file: name.clone(),
-        source,
-    })?;
+    let (name, text) = read_text(path.as_ref())?;
     parse_bvh(&text, &name, units)
 }
 
@@ -62,22 +59,15 @@ pub fn parse_bvh(text: &str, source_name: &str, units: Units) -> Result<MotionCl
     let skeleton = Hierarchy::new(source_name, &tokens).parse()?;
     let motion = parse_motion(source_name, &lines, motion_at, skeleton.channel_count)?;
     let rest = skeleton.rest_positions();
-    let (metres_per_unit, unit_note) = resolve_units(source_name, units, vertical_span(&rest))?;
-    let (positions, rotations) = motion
-        .values
-        .iter()
-        .map(|frame| skeleton.pose(frame, metres_per_unit))
-        .unzip();
-    Ok(MotionClip {
-        source: source_name.to_string(),
-        frame_time_s: motion.frame_time_s,
-        joint_names: skeleton.joints.iter().map(|j| j.name.clone()).collect(),
-        parents: skeleton.joints.iter().map(|j| j.parent).collect(),
-        positions,
-        rotations,
-        metres_per_unit,
-        unit_note,
-    })
+    let units = resolve_units(source_name, units, vertical_span(&rest))?;
+    Ok(posed_clip(
+        source_name.to_string(),
+        motion.frame_time_s,
+        skeleton.joints.iter().map(|j| (j.name.as_str(), j.parent)),
+        &motion.values,
+        units,
+        |frame, scale| skeleton.pose(frame, scale),
+    ))
 }
 
 /// One BVH channel: a translation or rotation about axis 0 (x), 1, 2.

@@ -1,15 +1,20 @@
 //! What the motion-capture readers ([`super::bvh`], [`super::asf_amc`])
 //! share: their error type [`MocapError`], the length-unit choice [`Units`]
-//! and its detection from the skeleton's height, and the single-axis
-//! rotations both formats build their Euler angles from.
+//! and its detection from the skeleton's height, the single-axis
+//! rotations both formats build their Euler angles from, reading a file's
+//! text, and posing a skeleton into a [`MotionClip`].
 //!
 //! Unit detection follows the CMU FAQ (mocap.cs.cmu.edu/faqs.php, "How do I
 //! convert the lengths used in the asf/amc files into meters?": multiply by
 //! (1.0/0.45)·2.54/100 = 0.056444) for the CMU unit, plus the usual metre,
 //! centimetre, inch and millimetre scales of BVH exporters.
 
+use std::path::Path;
+
 use nalgebra::{UnitQuaternion, Vector3};
 use thiserror::Error;
+
+use crate::sim::clip::MotionClip;
 
 /// Why a motion-capture file could not be read. Every variant names the
 /// file; syntax errors also name the 1-based line and the offending token.
@@ -175,6 +180,48 @@ pub(crate) fn vertical_span(points: &[Vector3<f64>]) -> f64 {
         hi - lo
     } else {
         0.0
+    }
+}
+
+/// A file's name for messages and its whole text; the error names the file.
+pub(crate) fn read_text(path: &Path) -> Result<(String, String), MocapError> {
+    let name = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => Ok((name, text)),
+        Err(source) => Err(MocapError::Io { file: name, source }),
+    }
+}
+
+/// The clip of a skeleton whose `joints` are (name, parent), posed at every
+/// frame by `pose` (frame, metres per unit → per joint the position in
+/// metres and the rotation), in `units` (metres per unit and how it was
+/// decided).
+pub(crate) fn posed_clip<'a, T>(
+    source: String,
+    frame_time_s: f64,
+    joints: impl IntoIterator<Item = (&'a str, Option<usize>)>,
+    frames: &[T],
+    units: (f64, String),
+    pose: impl Fn(&T, f64) -> (Vec<Vector3<f64>>, Vec<UnitQuaternion<f64>>),
+) -> MotionClip {
+    let (metres_per_unit, unit_note) = units;
+    let (positions, rotations) = frames
+        .iter()
+        .map(|frame| pose(frame, metres_per_unit))
+        .unzip();
+    let (joint_names, parents) = joints
+        .into_iter()
+        .map(|(name, parent)| (name.to_string(), parent))
+        .unzip();
+    MotionClip {
+        source,
+        frame_time_s,
+        joint_names,
+        parents,
+        positions,
+        rotations,
+        metres_per_unit,
+        unit_note,
     }
 }
 
