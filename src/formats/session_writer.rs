@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::UnitQuaternion;
 
 use super::atomic::{write_atomically, WriteError};
+use super::skeleton_csv::{self, push_joint_fields};
 use crate::eval::angles::AngleSeries;
 use crate::imu::ImuSample;
 use crate::session::{
@@ -28,7 +29,7 @@ use crate::session::{
 };
 use crate::sim::truth::{Truth, TruthInfo};
 use crate::sim::Simulated;
-use crate::skeleton::{Joint, KinectFrame, Pose};
+use crate::skeleton::{KinectFrame, Pose};
 
 pub const TRUTH_JSON_FILE: &str = "truth.json";
 pub const TRUTH_SKELETON_FILE: &str = "truth_skeleton.csv";
@@ -95,6 +96,19 @@ pub fn push_fixed(out: &mut String, x: f64, decimals: u32) {
 
 fn invalid(msg: impl Into<String>) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidData, msg.into())
+}
+
+/// Refuses a `what` time that is not finite or does not come after
+/// `previous` (the session format's times strictly increase), and makes
+/// it the new `previous`.
+fn check_increasing(what: &str, time_s: f64, previous: &mut f64) -> io::Result<()> {
+    if !(time_s.is_finite() && time_s > *previous) {
+        return Err(invalid(format!(
+            "{what} time {time_s} does not come after {previous}"
+        )));
+    }
+    *previous = time_s;
+    Ok(())
 }
 
 /// A TOML key: bare when it can be, quoted otherwise.
@@ -193,13 +207,7 @@ where
         let mut line = String::with_capacity(96);
         let mut previous = f64::NEG_INFINITY;
         for s in samples {
-            if !(s.time_s.is_finite() && s.time_s > previous) {
-                return Err(invalid(format!(
-                    "IMU time {} does not come after {previous}",
-                    s.time_s
-                )));
-            }
-            previous = s.time_s;
+            check_increasing("IMU", s.time_s, &mut previous)?;
             line.clear();
             push_fixed(&mut line, s.time_s, 6);
             for v in s.acc.iter() {
@@ -235,13 +243,7 @@ where
         let mut line = String::with_capacity(512);
         let mut previous = f64::NEG_INFINITY;
         for f in frames {
-            if !(f.time_s.is_finite() && f.time_s > previous) {
-                return Err(invalid(format!(
-                    "Kinect time {} does not come after {previous}",
-                    f.time_s
-                )));
-            }
-            previous = f.time_s;
+            check_increasing("Kinect", f.time_s, &mut previous)?;
             line.clear();
             push_fixed(&mut line, f.time_s, 6);
             for j in &f.joints {
@@ -271,11 +273,31 @@ where
     })
 }
 
-fn reference_header() -> String {
-    std::iter::once("time_s")
-        .chain(crate::angles::FLEXION_COLUMNS.iter().map(|(n, _)| *n))
-        .collect::<Vec<_>>()
-        .join(",")
+/// The reference.csv layout: `time_s,<names>` then, per row, the time and
+/// the angles, all to 1e-4.
+fn write_reference_lines<'a, I, V>(
+    out: &mut dyn io::Write,
+    names: impl IntoIterator<Item = &'a str>,
+    rows: I,
+) -> io::Result<()>
+where
+    I: IntoIterator<Item = (f64, V)>,
+    V: IntoIterator<Item = f64>,
+{
+    let header: Vec<&str> = std::iter::once("time_s").chain(names).collect();
+    writeln!(out, "{}", header.join(","))?;
+    let mut line = String::with_capacity(64);
+    for (t, values) in rows {
+        line.clear();
+        push_fixed(&mut line, t, 4);
+        for v in values {
+            line.push(',');
+            push_fixed(&mut line, v, 4);
+        }
+        line.push('\n');
+        out.write_all(line.as_bytes())?;
+    }
+    Ok(())
 }
 
 /// Writes reference.csv from rows of (session time, the four flexion
@@ -284,21 +306,8 @@ pub fn write_reference_rows<I>(path: &Path, rows: I) -> Result<(), WriteError>
 where
     I: IntoIterator<Item = (f64, [f64; 4])>,
 {
-    write_atomically(path, |out| {
-        writeln!(out, "{}", reference_header())?;
-        let mut line = String::with_capacity(64);
-        for (t, values) in rows {
-            line.clear();
-            push_fixed(&mut line, t, 4);
-            for v in values {
-                line.push(',');
-                push_fixed(&mut line, v, 4);
-            }
-            line.push('\n');
-            out.write_all(line.as_bytes())?;
-        }
-        Ok(())
-    })
+    let names = crate::angles::FLEXION_COLUMNS.iter().map(|(n, _)| *n);
+    write_atomically(path, |out| write_reference_lines(out, names, rows))
 }
 
 /// Writes an [`AngleSeries`] in the reference.csv layout (any columns, in
@@ -307,22 +316,11 @@ where
 pub fn write_reference_csv(path: &Path, series: &AngleSeries) -> Result<(), WriteError> {
     write_atomically(path, |out| {
         series.check().map_err(|e| invalid(e.to_string()))?;
-        let names: Vec<&str> = std::iter::once("time_s")
-            .chain(series.column_names())
-            .collect();
-        writeln!(out, "{}", names.join(","))?;
-        let mut line = String::with_capacity(64);
-        for (row, t) in series.time_s.iter().enumerate() {
-            line.clear();
-            push_fixed(&mut line, *t, 4);
-            for (_, values) in &series.columns {
-                line.push(',');
-                push_fixed(&mut line, values[row], 4);
-            }
-            line.push('\n');
-            out.write_all(line.as_bytes())?;
-        }
-        Ok(())
+        let rows = series.time_s.iter().enumerate().map(|(row, t)| {
+            let values = series.columns.iter().map(move |(_, v)| v[row]);
+            (*t, values)
+        });
+        write_reference_lines(out, series.column_names(), rows)
     })
 }
 
@@ -332,22 +330,12 @@ where
     I: IntoIterator<Item = (f64, Pose)>,
 {
     write_atomically(path, |out| {
-        writeln!(out, "{}", super::skeleton_csv::header())?;
+        writeln!(out, "{}", skeleton_csv::header())?;
         let mut line = String::with_capacity(512);
         for (t, pose) in rows {
             line.clear();
             push_fixed(&mut line, t, 4);
-            for joint in Joint::ALL {
-                match pose.position(joint) {
-                    Some(p) => {
-                        for v in p.iter() {
-                            line.push(',');
-                            push_fixed(&mut line, *v, 5);
-                        }
-                    }
-                    None => line.push_str(",,,"),
-                }
-            }
+            push_joint_fields(&mut line, &pose, |line, v| push_fixed(line, v, 5));
             line.push('\n');
             out.write_all(line.as_bytes())?;
         }
