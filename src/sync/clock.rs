@@ -13,6 +13,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::line::LineFit;
 use super::SyncError;
 
 /// `session = offset_s + rate * own`.
@@ -94,19 +95,18 @@ pub fn fit_clock_with(
     session: &[f64],
     rule: &DriftRule,
 ) -> Result<ClockFit, SyncError> {
-    check_inputs(own, session)?;
-    let line = LineFit::new(own, session);
-    let rate_std_error = line.rate_std_error(rule.timing_noise_s);
+    let lsq = RateFit::new(own, session)?;
+    let rate_std_error = lsq.rate_std_error(rule.timing_noise_s);
     let fit_rate =
-        rate_std_error <= rule.max_rate_std_error && (line.rate - 1.0).abs() <= rule.max_drift;
+        rate_std_error <= rule.max_rate_std_error && (lsq.rate - 1.0).abs() <= rule.max_drift;
     let map = if fit_rate {
         ClockMap {
-            offset_s: line.mean_session - line.rate * line.mean_own,
-            rate: line.rate,
+            offset_s: lsq.line.intercept(lsq.rate),
+            rate: lsq.rate,
         }
     } else {
         ClockMap {
-            offset_s: line.mean_session - line.mean_own,
+            offset_s: lsq.line.mean_y - lsq.line.mean_x,
             rate: 1.0,
         }
     };
@@ -129,77 +129,53 @@ impl ClockFit {
     /// The fitted rate when the drift rule had refused it: reported so the
     /// caller can tell "not observable" from "implausible".
     pub(crate) fn free_rate(own: &[f64], session: &[f64]) -> Option<f64> {
-        check_inputs(own, session).ok()?;
-        let line = LineFit::new(own, session);
-        (own.len() >= 2 && line.sxx > 0.0).then_some(line.rate)
+        RateFit::new(own, session).ok()?.line.slope()
     }
 }
 
-fn check_inputs(own: &[f64], session: &[f64]) -> Result<(), SyncError> {
-    if own.len() != session.len() {
-        return Err(SyncError::ClockFit(format!(
-            "{} device times but {} session times",
-            own.len(),
-            session.len()
-        )));
-    }
-    if own.is_empty() {
-        return Err(SyncError::ClockFit("no events to fit".to_owned()));
-    }
-    if own.iter().chain(session).any(|t| !t.is_finite()) {
-        return Err(SyncError::ClockFit("a time is not finite".to_owned()));
-    }
-    Ok(())
-}
-
-/// Ordinary least squares of session on own, on centred times: offsets of
-/// tens of seconds would otherwise cost digits in the normal equations.
-struct LineFit {
-    n: usize,
-    mean_own: f64,
-    mean_session: f64,
-    sxx: f64,
+/// Ordinary least squares of session on own ([`LineFit`]), with the
+/// residual scatter that the rate's standard error needs.
+struct RateFit {
+    line: LineFit,
+    /// 1 when the own times do not spread.
     rate: f64,
     sse: f64,
 }
 
-impl LineFit {
-    fn new(own: &[f64], session: &[f64]) -> Self {
-        let n = own.len();
-        let mean_own = own.iter().sum::<f64>() / n as f64;
-        let mean_session = session.iter().sum::<f64>() / n as f64;
-        let (sxx, sxy) = own
+impl RateFit {
+    fn new(own: &[f64], session: &[f64]) -> Result<Self, SyncError> {
+        if own.len() != session.len() {
+            return Err(SyncError::ClockFit(format!(
+                "{} device times but {} session times",
+                own.len(),
+                session.len()
+            )));
+        }
+        if own.iter().chain(session).any(|t| !t.is_finite()) {
+            return Err(SyncError::ClockFit("a time is not finite".to_owned()));
+        }
+        let points: Vec<(f64, f64)> = own.iter().copied().zip(session.iter().copied()).collect();
+        let line = LineFit::new(&points)
+            .ok_or_else(|| SyncError::ClockFit("no events to fit".to_owned()))?;
+        let rate = line.slope().unwrap_or(1.0);
+        let sse = points
             .iter()
-            .zip(session)
-            .fold((0.0, 0.0), |(sxx, sxy), (&o, &s)| {
-                let (dx, dy) = (o - mean_own, s - mean_session);
-                (sxx + dx * dx, sxy + dx * dy)
-            });
-        let rate = if sxx > 0.0 { sxy / sxx } else { 1.0 };
-        let sse = own
-            .iter()
-            .zip(session)
-            .map(|(&o, &s)| {
-                let r = (s - mean_session) - rate * (o - mean_own);
+            .map(|&(o, s)| {
+                let r = (s - line.mean_y) - rate * (o - line.mean_x);
                 r * r
             })
             .sum();
-        Self {
-            n,
-            mean_own,
-            mean_session,
-            sxx,
-            rate,
-            sse,
-        }
+        Ok(Self { line, rate, sse })
     }
 
     fn rate_std_error(&self, noise_floor_s: f64) -> f64 {
-        if self.n < 3 || self.sxx <= 0.0 {
+        if self.line.n < 3 || self.line.sxx <= 0.0 {
             return f64::INFINITY;
         }
-        let sigma = (self.sse / (self.n - 2) as f64).sqrt().max(noise_floor_s);
-        sigma / self.sxx.sqrt()
+        let sigma = (self.sse / (self.line.n - 2) as f64)
+            .sqrt()
+            .max(noise_floor_s);
+        sigma / self.line.sxx.sqrt()
     }
 }
 

@@ -21,6 +21,7 @@
 
 use crate::imu::ImuSample;
 
+use super::line::LineFit;
 use super::pattern::{select_regular, Event};
 use super::{check_search, median, scope_text, SyncError, STANDARD_GRAVITY};
 
@@ -255,19 +256,11 @@ impl Norms {
 
     /// Where the least-squares line through the samples `idx` reaches 0.
     fn zero_of_line(&self, idx: &[usize]) -> Option<f64> {
-        if idx.len() < 2 {
-            return None;
-        }
-        let t0 = self.t[idx[0]];
-        let m = idx.len() as f64;
-        let mt = idx.iter().map(|&i| self.t[i] - t0).sum::<f64>() / m;
-        let mn = idx.iter().map(|&i| self.n[i]).sum::<f64>() / m;
-        let (sxx, sxy) = idx.iter().fold((0.0, 0.0), |(sxx, sxy), &i| {
-            let dx = self.t[i] - t0 - mt;
-            (sxx + dx * dx, sxy + dx * (self.n[i] - mn))
-        });
-        let slope = sxy / sxx;
-        (sxx > 0.0 && slope < 0.0).then(|| t0 + mt - mn / slope)
+        let t0 = self.t[*idx.first()?];
+        let points: Vec<(f64, f64)> = idx.iter().map(|&i| (self.t[i] - t0, self.n[i])).collect();
+        let line = LineFit::new(&points)?;
+        let slope = line.slope().filter(|&slope| slope < 0.0)?;
+        Some(t0 + line.mean_x - line.mean_y / slope)
     }
 
     fn free_fall_crossing(&self, start: usize, level: f64) -> f64 {

@@ -24,6 +24,7 @@
 
 use crate::skeleton::{Joint, KinectFrame};
 
+use super::line::LineFit;
 use super::pattern::{select_regular, Event};
 use super::{check_search, median, scope_text, SyncError, STANDARD_GRAVITY};
 
@@ -334,7 +335,10 @@ fn robust_known_g_fit(
         if next == inliers {
             break;
         }
-        line = line_fit(next.iter().map(|&k| (points[k].1, points[k].2))).unwrap_or(line);
+        let kept: Vec<(f64, f64)> = next.iter().map(|&k| (points[k].1, points[k].2)).collect();
+        line = LineFit::new(&kept)
+            .and_then(|f| f.slope().map(|b| (f.intercept(b), b)))
+            .unwrap_or(line);
         inliers = next;
     }
     let (height, velocity) = line;
@@ -365,24 +369,6 @@ fn theil_sen(points: &[(usize, f64, f64)]) -> Option<(f64, f64)> {
     let slope = median(&slopes)?;
     let intercepts: Vec<f64> = points.iter().map(|p| p.2 - slope * p.1).collect();
     Some((median(&intercepts)?, slope))
-}
-
-/// Least-squares line `z = c + b x`; `None` without two distinct x.
-fn line_fit(points: impl Iterator<Item = (f64, f64)>) -> Option<(f64, f64)> {
-    let pts: Vec<(f64, f64)> = points.collect();
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
-        return None;
-    }
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let mz = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let (sxx, sxz) = pts.iter().fold((0.0, 0.0), |(a, b), p| {
-        (a + (p.0 - mx).powi(2), b + (p.0 - mx) * (p.1 - mz))
-    });
-    (sxx > 0.0).then(|| {
-        let b = sxz / sxx;
-        (mz - b * mx, b)
-    })
 }
 
 /// `-2 q` of the least-squares `y = c + b tau + q tau^2` on `idx`, by the

@@ -12,6 +12,7 @@
 //! - [`pattern`]: picking the jumps out of the candidates (a regular run) and
 //!   matching one device's events to the clock sensor's;
 //! - [`clock`]: the clock map `session = offset + rate * own` and its fit;
+//! - `line`: the least-squares straight line the fits share;
 //! - [`session_sync`]: [`synchronise`], which does all of it for a session
 //!   and reports what it noticed ([`SyncWarning`]), in the style of the xio
 //!   Fusion library's flags.
@@ -21,6 +22,7 @@
 pub mod clock;
 pub mod imu_landing;
 pub mod kinect_jump;
+mod line;
 pub mod pattern;
 pub mod session_sync;
 
