@@ -22,8 +22,8 @@
 use crate::imu::ImuSample;
 
 use super::line::LineFit;
-use super::pattern::{select_regular, Event};
-use super::{check_search, median, scope_text, SyncError, STANDARD_GRAVITY};
+use super::pattern::{select_jumps, Event, JumpEvent};
+use super::{check_search, median, SyncError, STANDARD_GRAVITY};
 
 /// One landing as seen by one IMU.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,8 +48,10 @@ impl Landing {
     pub fn mid_flight_s(&self) -> f64 {
         0.5 * (self.takeoff_s + self.time_s)
     }
+}
 
-    pub(crate) fn event(&self) -> Event {
+impl JumpEvent for Landing {
+    fn event(&self) -> Event {
         Event {
             time_s: self.time_s,
             duration_s: self.flight_s,
@@ -118,19 +120,9 @@ pub fn detect_landings_with(
     search: Option<(f64, f64)>,
     settings: &LandingSettings,
 ) -> Result<Vec<Landing>, SyncError> {
-    if jumps == 0 {
-        return Err(SyncError::BadRequest("0 jumps asked for".to_owned()));
-    }
-    check_search(search)?;
-    let candidates = landing_candidates(samples, search, settings)?;
-    let events: Vec<Event> = candidates.iter().map(Landing::event).collect();
-    let chosen = select_regular(&events, jumps).ok_or_else(|| SyncError::NotEnoughLandings {
-        device: "imu".to_owned(),
-        found: candidates.len(),
-        expected: jumps,
-        scope: scope_text(search),
-    })?;
-    Ok(chosen.into_iter().map(|i| candidates[i]).collect())
+    select_jumps(jumps, search, "imu", || {
+        landing_candidates(samples, search, settings)
+    })
 }
 
 /// Every free fall followed by an impact (landing time within `search` when

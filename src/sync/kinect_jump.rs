@@ -25,8 +25,8 @@
 use crate::skeleton::{Joint, KinectFrame};
 
 use super::line::LineFit;
-use super::pattern::{select_regular, Event};
-use super::{check_search, median, scope_text, SyncError, STANDARD_GRAVITY};
+use super::pattern::{select_jumps, Event, JumpEvent};
+use super::{check_search, median, SyncError, STANDARD_GRAVITY};
 
 /// One jump as seen in the Kinect torso track (times on the camera clock).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,8 +49,8 @@ pub struct KinectJump {
     pub score: f64,
 }
 
-impl KinectJump {
-    pub(crate) fn event(&self) -> Event {
+impl JumpEvent for KinectJump {
+    fn event(&self) -> Event {
         Event {
             time_s: self.apex_s,
             duration_s: self.landing_s - self.takeoff_s,
@@ -118,18 +118,9 @@ pub fn detect_kinect_landings_with(
     search: Option<(f64, f64)>,
     settings: &KinectJumpSettings,
 ) -> Result<Vec<KinectJump>, SyncError> {
-    if jumps == 0 {
-        return Err(SyncError::BadRequest("0 jumps asked for".to_owned()));
-    }
-    let candidates = kinect_jump_candidates(frames, search, settings)?;
-    let events: Vec<Event> = candidates.iter().map(KinectJump::event).collect();
-    let chosen = select_regular(&events, jumps).ok_or_else(|| SyncError::NotEnoughLandings {
-        device: "kinect".to_owned(),
-        found: candidates.len(),
-        expected: jumps,
-        scope: scope_text(search),
-    })?;
-    Ok(chosen.into_iter().map(|i| candidates[i]).collect())
+    select_jumps(jumps, search, "kinect", || {
+        kinect_jump_candidates(frames, search, settings)
+    })
 }
 
 /// Every flight-like rise of the torso (apex within `search` when given),

@@ -161,6 +161,14 @@ fn check_search(search: Option<(f64, f64)>) -> Result<(), SyncError> {
     }
 }
 
+/// A jump search needs at least one jump.
+fn check_jumps(jumps: usize) -> Result<(), SyncError> {
+    if jumps == 0 {
+        return Err(SyncError::BadRequest("0 jumps asked for".to_owned()));
+    }
+    Ok(())
+}
+
 /// How an error says where it looked.
 fn scope_text(search: Option<(f64, f64)>) -> String {
     match search {

@@ -4,6 +4,8 @@
 //! onto the clock sensor's jumps (matching the interval pattern; the clock
 //! offset is unknown, the drift over a recording is milliseconds).
 
+use super::{check_jumps, scope_text, SyncError};
+
 /// One candidate event on a device's own clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Event {
@@ -12,6 +14,11 @@ pub struct Event {
     pub duration_s: f64,
     /// Detector quality in [0, 1].
     pub score: f64,
+}
+
+/// A detector's jump candidate, as the pattern search sees it.
+pub(crate) trait JumpEvent: Copy {
+    fn event(&self) -> Event;
 }
 
 /// Above this many subsets the selection falls back to runs of consecutive
@@ -32,6 +39,27 @@ pub fn select_regular(events: &[Event], k: usize) -> Option<Vec<usize>> {
     } else {
         best_consecutive_run(events, &pool, k)
     }
+}
+
+/// The `jumps` candidates (found within `search` by `candidates`) that look
+/// most like a series of jumps, in time order; the error names `device`.
+/// Zero jumps is refused before any data is looked at.
+pub(crate) fn select_jumps<E: JumpEvent>(
+    jumps: usize,
+    search: Option<(f64, f64)>,
+    device: &str,
+    candidates: impl FnOnce() -> Result<Vec<E>, SyncError>,
+) -> Result<Vec<E>, SyncError> {
+    check_jumps(jumps)?;
+    let candidates = candidates()?;
+    let events: Vec<Event> = candidates.iter().map(E::event).collect();
+    let chosen = select_regular(&events, jumps).ok_or_else(|| SyncError::NotEnoughLandings {
+        device: device.to_owned(),
+        found: candidates.len(),
+        expected: jumps,
+        scope: scope_text(search),
+    })?;
+    Ok(chosen.into_iter().map(|i| candidates[i]).collect())
 }
 
 /// The best-scored candidates, in time order.

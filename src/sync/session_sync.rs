@@ -27,8 +27,8 @@ use crate::skeleton::KinectFrame;
 use super::clock::{fit_clock_with, ClockFit, ClockMap, DriftRule};
 use super::imu_landing::{detect_landings_with, landing_candidates, Landing, LandingSettings};
 use super::kinect_jump::{kinect_jump_candidates, KinectJump, KinectJumpSettings};
-use super::pattern::{match_reference, Event, PatternMatch};
-use super::{check_search, SyncError, SyncWarning};
+use super::pattern::{match_reference, Event, JumpEvent, PatternMatch};
+use super::{check_jumps, check_search, SyncError, SyncWarning};
 
 /// Fewer flight frames than this are worth a warning: a full flight has
 /// 10-12 at 30 Hz.
@@ -191,9 +191,7 @@ pub fn synchronise(
 }
 
 fn validate<'a>(req: &SyncRequest<'a>) -> Result<SensorData<'a>, SyncError> {
-    if req.jumps == 0 {
-        return Err(SyncError::BadRequest("0 jumps asked for".to_owned()));
-    }
+    check_jumps(req.jumps)?;
     check_search(req.window)?;
     for (i, s) in req.sensors.iter().enumerate() {
         if req.sensors[..i].iter().any(|o| o.name == s.name) {
