@@ -16,7 +16,8 @@ pub struct Event {
     pub score: f64,
 }
 
-/// A detector's jump candidate, as the pattern search sees it.
+/// A detector's jump candidate, as the pattern search sees it; the event's
+/// `time_s` is also the instant the device's clock is fitted on.
 pub(crate) trait JumpEvent: Copy {
     fn event(&self) -> Event;
 }

@@ -34,6 +34,9 @@ use super::{check_jumps, check_search, SyncError, SyncWarning};
 /// 10-12 at 30 Hz.
 const FEW_FLIGHT_FRAMES: usize = 8;
 
+/// The Kinect's name in results and errors.
+const KINECT: &str = "kinect";
+
 /// One IMU's samples, on its own clock.
 #[derive(Debug, Clone, Copy)]
 pub struct SensorData<'a> {
@@ -231,7 +234,8 @@ fn clock_sensor_sync(name: &str, reference: &[Landing]) -> DeviceSync<Landing> {
             used: true,
         })
         .collect();
-    let warnings = gap_warnings(reference.iter().map(Some));
+    let events: Vec<Option<Landing>> = reference.iter().copied().map(Some).collect();
+    let warnings = gap_warnings(&events);
     DeviceSync {
         name: name.to_owned(),
         map: ClockMap::IDENTITY,
@@ -242,10 +246,19 @@ fn clock_sensor_sync(name: &str, reference: &[Landing]) -> DeviceSync<Landing> {
             rate_fitted: false,
             rate_std_error: 0.0,
         },
-        events: reference.iter().copied().map(Some).collect(),
+        events,
         matches,
         warnings,
     }
+}
+
+/// What differs between the devices once their candidates are found.
+struct DeviceRules<'a> {
+    name: &'a str,
+    /// How errors name the device.
+    label: &'a str,
+    drift: &'a DriftRule,
+    outlier_s: f64,
 }
 
 fn sync_sensor(
@@ -257,32 +270,22 @@ fn sync_sensor(
     let label = sensor_label(sensor.name);
     let candidates = landing_candidates(sensor.samples, None, &settings.landing)
         .map_err(|e| e.for_device(&label))?;
-    let events: Vec<Event> = candidates.iter().map(Landing::event).collect();
-    let matched = matched_events(reference, &events, jumps, &label, settings)?;
-    let per_jump: Vec<Option<Landing>> = matched
-        .pairs
-        .iter()
-        .map(|p| p.map(|j| candidates[j]))
-        .collect();
-    let targets: Vec<Option<(f64, f64)>> = per_jump
-        .iter()
-        .zip(reference)
-        .map(|(l, &r)| l.map(|l| (l.time_s, r)))
-        .collect();
-    let mut device = fit_device(
-        sensor.name,
-        &targets,
-        &settings.imu_drift,
-        settings.imu_outlier_s,
-    )?;
-    device
-        .warnings
-        .extend(gap_warnings(per_jump.iter().map(Option::as_ref)));
-    device.warnings.extend(ambiguity(&matched));
-    Ok(DeviceSync {
-        events: per_jump,
-        ..device
-    })
+    let rules = DeviceRules {
+        name: sensor.name,
+        label: &label,
+        drift: &settings.imu_drift,
+        outlier_s: settings.imu_outlier_s,
+    };
+    // Touch-down is one instant for every IMU: no lag to the reference.
+    sync_device(
+        &rules,
+        &candidates,
+        reference,
+        jumps,
+        settings,
+        |landing| landing,
+        gap_warnings,
+    )
 }
 
 fn sync_kinect(
@@ -291,36 +294,52 @@ fn sync_kinect(
     jumps: usize,
     settings: &SyncSettings,
 ) -> Result<DeviceSync<KinectJump>, SyncError> {
-    let candidates = kinect_jump_candidates(frames, None, &settings.kinect)
-        .map_err(|e| e.for_device("kinect"))?;
-    let events: Vec<Event> = candidates.iter().map(KinectJump::event).collect();
-    let matched = matched_events(mids, &events, jumps, "kinect", settings)?;
-    let per_jump: Vec<Option<KinectJump>> = matched
+    let candidates =
+        kinect_jump_candidates(frames, None, &settings.kinect).map_err(|e| e.for_device(KINECT))?;
+    let rules = DeviceRules {
+        name: KINECT,
+        label: KINECT,
+        drift: &settings.kinect_drift,
+        outlier_s: settings.kinect_outlier_s,
+    };
+    // The frame showing the apex is stamped `latency` after it happened.
+    sync_device(
+        &rules,
+        &candidates,
+        mids,
+        jumps,
+        settings,
+        |mid| mid + settings.kinect_latency_s,
+        few_frames_warnings,
+    )
+}
+
+/// One device's candidates matched to the `reference` jumps and its clock
+/// fitted on them: each matched event's own time (its [`JumpEvent`] time)
+/// against `session_s` of its reference instant.
+fn sync_device<E: JumpEvent>(
+    rules: &DeviceRules<'_>,
+    candidates: &[E],
+    reference: &[f64],
+    jumps: usize,
+    settings: &SyncSettings,
+    session_s: impl Fn(f64) -> f64,
+    event_warnings: impl Fn(&[Option<E>]) -> Vec<SyncWarning>,
+) -> Result<DeviceSync<E>, SyncError> {
+    let events: Vec<Event> = candidates.iter().map(E::event).collect();
+    let matched = matched_events(reference, &events, jumps, rules.label, settings)?;
+    let per_jump: Vec<Option<E>> = matched
         .pairs
         .iter()
         .map(|p| p.map(|j| candidates[j]))
         .collect();
-    // The frame showing the apex is stamped `latency` after it happened.
     let targets: Vec<Option<(f64, f64)>> = per_jump
         .iter()
-        .zip(mids)
-        .map(|(k, &m)| k.map(|k| (k.apex_s, m + settings.kinect_latency_s)))
+        .zip(reference)
+        .map(|(e, &r)| e.map(|e| (e.event().time_s, session_s(r))))
         .collect();
-    let mut device = fit_device(
-        "kinect",
-        &targets,
-        &settings.kinect_drift,
-        settings.kinect_outlier_s,
-    )?;
-    device
-        .warnings
-        .extend(per_jump.iter().enumerate().filter_map(|(jump, k)| {
-            k.filter(|k| k.frames_used < FEW_FLIGHT_FRAMES)
-                .map(|k| SyncWarning::FewFlightFrames {
-                    jump,
-                    frames: k.frames_used,
-                })
-        }));
+    let mut device = fit_device(rules, &targets)?;
+    device.warnings.extend(event_warnings(&per_jump));
     device.warnings.extend(ambiguity(&matched));
     Ok(DeviceSync {
         events: per_jump,
@@ -350,13 +369,13 @@ fn matched_events(
 }
 
 /// The clock fit on `(own, session)` per jump, dropping the worst jump while
-/// it is off by more than `outlier_s` and more than two remain.
+/// it is off by more than the device's outlier bound and more than two
+/// remain.
 fn fit_device<E>(
-    name: &str,
+    rules: &DeviceRules<'_>,
     targets: &[Option<(f64, f64)>],
-    rule: &DriftRule,
-    outlier_s: f64,
 ) -> Result<DeviceSync<E>, SyncError> {
+    let (rule, outlier_s) = (rules.drift, rules.outlier_s);
     let mut used: Vec<bool> = targets.iter().map(Option::is_some).collect();
     let mut warnings: Vec<SyncWarning> = targets
         .iter()
@@ -377,7 +396,7 @@ fn fit_device<E>(
             _ => {
                 warnings.extend(drift_warning(targets, &used, &fit, rule));
                 return Ok(DeviceSync {
-                    name: name.to_owned(),
+                    name: rules.name.to_owned(),
                     map: fit.map,
                     matches: matches(targets, &used, &fit.map),
                     fit,
@@ -456,11 +475,26 @@ fn drift_warning(
     }
 }
 
-fn gap_warnings<'a>(landings: impl Iterator<Item = Option<&'a Landing>>) -> Vec<SyncWarning> {
+fn gap_warnings(landings: &[Option<Landing>]) -> Vec<SyncWarning> {
     landings
+        .iter()
         .enumerate()
         .filter(|(_, l)| l.is_some_and(|l| l.onset_over_gap))
         .map(|(jump, _)| SyncWarning::OnsetOverGap { jump })
+        .collect()
+}
+
+fn few_frames_warnings(jumps: &[Option<KinectJump>]) -> Vec<SyncWarning> {
+    jumps
+        .iter()
+        .enumerate()
+        .filter_map(|(jump, k)| {
+            k.filter(|k| k.frames_used < FEW_FLIGHT_FRAMES)
+                .map(|k| SyncWarning::FewFlightFrames {
+                    jump,
+                    frames: k.frames_used,
+                })
+        })
         .collect()
 }
 
