@@ -326,6 +326,21 @@ mod tests {
 
     const STEP: f64 = 1.0 / 256.0;
 
+    /// Each landing's `time` within `tol_s` of its true instant plus `delay_s`
+    /// (the model's onset lag, when the truth is the touch-down itself).
+    fn assert_times_near(
+        found: &[Landing],
+        time: impl Fn(&Landing) -> f64,
+        truth: &[f64],
+        delay_s: f64,
+        tol_s: f64,
+    ) {
+        for (l, t) in found.iter().zip(truth) {
+            let (got, expected) = (time(l), t + delay_s);
+            assert!((got - expected).abs() < tol_s, "{got} vs {expected}");
+        }
+    }
+
     #[test]
     fn finds_the_onsets_of_clean_landings_to_a_fraction_of_a_sample() {
         let plan = JumpPlan::regular(5, 20.0);
@@ -333,23 +348,13 @@ mod tests {
         let samples = model.samples(&plan, 0.0, 60.0, 11);
         let found = detect_landings(&samples, 5, Some((15.0, 40.0))).unwrap();
         assert_eq!(found.len(), 5);
-        for (l, truth) in found.iter().zip(&plan.landings) {
-            let expected = truth + model.onset_delay_s();
-            assert!(
-                (l.time_s - expected).abs() < 0.05 * STEP,
-                "{} vs {expected}",
-                l.time_s
-            );
+        let delay = model.onset_delay_s();
+        assert_times_near(&found, |l| l.time_s, &plan.landings, delay, 0.05 * STEP);
+        for l in &found {
             assert!(l.peak_acc > 3.0 * STANDARD_GRAVITY);
             assert!(l.score > 0.5, "{}", l.score);
         }
-        for (l, to) in found.iter().zip(&plan.takeoffs) {
-            assert!(
-                (l.takeoff_s - to).abs() < 0.5 * STEP,
-                "{} vs {to}",
-                l.takeoff_s
-            );
-        }
+        assert_times_near(&found, |l| l.takeoff_s, &plan.takeoffs, 0.0, 0.5 * STEP);
     }
 
     #[test]
@@ -358,13 +363,7 @@ mod tests {
         let model = ImuModel::sharp_step().noisy(0.05).dropping(0.005);
         let samples = model.samples(&plan, 0.0, 60.0, 3);
         let found = detect_landings(&samples, 5, None).unwrap();
-        for (l, truth) in found.iter().zip(&plan.landings) {
-            assert!(
-                (l.time_s - truth).abs() < 0.6 * STEP,
-                "{} vs {truth}",
-                l.time_s
-            );
-        }
+        assert_times_near(&found, |l| l.time_s, &plan.landings, 0.0, 0.6 * STEP);
     }
 
     #[test]
@@ -378,9 +377,8 @@ mod tests {
         let all = landing_candidates(&samples, None, &LandingSettings::default()).unwrap();
         assert_eq!(all.len(), 6, "{all:?}");
         let found = detect_landings(&samples, 5, None).unwrap();
-        for (l, truth) in found.iter().zip(&plan.landings) {
-            assert!((l.time_s - truth - model.onset_delay_s()).abs() < 0.1 * STEP);
-        }
+        let delay = model.onset_delay_s();
+        assert_times_near(&found, |l| l.time_s, &plan.landings, delay, 0.1 * STEP);
     }
 
     #[test]
@@ -398,22 +396,16 @@ mod tests {
     fn no_panic_on_degenerate_input() {
         let nan = ImuSample::new(f64::NAN, Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros());
         let one = ImuSample::new(1.0, Vector3::zeros(), Vector3::zeros());
-        assert!(matches!(
-            detect_landings(&[], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
-        assert!(matches!(
-            detect_landings(&[nan, nan], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
-        assert!(matches!(
-            detect_landings(&[one], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
-        assert!(matches!(
-            detect_landings(&[one, one], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
+        let unusable: [&[ImuSample]; 4] = [&[], &[nan, nan], &[one], &[one, one]];
+        for samples in unusable {
+            assert!(
+                matches!(
+                    detect_landings(samples, 5, None),
+                    Err(SyncError::NoData { .. })
+                ),
+                "{samples:?}"
+            );
+        }
         assert!(matches!(
             detect_landings(&[one], 0, None),
             Err(SyncError::BadRequest(_))
