@@ -21,8 +21,9 @@
 
 use crate::imu::ImuSample;
 
-use super::pattern::{select_regular, Event};
-use super::{check_search, median, scope_text, SyncError, STANDARD_GRAVITY};
+use super::line::LineFit;
+use super::pattern::{select_jumps, Event, JumpEvent};
+use super::{check_search, median, SyncError, STANDARD_GRAVITY};
 
 /// One landing as seen by one IMU.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,8 +48,10 @@ impl Landing {
     pub fn mid_flight_s(&self) -> f64 {
         0.5 * (self.takeoff_s + self.time_s)
     }
+}
 
-    pub(crate) fn event(&self) -> Event {
+impl JumpEvent for Landing {
+    fn event(&self) -> Event {
         Event {
             time_s: self.time_s,
             duration_s: self.flight_s,
@@ -117,19 +120,9 @@ pub fn detect_landings_with(
     search: Option<(f64, f64)>,
     settings: &LandingSettings,
 ) -> Result<Vec<Landing>, SyncError> {
-    if jumps == 0 {
-        return Err(SyncError::BadRequest("0 jumps asked for".to_owned()));
-    }
-    check_search(search)?;
-    let candidates = landing_candidates(samples, search, settings)?;
-    let events: Vec<Event> = candidates.iter().map(Landing::event).collect();
-    let chosen = select_regular(&events, jumps).ok_or_else(|| SyncError::NotEnoughLandings {
-        device: "imu".to_owned(),
-        found: candidates.len(),
-        expected: jumps,
-        scope: scope_text(search),
-    })?;
-    Ok(chosen.into_iter().map(|i| candidates[i]).collect())
+    select_jumps(jumps, search, "imu", || {
+        landing_candidates(samples, search, settings)
+    })
 }
 
 /// Every free fall followed by an impact (landing time within `search` when
@@ -255,19 +248,11 @@ impl Norms {
 
     /// Where the least-squares line through the samples `idx` reaches 0.
     fn zero_of_line(&self, idx: &[usize]) -> Option<f64> {
-        if idx.len() < 2 {
-            return None;
-        }
-        let t0 = self.t[idx[0]];
-        let m = idx.len() as f64;
-        let mt = idx.iter().map(|&i| self.t[i] - t0).sum::<f64>() / m;
-        let mn = idx.iter().map(|&i| self.n[i]).sum::<f64>() / m;
-        let (sxx, sxy) = idx.iter().fold((0.0, 0.0), |(sxx, sxy), &i| {
-            let dx = self.t[i] - t0 - mt;
-            (sxx + dx * dx, sxy + dx * (self.n[i] - mn))
-        });
-        let slope = sxy / sxx;
-        (sxx > 0.0 && slope < 0.0).then(|| t0 + mt - mn / slope)
+        let t0 = self.t[*idx.first()?];
+        let points: Vec<(f64, f64)> = idx.iter().map(|&i| (self.t[i] - t0, self.n[i])).collect();
+        let line = LineFit::new(&points)?;
+        let slope = line.slope().filter(|&slope| slope < 0.0)?;
+        Some(t0 + line.mean_x - line.mean_y / slope)
     }
 
     fn free_fall_crossing(&self, start: usize, level: f64) -> f64 {
@@ -341,6 +326,21 @@ mod tests {
 
     const STEP: f64 = 1.0 / 256.0;
 
+    /// Each landing's `time` within `tol_s` of its true instant plus `delay_s`
+    /// (the model's onset lag, when the truth is the touch-down itself).
+    fn assert_times_near(
+        found: &[Landing],
+        time: impl Fn(&Landing) -> f64,
+        truth: &[f64],
+        delay_s: f64,
+        tol_s: f64,
+    ) {
+        for (l, t) in found.iter().zip(truth) {
+            let (got, expected) = (time(l), t + delay_s);
+            assert!((got - expected).abs() < tol_s, "{got} vs {expected}");
+        }
+    }
+
     #[test]
     fn finds_the_onsets_of_clean_landings_to_a_fraction_of_a_sample() {
         let plan = JumpPlan::regular(5, 20.0);
@@ -348,23 +348,13 @@ mod tests {
         let samples = model.samples(&plan, 0.0, 60.0, 11);
         let found = detect_landings(&samples, 5, Some((15.0, 40.0))).unwrap();
         assert_eq!(found.len(), 5);
-        for (l, truth) in found.iter().zip(&plan.landings) {
-            let expected = truth + model.onset_delay_s();
-            assert!(
-                (l.time_s - expected).abs() < 0.05 * STEP,
-                "{} vs {expected}",
-                l.time_s
-            );
+        let delay = model.onset_delay_s();
+        assert_times_near(&found, |l| l.time_s, &plan.landings, delay, 0.05 * STEP);
+        for l in &found {
             assert!(l.peak_acc > 3.0 * STANDARD_GRAVITY);
             assert!(l.score > 0.5, "{}", l.score);
         }
-        for (l, to) in found.iter().zip(&plan.takeoffs) {
-            assert!(
-                (l.takeoff_s - to).abs() < 0.5 * STEP,
-                "{} vs {to}",
-                l.takeoff_s
-            );
-        }
+        assert_times_near(&found, |l| l.takeoff_s, &plan.takeoffs, 0.0, 0.5 * STEP);
     }
 
     #[test]
@@ -373,13 +363,7 @@ mod tests {
         let model = ImuModel::sharp_step().noisy(0.05).dropping(0.005);
         let samples = model.samples(&plan, 0.0, 60.0, 3);
         let found = detect_landings(&samples, 5, None).unwrap();
-        for (l, truth) in found.iter().zip(&plan.landings) {
-            assert!(
-                (l.time_s - truth).abs() < 0.6 * STEP,
-                "{} vs {truth}",
-                l.time_s
-            );
-        }
+        assert_times_near(&found, |l| l.time_s, &plan.landings, 0.0, 0.6 * STEP);
     }
 
     #[test]
@@ -393,9 +377,8 @@ mod tests {
         let all = landing_candidates(&samples, None, &LandingSettings::default()).unwrap();
         assert_eq!(all.len(), 6, "{all:?}");
         let found = detect_landings(&samples, 5, None).unwrap();
-        for (l, truth) in found.iter().zip(&plan.landings) {
-            assert!((l.time_s - truth - model.onset_delay_s()).abs() < 0.1 * STEP);
-        }
+        let delay = model.onset_delay_s();
+        assert_times_near(&found, |l| l.time_s, &plan.landings, delay, 0.1 * STEP);
     }
 
     #[test]
@@ -413,22 +396,16 @@ mod tests {
     fn no_panic_on_degenerate_input() {
         let nan = ImuSample::new(f64::NAN, Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros());
         let one = ImuSample::new(1.0, Vector3::zeros(), Vector3::zeros());
-        assert!(matches!(
-            detect_landings(&[], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
-        assert!(matches!(
-            detect_landings(&[nan, nan], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
-        assert!(matches!(
-            detect_landings(&[one], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
-        assert!(matches!(
-            detect_landings(&[one, one], 5, None),
-            Err(SyncError::NoData { .. })
-        ));
+        let unusable: [&[ImuSample]; 4] = [&[], &[nan, nan], &[one], &[one, one]];
+        for samples in unusable {
+            assert!(
+                matches!(
+                    detect_landings(samples, 5, None),
+                    Err(SyncError::NoData { .. })
+                ),
+                "{samples:?}"
+            );
+        }
         assert!(matches!(
             detect_landings(&[one], 0, None),
             Err(SyncError::BadRequest(_))

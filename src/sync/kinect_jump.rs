@@ -24,8 +24,9 @@
 
 use crate::skeleton::{Joint, KinectFrame};
 
-use super::pattern::{select_regular, Event};
-use super::{check_search, median, scope_text, SyncError, STANDARD_GRAVITY};
+use super::line::LineFit;
+use super::pattern::{select_jumps, Event, JumpEvent};
+use super::{check_search, median, SyncError, STANDARD_GRAVITY};
 
 /// One jump as seen in the Kinect torso track (times on the camera clock).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,8 +49,8 @@ pub struct KinectJump {
     pub score: f64,
 }
 
-impl KinectJump {
-    pub(crate) fn event(&self) -> Event {
+impl JumpEvent for KinectJump {
+    fn event(&self) -> Event {
         Event {
             time_s: self.apex_s,
             duration_s: self.landing_s - self.takeoff_s,
@@ -117,18 +118,9 @@ pub fn detect_kinect_landings_with(
     search: Option<(f64, f64)>,
     settings: &KinectJumpSettings,
 ) -> Result<Vec<KinectJump>, SyncError> {
-    if jumps == 0 {
-        return Err(SyncError::BadRequest("0 jumps asked for".to_owned()));
-    }
-    let candidates = kinect_jump_candidates(frames, search, settings)?;
-    let events: Vec<Event> = candidates.iter().map(KinectJump::event).collect();
-    let chosen = select_regular(&events, jumps).ok_or_else(|| SyncError::NotEnoughLandings {
-        device: "kinect".to_owned(),
-        found: candidates.len(),
-        expected: jumps,
-        scope: scope_text(search),
-    })?;
-    Ok(chosen.into_iter().map(|i| candidates[i]).collect())
+    select_jumps(jumps, search, "kinect", || {
+        kinect_jump_candidates(frames, search, settings)
+    })
 }
 
 /// Every flight-like rise of the torso (apex within `search` when given),
@@ -334,7 +326,10 @@ fn robust_known_g_fit(
         if next == inliers {
             break;
         }
-        line = line_fit(next.iter().map(|&k| (points[k].1, points[k].2))).unwrap_or(line);
+        let kept: Vec<(f64, f64)> = next.iter().map(|&k| (points[k].1, points[k].2)).collect();
+        line = LineFit::new(&kept)
+            .and_then(|f| f.slope().map(|b| (f.intercept(b), b)))
+            .unwrap_or(line);
         inliers = next;
     }
     let (height, velocity) = line;
@@ -365,24 +360,6 @@ fn theil_sen(points: &[(usize, f64, f64)]) -> Option<(f64, f64)> {
     let slope = median(&slopes)?;
     let intercepts: Vec<f64> = points.iter().map(|p| p.2 - slope * p.1).collect();
     Some((median(&intercepts)?, slope))
-}
-
-/// Least-squares line `z = c + b x`; `None` without two distinct x.
-fn line_fit(points: impl Iterator<Item = (f64, f64)>) -> Option<(f64, f64)> {
-    let pts: Vec<(f64, f64)> = points.collect();
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
-        return None;
-    }
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let mz = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let (sxx, sxz) = pts.iter().fold((0.0, 0.0), |(a, b), p| {
-        (a + (p.0 - mx).powi(2), b + (p.0 - mx) * (p.1 - mz))
-    });
-    (sxx > 0.0).then(|| {
-        let b = sxz / sxx;
-        (mz - b * mx, b)
-    })
 }
 
 /// `-2 q` of the least-squares `y = c + b tau + q tau^2` on `idx`, by the

@@ -12,6 +12,7 @@
 //! - [`pattern`]: picking the jumps out of the candidates (a regular run) and
 //!   matching one device's events to the clock sensor's;
 //! - [`clock`]: the clock map `session = offset + rate * own` and its fit;
+//! - `line`: the least-squares straight line the fits share;
 //! - [`session_sync`]: [`synchronise`], which does all of it for a session
 //!   and reports what it noticed ([`SyncWarning`]), in the style of the xio
 //!   Fusion library's flags.
@@ -21,6 +22,7 @@
 pub mod clock;
 pub mod imu_landing;
 pub mod kinect_jump;
+mod line;
 pub mod pattern;
 pub mod session_sync;
 
@@ -157,6 +159,14 @@ fn check_search(search: Option<(f64, f64)>) -> Result<(), SyncError> {
         )),
         _ => Ok(()),
     }
+}
+
+/// A jump search needs at least one jump.
+fn check_jumps(jumps: usize) -> Result<(), SyncError> {
+    if jumps == 0 {
+        return Err(SyncError::BadRequest("0 jumps asked for".to_owned()));
+    }
+    Ok(())
 }
 
 /// How an error says where it looked.
