@@ -4,23 +4,17 @@
 
 use skelfuse::calibration::plank::gyro_bias_at_rest;
 use skelfuse::pipeline::{session_times, synchronise_session};
-use skelfuse::session::{read_session, shared_data_dir, skip_without_shared};
+use skelfuse::session::{read_session, shared_session_dir};
 
 /// The bound for a recovered gyro bias, °/s.
 const BIAS_TOLERANCE_DPS: f64 = 0.1;
 
 #[test]
 fn the_plank_recovers_every_sensors_gyro_bias_within_a_tenth_of_a_degree_per_second() {
-    let Some(shared) = shared_data_dir() else {
-        skip_without_shared("../shared not found (set SKELFUSE_SHARED)");
-        return;
-    };
     for name in ["kick_cmu11_01", "walk_cmu131_01"] {
-        let dir = shared.join("data/sessions").join(name);
-        if !dir.is_dir() {
-            skip_without_shared(&format!("{} not found", dir.display()));
+        let Some(dir) = shared_session_dir(name) else {
             continue;
-        }
+        };
         let session = read_session(&dir).expect("session");
         let sync = synchronise_session(&session).expect("sync");
         let times = session_times(&session, &sync);

@@ -11,7 +11,7 @@
 use std::fs::File;
 use std::path::Path;
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion};
 
 use super::device::{file_stem, DeviceEarth, DeviceRecording};
 use super::quaternion_csv::QuaternionSeries;
@@ -114,21 +114,11 @@ fn read_inertial(path: &Path) -> Result<ImuSeries, SessionError> {
     while table.next_row()? {
         let us = table.time_after(0, previous)?;
         previous = Some(us);
-        let field = |i| table.finite_or_gap(i);
-        let gyr = Vector3::new(field(1)?, field(2)?, field(3)?).map(f64::to_radians);
-        let acc = Vector3::new(field(4)?, field(5)?, field(6)?) * STANDARD_GRAVITY;
+        let gyr = table.vector_or_gap([1, 2, 3])?.map(f64::to_radians);
+        let acc = table.vector_or_gap([4, 5, 6])? * STANDARD_GRAVITY;
         samples.push(ImuSample::new(us * 1e-6, acc, gyr));
     }
-    if samples.is_empty() {
-        return Err(SessionError::NoRows {
-            path: path.to_path_buf(),
-        });
-    }
-    Ok(ImuSeries {
-        path: path.to_path_buf(),
-        samples,
-        has_mag: false,
-    })
+    ImuSeries::new(path, samples, false)
 }
 
 fn read_quaternions(path: &Path) -> Result<QuaternionSeries, SessionError> {

@@ -14,7 +14,7 @@
 use std::fs::File;
 use std::path::Path;
 
-use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion};
 
 use super::device::{file_stem, DeviceEarth, DeviceRecording};
 use super::quaternion_csv::QuaternionSeries;
@@ -73,39 +73,24 @@ pub fn read_xsens_txt(path: &Path) -> Result<DeviceRecording, SessionError> {
                 found: time_s,
             });
         }
-        let vector = |c: [usize; 3]| -> Result<Vector3<f64>, SessionError> {
-            Ok(Vector3::new(
-                table.finite_or_gap(c[0])?,
-                table.finite_or_gap(c[1])?,
-                table.finite_or_gap(c[2])?,
-            ))
-        };
         samples.push(ImuSample::new(
             time_s,
-            vector(columns.acc)?,
-            vector(columns.gyr)?,
+            table.vector_or_gap(columns.acc)?,
+            table.vector_or_gap(columns.gyr)?,
         ));
         if let Some(source) = &columns.orientation {
             orientation.time_s.push(time_s);
             orientation.rotation.push(source.read(&table)?);
         }
     }
-    if samples.is_empty() {
-        return Err(SessionError::NoRows {
-            path: path.to_path_buf(),
-        });
-    }
+    let series = ImuSeries::new(path, samples, false)?;
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     Ok(DeviceRecording {
         name: file_stem(&stem),
-        series: ImuSeries {
-            path: path.to_path_buf(),
-            samples,
-            has_mag: false,
-        },
+        series,
         orientation,
         earth: DeviceEarth::Enu,
     })
@@ -244,6 +229,7 @@ impl Clock {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
 
     const NOTES: &str =
         "// Start Time: Unknown\n// Update Rate: 100.0Hz\n// Filter Profile: human (46.1)\n";

@@ -204,6 +204,18 @@ impl<R: Read> CsvTable<R> {
         }
     }
 
+    /// Three fields (x, y, z) read by [`CsvTable::finite_or_gap`].
+    pub(crate) fn vector_or_gap(
+        &self,
+        columns: [usize; 3],
+    ) -> Result<nalgebra::Vector3<f64>, SessionError> {
+        Ok(nalgebra::Vector3::new(
+            self.finite_or_gap(columns[0])?,
+            self.finite_or_gap(columns[1])?,
+            self.finite_or_gap(columns[2])?,
+        ))
+    }
+
     /// Field `i` as a number, `None` when empty. Any text that is not a
     /// number (std's grammar: decimal, exponent, `nan`, `inf`) is an error.
     pub(crate) fn number(&self, i: usize) -> Result<Option<f64>, SessionError> {

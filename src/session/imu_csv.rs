@@ -18,8 +18,6 @@ use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use nalgebra::Vector3;
-
 use super::csv_table::{expect_header, CsvTable};
 use super::error::SessionError;
 use crate::imu::ImuSample;
@@ -45,6 +43,20 @@ pub struct ImuSeries {
 }
 
 impl ImuSeries {
+    /// A series read from `path`; a file without samples is an error.
+    pub fn new(path: &Path, samples: Vec<ImuSample>, has_mag: bool) -> Result<Self, SessionError> {
+        if samples.is_empty() {
+            return Err(SessionError::NoRows {
+                path: path.to_path_buf(),
+            });
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            samples,
+            has_mag,
+        })
+    }
+
     /// Time of the first and last sample (files never have zero rows).
     pub fn time_span(&self) -> Option<(f64, f64)> {
         Some((self.samples.first()?.time_s, self.samples.last()?.time_s))
@@ -83,39 +95,18 @@ pub fn read_imu_csv_from_reader<R: Read>(
     while table.next_row()? {
         let t = table.time_after(0, previous)?;
         previous = Some(t);
-        let acc = Vector3::new(
-            table.finite_or_gap(1)?,
-            table.finite_or_gap(2)?,
-            table.finite_or_gap(3)?,
-        );
-        let gyr = Vector3::new(
-            table.finite_or_gap(4)?,
-            table.finite_or_gap(5)?,
-            table.finite_or_gap(6)?,
-        );
+        let acc = table.vector_or_gap([1, 2, 3])?;
+        let gyr = table.vector_or_gap([4, 5, 6])?;
         let mut sample = ImuSample::new(t, acc, gyr);
         if has_mag {
-            let mag = Vector3::new(
-                table.finite_or_gap(7)?,
-                table.finite_or_gap(8)?,
-                table.finite_or_gap(9)?,
-            );
+            let mag = table.vector_or_gap([7, 8, 9])?;
             if !mag.iter().any(|v| v.is_nan()) {
                 sample = sample.with_mag(mag);
             }
         }
         samples.push(sample);
     }
-    if samples.is_empty() {
-        return Err(SessionError::NoRows {
-            path: path.to_path_buf(),
-        });
-    }
-    Ok(ImuSeries {
-        path: path.to_path_buf(),
-        samples,
-        has_mag,
-    })
+    ImuSeries::new(path, samples, has_mag)
 }
 
 /// Accepts exactly the 7 required columns, or those plus the 3 `mag_*`;
@@ -158,6 +149,7 @@ fn check_header(path: &Path, found: &[String]) -> Result<bool, SessionError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
     use proptest::prelude::*;
 
     const HEAD: &str = "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z";

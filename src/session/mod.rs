@@ -164,6 +164,23 @@ pub fn shared_data_dir() -> Option<PathBuf> {
     dir.is_dir().then_some(dir)
 }
 
+/// The shared session `name` (../shared/data/sessions/NAME), for tests and
+/// benchmarks; `None`, after [`skip_without_shared`], when it is not there.
+pub fn shared_session_dir(name: &str) -> Option<PathBuf> {
+    let Some(shared) = shared_data_dir() else {
+        skip_without_shared(&format!(
+            "{name}: ../shared not found (set SKELFUSE_SHARED)"
+        ));
+        return None;
+    };
+    let dir = shared.join("data/sessions").join(name);
+    if !dir.is_dir() {
+        skip_without_shared(&format!("{} not found", dir.display()));
+        return None;
+    }
+    Some(dir)
+}
+
 /// Says that shared data a test or benchmark needs (`what`) is missing, so
 /// the caller skips; with `SKELFUSE_REQUIRE_SHARED` set (CI sets it when
 /// ../shared is there) it panics instead, so a moved or renamed file fails
@@ -308,16 +325,10 @@ mod tests {
 
     #[test]
     fn reads_the_real_shared_sessions() {
-        let Some(shared) = shared_data_dir() else {
-            skip_without_shared("../shared not found (set SKELFUSE_SHARED)");
-            return;
-        };
         for name in ["kick_cmu11_01", "walk_cmu131_01"] {
-            let dir = shared.join("data/sessions").join(name);
-            if !dir.is_dir() {
-                skip_without_shared(&format!("{} not found", dir.display()));
+            let Some(dir) = shared_session_dir(name) else {
                 continue;
-            }
+            };
             let s = read_session(&dir).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(s.imus.len(), 9, "{name}");
             for seg in Segment::ALL {

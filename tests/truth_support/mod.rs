@@ -12,17 +12,11 @@ use nalgebra::{Quaternion, UnitQuaternion};
 /// `None`, with a message, when either is not there (a user's clone has no
 /// ../shared; CI has it).
 pub fn shared_session(name: &str) -> Option<PathBuf> {
-    let Some(shared) = skelfuse::session::shared_data_dir() else {
+    let dir = skelfuse::session::shared_session_dir(name)?;
+    if !dir.with_extension("truth").is_dir() {
         skelfuse::session::skip_without_shared(&format!(
-            "{name}: ../shared not found (set SKELFUSE_SHARED)"
-        ));
-        return None;
-    };
-    let dir = shared.join("data/sessions").join(name);
-    if !dir.is_dir() || !dir.with_extension("truth").is_dir() {
-        skelfuse::session::skip_without_shared(&format!(
-            "{name}: {} (or its .truth) not found",
-            dir.display()
+            "{name}: {} not found",
+            dir.with_extension("truth").display()
         ));
         return None;
     }
