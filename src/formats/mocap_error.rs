@@ -1,7 +1,9 @@
-//! What the motion-capture readers ([`super::bvh`], [`super::asf_amc`])
-//! share: their error type [`MocapError`], the length-unit choice [`Units`]
-//! and its detection from the skeleton's height, and the single-axis
-//! rotations both formats build their Euler angles from.
+//! What the motion-capture readers share: their error type [`MocapError`]
+//! (all three; [`super::c3d`], being binary, has no lines and uses `Io` and
+//! `Structure`), and for the text formats ([`super::bvh`],
+//! [`super::asf_amc`]) the length-unit choice [`Units`] and its detection
+//! from the skeleton's height, and the single-axis rotations both build their
+//! Euler angles from.
 //!
 //! Unit detection follows the CMU FAQ (mocap.cs.cmu.edu/faqs.php, "How do I
 //! convert the lengths used in the asf/amc files into meters?": multiply by

@@ -1,12 +1,13 @@
 //! File formats at the edge of the crate: results written atomically, the
-//! quaternion CSV of `orient`, the BROAD ground truth; (planned) device
-//! adapters and exports (NiTE, Kinect v2, Azure Kinect, Xsens, x-IMU3,
-//! Shimmer, C3D, BVH, OpenSim).
+//! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
+//! C3D motion-capture readers; (planned) device adapters and exports (NiTE,
+//! Kinect v2, Azure Kinect, Xsens, x-IMU3, Shimmer, OpenSim).
 
 pub mod angles_csv;
 pub mod asf_amc;
 pub mod atomic;
 pub mod bvh;
+pub mod c3d;
 pub mod events_csv;
 pub mod mocap_error;
 pub mod plot;

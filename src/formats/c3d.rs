@@ -1,0 +1,356 @@
+//! The C3D reader: a Vicon (or any C3D) trial as typed data, on top of the
+//! `c3dio` parser. It owns what the rest of the crate needs from a gold
+//! standard: the point rate and first frame, every point's per-frame
+//! 3-vector (positions in millimetres, angles in degrees, NaN where the file
+//! marks the point invalid), and each force plate's vertical force at the
+//! analog rate. Everything else in the file (events, EMG, segment data) is
+//! left to `c3dio` itself.
+
+use std::path::Path;
+
+use c3dio::{C3d, C3dParseError, ForcePlatformType};
+use nalgebra::Vector3;
+
+use super::mocap_error::MocapError;
+
+/// One C3D trial.
+#[derive(Debug, Clone)]
+pub struct C3dTrial {
+    /// The file as given, for messages.
+    pub file: String,
+    pub point_rate_hz: f64,
+    /// The file's number for its first frame (Vicon counts from the start of
+    /// the capture, so a cropped trial starts well above 1).
+    pub first_frame: usize,
+    pub labels: Vec<String>,
+    /// `points[label][frame]`: millimetres for positions, degrees for the
+    /// labels in [`Self::angle_labels`], the file's own units for the other
+    /// model outputs (forces, moments, powers). NaN where invalid.
+    pub points: Vec<Vec<Vector3<f64>>>,
+    /// The labels POINT:ANGLES declares as angles.
+    pub angle_labels: Vec<String>,
+    pub force_plates: Vec<ForcePlate>,
+}
+
+/// One force plate's vertical channel.
+#[derive(Debug, Clone)]
+pub struct ForcePlate {
+    pub rate_hz: f64,
+    /// Fz in the plate's own frame (N), sign as recorded: plates whose z axis
+    /// points down read a load as negative, others as positive.
+    pub fz_n: Vec<f64>,
+    /// Fz signed so that a load on the plate is positive, whatever the
+    /// plate's z direction (taken from the sign of the largest |Fz|).
+    pub load_n: Vec<f64>,
+    /// The four corners in the lab frame (mm), in the file's order.
+    pub corners_mm: [Vector3<f64>; 4],
+}
+
+impl C3dTrial {
+    pub fn frames(&self) -> usize {
+        self.points.first().map_or(0, Vec::len)
+    }
+
+    /// The per-frame vectors of `label`, or an error naming the file.
+    pub fn point(&self, label: &str) -> Result<&[Vector3<f64>], MocapError> {
+        self.labels
+            .iter()
+            .position(|l| l == label)
+            .map(|i| self.points[i].as_slice())
+            .ok_or_else(|| MocapError::structure(&self.file, format!("no point labelled {label}")))
+    }
+}
+
+impl ForcePlate {
+    /// Whether `p`, seen from above the plate, lies within its outline
+    /// widened by `margin_mm`: the test behind "which foot is on this plate".
+    pub fn contains_xy(&self, p: &Vector3<f64>, margin_mm: f64) -> bool {
+        let (lo, hi) = self.corners_mm.iter().fold(
+            (
+                Vector3::repeat(f64::INFINITY),
+                Vector3::repeat(f64::NEG_INFINITY),
+            ),
+            |(lo, hi), c| (lo.inf(c), hi.sup(c)),
+        );
+        // The corners share one coordinate (the floor plane's normal), so the
+        // box's two widest axes are the plate's surface.
+        let extent = hi - lo;
+        let normal = extent.imin();
+        (0..3)
+            .filter(|&a| a != normal)
+            .all(|a| p[a] >= lo[a] - margin_mm && p[a] <= hi[a] + margin_mm)
+    }
+}
+
+/// Reads a C3D file.
+pub fn read_c3d(path: impl AsRef<Path>) -> Result<C3dTrial, MocapError> {
+    let path = path.as_ref();
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| MocapError::Io {
+        file: name.clone(),
+        source,
+    })?;
+    parse_c3d(&bytes, &name)
+}
+
+/// Parses the bytes of a C3D file; `source_name` labels errors.
+pub fn parse_c3d(bytes: &[u8], source_name: &str) -> Result<C3dTrial, MocapError> {
+    let file = source_name;
+    // c3dio subtracts 1 from the header's block numbers unchecked, so a
+    // file that is not C3D at all is refused here, with a clear reason.
+    if bytes.len() < 512 || bytes[1] != 0x50 || bytes[0] == 0 {
+        return Err(MocapError::structure(
+            file,
+            "not a C3D file (no C3D header in the first 512 bytes)",
+        ));
+    }
+    // A malformed file may still trip an index panic deep in the parser;
+    // the caller gets an error naming the file instead of a crash.
+    let c3d = std::panic::catch_unwind(|| C3d::from_bytes(bytes).map_err(|e| parse_error(file, e)))
+        .map_err(|_| MocapError::structure(file, "the C3D parser failed on this file"))??;
+    let point_rate_hz = f64::from(c3d.points.frame_rate);
+    if !(point_rate_hz.is_finite() && point_rate_hz > 0.0) {
+        return Err(MocapError::structure(
+            file,
+            format!("point rate {point_rate_hz} Hz is not positive"),
+        ));
+    }
+    let frames = c3d.points.rows();
+    let header_frames =
+        usize::from(c3d.points.last_frame).saturating_sub(usize::from(c3d.points.first_frame)) + 1;
+    // c3dio returns the frames present when the data ends early; a
+    // truncated file must not pass for a short trial.
+    if frames < header_frames && c3d.points.cols() > 0 {
+        return Err(MocapError::structure(
+            file,
+            format!("holds {frames} frames, its header says {header_frames} (truncated?)"),
+        ));
+    }
+    let labels: Vec<String> = c3d
+        .points
+        .labels
+        .iter()
+        .map(|l| l.trim().to_string())
+        .collect();
+    if labels.len() != c3d.points.cols() {
+        return Err(MocapError::structure(
+            file,
+            format!(
+                "{} point labels for {} points",
+                labels.len(),
+                c3d.points.cols()
+            ),
+        ));
+    }
+    let group = |name: &str| -> Vec<String> {
+        c3d.parameters
+            .get("POINT", name)
+            .and_then(|p| Vec::<String>::try_from(p).ok())
+            .map(|v| v.iter().map(|s| s.trim().to_string()).collect())
+            .unwrap_or_default()
+    };
+    let angle_labels = group("ANGLES");
+    let model_outputs: Vec<String> = ["ANGLES", "FORCES", "MOMENTS", "POWERS", "SCALARS"]
+        .iter()
+        .flat_map(|g| group(g))
+        .collect();
+    let position_scale = length_to_mm(file, &c3d.points.units.iter().collect::<String>())?;
+    let angle_scale = match group("ANGLE_UNITS").first().map(String::as_str) {
+        None | Some("deg") | Some("") => 1.0,
+        Some("rad") => 180.0 / std::f64::consts::PI,
+        Some(other) => {
+            return Err(MocapError::structure(
+                file,
+                format!("unknown POINT:ANGLE_UNITS '{other}'"),
+            ))
+        }
+    };
+    let points = (0..labels.len())
+        .map(|j| {
+            let scale = if angle_labels.contains(&labels[j]) {
+                angle_scale
+            } else if model_outputs.contains(&labels[j]) {
+                1.0
+            } else {
+                position_scale
+            };
+            (0..frames)
+                .map(|i| {
+                    let m = &c3d.points[i][j];
+                    // The C3D spec marks an invalid point by a negative
+                    // residual word. (c3dio reads the residual's low byte as
+                    // signed, so a valid residual above 127 file units would
+                    // read as invalid too; Vicon's are far below that.)
+                    if m.residual < 0.0 {
+                        Vector3::repeat(f64::NAN)
+                    } else {
+                        Vector3::new(m[0].into(), m[1].into(), m[2].into()) * scale
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let force_plates = force_plates(file, &c3d)?;
+    Ok(C3dTrial {
+        file: file.to_string(),
+        point_rate_hz,
+        first_frame: usize::from(c3d.points.first_frame),
+        labels,
+        points,
+        angle_labels,
+        force_plates,
+    })
+}
+
+fn parse_error(file: &str, e: C3dParseError) -> MocapError {
+    match e {
+        C3dParseError::ReadError(source) if source.kind() != std::io::ErrorKind::UnexpectedEof => {
+            MocapError::Io {
+                file: file.to_string(),
+                source,
+            }
+        }
+        C3dParseError::ReadError(_) => {
+            MocapError::structure(file, "the file ends before its header says it does")
+        }
+        other => MocapError::structure(file, format!("not a valid C3D file: {other:?}")),
+    }
+}
+
+fn length_to_mm(file: &str, units: &str) -> Result<f64, MocapError> {
+    match units.trim() {
+        "mm" | "" => Ok(1.0),
+        "cm" => Ok(10.0),
+        "m" => Ok(1000.0),
+        other => Err(MocapError::structure(
+            file,
+            format!("unknown POINT:UNITS '{other}'"),
+        )),
+    }
+}
+
+fn force_plates(file: &str, c3d: &C3d) -> Result<Vec<ForcePlate>, MocapError> {
+    let analog = &c3d.analog;
+    let rate_hz = f64::from(analog.rate);
+    let channel = |plate: usize, number: u8| -> Result<Vec<f64>, MocapError> {
+        let col = usize::from(number)
+            .checked_sub(1)
+            .filter(|&c| c < analog.cols())
+            .ok_or_else(|| {
+                MocapError::structure(
+                    file,
+                    format!(
+                        "force plate {}: channel {number} is not one of the {} analog channels",
+                        plate + 1,
+                        analog.cols()
+                    ),
+                )
+            })?;
+        let unit = analog.units.get(col).map_or("", |u| u.trim());
+        if !matches!(unit, "N" | "") {
+            return Err(MocapError::structure(
+                file,
+                format!(
+                    "force plate {}: channel {number} is in '{unit}', expected N",
+                    plate + 1
+                ),
+            ));
+        }
+        Ok(analog.iter_col(col).copied().collect())
+    };
+    c3d.forces
+        .iter()
+        .enumerate()
+        .map(|(i, plate)| {
+            if !(rate_hz.is_finite() && rate_hz > 0.0) {
+                return Err(MocapError::structure(
+                    file,
+                    format!("force plates present but the analog rate is {rate_hz} Hz"),
+                ));
+            }
+            let fz_n = match plate.plate_type {
+                ForcePlatformType::Type1 | ForcePlatformType::Type2 => {
+                    channel(i, plate.channels[2])?
+                }
+                // Kistler: four vertical sensors, channels 5–8.
+                ForcePlatformType::Type3 => {
+                    let mut sum = channel(i, plate.channels[4])?;
+                    for k in 5..8 {
+                        for (s, v) in sum.iter_mut().zip(channel(i, plate.channels[k])?) {
+                            *s += v;
+                        }
+                    }
+                    sum
+                }
+                ForcePlatformType::Type4 => {
+                    return Err(MocapError::structure(
+                        file,
+                        format!(
+                            "force plate {}: type 4 (calibration matrix) is not supported",
+                            i + 1
+                        ),
+                    ))
+                }
+            };
+            let peak = fz_n
+                .iter()
+                .copied()
+                .fold(0.0f64, |m, v| if v.abs() > m.abs() { v } else { m });
+            let sign = if peak < 0.0 { -1.0 } else { 1.0 };
+            let load_n = fz_n.iter().map(|v| v * sign).collect();
+            let corners_mm = plate
+                .corners
+                .map(|c| Vector3::new(c[0].into(), c[1].into(), c[2].into()));
+            Ok(ForcePlate {
+                rate_hz,
+                fz_n,
+                load_n,
+                corners_mm,
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refuses_what_is_not_c3d() {
+        let err = parse_c3d(b"Frame,Sub Frame,X,Y,Z\n", "angles.csv").unwrap_err();
+        assert!(
+            err.to_string().starts_with("angles.csv: not a C3D file"),
+            "{err}"
+        );
+        let mut header = vec![0u8; 512];
+        header[0] = 2;
+        header[1] = 0x50;
+        let err = parse_c3d(&header, "short.c3d").unwrap_err();
+        assert!(err.to_string().starts_with("short.c3d: "), "{err}");
+    }
+
+    #[test]
+    fn missing_file_is_an_io_error_naming_it() {
+        let err = read_c3d("/nonexistent/trial.c3d").unwrap_err();
+        assert!(matches!(err, MocapError::Io { .. }), "{err}");
+        assert!(err.to_string().contains("/nonexistent/trial.c3d"), "{err}");
+    }
+
+    #[test]
+    fn plate_outline_test_uses_the_floor_plane() {
+        let plate = ForcePlate {
+            rate_hz: 1000.0,
+            fz_n: vec![],
+            load_n: vec![],
+            corners_mm: [
+                Vector3::new(-232.0, 1019.0, 0.0),
+                Vector3::new(232.0, 1019.0, 0.0),
+                Vector3::new(232.0, 511.0, 0.0),
+                Vector3::new(-232.0, 511.0, 0.0),
+            ],
+        };
+        assert!(plate.contains_xy(&Vector3::new(40.0, 560.0, 80.0), 0.0));
+        assert!(!plate.contains_xy(&Vector3::new(40.0, 500.0, 80.0), 0.0));
+        assert!(plate.contains_xy(&Vector3::new(40.0, 500.0, 80.0), 20.0));
+    }
+}
