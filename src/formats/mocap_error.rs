@@ -1,8 +1,10 @@
-//! What the motion-capture readers ([`super::bvh`], [`super::asf_amc`])
-//! share: their error type [`MocapError`], the length-unit choice [`Units`]
-//! and its detection from the skeleton's height, the single-axis
-//! rotations both formats build their Euler angles from, reading a file's
-//! text, and posing a skeleton into a [`MotionClip`].
+//! What the motion-capture readers share: their error type [`MocapError`]
+//! (all three; [`super::c3d`], being binary, has no lines and uses `Io` and
+//! `Structure`), and for the text formats ([`super::bvh`],
+//! [`super::asf_amc`]) the length-unit choice [`Units`] and its detection
+//! from the skeleton's height, the single-axis rotations both build their
+//! Euler angles from, reading a file's text, and posing a skeleton into a
+//! [`MotionClip`].
 //!
 //! Unit detection follows the CMU FAQ (mocap.cs.cmu.edu/faqs.php, "How do I
 //! convert the lengths used in the asf/amc files into meters?": multiply by
