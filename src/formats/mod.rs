@@ -1,7 +1,8 @@
 //! File formats at the edge of the crate: results written atomically, the
 //! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
-//! C3D motion-capture readers; (planned) device adapters and exports (NiTE,
-//! Kinect v2, Azure Kinect, Xsens, x-IMU3, Shimmer, OpenSim).
+//! C3D motion-capture readers, the x-IMU3 and Xsens device adapters;
+//! (planned) more adapters and exports (NiTE, Kinect v2, Azure Kinect,
+//! Shimmer, C3D and OpenSim export).
 
 pub mod angles_csv;
 pub mod asf_amc;
