@@ -8,6 +8,7 @@ mod fuse;
 mod import;
 mod orient;
 mod simulate;
+mod study;
 
 use std::process::ExitCode;
 
@@ -31,6 +32,7 @@ enum Command {
     Orient(orient::Args),
     EvalOrientation(eval_orientation::Args),
     Import(import::Args),
+    Study(study::Args),
 }
 
 pub fn run() -> ExitCode {
@@ -43,6 +45,7 @@ pub fn run() -> ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::EvalOrientation(args) => eval_orientation::run(args),
         Command::Import(args) => import::run(args),
+        Command::Study(args) => study::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

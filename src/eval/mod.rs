@@ -1,5 +1,7 @@
 //! Evaluation against a gold standard: orientation error metrics (BROAD),
-//! joint-angle RMSE and correlation (the paper's Table 1).
+//! joint-angle RMSE and correlation (the paper's Table 1), and their
+//! summary over a study's sessions.
 
 pub mod angles;
 pub mod orientation;
+pub mod study;

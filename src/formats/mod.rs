@@ -17,5 +17,6 @@ pub mod quaternion_csv;
 pub mod report;
 pub mod session_writer;
 pub mod skeleton_csv;
+pub mod study_report;
 pub mod ximu3;
 pub mod xsens;

@@ -1,0 +1,147 @@
+//! `skelfuse study`: every session of a folder fused as `fuse` does (in
+//! parallel), each into its own output folder, and the study's summary:
+//! study.csv (every session's scores) and study.md (per joint over the
+//! sessions). A session that cannot be fused is named with its reason and
+//! the others go on.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args as ClapArgs, ValueEnum};
+use rayon::prelude::*;
+
+use skelfuse::eval::study::SessionScores;
+use skelfuse::formats::report::Report;
+use skelfuse::formats::study_report::{write_study_csv, write_study_markdown};
+use skelfuse::pipeline::FuseOptions;
+
+use super::fuse::{fuse_folder, EventRequest};
+
+/// Fuse every session folder (a subfolder with a session.toml) of a study
+/// and summarise the accuracy over the sessions.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// The folder whose subfolders are the sessions.
+    sessions: PathBuf,
+    /// Output folder: one subfolder per session (what `fuse` writes),
+    /// study.csv and study.md.
+    #[arg(long)]
+    out: PathBuf,
+    /// `full`: every calibration (default); `paper`: the paper's method.
+    #[arg(long, value_enum, default_value_t = Method::Full)]
+    method: Method,
+    /// Also detect key events in every session (events.csv, gait).
+    #[arg(long)]
+    events: bool,
+    /// Sessions fused at once; default: one per core.
+    #[arg(long)]
+    jobs: Option<usize>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Method {
+    Paper,
+    Full,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    let sessions = session_folders(&args.sessions)?;
+    let options = match args.method {
+        Method::Paper => FuseOptions::paper(),
+        Method::Full => FuseOptions::default(),
+    };
+    let events = args.events.then(|| EventRequest::new(false));
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(jobs) = args.jobs {
+        if jobs == 0 {
+            bail!("--jobs must be at least 1");
+        }
+        pool = pool.num_threads(jobs);
+    }
+    let pool = pool.build().context("starting the worker threads")?;
+    eprintln!(
+        "fusing {} sessions from {}",
+        sessions.len(),
+        args.sessions.display()
+    );
+    let results: Vec<(String, Result<Option<Report>>)> = pool.install(|| {
+        sessions
+            .par_iter()
+            .map(|dir| {
+                let name = folder_name(dir);
+                let result = fuse_folder(dir, &args.out.join(&name), &options, events.as_ref());
+                eprintln!(
+                    "  {name}: {}",
+                    if result.is_ok() { "done" } else { "failed" }
+                );
+                (name, result)
+            })
+            .collect()
+    });
+    let (mut scored, mut failures) = (Vec::new(), Vec::new());
+    for (name, result) in results {
+        match result {
+            Ok(Some(report)) => scored.push(session_scores(name, &report)),
+            Ok(None) => failures.push((name, "no reference.csv: nothing to score".to_string())),
+            Err(e) => failures.push((name, format!("{e:#}"))),
+        }
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    write_study_csv(&args.out.join("study.csv"), &scored)?;
+    let title = format!("Study: {}", args.sessions.display());
+    write_study_markdown(&args.out.join("study.md"), &title, &scored, &failures)?;
+    println!(
+        "{} of {} sessions scored -> {}",
+        scored.len(),
+        sessions.len(),
+        args.out.join("study.md").display()
+    );
+    for (name, why) in &failures {
+        eprintln!("{name}: {why}");
+    }
+    if !failures.is_empty() {
+        bail!("{} session(s) not scored (see study.md)", failures.len());
+    }
+    Ok(())
+}
+
+/// The subfolders holding a session.toml, in name order.
+fn session_folders(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|entry| entry.ok().map(|e| e.path()))
+        .filter(|p| p.join("session.toml").is_file())
+        .collect();
+    found.sort();
+    if found.is_empty() {
+        bail!(
+            "{}: no session folder (a subfolder with a session.toml)",
+            dir.display()
+        );
+    }
+    Ok(found)
+}
+
+fn folder_name(dir: &Path) -> String {
+    dir.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| dir.display().to_string())
+}
+
+/// The report's angle and velocity scores; velocity methods are named
+/// `<method> velocity` (their unit is deg/s).
+fn session_scores(session: String, report: &Report) -> SessionScores {
+    let angles = report
+        .methods
+        .iter()
+        .map(|m| (m.name.clone(), m.scores.clone()));
+    let velocities = report
+        .velocities
+        .iter()
+        .map(|m| (format!("{} velocity", m.name), m.scores.clone()));
+    SessionScores {
+        session,
+        methods: angles.chain(velocities).collect(),
+    }
+}

@@ -1,0 +1,173 @@
+//! A study's files: `study.csv`, every session's score per method and
+//! joint (long form, for statistics tools), and `study.md`, the summary
+//! over the sessions (mean ± sd, median, worst) with the sessions that
+//! could not be fused and why.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::atomic::{write_atomically, WriteError};
+use super::report::joint_label;
+use crate::eval::study::{summarise, SessionScores, Spread};
+
+/// Columns of study.csv.
+pub const STUDY_COLUMNS: [&str; 8] = [
+    "session",
+    "method",
+    "column",
+    "samples",
+    "rmse",
+    "pearson_c",
+    "mean_offset",
+    "rmse_after_offset",
+];
+
+/// Writes study.csv; angles in degrees, velocities (methods named
+/// `... velocity`) in degrees per second.
+pub fn write_study_csv(path: &Path, sessions: &[SessionScores]) -> Result<(), WriteError> {
+    write_atomically(path, |out| {
+        writeln!(out, "{}", STUDY_COLUMNS.join(","))?;
+        for s in sessions {
+            for (method, scores) in &s.methods {
+                for c in scores {
+                    writeln!(
+                        out,
+                        "{},{},{},{},{},{},{},{}",
+                        s.session,
+                        method,
+                        c.column,
+                        c.samples,
+                        c.rmse_deg,
+                        c.pearson_c,
+                        c.mean_offset_deg,
+                        c.rmse_after_offset_deg
+                    )?;
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Writes study.md: see [`render_study_markdown`].
+pub fn write_study_markdown(
+    path: &Path,
+    title: &str,
+    sessions: &[SessionScores],
+    failures: &[(String, String)],
+) -> Result<(), WriteError> {
+    let text = render_study_markdown(title, sessions, failures);
+    write_atomically(path, |out| out.write_all(text.as_bytes()))
+}
+
+/// The summary table per method, then the failed sessions.
+pub fn render_study_markdown(
+    title: &str,
+    sessions: &[SessionScores],
+    failures: &[(String, String)],
+) -> String {
+    let mut md = format!("# {title}\n\n");
+    let _ = writeln!(
+        md,
+        "{} session(s) scored against their reference, {} could not be fused. Per joint, over the \
+         sessions: RMSE mean ± sd (median, best–worst), Pearson C mean, mean offset ± sd \
+         (estimate − reference). Angles in degrees, velocities in degrees per second; every \
+         session's figures are in study.csv.\n",
+        sessions.len(),
+        failures.len()
+    );
+    let summary = summarise(sessions);
+    let mut methods: Vec<&str> = Vec::new();
+    for j in &summary {
+        if !methods.contains(&j.method.as_str()) {
+            methods.push(&j.method);
+        }
+    }
+    for method in methods {
+        let _ = writeln!(md, "## {method}\n");
+        md.push_str(
+            "| joint | sessions | RMSE | median (best–worst) | C | offset | worst session |\n",
+        );
+        md.push_str("|---|---|---|---|---|---|---|\n");
+        for j in summary.iter().filter(|j| j.method == method) {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.2} ({:.2}–{:.2}) | {:.3} | {} | {} |",
+                joint_label(&j.column),
+                j.sessions,
+                mean_sd(&j.rmse_deg, 2),
+                j.rmse_deg.median,
+                j.rmse_deg.min,
+                j.rmse_deg.max,
+                j.pearson_c.mean,
+                mean_sd(&j.mean_offset_deg, 2),
+                j.worst_session
+            );
+        }
+        md.push('\n');
+    }
+    if !failures.is_empty() {
+        md.push_str("## Sessions not fused\n\n");
+        for (session, why) in failures {
+            let _ = writeln!(md, "- {session}: {why}");
+        }
+    }
+    md
+}
+
+fn mean_sd(s: &Spread, decimals: usize) -> String {
+    if s.sd.is_finite() {
+        format!("{:.*} ± {:.*}", decimals, s.mean, decimals, s.sd)
+    } else {
+        format!("{:.*}", decimals, s.mean)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::angles::ColumnScore;
+
+    fn session(name: &str, rmse: f64) -> SessionScores {
+        SessionScores {
+            session: name.into(),
+            methods: vec![(
+                "fused".into(),
+                vec![ColumnScore {
+                    column: "right_knee_flexion_deg".into(),
+                    samples: 10,
+                    rmse_deg: rmse,
+                    pearson_c: 0.99,
+                    mean_offset_deg: 0.5,
+                    rmse_after_offset_deg: 0.1,
+                    lag_s: 0.0,
+                }],
+            )],
+        }
+    }
+
+    #[test]
+    fn the_summary_names_the_spread_the_worst_and_the_failures() {
+        let sessions = [session("s1", 1.0), session("s2", 3.0)];
+        let md = render_study_markdown(
+            "Study",
+            &sessions,
+            &[("s3".into(), "no session.toml".into())],
+        );
+        assert!(
+            md.contains("| 2 | 2.00 ± 1.41 | 2.00 (1.00–3.00) | 0.990 |"),
+            "{md}"
+        );
+        assert!(md.contains("| s2 |"), "{md}");
+        assert!(md.contains("- s3: no session.toml"), "{md}");
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("study.csv");
+        write_study_csv(&path, &sessions).unwrap();
+        let text = std::fs::read_to_string(path).unwrap();
+        assert_eq!(text.lines().count(), 3);
+        assert_eq!(
+            text.lines().nth(2).unwrap(),
+            "s2,fused,right_knee_flexion_deg,10,3,0.99,0.5,0.1"
+        );
+    }
+}
