@@ -9,6 +9,7 @@ mod import;
 mod orient;
 mod simulate;
 mod study;
+mod view;
 
 use std::process::ExitCode;
 
@@ -33,6 +34,7 @@ enum Command {
     EvalOrientation(eval_orientation::Args),
     Import(import::Args),
     Study(study::Args),
+    View(view::Args),
 }
 
 pub fn run() -> ExitCode {
@@ -46,6 +48,7 @@ pub fn run() -> ExitCode {
         Command::EvalOrientation(args) => eval_orientation::run(args),
         Command::Import(args) => import::run(args),
         Command::Study(args) => study::run(args),
+        Command::View(args) => view::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

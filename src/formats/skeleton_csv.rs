@@ -6,6 +6,8 @@ use std::io::{self, Write};
 use std::path::Path;
 
 use super::atomic::{write_atomically, WriteError};
+use crate::session::csv_table::{expect_header, CsvTable};
+use crate::session::SessionError;
 use crate::skeleton::{Joint, Pose};
 
 /// The header: `time_s` then [`joint_columns`].
@@ -71,6 +73,32 @@ fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result
     Ok(())
 }
 
+/// Reads a skeleton.csv back: the times and a pose per row. A joint with
+/// any empty coordinate is unknown.
+pub fn read_skeleton_csv(path: &Path) -> Result<(Vec<f64>, Vec<Pose>), SessionError> {
+    let file = std::fs::File::open(path).map_err(|source| SessionError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut table = CsvTable::open(file, path)?;
+    let expected: Vec<String> = header().split(',').map(String::from).collect();
+    expect_header(path, table.header(), &expected)?;
+    let (mut times, mut poses) = (Vec::new(), Vec::new());
+    while table.next_row()? {
+        let t = table.time_after(0, times.last().copied())?;
+        let mut pose = Pose {
+            joints: [None; Joint::COUNT],
+        };
+        for (k, joint) in pose.joints.iter_mut().enumerate() {
+            let p = table.vector_or_gap([1 + 3 * k, 2 + 3 * k, 3 + 3 * k])?;
+            *joint = p.iter().all(|c| c.is_finite()).then_some(p);
+        }
+        times.push(t);
+        poses.push(pose);
+    }
+    Ok((times, poses))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,5 +135,30 @@ mod tests {
         let text = String::from_utf8(out).unwrap();
         let row = text.lines().nth(1).unwrap();
         assert!(row.starts_with("0,,,,1.000000,2.000000,3.000000,"), "{row}");
+    }
+
+    #[test]
+    fn what_is_written_reads_back_to_the_printed_precision() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("skeleton.csv");
+        let mut pose = Pose::from_positions(std::array::from_fn(|k| {
+            Vector3::new(k as f64 * 0.1234567, -0.5, 2.25)
+        }));
+        pose.set(Joint::RightHand, None);
+        write_skeleton_csv(&path, &[0.0, 0.004], &[pose, pose]).unwrap();
+        let (times, poses) = read_skeleton_csv(&path).unwrap();
+        assert_eq!(times, vec![0.0, 0.004]);
+        for (read, joint) in poses[1].joints.iter().zip(pose.joints) {
+            match (read, joint) {
+                (Some(r), Some(p)) => assert!((r - p).norm() < 1e-6),
+                (None, None) => {}
+                other => panic!("{other:?}"),
+            }
+        }
+        std::fs::write(&path, "time_s,head_x\n").unwrap();
+        assert!(read_skeleton_csv(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("line 1"));
     }
 }

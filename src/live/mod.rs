@@ -1,2 +1,132 @@
-//! Live streaming: one fusion engine fed sample by sample, network input and
-//! a browser viewer. Planned.
+//! Live view: the fused skeleton and its joint angles streamed to a browser
+//! as Server-Sent Events, and the page that draws them ([`server`]). Today
+//! it replays a fused session at its recorded pace (`skelfuse view`); the
+//! streaming engine fed sample by sample from the devices is planned and
+//! will push the same [`ViewFrame`]s to the same page.
+
+pub mod server;
+
+use serde::Serialize;
+
+use crate::skeleton::{Joint, Pose};
+
+/// The viewer page: a front and a side view of the skeleton, the four
+/// flexion angles and their recent history. Self-contained (no scripts from
+/// the network), so it works on a lab machine without internet.
+pub const VIEWER_HTML: &str = include_str!("viewer.html");
+
+/// The lines the viewer draws, between joints in [`Joint::ALL`] order.
+pub const LINKS: [(Joint, Joint); 14] = [
+    (Joint::Head, Joint::Neck),
+    (Joint::Neck, Joint::Torso),
+    (Joint::Neck, Joint::RightShoulder),
+    (Joint::Neck, Joint::LeftShoulder),
+    (Joint::RightShoulder, Joint::RightElbow),
+    (Joint::RightElbow, Joint::RightHand),
+    (Joint::LeftShoulder, Joint::LeftElbow),
+    (Joint::LeftElbow, Joint::LeftHand),
+    (Joint::Torso, Joint::RightHip),
+    (Joint::Torso, Joint::LeftHip),
+    (Joint::RightHip, Joint::RightKnee),
+    (Joint::RightKnee, Joint::RightFoot),
+    (Joint::LeftHip, Joint::LeftKnee),
+    (Joint::LeftKnee, Joint::LeftFoot),
+];
+
+/// One instant as the viewer gets it: joints in [`Joint::ALL`] order
+/// (metres, camera frame, y up; `null` when unknown) and the named angles
+/// (degrees; `null` when unknown).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ViewFrame {
+    pub time_s: f64,
+    pub joints: Vec<Option<[f64; 3]>>,
+    pub angles: Vec<Option<f64>>,
+}
+
+impl ViewFrame {
+    pub fn new(time_s: f64, pose: &Pose, angles: &[f64]) -> Self {
+        Self {
+            time_s,
+            joints: pose
+                .joints
+                .iter()
+                .map(|p| {
+                    p.filter(|p| p.iter().all(|c| c.is_finite()))
+                        .map(|p| [p.x, p.y, p.z])
+                })
+                .collect(),
+            angles: angles.iter().map(|a| a.is_finite().then_some(*a)).collect(),
+        }
+    }
+}
+
+/// What the viewer needs to know before the frames: the joint names, the
+/// lines between them and the angle names.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ViewLayout {
+    pub joints: Vec<&'static str>,
+    pub links: Vec<[usize; 2]>,
+    pub angles: Vec<String>,
+}
+
+impl ViewLayout {
+    pub fn new(angles: Vec<String>) -> Self {
+        Self {
+            joints: Joint::ALL.iter().map(|j| j.as_str()).collect(),
+            links: LINKS.iter().map(|(a, b)| [a.index(), b.index()]).collect(),
+            angles,
+        }
+    }
+}
+
+/// A recorded sequence to replay: frames in time order, thinned to at most
+/// `rate_hz` (a browser draws at 60 Hz; 256 Hz frames would only queue).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    pub layout: ViewLayout,
+    pub frames: Vec<ViewFrame>,
+}
+
+impl Replay {
+    pub fn new(layout: ViewLayout, frames: Vec<ViewFrame>, rate_hz: f64) -> Self {
+        let step = 1.0 / rate_hz;
+        let mut kept: Vec<ViewFrame> = Vec::new();
+        for f in frames {
+            if kept
+                .last()
+                .is_none_or(|last| f.time_s - last.time_s >= step - 1e-9)
+            {
+                kept.push(f);
+            }
+        }
+        Self {
+            layout,
+            frames: kept,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn frames_say_unknown_as_null_and_replays_are_thinned() {
+        let mut pose = Pose::from_positions([Vector3::new(1.0, 2.0, 3.0); Joint::COUNT]);
+        pose.set(Joint::Head, None);
+        let f = ViewFrame::new(0.5, &pose, &[10.0, f64::NAN]);
+        let json = serde_json::to_string(&f).unwrap();
+        assert!(
+            json.starts_with(r#"{"time_s":0.5,"joints":[null,[1.0,2.0,3.0],"#),
+            "{json}"
+        );
+        assert!(json.ends_with(r#""angles":[10.0,null]}"#), "{json}");
+        let frames: Vec<ViewFrame> = (0..256)
+            .map(|k| ViewFrame::new(k as f64 / 256.0, &pose, &[]))
+            .collect();
+        let replay = Replay::new(ViewLayout::new(vec![]), frames, 50.0);
+        assert_eq!(replay.frames.len(), 43, "every 6th of 256 Hz");
+        assert_eq!(replay.layout.links.len(), LINKS.len());
+    }
+}
