@@ -4,7 +4,8 @@
 //! `orient_nine_sensors` (Madgwick on the nine recordings, what the paper's
 //! method needs at the least) is the baseline the others are ratios to:
 //! `fuse` with `--method paper`, `fuse` with every calibration (VQF, bone
-//! and hinge fits, torso fusion), and reading the session folder.
+//! and hinge fits, torso fusion), reading the session folder, and four
+//! sessions fused one after the other or side by side (`skelfuse study`).
 
 use std::path::Path;
 
@@ -57,6 +58,24 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("read_session", |b| {
         b.iter(|| read_session(&session_dir).expect("session"))
+    });
+    // What `skelfuse study` gains from fusing sessions side by side: four
+    // sessions one after the other, then four at once (rayon, as study).
+    let four = [&session; 4];
+    group.bench_function("study_four_serial", |b| {
+        b.iter(|| {
+            four.iter()
+                .map(|s| fuse(s, &FuseOptions::default(), &mut |_| {}).expect("fuse"))
+                .collect::<Vec<_>>()
+        })
+    });
+    group.bench_function("study_four_parallel", |b| {
+        use rayon::prelude::*;
+        b.iter(|| {
+            four.par_iter()
+                .map(|s| fuse(s, &FuseOptions::default(), &mut |_| {}).expect("fuse"))
+                .collect::<Vec<_>>()
+        })
     });
     group.finish();
 }
