@@ -14,6 +14,7 @@ use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::c3d_export::{fused_c3d, C3dEvent};
 use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
 use skelfuse::formats::report::gait_report;
@@ -89,6 +90,11 @@ pub struct Args {
     /// even when the manifest declares a neutral stand.
     #[arg(long)]
     no_stand_prior: bool,
+    /// Also write fused.c3d (joint positions in mm, knee and elbow angles
+    /// as RKneeAngles... pseudo-points, with --events the events) for
+    /// Nexus, Mokka, Visual3D and OpenSim.
+    #[arg(long)]
+    c3d: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -162,7 +168,13 @@ pub fn run(args: Args) -> Result<()> {
         impact_sensors: (!args.impact_sensors.is_empty()).then(|| args.impact_sensors.clone()),
         kick: args.kick,
     });
-    fuse_folder(&args.session, &args.out, &options, events.as_ref())?;
+    fuse_folder(
+        &args.session,
+        &args.out,
+        &options,
+        events.as_ref(),
+        args.c3d,
+    )?;
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
 }
@@ -212,13 +224,14 @@ impl EventRequest {
 }
 
 /// Fuses the session in `session_dir` and writes every output into `out`;
-/// with `events` also events.csv. Returns the report when the session has a
-/// reference. Used by `fuse` and `demo`.
+/// with `events` also events.csv, with `c3d` also fused.c3d. Returns the
+/// report when the session has a reference. Used by `fuse` and `demo`.
 pub fn fuse_folder(
     session_dir: &Path,
     out: &Path,
     options: &FuseOptions,
     events: Option<&EventRequest>,
+    c3d: bool,
 ) -> Result<Option<Report>> {
     let bar = progress_bar();
     bar.set_message(format!("reading {}", session_dir.display()));
@@ -263,10 +276,31 @@ pub fn fuse_folder(
         rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
         (rows, gait_report(&legs))
     });
+    // --c3d: built in memory first, so a trial the format cannot hold
+    // fails before any output is written.
+    let c3d = c3d
+        .then(|| {
+            let c3d_events: Option<Vec<C3dEvent>> = events.as_ref().map(|(rows, _)| {
+                let side = |name: &str| session.sensor(name).and_then(|r| r.segment.side());
+                rows.iter()
+                    .map(|r| C3dEvent::from_row(r, side(&r.event.sensor)))
+                    .collect()
+            });
+            fused_c3d(
+                &output.angles.time_s,
+                &output.skeleton,
+                &output.angles,
+                c3d_events.as_deref(),
+            )
+        })
+        .transpose()?;
     bar.set_message("writing results");
     write_outputs(out, &output)?;
     if let Some((rows, _)) = &events {
         write_events_csv(&out.join("events.csv"), rows)?;
+    }
+    if let Some(file) = &c3d {
+        file.write(&out.join("fused.c3d"))?;
     }
     let Some((reference, mut report)) = report else {
         bar.finish_and_clear();

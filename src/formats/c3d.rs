@@ -3,8 +3,13 @@
 //! standard: the point rate and first frame, every point's per-frame
 //! 3-vector (positions in millimetres, angles in degrees, NaN where the file
 //! marks the point invalid), and each force plate's vertical force at the
-//! analog rate. Everything else in the file (events, EMG, segment data) is
-//! left to `c3dio` itself.
+//! analog rate, and the EVENT group's events. Everything else in the file
+//! (EMG, segment data) is left to `c3dio` itself.
+//!
+//! Events are read here from the parameter section, not by `c3dio` (0.8):
+//! it takes their times from the header's 18 slots and indexes past the
+//! header's end when EVENT:USED is larger (a long gait trial, or a
+//! `fused.c3d`), so the file it is handed has EVENT:USED set to 0.
 
 use std::path::Path;
 
@@ -30,6 +35,18 @@ pub struct C3dTrial {
     /// The labels POINT:ANGLES declares as angles.
     pub angle_labels: Vec<String>,
     pub force_plates: Vec<ForcePlate>,
+    /// EVENT:TIMES, LABELS and CONTEXTS, in the file's order.
+    pub events: Vec<TrialEvent>,
+}
+
+/// One event of the EVENT group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialEvent {
+    /// Seconds on the file's time axis (Nexus: frame 1 at 0 s).
+    pub time_s: f64,
+    /// `Left`, `Right`, `General`, ... (empty when the file has none).
+    pub context: String,
+    pub label: String,
 }
 
 /// One force plate's vertical channel.
@@ -104,6 +121,16 @@ pub fn parse_c3d(bytes: &[u8], source_name: &str) -> Result<C3dTrial, MocapError
             "not a C3D file (no C3D header in the first 512 bytes)",
         ));
     }
+    let parameters = raw_parameters(bytes);
+    let events = trial_events(bytes, &parameters);
+    let mut patched = bytes.to_vec();
+    if let Some(used) = parameters
+        .iter()
+        .find(|p| p.group == "EVENT" && p.name == "USED" && p.kind == 2)
+    {
+        patched[used.data.start..used.data.start + 2].fill(0);
+    }
+    let bytes = patched.as_slice();
     // A malformed file may still trip an index panic deep in the parser;
     // the caller gets an error naming the file instead of a crash.
     let c3d = std::panic::catch_unwind(|| C3d::from_bytes(bytes).map_err(|e| parse_error(file, e)))
@@ -199,7 +226,122 @@ pub fn parse_c3d(bytes: &[u8], source_name: &str) -> Result<C3dTrial, MocapError
         points,
         angle_labels,
         force_plates,
+        events,
     })
+}
+
+/// One parameter as found in the parameter section.
+struct RawParameter {
+    group: String,
+    name: String,
+    /// -1 char, 1 byte, 2 int16, 4 float.
+    kind: i8,
+    dims: Vec<usize>,
+    /// Where its data lies in the file.
+    data: std::ops::Range<usize>,
+}
+
+/// The parameters of an Intel-ordered file (what Nexus and skelfuse
+/// write); none for another processor or a section that does not parse,
+/// which leaves the file to `c3dio` alone.
+fn raw_parameters(bytes: &[u8]) -> Vec<RawParameter> {
+    let start = 512 * usize::from(bytes[0].max(1) - 1);
+    if bytes.get(start + 3) != Some(&84) {
+        return Vec::new();
+    }
+    let mut groups = std::collections::HashMap::new();
+    let mut found = Vec::new();
+    let mut at = start + 4;
+    loop {
+        let Some(&[len, id]) = bytes.get(at..at + 2) else {
+            break;
+        };
+        let (len, id) = (usize::from((len as i8).unsigned_abs()), id as i8);
+        if len == 0 || id == 0 {
+            break;
+        }
+        let Some(name) = bytes.get(at + 2..at + 2 + len) else {
+            break;
+        };
+        let name = String::from_utf8_lossy(name).to_string();
+        let here = at + 2 + len;
+        let Some(&[a, b]) = bytes.get(here..here + 2) else {
+            break;
+        };
+        let next = u16::from_le_bytes([a, b]) as usize;
+        if id < 0 {
+            groups.insert(-id, name);
+        } else if let Some(p) = raw_parameter(bytes, here + 2, id, name, &groups) {
+            found.push(p);
+        }
+        if next == 0 {
+            break;
+        }
+        at = here + next;
+    }
+    found
+}
+
+fn raw_parameter(
+    bytes: &[u8],
+    at: usize,
+    group: i8,
+    name: String,
+    groups: &std::collections::HashMap<i8, String>,
+) -> Option<RawParameter> {
+    let kind = *bytes.get(at)? as i8;
+    let count = usize::from(*bytes.get(at + 1)?);
+    let dims: Vec<usize> = bytes
+        .get(at + 2..at + 2 + count)?
+        .iter()
+        .map(|&d| usize::from(d))
+        .collect();
+    let size = dims.iter().product::<usize>() * usize::from(kind.unsigned_abs());
+    let from = at + 2 + count;
+    bytes.get(from..from + size)?;
+    Some(RawParameter {
+        group: groups.get(&group)?.clone(),
+        name,
+        kind,
+        dims,
+        data: from..from + size,
+    })
+}
+
+/// EVENT:TIMES (minutes, seconds pairs), LABELS and CONTEXTS.
+fn trial_events(bytes: &[u8], parameters: &[RawParameter]) -> Vec<TrialEvent> {
+    let find = |name: &str| {
+        parameters
+            .iter()
+            .find(|p| p.group == "EVENT" && p.name == name)
+    };
+    let Some(times) = find("TIMES").filter(|p| p.kind == 4 && p.dims.first() == Some(&2)) else {
+        return Vec::new();
+    };
+    let strings = |name: &str| -> Vec<String> {
+        find(name)
+            .filter(|p| p.kind == -1 && p.dims.len() == 2 && p.dims[0] > 0)
+            .map(|p| {
+                bytes[p.data.clone()]
+                    .chunks(p.dims[0])
+                    .map(|s| String::from_utf8_lossy(s).trim().to_string())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let (labels, contexts) = (strings("LABELS"), strings("CONTEXTS"));
+    bytes[times.data.clone()]
+        .chunks_exact(8)
+        .enumerate()
+        .map(|(i, pair)| {
+            let f = |k: usize| f32::from_le_bytes([pair[k], pair[k + 1], pair[k + 2], pair[k + 3]]);
+            TrialEvent {
+                time_s: 60.0 * f64::from(f(0)) + f64::from(f(4)),
+                context: contexts.get(i).cloned().unwrap_or_default(),
+                label: labels.get(i).cloned().unwrap_or_default(),
+            }
+        })
+        .collect()
 }
 
 fn parse_error(file: &str, e: C3dParseError) -> MocapError {

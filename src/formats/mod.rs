@@ -1,14 +1,15 @@
 //! File formats at the edge of the crate: results written atomically, the
 //! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
-//! C3D motion-capture readers, the x-IMU3 and Xsens device adapters;
-//! (planned) more adapters and exports (NiTE, Kinect v2, Azure Kinect,
-//! Shimmer, C3D and OpenSim export).
+//! C3D motion-capture readers, the fused result as C3D, the x-IMU3 and
+//! Xsens device adapters; (planned) more adapters and exports (NiTE, Kinect
+//! v2, Azure Kinect, Shimmer, OpenSim export).
 
 pub mod angles_csv;
 pub mod asf_amc;
 pub mod atomic;
 pub mod bvh;
 pub mod c3d;
+pub mod c3d_export;
 pub mod device;
 pub mod events_csv;
 pub mod mocap_error;

@@ -1,0 +1,671 @@
+//! C3D export: the fused result as `fused.c3d`, for the gait tools that
+//! open C3D (Vicon Nexus, Mokka, Visual3D, OpenSim's C3D import). This
+//! module owns the file's layout and what goes into it:
+//!
+//! - POINT rate: the fused output's rate (the IMU grid), first frame 1.
+//! - The 15 fused joints as points labelled by their joint names
+//!   (`right_knee`, ...), in millimetres, in the camera frame as skelfuse
+//!   has it: **y is up** (x to the camera's left-right, z away from the
+//!   camera), which POINT:X_SCREEN `+X` / Y_SCREEN `+Y` tell the viewers. A
+//!   joint unknown in a frame is written invalid (0, 0, 0 with residual -1,
+//!   as Nexus writes a gap), never as a position.
+//! - The knee and elbow angles as Plug-in-Gait-style pseudo-points
+//!   `RKneeAngles`, `LKneeAngles`, `RElbowAngles`, `LElbowAngles`, declared
+//!   in POINT:ANGLES, degrees: x is the flexion the report scores
+//!   (`<joint>_flexion_deg`, the angle between the bones), y and z the
+//!   abduction and rotation of equation 7's decomposition (Grood & Suntay
+//!   `_gs_` for knees, ISB `_isb_` for elbows; signs as in
+//!   [`crate::angles::jcs`]: abduction/valgus and internal rotation or
+//!   pronation positive on both sides). The decomposition's own flexion is
+//!   not in the file: the bone-vector flexion is the one scored against the
+//!   reference.
+//! - Optionally events, laid out as Nexus writes them (EVENT and
+//!   EVENT_CONTEXT groups; see [`C3dEvent`]).
+//! - MANUFACTURER naming skelfuse and its version.
+//!
+//! The file is written here rather than through `c3dio`'s writer, which
+//! (0.8) cannot mark a float point invalid (its residual word always comes
+//! out positive, so readers would show the gap as a point at the origin),
+//! writes EVENT:TIMES as one row instead of Nexus's (minutes, seconds)
+//! pairs, overruns the header's 18 event slots and leaves out POINT:RATE
+//! and POINT:SCALE. The layout follows the C3D manual and the Nexus files in
+//! ../shared/data/c3d; `c3dio`, through [`super::c3d::read_c3d`], reads the
+//! result back in the tests.
+//!
+//! Time axis: frame `k` (first frame 1) is at `(k - 1) / rate` seconds,
+//! Nexus's convention (its event times count from frame 1 at 0 s), so an
+//! event at session time `t` is written at `t - t0`, `t0` being the first
+//! output instant. `c3dio` itself keeps event times as stored, without a
+//! convention of its own.
+
+use std::path::Path;
+
+use super::atomic::{write_atomically, WriteError};
+use crate::eval::angles::{resample_linear, AngleSeries};
+use crate::events::EventKind;
+use crate::pipeline::EventRow;
+use crate::skeleton::{Joint, Pose, Side};
+
+/// The angle pseudo-points: label, then the angles.csv columns of x, y, z.
+pub const ANGLE_POINTS: [(&str, [&str; 3]); 4] = [
+    (
+        "RKneeAngles",
+        [
+            "right_knee_flexion_deg",
+            "right_knee_gs_abduction_deg",
+            "right_knee_gs_rotation_deg",
+        ],
+    ),
+    (
+        "LKneeAngles",
+        [
+            "left_knee_flexion_deg",
+            "left_knee_gs_abduction_deg",
+            "left_knee_gs_rotation_deg",
+        ],
+    ),
+    (
+        "RElbowAngles",
+        [
+            "right_elbow_flexion_deg",
+            "right_elbow_isb_abduction_deg",
+            "right_elbow_isb_rotation_deg",
+        ],
+    ),
+    (
+        "LElbowAngles",
+        [
+            "left_elbow_flexion_deg",
+            "left_elbow_isb_abduction_deg",
+            "left_elbow_isb_rotation_deg",
+        ],
+    ),
+];
+
+/// The C3D header holds frame numbers as 16-bit words.
+const MAX_FRAMES: usize = u16::MAX as usize;
+/// A parameter's dimensions are bytes: at most 255 labels or events.
+const MAX_DIMENSION: usize = u8::MAX as usize;
+/// A grid whose steps differ by more than this fraction of the median is
+/// resampled (the fused grid is `first + k / rate`, exact to rounding).
+const UNIFORM_TOLERANCE: f64 = 1e-6;
+
+/// Why the fused result cannot become a C3D file.
+#[derive(Debug, thiserror::Error)]
+pub enum C3dExportError {
+    #[error("C3D export: {0}")]
+    Data(String),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
+fn data_error(reason: impl Into<String>) -> C3dExportError {
+    C3dExportError::Data(reason.into())
+}
+
+/// The event context, as Nexus names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventContext {
+    General,
+    Left,
+    Right,
+}
+
+impl EventContext {
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            EventContext::General => "General",
+            EventContext::Left => "Left",
+            EventContext::Right => "Right",
+        }
+    }
+}
+
+/// One event for the file: gait events as Nexus labels them (`Foot
+/// Strike`, `Foot Off`, context the leg), others (landing, impact,
+/// ball_contact) context `General` with their events.csv kind as label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct C3dEvent {
+    /// Session clock, seconds (as in events.csv).
+    pub time_s: f64,
+    pub context: EventContext,
+    pub label: String,
+    pub description: String,
+    /// Nexus's icon: 1 foot strike, 2 foot off, 0 a general event.
+    pub icon_id: i16,
+}
+
+impl C3dEvent {
+    /// The event of an events.csv row; `side` is the side of the row's
+    /// sensor (`None` for the torso or an unknown sensor), which gives a
+    /// gait event its context.
+    pub fn from_row(row: &EventRow, side: Option<Side>) -> Self {
+        let e = &row.event;
+        let gait = |label: &str, description: &str, icon_id| {
+            let context = match side {
+                Some(Side::Right) => EventContext::Right,
+                Some(Side::Left) => EventContext::Left,
+                None => EventContext::General,
+            };
+            C3dEvent {
+                time_s: e.time_s,
+                context,
+                label: label.to_string(),
+                description: description.to_string(),
+                icon_id,
+            }
+        };
+        match e.kind {
+            EventKind::InitialContact => gait(
+                "Foot Strike",
+                "The instant the foot strikes the ground (skelfuse, shank sensor)",
+                1,
+            ),
+            EventKind::ToeOff => gait(
+                "Foot Off",
+                "The instant the foot leaves the ground (skelfuse, shank sensor)",
+                2,
+            ),
+            kind => C3dEvent {
+                time_s: e.time_s,
+                context: EventContext::General,
+                label: kind.as_str().to_string(),
+                description: format!("skelfuse {} on sensor {}", kind.as_str(), e.sensor),
+                icon_id: 0,
+            },
+        }
+    }
+}
+
+/// A C3D file built in memory: everything that can fail on the data has
+/// failed before a byte reaches the disk.
+#[derive(Debug, Clone)]
+pub struct C3dFile {
+    bytes: Vec<u8>,
+    /// The POINT rate written, Hz.
+    pub rate_hz: f64,
+    pub frames: usize,
+    /// Whether the output grid was not uniform and was resampled.
+    pub resampled: bool,
+}
+
+impl C3dFile {
+    pub fn bytes(&self) -> &[u8] {
+        &self.bytes
+    }
+
+    /// Writes the file atomically (a failed write leaves nothing behind).
+    pub fn write(&self, path: &Path) -> Result<(), WriteError> {
+        write_atomically(path, |out| out.write_all(&self.bytes))
+    }
+}
+
+/// The fused result as a C3D file: joint positions at `time_s` (session
+/// clock, metres), the angle columns of `angles` on the same grid, and,
+/// with `events`, the EVENT group.
+///
+/// The grid is expected uniform (the fusion's is). If it is not, every
+/// series is resampled linearly to the median step from the first instant
+/// (a joint unknown at either neighbour stays unknown) and
+/// [`C3dFile::resampled`] says so: C3D has one rate and no time column.
+pub fn fused_c3d(
+    time_s: &[f64],
+    skeleton: &[Pose],
+    angles: &AngleSeries,
+    events: Option<&[C3dEvent]>,
+) -> Result<C3dFile, C3dExportError> {
+    if skeleton.len() != time_s.len() || angles.time_s.len() != time_s.len() {
+        return Err(data_error(format!(
+            "{} times, {} poses and {} angle rows do not match",
+            time_s.len(),
+            skeleton.len(),
+            angles.time_s.len()
+        )));
+    }
+    if time_s.len() < 2 {
+        return Err(data_error(format!(
+            "{} output frames: a C3D file needs at least two to have a rate",
+            time_s.len()
+        )));
+    }
+    if time_s.iter().any(|t| !t.is_finite()) || time_s.windows(2).any(|w| w[1] <= w[0]) {
+        return Err(data_error("the output times are not finite and increasing"));
+    }
+    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let step = steps[steps.len() / 2];
+    let t0 = time_s[0];
+    let uniform = time_s
+        .iter()
+        .enumerate()
+        .all(|(k, t)| (t - (t0 + k as f64 * step)).abs() <= UNIFORM_TOLERANCE * step);
+    let grid: Vec<f64> = if uniform {
+        time_s.to_vec()
+    } else {
+        let last = time_s[time_s.len() - 1];
+        let count = ((last - t0) / step + UNIFORM_TOLERANCE).floor() as usize + 1;
+        (0..count).map(|k| t0 + k as f64 * step).collect()
+    };
+    let frames = grid.len();
+    if frames > MAX_FRAMES {
+        return Err(data_error(format!(
+            "{frames} frames: a C3D header counts at most {MAX_FRAMES}"
+        )));
+    }
+    // The rate from the whole span, not one step, so the last frame's time
+    // is right to the rounding of the grid.
+    let rate_hz = (frames - 1) as f64 / (grid[frames - 1] - t0);
+
+    let mut columns: Vec<Vec<Option<[f64; 3]>>> = Vec::with_capacity(Joint::COUNT + 4);
+    for joint in Joint::ALL {
+        let known: Vec<Option<[f64; 3]>> = skeleton
+            .iter()
+            .map(|pose| {
+                pose.position(joint)
+                    .filter(|p| p.iter().all(|c| c.is_finite()))
+                    .map(|p| [p.x * 1000.0, p.y * 1000.0, p.z * 1000.0])
+            })
+            .collect();
+        columns.push(if uniform {
+            known
+        } else {
+            resample_points(time_s, &known, &grid)
+        });
+    }
+    for (label, names) in ANGLE_POINTS {
+        let axes = names
+            .map(|name| {
+                angles
+                    .column(name)
+                    .ok_or_else(|| data_error(format!("{label}: the angles have no column {name}")))
+            })
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
+        let axes: Vec<Vec<f64>> = axes
+            .into_iter()
+            .map(|v| match uniform {
+                true => v.to_vec(),
+                false => resample_linear(time_s, v, &grid),
+            })
+            .collect();
+        // A pseudo-point has one residual for its three angles, so a frame
+        // with any of them unknown is a gap as a whole.
+        columns.push(
+            (0..frames)
+                .map(|k| {
+                    let v = [axes[0][k], axes[1][k], axes[2][k]];
+                    v.iter().all(|c| c.is_finite()).then_some(v)
+                })
+                .collect(),
+        );
+    }
+    let mut labels: Vec<String> = Joint::ALL.iter().map(|j| j.as_str().to_string()).collect();
+    labels.extend(ANGLE_POINTS.iter().map(|(l, _)| l.to_string()));
+    let events: Option<Vec<C3dEvent>> = events.map(|e| {
+        e.iter()
+            .map(|e| C3dEvent {
+                time_s: e.time_s - t0,
+                ..e.clone()
+            })
+            .collect()
+    });
+    let bytes = layout(rate_hz, &labels, &columns, events.as_deref())?;
+    Ok(C3dFile {
+        bytes,
+        rate_hz,
+        frames,
+        resampled: !uniform,
+    })
+}
+
+/// Linear interpolation of positions; unknown where a neighbour is.
+fn resample_points(
+    time_s: &[f64],
+    values: &[Option<[f64; 3]>],
+    at: &[f64],
+) -> Vec<Option<[f64; 3]>> {
+    at.iter()
+        .map(|&x| {
+            let i = time_s.partition_point(|&t| t < x);
+            if i < time_s.len() && time_s[i] == x {
+                return values[i];
+            }
+            if i == 0 || i == time_s.len() {
+                return None;
+            }
+            let (a, b) = (values[i - 1]?, values[i]?);
+            let f = (x - time_s[i - 1]) / (time_s[i] - time_s[i - 1]);
+            Some(std::array::from_fn(|c| a[c] + (b[c] - a[c]) * f))
+        })
+        .collect()
+}
+
+// ---- the bytes ----
+
+/// Float data; the magnitude scales residuals only, and every residual
+/// written is 0 (valid) or -1 (invalid).
+const POINT_SCALE: f32 = -1.0;
+const PROCESSOR_INTEL: u8 = 84;
+const BLOCK: usize = 512;
+
+/// One parameter's type and data, little-endian (Intel).
+enum Data {
+    Chars(Vec<u8>),
+    Bytes(Vec<u8>),
+    Ints(Vec<i16>),
+    Floats(Vec<f32>),
+}
+
+struct Param {
+    group: i8,
+    name: &'static str,
+    dims: Vec<usize>,
+    data: Data,
+}
+
+fn int(group: i8, name: &'static str, v: i16) -> Param {
+    Param {
+        group,
+        name,
+        dims: vec![],
+        data: Data::Ints(vec![v]),
+    }
+}
+
+fn float(group: i8, name: &'static str, v: f32) -> Param {
+    Param {
+        group,
+        name,
+        dims: vec![],
+        data: Data::Floats(vec![v]),
+    }
+}
+
+/// One string (dimensions: its length).
+fn text(group: i8, name: &'static str, s: &str) -> Param {
+    let s = if s.is_empty() { " " } else { s };
+    Param {
+        group,
+        name,
+        dims: vec![s.len()],
+        data: Data::Chars(s.as_bytes().to_vec()),
+    }
+}
+
+/// Strings padded with spaces to a common width (dimensions: width, count).
+fn texts<S: AsRef<str>>(group: i8, name: &'static str, list: &[S], min_width: usize) -> Param {
+    let width = list
+        .iter()
+        .map(|s| s.as_ref().len())
+        .max()
+        .unwrap_or(0)
+        .max(min_width)
+        .max(1);
+    let mut bytes = Vec::with_capacity(width * list.len());
+    for s in list {
+        bytes.extend(s.as_ref().as_bytes());
+        bytes.resize(bytes.len() + width - s.as_ref().len(), b' ');
+    }
+    Param {
+        group,
+        name,
+        dims: vec![width, list.len()],
+        data: Data::Chars(bytes),
+    }
+}
+
+const POINT: i8 = 1;
+const ANALOG: i8 = 2;
+const TRIAL: i8 = 3;
+const MANUFACTURER: i8 = 4;
+const EVENT_CONTEXT: i8 = 5;
+const EVENT: i8 = 6;
+
+/// The whole file: header, parameter blocks, frames.
+fn layout(
+    rate_hz: f64,
+    labels: &[String],
+    columns: &[Vec<Option<[f64; 3]>>],
+    events: Option<&[C3dEvent]>,
+) -> Result<Vec<u8>, C3dExportError> {
+    let frames = columns.first().map_or(0, Vec::len);
+    // Frame counts above i16::MAX are stored as the same 16 bits, which
+    // readers take as unsigned (as `c3dio` and Nexus do).
+    let frames_word = frames as u16 as i16;
+    let rate = rate_hz as f32;
+    let angle_labels: Vec<&str> = ANGLE_POINTS.iter().map(|(l, _)| *l).collect();
+    let mut groups: Vec<(i8, &str, &str)> = vec![
+        (POINT, "POINT", "3-D point parameters"),
+        (ANALOG, "ANALOG", "Analog data parameters"),
+        (TRIAL, "TRIAL", "Trial information"),
+        (MANUFACTURER, "MANUFACTURER", "Software that wrote the file"),
+    ];
+    let mut params = vec![
+        int(POINT, "USED", labels.len() as i16),
+        int(POINT, "FRAMES", frames_word),
+        // DATA_START is filled in once the parameter blocks are counted.
+        int(POINT, "DATA_START", 0),
+        float(POINT, "SCALE", POINT_SCALE),
+        float(POINT, "RATE", rate),
+        text(POINT, "UNITS", "mm"),
+        text(POINT, "ANGLE_UNITS", "deg"),
+        // The camera frame has y up: viewers put +X right and +Y up.
+        text(POINT, "X_SCREEN", "+X"),
+        text(POINT, "Y_SCREEN", "+Y"),
+        texts(POINT, "LABELS", labels, 0),
+        texts(POINT, "DESCRIPTIONS", &descriptions(labels), 0),
+        texts(POINT, "ANGLES", &angle_labels, 0),
+        int(ANALOG, "USED", 0),
+        float(ANALOG, "RATE", rate),
+        float(ANALOG, "GEN_SCALE", 1.0),
+        Param {
+            group: TRIAL,
+            name: "ACTUAL_START_FIELD",
+            dims: vec![2],
+            data: Data::Ints(vec![1, 0]),
+        },
+        Param {
+            group: TRIAL,
+            name: "ACTUAL_END_FIELD",
+            dims: vec![2],
+            data: Data::Ints(vec![frames_word, 0]),
+        },
+        float(TRIAL, "CAMERA_RATE", rate),
+        text(MANUFACTURER, "COMPANY", "skelfuse"),
+        text(MANUFACTURER, "SOFTWARE", "skelfuse"),
+        text(MANUFACTURER, "VERSION_LABEL", env!("CARGO_PKG_VERSION")),
+    ];
+    if let Some(events) = events {
+        groups.push((EVENT_CONTEXT, "EVENT_CONTEXT", "Event context parameters"));
+        groups.push((EVENT, "EVENT", "Event parameters"));
+        params.extend(event_params(events)?);
+    }
+    for p in &params {
+        if let Some(d) = p.dims.iter().find(|&&d| d > MAX_DIMENSION) {
+            return Err(data_error(format!(
+                "{}: {d} entries, a C3D parameter holds at most {MAX_DIMENSION}",
+                p.name
+            )));
+        }
+    }
+    let mut section = parameter_section(&groups, &params, 0);
+    let blocks = section.len().div_ceil(BLOCK);
+    if blocks > usize::from(u8::MAX) {
+        return Err(data_error("the parameters need more than 255 blocks"));
+    }
+    let data_start = 2 + blocks;
+    section = parameter_section(&groups, &params, data_start as i16);
+    section[2] = blocks as u8;
+    section.resize(blocks * BLOCK, 0);
+
+    let mut bytes = header(labels.len(), frames, rate, data_start);
+    bytes.extend(section);
+    bytes.reserve(frames * columns.len() * 16);
+    for k in 0..frames {
+        for column in columns {
+            let (p, residual) = match column[k] {
+                Some(p) => (p.map(|c| c as f32), 0.0f32),
+                None => ([0.0; 3], -1.0),
+            };
+            for v in p.into_iter().chain([residual]) {
+                bytes.extend(v.to_le_bytes());
+            }
+        }
+    }
+    let padded = bytes.len().div_ceil(BLOCK) * BLOCK;
+    bytes.resize(padded, 0);
+    Ok(bytes)
+}
+
+fn descriptions(labels: &[String]) -> Vec<String> {
+    labels
+        .iter()
+        .map(|l| match ANGLE_POINTS.iter().find(|(a, _)| a == l) {
+            Some(_) => "flexion, abduction, rotation (deg)".to_string(),
+            None => "fused joint position (camera frame, y up)".to_string(),
+        })
+        .collect()
+}
+
+/// EVENT and EVENT_CONTEXT as Nexus writes them (contexts General, Left,
+/// Right with Nexus's colours; times as (minutes, seconds) with minutes 0).
+fn event_params(events: &[C3dEvent]) -> Result<Vec<Param>, C3dExportError> {
+    if events.len() > MAX_DIMENSION {
+        return Err(data_error(format!(
+            "{} events: a C3D EVENT group holds at most {MAX_DIMENSION}",
+            events.len()
+        )));
+    }
+    let mut params = vec![
+        int(EVENT_CONTEXT, "USED", 3),
+        Param {
+            group: EVENT_CONTEXT,
+            name: "ICON_IDS",
+            dims: vec![3],
+            data: Data::Ints(vec![0, 1, 2]),
+        },
+        texts(EVENT_CONTEXT, "LABELS", &["General", "Left", "Right"], 16),
+        texts(
+            EVENT_CONTEXT,
+            "DESCRIPTIONS",
+            &["For other events", "Left side", "Right side"],
+            32,
+        ),
+        Param {
+            group: EVENT_CONTEXT,
+            name: "COLOURS",
+            dims: vec![3, 3],
+            data: Data::Ints(vec![255, 164, 0, 255, 0, 0, 0, 255, 0]),
+        },
+        int(EVENT, "USED", events.len() as i16),
+    ];
+    if events.is_empty() {
+        return Ok(params);
+    }
+    let n = events.len();
+    let strings = |f: fn(&C3dEvent) -> String| events.iter().map(f).collect::<Vec<_>>();
+    params.extend([
+        texts(
+            EVENT,
+            "CONTEXTS",
+            &strings(|e| e.context.as_str().into()),
+            16,
+        ),
+        texts(EVENT, "LABELS", &strings(|e| e.label.clone()), 32),
+        texts(
+            EVENT,
+            "DESCRIPTIONS",
+            &strings(|e| e.description.clone()),
+            0,
+        ),
+        // No subject name is known; Nexus shows such events on the trial.
+        texts(EVENT, "SUBJECTS", &strings(|_| String::new()), 1),
+        Param {
+            group: EVENT,
+            name: "TIMES",
+            dims: vec![2, n],
+            data: Data::Floats(events.iter().flat_map(|e| [0.0, e.time_s as f32]).collect()),
+        },
+        Param {
+            group: EVENT,
+            name: "ICON_IDS",
+            dims: vec![n],
+            data: Data::Ints(events.iter().map(|e| e.icon_id).collect()),
+        },
+        Param {
+            group: EVENT,
+            name: "GENERIC_FLAGS",
+            dims: vec![n],
+            data: Data::Bytes(vec![0; n]),
+        },
+    ]);
+    Ok(params)
+}
+
+/// The parameter section from its first byte; POINT:DATA_START set to
+/// `data_start`.
+fn parameter_section(groups: &[(i8, &str, &str)], params: &[Param], data_start: i16) -> Vec<u8> {
+    let mut records: Vec<Vec<u8>> = Vec::new();
+    for &(id, name, description) in groups {
+        let mut r = vec![name.len() as u8, (-id) as u8];
+        r.extend(name.as_bytes());
+        r.extend(((2 + 1 + description.len()) as i16).to_le_bytes());
+        r.push(description.len() as u8);
+        r.extend(description.as_bytes());
+        records.push(r);
+    }
+    for p in params {
+        let (kind, mut data): (i8, Vec<u8>) = match &p.data {
+            Data::Chars(b) => (-1, b.clone()),
+            Data::Bytes(b) => (1, b.clone()),
+            Data::Ints(v) => (2, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+            Data::Floats(v) => (4, v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+        };
+        if p.group == POINT && p.name == "DATA_START" {
+            data = data_start.to_le_bytes().to_vec();
+        }
+        let mut r = vec![p.name.len() as u8, p.group as u8];
+        r.extend(p.name.as_bytes());
+        let next = 2 + 1 + 1 + p.dims.len() + data.len() + 1;
+        r.extend((next as i16).to_le_bytes());
+        r.push(kind as u8);
+        r.push(p.dims.len() as u8);
+        r.extend(p.dims.iter().map(|&d| d as u8));
+        r.extend(data);
+        // No descriptions: the names are the standard ones.
+        r.push(0);
+        records.push(r);
+    }
+    // The last record points nowhere: that ends the section for readers.
+    if let Some(last) = records.last_mut() {
+        let at = 2 + usize::from(last[0]);
+        last[at..at + 2].copy_from_slice(&0i16.to_le_bytes());
+    }
+    let mut section = vec![1, 0x50, 0, PROCESSOR_INTEL];
+    for r in records {
+        section.extend(r);
+    }
+    section
+}
+
+/// The 512-byte header: float data, no analog, no header events (Nexus
+/// too keeps its events in the parameters; the 12345 key says the header
+/// could hold labelled ones).
+fn header(points: usize, frames: usize, rate: f32, data_start: usize) -> Vec<u8> {
+    let mut h = vec![0u8; BLOCK];
+    let mut word =
+        |index: usize, v: u16| h[2 * index..2 * index + 2].copy_from_slice(&v.to_le_bytes());
+    word(0, 0x5002);
+    word(1, points as u16);
+    word(2, 0);
+    word(3, 1);
+    word(4, frames as u16);
+    word(5, 0);
+    word(8, data_start as u16);
+    word(9, 0);
+    word(149, 12345);
+    word(150, 0);
+    h[12..16].copy_from_slice(&POINT_SCALE.to_le_bytes());
+    h[20..24].copy_from_slice(&rate.to_le_bytes());
+    h
+}
