@@ -41,7 +41,7 @@
 use std::path::Path;
 
 use super::atomic::{write_atomically, WriteError};
-use crate::eval::angles::{resample_linear, AngleSeries};
+use crate::eval::angles::AngleSeries;
 use crate::events::EventKind;
 use crate::pipeline::EventRow;
 use crate::skeleton::{Joint, Pose, Side};
@@ -269,7 +269,7 @@ pub fn fused_c3d(
         columns.push(if uniform {
             known
         } else {
-            resample_points(time_s, &known, &grid)
+            resample_points(time_s, &known, &grid, step)
         });
     }
     for (label, names) in ANGLE_POINTS {
@@ -285,7 +285,7 @@ pub fn fused_c3d(
             .into_iter()
             .map(|v| match uniform {
                 true => v.to_vec(),
-                false => resample_linear(time_s, v, &grid),
+                false => resample_values(time_s, v, &grid, step),
             })
             .collect();
         // A pseudo-point has one residual for its three angles, so a frame
@@ -318,23 +318,46 @@ pub fn fused_c3d(
     })
 }
 
+/// Where `x` falls among `time_s`: the two neighbours and the fraction of
+/// the way from the first; `None` outside. An instant within rounding of a
+/// sample takes that sample alone, so that a gap does not grow by a frame
+/// on each side when the new grid lands a hair off the old one.
+fn bracket(time_s: &[f64], x: f64, step: f64) -> Option<(usize, usize, f64)> {
+    let i = time_s.partition_point(|&t| t < x);
+    let near = |k: usize| (time_s[k] - x).abs() <= UNIFORM_TOLERANCE * step;
+    if i < time_s.len() && near(i) {
+        return Some((i, i, 0.0));
+    }
+    if i > 0 && near(i - 1) {
+        return Some((i - 1, i - 1, 0.0));
+    }
+    if i == 0 || i == time_s.len() {
+        return None;
+    }
+    Some((i - 1, i, (x - time_s[i - 1]) / (time_s[i] - time_s[i - 1])))
+}
+
+/// Linear interpolation of angles; NaN where a neighbour is NaN.
+fn resample_values(time_s: &[f64], values: &[f64], at: &[f64], step: f64) -> Vec<f64> {
+    at.iter()
+        .map(|&x| match bracket(time_s, x, step) {
+            Some((a, b, f)) => values[a] + (values[b] - values[a]) * f,
+            None => f64::NAN,
+        })
+        .collect()
+}
+
 /// Linear interpolation of positions; unknown where a neighbour is.
 fn resample_points(
     time_s: &[f64],
     values: &[Option<[f64; 3]>],
     at: &[f64],
+    step: f64,
 ) -> Vec<Option<[f64; 3]>> {
     at.iter()
         .map(|&x| {
-            let i = time_s.partition_point(|&t| t < x);
-            if i < time_s.len() && time_s[i] == x {
-                return values[i];
-            }
-            if i == 0 || i == time_s.len() {
-                return None;
-            }
-            let (a, b) = (values[i - 1]?, values[i]?);
-            let f = (x - time_s[i - 1]) / (time_s[i] - time_s[i - 1]);
+            let (a, b, f) = bracket(time_s, x, step)?;
+            let (a, b) = (values[a]?, values[b]?);
             Some(std::array::from_fn(|c| a[c] + (b[c] - a[c]) * f))
         })
         .collect()

@@ -1,0 +1,379 @@
+//! `fuse --c3d`: fused.c3d read back with the crate's C3D reader (on
+//! `c3dio`) equals skeleton.csv, angles.csv and events.csv of the same run;
+//! a hand-made result checks the writer without ../shared; a folder that
+//! cannot be written gives an error and no file.
+
+use std::path::Path;
+use std::process::Command;
+
+use nalgebra::Vector3;
+use skelfuse::eval::angles::AngleSeries;
+use skelfuse::events::{Event, EventKind};
+use skelfuse::formats::angles_csv::read_angles_csv;
+use skelfuse::formats::c3d::{parse_c3d, read_c3d, C3dTrial};
+use skelfuse::formats::c3d_export::{fused_c3d, C3dEvent, C3dExportError, ANGLE_POINTS};
+use skelfuse::pipeline::EventRow;
+use skelfuse::session::{read_session, shared_data_dir, shared_session_dir, skip_without_shared};
+use skelfuse::skeleton::{Joint, Pose, Side};
+
+/// skeleton.csv as (times, per joint per row: Some(xyz metres) or None).
+fn read_skeleton_csv(path: &Path) -> (Vec<f64>, Vec<Vec<Option<Vector3<f64>>>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut times = Vec::new();
+    let mut joints = vec![Vec::new(); Joint::COUNT];
+    for line in text.lines().skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields.len(), 1 + 3 * Joint::COUNT, "{line}");
+        times.push(fields[0].parse().unwrap());
+        for (j, column) in joints.iter_mut().enumerate() {
+            let xyz = &fields[1 + 3 * j..4 + 3 * j];
+            column.push(match xyz.iter().all(|f| f.is_empty()) {
+                true => None,
+                false => {
+                    let v: Vec<f64> = xyz.iter().map(|f| f.parse().unwrap()).collect();
+                    Some(Vector3::new(v[0], v[1], v[2]))
+                }
+            });
+        }
+    }
+    (times, joints)
+}
+
+/// The label and context events.csv's row should have in the C3D file.
+fn expected_label(kind: &str, side: Option<Side>) -> (String, &'static str) {
+    let context = match side {
+        Some(Side::Right) => "Right",
+        Some(Side::Left) => "Left",
+        None => "General",
+    };
+    match kind {
+        "initial_contact" => ("Foot Strike".into(), context),
+        "toe_off" => ("Foot Off".into(), context),
+        other => (other.to_string(), "General"),
+    }
+}
+
+#[test]
+fn fused_c3d_of_the_shared_walk_equals_the_csv_outputs() {
+    let Some(session) = shared_session_dir("walk_cmu131_01") else {
+        return;
+    };
+    let out = tempfile::tempdir().unwrap();
+    let status = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(["fuse", "--events", "--c3d", "--out"])
+        .arg(out.path())
+        .arg(&session)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let trial = read_c3d(out.path().join("fused.c3d")).unwrap();
+    let (times, joints) = read_skeleton_csv(&out.path().join("skeleton.csv"));
+    let rate = read_session(&session).unwrap().manifest.imu.rate_hz;
+    assert!(
+        (trial.point_rate_hz - rate).abs() < 1e-3,
+        "{}",
+        trial.point_rate_hz
+    );
+    assert_eq!(trial.first_frame, 1);
+    assert_eq!(trial.frames(), times.len());
+
+    // skeleton.csv rounds to 1 µm (half a unit: 0.5e-3 mm); the file holds
+    // float32 millimetres (relative 6e-8).
+    let mut worst_mm = 0.0f64;
+    let mut gaps = 0;
+    for (joint, rows) in Joint::ALL.iter().zip(&joints) {
+        let points = trial.point(joint.as_str()).unwrap();
+        for (k, (csv, c3d)) in rows.iter().zip(points).enumerate() {
+            match csv {
+                None => {
+                    gaps += 1;
+                    assert!(c3d.iter().all(|c| c.is_nan()), "{joint} frame {k}: {c3d:?}");
+                }
+                Some(p) => {
+                    let d = (p * 1000.0 - c3d).amax();
+                    assert!(d <= 0.5e-3 + 1e-7 * c3d.amax(), "{joint} frame {k}: {d} mm");
+                    worst_mm = worst_mm.max(d);
+                }
+            }
+        }
+    }
+    assert!(
+        gaps > 0,
+        "the walk has Kinect losses: some joints must be gaps"
+    );
+
+    let angles = read_angles_csv(&out.path().join("angles.csv")).unwrap();
+    let mut labels: Vec<&str> = trial.angle_labels.iter().map(String::as_str).collect();
+    labels.sort_unstable();
+    assert_eq!(
+        labels,
+        ["LElbowAngles", "LKneeAngles", "RElbowAngles", "RKneeAngles"]
+    );
+    let mut worst_deg = 0.0f64;
+    for (label, columns) in ANGLE_POINTS {
+        let points = trial.point(label).unwrap();
+        let columns: Vec<&[f64]> = columns.iter().map(|c| angles.column(c).unwrap()).collect();
+        for (k, p) in points.iter().enumerate() {
+            let csv = Vector3::new(columns[0][k], columns[1][k], columns[2][k]);
+            if csv.iter().any(|v| v.is_nan()) {
+                assert!(p.iter().all(|c| c.is_nan()), "{label} frame {k}");
+                continue;
+            }
+            let d = (csv - p).amax();
+            assert!(d <= 1e-7 * csv.amax() + 1e-9, "{label} frame {k}: {d}°");
+            worst_deg = worst_deg.max(d);
+        }
+    }
+
+    let sensors = read_session(&session).unwrap();
+    let text = std::fs::read_to_string(out.path().join("events.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(3).collect())
+        .collect();
+    assert_eq!(trial.events.len(), rows.len());
+    assert!(rows.iter().any(|r| r[1] == "initial_contact"));
+    let mut worst_s = 0.0f64;
+    for (row, event) in rows.iter().zip(&trial.events) {
+        let side = sensors.sensor(row[2]).and_then(|s| s.segment.side());
+        let (label, context) = expected_label(row[1], side);
+        assert_eq!(
+            (event.label.as_str(), event.context.as_str()),
+            (label.as_str(), context)
+        );
+        let file_time = row[0].parse::<f64>().unwrap() - times[0];
+        let d = (event.time_s - file_time).abs();
+        assert!(d < 0.5 / rate, "{row:?}: {} s in the file", event.time_s);
+        worst_s = worst_s.max(d);
+    }
+    eprintln!(
+        "fused.c3d vs the CSVs: positions {worst_mm:.2e} mm, angles {worst_deg:.2e}°, \
+         event times {worst_s:.2e} s; {gaps} joint gaps; {} events",
+        rows.len()
+    );
+}
+
+#[test]
+fn the_reader_takes_nexus_events_from_the_event_group() {
+    let path = shared_data_dir().map(|d| d.join("data/c3d/cgm21_walk.c3d"));
+    let Some(path) = path.filter(|p| p.is_file()) else {
+        skip_without_shared("cgm21_walk.c3d not found (set SKELFUSE_SHARED)");
+        return;
+    };
+    let trial = read_c3d(path).unwrap();
+    // As the file's EVENT group holds them (Nexus 2.12).
+    assert_eq!(trial.events.len(), 8);
+    let first = &trial.events[0];
+    assert_eq!(
+        (first.context.as_str(), first.label.as_str()),
+        ("Left", "Foot Strike")
+    );
+    assert!((first.time_s - 2.2235).abs() < 1e-6);
+    // Nexus's time axis: frame 1 at 0 s, so every event lies within the
+    // trial's frames 153..373 at 100 Hz.
+    let start = (trial.first_frame - 1) as f64 / trial.point_rate_hz;
+    let end = start + (trial.frames() - 1) as f64 / trial.point_rate_hz;
+    assert!(trial
+        .events
+        .iter()
+        .all(|e| e.time_s >= start && e.time_s <= end));
+}
+
+// ---- without ../shared ----
+
+/// A 100 Hz result of 50 frames: joint j moves along x, the right knee is
+/// lost on frames 10..15, the left elbow's angles on frame 20.
+fn small_result(time_s: &[f64]) -> (Vec<Pose>, AngleSeries) {
+    let poses = time_s
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| {
+            let mut pose = Pose::from_positions(std::array::from_fn(|j| {
+                Vector3::new(t + j as f64, 1.0 + 0.01 * j as f64, 2.5)
+            }));
+            if (10..15).contains(&k) {
+                pose.set(Joint::RightKnee, None);
+            }
+            pose
+        })
+        .collect();
+    let columns = ANGLE_POINTS
+        .iter()
+        .enumerate()
+        .flat_map(|(a, (_, names))| {
+            names.iter().enumerate().map(move |(c, name)| {
+                let values = (0..time_s.len())
+                    .map(|k| match (a, k) {
+                        (3, 20) => f64::NAN,
+                        _ => 10.0 * a as f64 + c as f64 + 0.5 * k as f64,
+                    })
+                    .collect();
+                (name.to_string(), values)
+            })
+        })
+        .collect();
+    let angles = AngleSeries {
+        time_s: time_s.to_vec(),
+        columns,
+    };
+    (poses, angles)
+}
+
+fn row(time_s: f64, kind: EventKind, sensor: &str) -> EventRow {
+    EventRow {
+        event: Event {
+            time_s,
+            kind,
+            sensor: sensor.into(),
+            peak_acc_m_s2: 20.0,
+        },
+        angles_deg: vec![0.0; 4],
+        velocities_dps: vec![0.0; 4],
+        pose: Pose::default(),
+    }
+}
+
+fn read_back(bytes: &[u8]) -> C3dTrial {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fused.c3d");
+    std::fs::write(&path, bytes).unwrap();
+    read_c3d(&path).unwrap()
+}
+
+#[test]
+fn a_hand_made_result_reads_back_with_gaps_angles_and_events() {
+    let t0 = 12.0;
+    let time_s: Vec<f64> = (0..50).map(|k| t0 + k as f64 / 100.0).collect();
+    let (poses, angles) = small_result(&time_s);
+    let events = [
+        C3dEvent::from_row(
+            &row(12.105, EventKind::InitialContact, "RS"),
+            Some(Side::Right),
+        ),
+        C3dEvent::from_row(&row(12.2, EventKind::ToeOff, "LS"), Some(Side::Left)),
+        C3dEvent::from_row(&row(12.3, EventKind::Landing, "T"), None),
+    ];
+    let file = fused_c3d(&time_s, &poses, &angles, Some(&events)).unwrap();
+    assert!(!file.resampled);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fused.c3d");
+    file.write(&path).unwrap();
+    let trial = read_c3d(&path).unwrap();
+    assert_eq!(trial.point_rate_hz, 100.0);
+    assert_eq!((trial.first_frame, trial.frames()), (1, 50));
+    for (k, pose) in poses.iter().enumerate() {
+        for joint in Joint::ALL {
+            let got = trial.point(joint.as_str()).unwrap()[k];
+            match pose.position(joint) {
+                Some(p) => assert!((p * 1000.0 - got).amax() < 1e-3, "{joint} {k}"),
+                None => assert!(got.iter().all(|c| c.is_nan()), "{joint} {k}: {got:?}"),
+            }
+        }
+    }
+    let left_elbow = trial.point("LElbowAngles").unwrap();
+    assert!(left_elbow[20].iter().all(|c| c.is_nan()));
+    assert_eq!(
+        left_elbow[21],
+        Vector3::new(30.0 + 10.5, 31.0 + 10.5, 32.0 + 10.5)
+    );
+    let got: Vec<(f64, &str, &str)> = trial
+        .events
+        .iter()
+        .map(|e| (e.time_s, e.context.as_str(), e.label.as_str()))
+        .collect();
+    let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
+    assert!(close(got[0].0, 0.105) && got[0].1 == "Right" && got[0].2 == "Foot Strike");
+    assert!(close(got[1].0, 0.2) && got[1].1 == "Left" && got[1].2 == "Foot Off");
+    assert!(close(got[2].0, 0.3) && got[2].1 == "General" && got[2].2 == "landing");
+}
+
+#[test]
+fn an_invalid_point_is_written_as_nexus_writes_a_gap() {
+    let time_s: Vec<f64> = (0..50).map(|k| k as f64 / 100.0).collect();
+    let (poses, angles) = small_result(&time_s);
+    let bytes = fused_c3d(&time_s, &poses, &angles, None).unwrap();
+    let bytes = bytes.bytes();
+    // Frame 11 (index 10), right_knee (point 10): zeros, residual -1.0, the
+    // negative residual word other readers (Nexus, Mokka) take as invalid.
+    let data = 512 * (usize::from(u16::from_le_bytes([bytes[16], bytes[17]])) - 1);
+    let at = data + (10 * 19 + 10) * 16;
+    let word = |i: usize| f32::from_le_bytes(bytes[at + 4 * i..at + 4 * i + 4].try_into().unwrap());
+    assert_eq!([word(0), word(1), word(2), word(3)], [0.0, 0.0, 0.0, -1.0]);
+    assert!(read_back(bytes).events.is_empty());
+}
+
+#[test]
+fn a_grid_that_is_not_uniform_is_resampled_to_its_median_step() {
+    let mut time_s: Vec<f64> = (0..50).map(|k| k as f64 / 100.0).collect();
+    time_s[30] += 0.004;
+    let (poses, angles) = small_result(&time_s);
+    let file = fused_c3d(&time_s, &poses, &angles, None).unwrap();
+    assert!(file.resampled);
+    let trial = read_back(file.bytes());
+    assert!((trial.point_rate_hz - 100.0).abs() < 1e-3);
+    assert_eq!(trial.frames(), 50);
+    // x = t + j in metres: linear, so resampling at k/100 s gives it exactly.
+    let head = trial.point("head").unwrap();
+    assert!((head[30].x - 300.0).abs() < 1e-3, "{}", head[30].x);
+    // The right knee's gap (10..15) stays a gap, without growing.
+    let knee = trial.point("right_knee").unwrap();
+    assert!(knee[9].x.is_finite() && knee[10].x.is_nan() && knee[14].x.is_nan());
+    assert!(knee[15].x.is_finite());
+}
+
+#[test]
+fn an_unwritable_folder_is_an_error_naming_the_file_and_leaves_nothing() {
+    let time_s: Vec<f64> = (0..50).map(|k| k as f64 / 100.0).collect();
+    let (poses, angles) = small_result(&time_s);
+    let file = fused_c3d(&time_s, &poses, &angles, None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    // A regular file where the output folder should be: not writable even
+    // for root (tests may run as root, where permissions do not stop it).
+    let blocker = dir.path().join("out");
+    std::fs::write(&blocker, b"not a folder").unwrap();
+    let target = blocker.join("fused.c3d");
+    let err = file.write(&target).unwrap_err();
+    assert!(err.to_string().contains("fused.c3d"), "{err}");
+    assert_eq!(std::fs::read(&blocker).unwrap(), b"not a folder");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+
+    // The CLI says the same before leaving.
+    let Some(session) = skelfuse::session::shared_session_dir("walk_cmu131_01") else {
+        return;
+    };
+    let output = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(["fuse", "--c3d", "--out"])
+        .arg(&blocker)
+        .arg(&session)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("cannot write"), "{stderr}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn what_the_format_cannot_hold_is_refused_before_writing() {
+    let time_s: Vec<f64> = (0..50).map(|k| k as f64 / 100.0).collect();
+    let (poses, angles) = small_result(&time_s);
+    let many: Vec<C3dEvent> = (0..256)
+        .map(|k| C3dEvent::from_row(&row(k as f64 * 1e-3, EventKind::Impact, "RS"), None))
+        .collect();
+    let err = fused_c3d(&time_s, &poses, &angles, Some(&many)).unwrap_err();
+    assert!(matches!(err, C3dExportError::Data(_)), "{err}");
+    assert!(err.to_string().contains("256 events"), "{err}");
+    let err = fused_c3d(&time_s[..1], &poses[..1], &angles, None).unwrap_err();
+    assert!(err.to_string().contains("do not match"), "{err}");
+    let mut missing = angles.clone();
+    missing
+        .columns
+        .retain(|(n, _)| n != "left_knee_gs_rotation_deg");
+    let err = fused_c3d(&time_s, &poses, &missing, None).unwrap_err();
+    assert!(
+        err.to_string().contains("left_knee_gs_rotation_deg"),
+        "{err}"
+    );
+    assert!(parse_c3d(b"", "x.c3d").is_err());
+}
