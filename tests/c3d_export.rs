@@ -16,8 +16,11 @@ use skelfuse::pipeline::EventRow;
 use skelfuse::session::{read_session, shared_data_dir, shared_session_dir, skip_without_shared};
 use skelfuse::skeleton::{Joint, Pose, Side};
 
-/// skeleton.csv as (times, per joint per row: Some(xyz metres) or None).
-fn read_skeleton_csv(path: &Path) -> (Vec<f64>, Vec<Vec<Option<Vector3<f64>>>>) {
+/// Per joint, per row: the position in metres, `None` where empty.
+type JointColumns = Vec<Vec<Option<Vector3<f64>>>>;
+
+/// skeleton.csv as its times and joint columns.
+fn read_skeleton_csv(path: &Path) -> (Vec<f64>, JointColumns) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut times = Vec::new();
     let mut joints = vec![Vec::new(); Joint::COUNT];

@@ -252,10 +252,7 @@ fn raw_parameters(bytes: &[u8]) -> Vec<RawParameter> {
     let mut groups = std::collections::HashMap::new();
     let mut found = Vec::new();
     let mut at = start + 4;
-    loop {
-        let Some(&[len, id]) = bytes.get(at..at + 2) else {
-            break;
-        };
+    while let Some(&[len, id]) = bytes.get(at..at + 2) {
         let (len, id) = (usize::from((len as i8).unsigned_abs()), id as i8);
         if len == 0 || id == 0 {
             break;
