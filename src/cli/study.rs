@@ -69,7 +69,8 @@ pub fn run(args: Args) -> Result<()> {
             .par_iter()
             .map(|dir| {
                 let name = folder_name(dir);
-                let result = fuse_folder(dir, &args.out.join(&name), &options, events.as_ref());
+                let result =
+                    fuse_folder(dir, &args.out.join(&name), &options, events.as_ref(), false);
                 eprintln!(
                     "  {name}: {}",
                     if result.is_ok() { "done" } else { "failed" }
