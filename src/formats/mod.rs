@@ -1,6 +1,7 @@
 //! File formats at the edge of the crate: results written atomically, the
 //! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
-//! C3D motion-capture readers, the x-IMU3 and Xsens device adapters;
+//! C3D motion-capture readers, the BVH export, the x-IMU3 and Xsens device
+//! adapters;
 //! (planned) more adapters and exports (NiTE, Kinect v2, Azure Kinect,
 //! Shimmer, C3D and OpenSim export).
 
@@ -8,6 +9,7 @@ pub mod angles_csv;
 pub mod asf_amc;
 pub mod atomic;
 pub mod bvh;
+pub mod bvh_export;
 pub mod c3d;
 pub mod device;
 pub mod events_csv;
