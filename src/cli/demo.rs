@@ -71,6 +71,7 @@ pub fn run(args: Args) -> Result<()> {
         &results,
         &FuseOptions::default(),
         Some(&EventRequest::new(true)),
+        false,
     )?
     .context("the simulated session has no reference.csv")?;
     let guide = guide(&args);

@@ -14,6 +14,7 @@ use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::bvh_export::{fused_skeleton_bvh, write_bvh, FUSED_BVH_METRES_PER_UNIT};
 use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
 use skelfuse::formats::report::gait_report;
@@ -29,7 +30,7 @@ use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
 /// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json and
-/// angles.png.
+/// angles.png; with --bvh also fused.bvh.
 #[derive(ClapArgs)]
 pub struct Args {
     /// The session folder (session.toml, imu/, kinect.csv[, reference.csv]).
@@ -89,6 +90,11 @@ pub struct Args {
     /// even when the manifest declares a neutral stand.
     #[arg(long)]
     no_stand_prior: bool,
+    /// Also write fused.bvh: the fused skeleton as a BVH animation
+    /// (centimetres, ZYX Euler angles) for Blender, MotionBuilder and BVH
+    /// viewers.
+    #[arg(long)]
+    bvh: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -162,7 +168,13 @@ pub fn run(args: Args) -> Result<()> {
         impact_sensors: (!args.impact_sensors.is_empty()).then(|| args.impact_sensors.clone()),
         kick: args.kick,
     });
-    fuse_folder(&args.session, &args.out, &options, events.as_ref())?;
+    fuse_folder(
+        &args.session,
+        &args.out,
+        &options,
+        events.as_ref(),
+        args.bvh,
+    )?;
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
 }
@@ -212,13 +224,14 @@ impl EventRequest {
 }
 
 /// Fuses the session in `session_dir` and writes every output into `out`;
-/// with `events` also events.csv. Returns the report when the session has a
-/// reference. Used by `fuse` and `demo`.
+/// with `events` also events.csv, with `bvh` also fused.bvh. Returns the
+/// report when the session has a reference. Used by `fuse` and `demo`.
 pub fn fuse_folder(
     session_dir: &Path,
     out: &Path,
     options: &FuseOptions,
     events: Option<&EventRequest>,
+    bvh: bool,
 ) -> Result<Option<Report>> {
     let bar = progress_bar();
     bar.set_message(format!("reading {}", session_dir.display()));
@@ -263,8 +276,21 @@ pub fn fuse_folder(
         rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
         (rows, gait_report(&legs))
     });
+    // --bvh: made before anything is written, like every step that can fail.
+    let bvh = bvh
+        .then(|| {
+            fused_skeleton_bvh(
+                &output.angles.time_s,
+                &output.skeleton,
+                output.reference.time_s(),
+            )
+        })
+        .transpose()?;
     bar.set_message("writing results");
     write_outputs(out, &output)?;
+    if let Some(bvh) = &bvh {
+        write_bvh(&out.join("fused.bvh"), bvh, FUSED_BVH_METRES_PER_UNIT)?;
+    }
     if let Some((rows, _)) = &events {
         write_events_csv(&out.join("events.csv"), rows)?;
     }
