@@ -15,7 +15,7 @@ use skelfuse::formats::report::render_markdown;
 use skelfuse::pipeline::FuseOptions;
 use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
 
-use super::fuse::{fuse_folder, EventRequest};
+use super::fuse::{fuse_folder, EventRequest, Exports};
 
 /// The bundled clip (assets/mocap: obtained from mocap.cs.cmu.edu, created
 /// with funding from NSF EIA-0196217). In the binary, so the demo runs from
@@ -71,7 +71,10 @@ pub fn run(args: Args) -> Result<()> {
         &results,
         &FuseOptions::default(),
         Some(&EventRequest::new(true)),
-        false,
+        &Exports {
+            c3d: true,
+            bvh: true,
+        },
     )?
     .context("the simulated session has no reference.csv")?;
     let guide = guide(&args);
@@ -116,9 +119,14 @@ the Kinect alone, then the angular velocities in deg/s.
     orientations.csv, events.csv (jump landings, impacts, foot contacts,
     toe-offs and the kicks' ball contacts, each with the angles, angular
     velocities and joint positions at its instant), report.md, report.json,
-    angles.png (the paper's Figure 2, events marked)
+    angles.png (the paper's Figure 2, events marked), and for other tools
+    fused.c3d (joints, knee and elbow angles, events: Nexus, Mokka,
+    Visual3D, OpenSim) and fused.bvh (the skeleton animated: Blender, BVH
+    viewers; centimetres)
 
-Next: open {out}/fused/angles.png, read {out}/fused/report.md, or run
+Next: open {out}/fused/angles.png, read {out}/fused/report.md, watch it with
+  skelfuse view {out}/fused
+(then open the address it prints), or run
   skelfuse fuse {out}/{SESSION} --out {out}/paper --method paper
 to see the paper's method as published on the same data.
 ",

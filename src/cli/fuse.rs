@@ -14,6 +14,7 @@ use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::bvh_export::{fused_skeleton_bvh, write_bvh, FUSED_BVH_METRES_PER_UNIT};
 use skelfuse::formats::c3d_export::{fused_c3d, C3dEvent};
 use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
@@ -30,7 +31,7 @@ use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
 /// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json and
-/// angles.png.
+/// angles.png; with --c3d also fused.c3d, with --bvh also fused.bvh.
 #[derive(ClapArgs)]
 pub struct Args {
     /// The session folder (session.toml, imu/, kinect.csv[, reference.csv]).
@@ -95,6 +96,11 @@ pub struct Args {
     /// Nexus, Mokka, Visual3D and OpenSim.
     #[arg(long)]
     c3d: bool,
+    /// Also write fused.bvh: the fused skeleton as a BVH animation
+    /// (centimetres, ZXY Euler angles, rest pose at the stand) for Blender,
+    /// MotionBuilder and BVH viewers.
+    #[arg(long)]
+    bvh: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -173,10 +179,22 @@ pub fn run(args: Args) -> Result<()> {
         &args.out,
         &options,
         events.as_ref(),
-        args.c3d,
+        &Exports {
+            c3d: args.c3d,
+            bvh: args.bvh,
+        },
     )?;
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
+}
+
+/// The files beyond fuse's own that other tools open.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Exports {
+    /// fused.c3d.
+    pub c3d: bool,
+    /// fused.bvh.
+    pub bvh: bool,
 }
 
 /// What `--events` asks for.
@@ -224,14 +242,14 @@ impl EventRequest {
 }
 
 /// Fuses the session in `session_dir` and writes every output into `out`;
-/// with `events` also events.csv, with `c3d` also fused.c3d. Returns the
+/// with `events` also events.csv, and the `exports` asked for. Returns the
 /// report when the session has a reference. Used by `fuse` and `demo`.
 pub fn fuse_folder(
     session_dir: &Path,
     out: &Path,
     options: &FuseOptions,
     events: Option<&EventRequest>,
-    c3d: bool,
+    exports: &Exports,
 ) -> Result<Option<Report>> {
     let bar = progress_bar();
     bar.set_message(format!("reading {}", session_dir.display()));
@@ -278,7 +296,8 @@ pub fn fuse_folder(
     });
     // --c3d: built in memory first, so a trial the format cannot hold
     // fails before any output is written.
-    let c3d = c3d
+    let c3d = exports
+        .c3d
         .then(|| {
             let c3d_events: Option<Vec<C3dEvent>> = events.as_ref().map(|(rows, _)| {
                 let side = |name: &str| session.sensor(name).and_then(|r| r.segment.side());
@@ -294,6 +313,17 @@ pub fn fuse_folder(
             )
         })
         .transpose()?;
+    // --bvh: made before anything is written, like every step that can fail.
+    let bvh = exports
+        .bvh
+        .then(|| {
+            fused_skeleton_bvh(
+                &output.angles.time_s,
+                &output.skeleton,
+                output.reference.time_s(),
+            )
+        })
+        .transpose()?;
     bar.set_message("writing results");
     write_outputs(out, &output)?;
     if let Some((rows, _)) = &events {
@@ -301,6 +331,9 @@ pub fn fuse_folder(
     }
     if let Some(file) = &c3d {
         file.write(&out.join("fused.c3d"))?;
+    }
+    if let Some(bvh) = &bvh {
+        write_bvh(&out.join("fused.bvh"), bvh, FUSED_BVH_METRES_PER_UNIT)?;
     }
     let Some((reference, mut report)) = report else {
         bar.finish_and_clear();

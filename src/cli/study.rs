@@ -15,7 +15,7 @@ use skelfuse::formats::report::Report;
 use skelfuse::formats::study_report::{write_study_csv, write_study_markdown};
 use skelfuse::pipeline::FuseOptions;
 
-use super::fuse::{fuse_folder, EventRequest};
+use super::fuse::{fuse_folder, EventRequest, Exports};
 
 /// Fuse every session folder (a subfolder with a session.toml) of a study
 /// and summarise the accuracy over the sessions.
@@ -69,8 +69,13 @@ pub fn run(args: Args) -> Result<()> {
             .par_iter()
             .map(|dir| {
                 let name = folder_name(dir);
-                let result =
-                    fuse_folder(dir, &args.out.join(&name), &options, events.as_ref(), false);
+                let result = fuse_folder(
+                    dir,
+                    &args.out.join(&name),
+                    &options,
+                    events.as_ref(),
+                    &Exports::default(),
+                );
                 eprintln!(
                     "  {name}: {}",
                     if result.is_ok() { "done" } else { "failed" }
