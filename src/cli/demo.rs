@@ -15,7 +15,7 @@ use skelfuse::formats::report::render_markdown;
 use skelfuse::pipeline::FuseOptions;
 use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
 
-use super::fuse::{fuse_folder, EventRequest, Exports};
+use super::fuse::{fuse_folder, progress_bar, EventRequest, Exports};
 
 /// The bundled clip (assets/mocap: obtained from mocap.cs.cmu.edu, created
 /// with funding from NSF EIA-0196217). In the binary, so the demo runs from
@@ -75,6 +75,7 @@ pub fn run(args: Args) -> Result<()> {
             c3d: true,
             bvh: true,
         },
+        &progress_bar(),
     )?
     .context("the simulated session has no reference.csv")?;
     let guide = guide(&args);

@@ -183,6 +183,7 @@ pub fn run(args: Args) -> Result<()> {
             c3d: args.c3d,
             bvh: args.bvh,
         },
+        &progress_bar(),
     )?;
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
@@ -243,15 +244,16 @@ impl EventRequest {
 
 /// Fuses the session in `session_dir` and writes every output into `out`;
 /// with `events` also events.csv, and the `exports` asked for. Returns the
-/// report when the session has a reference. Used by `fuse` and `demo`.
+/// report when the session has a reference. Used by `fuse`, `demo` and
+/// `study`; `bar` shows the stages (hidden when sessions run side by side).
 pub fn fuse_folder(
     session_dir: &Path,
     out: &Path,
     options: &FuseOptions,
     events: Option<&EventRequest>,
     exports: &Exports,
+    bar: &ProgressBar,
 ) -> Result<Option<Report>> {
-    let bar = progress_bar();
     bar.set_message(format!("reading {}", session_dir.display()));
     let session = read_session(session_dir)?;
     // A misspelt sensor is refused before the fusion's work.
@@ -395,7 +397,8 @@ fn event_markers(rows: &[EventRow], (from, to): (f64, f64), session: &Session) -
         .collect()
 }
 
-fn progress_bar() -> ProgressBar {
+/// The stages of one session's fusion, for a user watching one session.
+pub fn progress_bar() -> ProgressBar {
     let bar = ProgressBar::new(7);
     if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
         bar.set_style(style);

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args as ClapArgs, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use skelfuse::eval::study::SessionScores;
@@ -59,11 +60,10 @@ pub fn run(args: Args) -> Result<()> {
         pool = pool.num_threads(jobs);
     }
     let pool = pool.build().context("starting the worker threads")?;
-    eprintln!(
-        "fusing {} sessions from {}",
-        sessions.len(),
-        args.sessions.display()
-    );
+    let overall = ProgressBar::new(sessions.len() as u64);
+    if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} sessions") {
+        overall.set_style(style);
+    }
     let results: Vec<(String, Result<Option<Report>>)> = pool.install(|| {
         sessions
             .par_iter()
@@ -75,15 +75,18 @@ pub fn run(args: Args) -> Result<()> {
                     &options,
                     events.as_ref(),
                     &Exports::default(),
+                    &ProgressBar::hidden(),
                 );
-                eprintln!(
-                    "  {name}: {}",
-                    if result.is_ok() { "done" } else { "failed" }
-                );
+                overall.inc(1);
+                overall.println(format!(
+                    "{name}: {}",
+                    if result.is_ok() { "fused" } else { "failed" }
+                ));
                 (name, result)
             })
             .collect()
     });
+    overall.finish_and_clear();
     let (mut scored, mut failures) = (Vec::new(), Vec::new());
     for (name, result) in results {
         match result {
