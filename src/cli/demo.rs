@@ -74,6 +74,7 @@ pub fn run(args: Args) -> Result<()> {
         &Exports {
             c3d: true,
             bvh: true,
+            opensim: true,
         },
         &progress_bar(),
     )?
@@ -122,8 +123,9 @@ the Kinect alone, then the angular velocities in deg/s.
     velocities and joint positions at its instant), report.md, report.json,
     angles.png (the paper's Figure 2, events marked), and for other tools
     fused.c3d (joints, knee and elbow angles, events: Nexus, Mokka,
-    Visual3D, OpenSim) and fused.bvh (the skeleton animated: Blender, BVH
-    viewers; centimetres)
+    Visual3D, OpenSim), fused.bvh (the skeleton animated: Blender, BVH
+    viewers; centimetres), and for OpenSim fused.trc (joints as markers),
+    fused_angles.mot and fused_orientations.sto (OpenSense's IMU layout)
 
 Next: open {out}/fused/angles.png, read {out}/fused/report.md, watch it with
   skelfuse view {out}/fused

@@ -8,6 +8,7 @@ use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use nalgebra::{Quaternion, UnitQuaternion};
 use skelfuse::angles::velocity::VelocitySettings;
 use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
 use skelfuse::events::contacts::ContactSettings;
@@ -17,6 +18,9 @@ use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::bvh_export::{fused_skeleton_bvh, write_bvh, FUSED_BVH_METRES_PER_UNIT};
 use skelfuse::formats::c3d_export::{fused_c3d, C3dEvent};
 use skelfuse::formats::events_csv::write_events_csv;
+use skelfuse::formats::opensim::{
+    opensense_imu_name, write_mot, write_orientations_sto, write_trc, SensorOrientations,
+};
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
 use skelfuse::formats::report::gait_report;
 use skelfuse::formats::report::{write_report, Report};
@@ -101,6 +105,11 @@ pub struct Args {
     /// MotionBuilder and BVH viewers.
     #[arg(long)]
     bvh: bool,
+    /// Also write OpenSim's files: fused.trc (joints as markers, mm),
+    /// fused_angles.mot (knee and elbow angles) and fused_orientations.sto
+    /// (each sensor's orientation as OpenSense reads IMU data).
+    #[arg(long)]
+    opensim: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -182,6 +191,7 @@ pub fn run(args: Args) -> Result<()> {
         &Exports {
             c3d: args.c3d,
             bvh: args.bvh,
+            opensim: args.opensim,
         },
         &progress_bar(),
     )?;
@@ -196,6 +206,8 @@ pub struct Exports {
     pub c3d: bool,
     /// fused.bvh.
     pub bvh: bool,
+    /// fused.trc, fused_angles.mot, fused_orientations.sto.
+    pub opensim: bool,
 }
 
 /// What `--events` asks for.
@@ -337,6 +349,9 @@ pub fn fuse_folder(
     if let Some(bvh) = &bvh {
         write_bvh(&out.join("fused.bvh"), bvh, FUSED_BVH_METRES_PER_UNIT)?;
     }
+    if exports.opensim {
+        write_opensim(out, &session, &output)?;
+    }
     let Some((reference, mut report)) = report else {
         bar.finish_and_clear();
         return Ok(None);
@@ -415,6 +430,48 @@ fn write_outputs(out: &Path, output: &FuseOutput) -> Result<()> {
         &output.angles.time_s,
         &output.skeleton,
     )?;
+    Ok(())
+}
+
+/// OpenSim's files (`formats::opensim`): the joints as markers, the angles
+/// without their velocities (a .mot holds coordinates), the orientations
+/// under OpenSense's IMU names.
+fn write_opensim(out: &Path, session: &Session, output: &FuseOutput) -> Result<()> {
+    let time_s = &output.angles.time_s;
+    write_trc(&out.join("fused.trc"), time_s, &output.skeleton)?;
+    let angles = AngleSeries {
+        time_s: time_s.clone(),
+        columns: output
+            .angles
+            .columns
+            .iter()
+            .filter(|(name, _)| !name.ends_with("_velocity_dps"))
+            .cloned()
+            .collect(),
+    };
+    write_mot(&out.join("fused_angles.mot"), &angles)?;
+    let sensors: Vec<SensorOrientations<'_>> = session
+        .imus
+        .iter()
+        .filter_map(|r| {
+            let part = |p: &str| output.orientations.column(&format!("{}_{p}", r.name));
+            let (w, x, y, z) = (part("qw")?, part("qx")?, part("qy")?, part("qz")?);
+            let rotation = (0..time_s.len())
+                .map(|k| {
+                    let q = Quaternion::new(w[k], x[k], y[k], z[k]);
+                    q.coords
+                        .iter()
+                        .all(|c| c.is_finite())
+                        .then(|| UnitQuaternion::from_quaternion(q))
+                })
+                .collect();
+            Some(SensorOrientations {
+                name: opensense_imu_name(r.segment),
+                rotation,
+            })
+        })
+        .collect();
+    write_orientations_sto(&out.join("fused_orientations.sto"), time_s, &sensors)?;
     Ok(())
 }
 

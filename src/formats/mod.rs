@@ -1,8 +1,9 @@
 //! File formats at the edge of the crate: results written atomically, the
 //! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
 //! C3D motion-capture readers, the fused result as C3D and as BVH, the
-//! x-IMU3 and Xsens device adapters; (planned) more adapters and exports
-//! (NiTE, Kinect v2, Azure Kinect, Shimmer, OpenSim export).
+//! fused result for OpenSim (TRC, MOT, OpenSense orientations), the x-IMU3
+//! and Xsens device adapters; (planned) more adapters (NiTE, Kinect v2,
+//! Azure Kinect, Shimmer).
 
 pub mod angles_csv;
 pub mod asf_amc;
@@ -14,6 +15,7 @@ pub mod c3d_export;
 pub mod device;
 pub mod events_csv;
 pub mod mocap_error;
+pub mod opensim;
 pub mod plot;
 pub mod quaternion_csv;
 pub mod report;
