@@ -77,6 +77,7 @@ fn study_scores_every_session_as_fuse_does_and_names_the_broken_one() {
         out.to_str().expect("path"),
         "--jobs",
         "2",
+        "--bvh",
     ]);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success(), "a failed session makes the run fail");
@@ -118,6 +119,14 @@ fn study_scores_every_session_as_fuse_does_and_names_the_broken_one() {
                 .expect("number");
             assert!((value - rmse).abs() < 1e-9, "{row} vs {rmse}");
         }
+    }
+    for seed in [1, 2] {
+        let bvh = out.join(format!("kick_{seed}")).join("fused.bvh");
+        assert!(
+            bvh.is_file(),
+            "--bvh reaches every session: {}",
+            bvh.display()
+        );
     }
     let md = std::fs::read_to_string(out.join("study.md")).expect("study.md");
     assert!(md.contains("2 session(s) scored"), "{md}");
