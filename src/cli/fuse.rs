@@ -35,7 +35,8 @@ use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
 /// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json and
-/// angles.png; with --c3d also fused.c3d, with --bvh also fused.bvh.
+/// angles.png; with --events also events.csv; with --c3d, --bvh and
+/// --opensim also fused.c3d, fused.bvh and the OpenSim files.
 #[derive(ClapArgs)]
 pub struct Args {
     /// The session folder (session.toml, imu/, kinect.csv[, reference.csv]).
