@@ -28,6 +28,13 @@ pub struct Args {
     /// Frames sent per second of the recording, at most.
     #[arg(long, default_value_t = 50.0)]
     rate_hz: f64,
+    /// Replay from this session time, s (e.g. the motion after the jumps:
+    /// before the mounting the sensors lie on the plank, not on the body).
+    #[arg(long)]
+    from: Option<f64>,
+    /// Replay up to this session time, s.
+    #[arg(long)]
+    to: Option<f64>,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -50,15 +57,27 @@ pub fn run(args: Args) -> Result<()> {
             times.len()
         );
     }
-    let frames = times
+    let (from, to) = (
+        args.from.unwrap_or(f64::NEG_INFINITY),
+        args.to.unwrap_or(f64::INFINITY),
+    );
+    let frames: Vec<ViewFrame> = times
         .iter()
         .zip(&poses)
         .enumerate()
+        .filter(|(_, (t, _))| (from..=to).contains(*t))
         .map(|(k, (t, pose))| {
             let at: Vec<f64> = columns.iter().map(|c| c[k]).collect();
             ViewFrame::new(*t, pose, &at)
         })
         .collect();
+    if frames.is_empty() {
+        bail!(
+            "no frame between --from {from} and --to {to} s (the recording spans {:.2}..{:.2} s)",
+            times.first().copied().unwrap_or(f64::NAN),
+            times.last().copied().unwrap_or(f64::NAN)
+        );
+    }
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
     let replay = Arc::new(Replay::new(layout, frames, args.rate_hz));
     let server = ViewServer::bind(&format!("127.0.0.1:{}", args.port))?;
