@@ -4,14 +4,17 @@
 //! `orient_nine_sensors` (Madgwick on the nine recordings, what the paper's
 //! method needs at the least) is the baseline the others are ratios to:
 //! `fuse` with `--method paper`, `fuse` with every calibration (VQF, bone
-//! and hinge fits, torso fusion), reading the session folder, and four
+//! and hinge fits, torso fusion), reading the session folder, writing the
+//! CSV outputs `fuse` writes (angles, orientations, skeleton), and four
 //! sessions fused one after the other or side by side (`skelfuse study`).
 
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
+use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
+use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::imu::ImuSample;
 use skelfuse::orientation::madgwick::{self, orient_session};
 use skelfuse::pipeline::{fuse, FuseOptions};
@@ -58,6 +61,23 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("read_session", |b| {
         b.iter(|| read_session(&session_dir).expect("session"))
+    });
+    // What `skelfuse fuse` adds to the fusion: writing its CSV outputs.
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&out).expect("out dir");
+    group.bench_function("write_csv_outputs", |b| {
+        b.iter(|| {
+            write_angles_csv(&out.join("angles.csv"), &output.angles).expect("angles");
+            write_angles_csv(&out.join("orientations.csv"), &output.orientations)
+                .expect("orientations");
+            write_skeleton_csv(
+                &out.join("skeleton.csv"),
+                &output.angles.time_s,
+                &output.skeleton,
+            )
+            .expect("skeleton");
+        })
     });
     // What `skelfuse study` gains from fusing sessions side by side: four
     // sessions one after the other, then four at once (rayon, as study).

@@ -292,7 +292,15 @@ fn view_names_what_it_cannot_replay() {
     let dir = tempfile::tempdir().unwrap();
     let missing = skelfuse(&["view", dir.path().to_str().unwrap(), "--port", "0"]);
     assert!(!missing.status.success());
-    assert!(stderr(&missing).contains("skeleton.csv"), "{}", stderr(&missing));
+    assert!(
+        stderr(&missing).contains("skeleton.csv"),
+        "{}",
+        stderr(&missing)
+    );
     let bad_speed = skelfuse(&["view", dir.path().to_str().unwrap(), "--speed", "0"]);
-    assert!(stderr(&bad_speed).contains("--speed must be > 0"), "{}", stderr(&bad_speed));
+    assert!(
+        stderr(&bad_speed).contains("--speed must be > 0"),
+        "{}",
+        stderr(&bad_speed)
+    );
 }

@@ -45,7 +45,9 @@ fn write_rows(out: &mut dyn Write, series: &AngleSeries) -> io::Result<()> {
     let mut line = String::new();
     for (row, t) in series.time_s.iter().enumerate() {
         line.clear();
-        line.push_str(&t.to_string());
+        // Formatting into the line, not through a String per number: the
+        // files have hundreds of thousands of numbers.
+        push_display(&mut line, t);
         for (name, values) in &series.columns {
             line.push(',');
             push_value(&mut line, name, values[row])?;
@@ -73,9 +75,15 @@ fn push_value(line: &mut String, column: &str, v: f64) -> io::Result<()> {
         return Err(invalid(format!("column {column}: {v} is not finite")));
     }
     if !v.is_nan() {
-        line.push_str(&v.to_string());
+        push_display(line, &v);
     }
     Ok(())
+}
+
+fn push_display(line: &mut String, v: &f64) {
+    use std::fmt::Write as _;
+    // Writing into a String cannot fail.
+    let _ = write!(line, "{v}");
 }
 
 fn invalid(message: impl ToString) -> io::Error {

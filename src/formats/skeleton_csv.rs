@@ -47,6 +47,11 @@ pub fn push_joint_fields(
     }
 }
 
+fn push_shortest(line: &mut String, v: f64) {
+    use std::fmt::Write as _;
+    let _ = write!(line, "{v}");
+}
+
 /// Writes one row per pose, atomically.
 pub fn write_skeleton_csv(path: &Path, time_s: &[f64], poses: &[Pose]) -> Result<(), WriteError> {
     write_atomically(path, |out| write_rows(out, time_s, poses))
@@ -57,7 +62,7 @@ fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result
     let mut line = String::new();
     for (t, pose) in time_s.iter().zip(poses) {
         line.clear();
-        line.push_str(&t.to_string());
+        push_shortest(&mut line, *t);
         // A joint with any non-finite coordinate is left empty as a whole,
         // not written as `NaN`: readers of this file take empty as unknown.
         let known = Pose {
@@ -66,7 +71,9 @@ fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result
                 .map(|p| p.filter(|p| p.iter().all(|c| c.is_finite()))),
         };
         push_joint_fields(&mut line, &known, |line, c| {
-            line.push_str(&format!("{c:.6}"))
+            use std::fmt::Write as _;
+            // Into the line, not through a String per number.
+            let _ = write!(line, "{c:.6}");
         });
         writeln!(out, "{line}")?;
     }
