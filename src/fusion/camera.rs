@@ -45,45 +45,53 @@ impl CameraJoints {
         t: f64,
         reference: &[Vector3<f64>; Joint::COUNT],
     ) -> SegmentMotion {
-        let found = match segment {
-            Segment::Torso => self
-                .torso_rotation(t, reference)
-                .map(SegmentMotion::Rotated),
-            _ => {
-                let bone = segment.bone();
-                self.position(bone.distal, t)
-                    .zip(self.position(bone.proximal, t))
-                    .map(|(d, p)| SegmentMotion::Along(d - p))
-            }
-        };
-        found.unwrap_or(SegmentMotion::Unknown)
+        motion_from(|joint| self.position(joint, t), segment, reference)
     }
+}
 
-    /// The rotation that best carries the torso joints' reference offsets
-    /// (from the torso joint) onto their offsets at `t`: the least-squares
-    /// rotation of Kabsch (1976) / Horn, from the SVD of the cross-covariance.
-    fn torso_rotation(
-        &self,
-        t: f64,
-        reference: &[Vector3<f64>; Joint::COUNT],
-    ) -> Option<UnitQuaternion<f64>> {
-        let torso_now = self.position(Joint::Torso, t)?;
-        let torso_ref = reference[Joint::Torso.index()];
-        let mut covariance = Matrix3::zeros();
-        let mut pairs = 0;
-        for joint in TORSO_JOINTS.iter().filter(|j| **j != Joint::Torso) {
-            if let Some(now) = self.position(*joint, t) {
-                covariance +=
-                    (now - torso_now) * (reference[joint.index()] - torso_ref).transpose();
-                pairs += 1;
-            }
+/// The motion of `segment` that camera joints (`position`, e.g. one frame's
+/// or smoothed tracks at one instant) show, relative to the reference
+/// positions: the live engine asks its latest frame, offline fusion the
+/// smoothed tracks, through the same arithmetic.
+pub fn motion_from(
+    position: impl Fn(Joint) -> Option<Vector3<f64>>,
+    segment: Segment,
+    reference: &[Vector3<f64>; Joint::COUNT],
+) -> SegmentMotion {
+    let found = match segment {
+        Segment::Torso => torso_rotation(&position, reference).map(SegmentMotion::Rotated),
+        _ => {
+            let bone = segment.bone();
+            position(bone.distal)
+                .zip(position(bone.proximal))
+                .map(|(d, p)| SegmentMotion::Along(d - p))
         }
-        // Three non-collinear offsets fix a rotation; fewer leave it free.
-        if pairs < 3 {
-            return None;
+    };
+    found.unwrap_or(SegmentMotion::Unknown)
+}
+
+/// The rotation that best carries the torso joints' reference offsets
+/// (from the torso joint) onto their offsets now: the least-squares
+/// rotation of Kabsch (1976) / Horn, from the SVD of the cross-covariance.
+fn torso_rotation(
+    position: &impl Fn(Joint) -> Option<Vector3<f64>>,
+    reference: &[Vector3<f64>; Joint::COUNT],
+) -> Option<UnitQuaternion<f64>> {
+    let torso_now = position(Joint::Torso)?;
+    let torso_ref = reference[Joint::Torso.index()];
+    let mut covariance = Matrix3::zeros();
+    let mut pairs = 0;
+    for joint in TORSO_JOINTS.iter().filter(|j| **j != Joint::Torso) {
+        if let Some(now) = position(*joint) {
+            covariance += (now - torso_now) * (reference[joint.index()] - torso_ref).transpose();
+            pairs += 1;
         }
-        kabsch(&covariance)
     }
+    // Three non-collinear offsets fix a rotation; fewer leave it free.
+    if pairs < 3 {
+        return None;
+    }
+    kabsch(&covariance)
 }
 
 /// The rotation R maximising tr(Rᵀ H) for H = Σ now·refᵀ, a proper rotation

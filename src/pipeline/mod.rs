@@ -15,7 +15,7 @@ use limbs::{
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::angles::velocity::{derivative, VelocitySettings};
-use crate::angles::{elbow_isb, knee_grood_suntay, FlexionAngles, JointAngles3, FLEXION_COLUMNS};
+use crate::angles::{FlexionAngles, FLEXION_COLUMNS};
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
 };
@@ -27,14 +27,14 @@ use crate::eval::angles::{resample_linear, AngleSeries};
 use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
 use crate::fusion::camera_aid::CameraAidPass;
+use crate::fusion::step::{angle_column_names, FusionStep, InstantAngles};
 use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSighting};
 use crate::fusion::track::{PositionTrack, RotationTrack};
-use crate::fusion::{fused_pose, segment_index, Motions, SegmentMotion};
 use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf};
 use crate::session::{Session, StandPose};
-use crate::skeleton::{Joint, KinectFrame, Pose, Segment, HINGE_JOINTS};
+use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
 use crate::sync::{
     synchronise, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
 };
@@ -843,34 +843,28 @@ fn fuse_over_time(
         Some(path) => path.at(t, TORSO_PATH_MAX_STEP_S),
         None => camera.position(Joint::Torso, t),
     };
+    let segments: Vec<Segment> = tracks.iter().map(|s| s.segment).collect();
+    let step = FusionStep {
+        segments: &segments,
+        at_reference,
+        reference_positions,
+    };
     let mut poses = Vec::with_capacity(times.len());
-    let mut columns = AngleColumns::with_capacity(times.len());
+    let mut rows = Vec::with_capacity(times.len());
     for &t in times {
         let now: Vec<Option<UnitQuaternion<f64>>> = tracks
             .iter()
             .map(|s| s.track.at(t, options.sensor_max_gap_s))
             .collect();
-        // A segment follows its sensor; without one (absent, or in a gap)
-        // it follows the camera.
-        let mut motions: Motions = [SegmentMotion::Unknown; 9];
-        let mut segment_rotation = [None; 9];
-        for ((sensor, now), reference) in tracks.iter().zip(&now).zip(at_reference) {
-            if let Some(now) = now {
-                motions[segment_index(sensor.segment)] =
-                    SegmentMotion::Rotated(now * reference.inverse());
-                segment_rotation[segment_index(sensor.segment)] = Some(*now);
-            }
-        }
-        for (segment, motion) in Segment::ALL.iter().zip(&mut motions) {
-            if *motion == SegmentMotion::Unknown {
-                *motion = camera.motion(*segment, t, reference_positions);
-            }
-        }
-        let pose = fused_pose(reference_positions, &motions, torso_at(t));
-        columns.push(&pose, &segment_rotation);
-        poses.push(pose);
+        let fused = step.fuse(
+            &now,
+            |segment| camera.motion(segment, t, reference_positions),
+            torso_at(t),
+        );
+        rows.push(fused.angles);
+        poses.push(fused.pose);
     }
-    Ok((poses, columns.into_table(times.to_vec())))
+    Ok((poses, angle_table(times.to_vec(), &rows)))
 }
 
 /// The specific force sensor `index` felt on the plank, mean, in the camera
@@ -943,69 +937,15 @@ fn fused_torso_path(
     Some((track, lines))
 }
 
-/// The three angles of a joint rotation, as column-name parts.
-type AnglePart = (&'static str, fn(&JointAngles3) -> f64);
-const ANGLE_PARTS: [AnglePart; 3] = [
-    ("flexion", |a| a.flexion_deg),
-    ("abduction", |a| a.abduction_deg),
-    ("rotation", |a| a.rotation_deg),
-];
-
-/// The angle columns being filled row by row.
-struct AngleColumns {
-    flexion: Vec<[f64; 4]>,
-    rotations: Vec<[JointAngles3; 4]>,
-}
-
-impl AngleColumns {
-    fn with_capacity(n: usize) -> Self {
-        Self {
-            flexion: Vec::with_capacity(n),
-            rotations: Vec::with_capacity(n),
-        }
-    }
-
-    fn push(&mut self, pose: &Pose, rotation: &[Option<UnitQuaternion<f64>>; 9]) {
-        self.flexion.push(FlexionAngles::from_pose(pose).values());
-        self.rotations.push(HINGE_JOINTS.map(|joint| {
-            match (
-                rotation[segment_index(joint.proximal)],
-                rotation[segment_index(joint.distal)],
-            ) {
-                (Some(p), Some(d)) if joint.knee => knee_grood_suntay(&p, &d, joint.side),
-                (Some(p), Some(d)) => elbow_isb(&p, &d, joint.side),
-                _ => JointAngles3 {
-                    flexion_deg: f64::NAN,
-                    abduction_deg: f64::NAN,
-                    rotation_deg: f64::NAN,
-                },
-            }
-        }));
-    }
-
-    fn into_table(self, time_s: Vec<f64>) -> AngleSeries {
-        let mut columns: Vec<(String, Vec<f64>)> = FLEXION_COLUMNS
-            .iter()
-            .enumerate()
-            .map(|(k, (name, _))| {
-                (
-                    name.to_string(),
-                    self.flexion.iter().map(|row| row[k]).collect(),
-                )
-            })
-            .collect();
-        for (k, joint) in HINGE_JOINTS.iter().enumerate() {
-            // Equation 7 decomposed: Grood & Suntay for knees, ISB elbows.
-            let convention = if joint.knee { "gs" } else { "isb" };
-            for (part, get) in ANGLE_PARTS {
-                columns.push((
-                    format!("{}_{convention}_{part}_deg", joint.key),
-                    self.rotations.iter().map(|row| get(&row[k])).collect(),
-                ));
-            }
-        }
-        AngleSeries { time_s, columns }
-    }
+/// The rows of angles as the table of a fused run.
+fn angle_table(time_s: Vec<f64>, rows: &[InstantAngles]) -> AngleSeries {
+    let rows: Vec<Vec<f64>> = rows.iter().map(InstantAngles::values).collect();
+    let columns = angle_column_names()
+        .into_iter()
+        .enumerate()
+        .map(|(k, name)| (name, rows.iter().map(|row| row[k]).collect()))
+        .collect();
+    AngleSeries { time_s, columns }
 }
 
 /// The four flexion angles straight from the camera, per frame.
