@@ -32,7 +32,7 @@ use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSi
 use crate::fusion::track::{PositionTrack, RotationTrack};
 use crate::imu::ImuSample;
 use crate::orientation::madgwick::{self, orient_session};
-use crate::orientation::{orient_all, vqf};
+use crate::orientation::{orient_all, vqf, FilterSettings};
 use crate::session::{Session, StandPose};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
 use crate::sync::{
@@ -179,6 +179,9 @@ pub struct FuseOutput {
     /// The motion after the jumps, session clock: what the report scores.
     pub motion_s: (f64, f64),
     pub notes: Notes,
+    /// What the fusion over time started from: the live engine, built
+    /// from it, fuses the same instants sample by sample.
+    pub calibration: Calibration,
 }
 
 /// One sensor's orientation over the session: sensor → camera.
@@ -188,12 +191,175 @@ struct SensorTrack {
     track: RotationTrack,
 }
 
+/// What fusion needs at every instant, from a session's calibration
+/// phases (plank, stand) and its passes over the whole recording (clock
+/// maps from the jumps, bone and hinge fits): what the live engine
+/// ([`crate::live::engine`]) starts from.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    /// In the session's sensor order.
+    pub sensors: Vec<SensorCalibration>,
+    /// The camera's clock → session clock.
+    pub kinect_clock: ClockMap,
+    /// The sensor whose recording spans the output instants (the
+    /// manifest's clock sensor, else the first).
+    pub clock_sensor: usize,
+    /// Output instants are this far apart: the nominal IMU rate, Hz.
+    pub rate_hz: f64,
+    /// Every sensor's orientation filter, as offline.
+    pub filter: FilterSettings,
+    /// The reference instant, session clock.
+    pub reference_time_s: f64,
+    /// The reference skeleton (bones fitted when the options say so).
+    pub reference_positions: [Vector3<f64>; Joint::COUNT],
+    /// As [`FuseOptions::sensor_max_gap_s`].
+    pub sensor_max_gap_s: f64,
+    /// As [`FuseOptions::torso_max_gap_s`].
+    pub torso_max_gap_s: f64,
+}
+
+/// One sensor's part of a [`Calibration`].
+#[derive(Debug, Clone)]
+pub struct SensorCalibration {
+    pub name: String,
+    pub segment: Segment,
+    /// Its own clock → session clock.
+    pub clock: ClockMap,
+    /// Subtracted from every gyroscope sample before the filter, rad/s.
+    pub gyro_bias: Vector3<f64>,
+    /// The filter's earth frame → camera frame (the plank alignment).
+    pub earth_to_camera: UnitQuaternion<f64>,
+    /// Its orientation, sensor → camera, at the reference instant.
+    pub at_reference: UnitQuaternion<f64>,
+}
+
+/// The filter settings `fuse` runs every sensor with.
+pub fn filter_settings(options: &FuseOptions, rate_hz: f64) -> FilterSettings {
+    match options.filter {
+        FilterChoice::Madgwick => FilterSettings::Madgwick(madgwick::Settings {
+            beta: options.beta,
+            ..madgwick::Settings::default()
+        }),
+        FilterChoice::Vqf => FilterSettings::Vqf(vqf::Settings::new(rate_hz)),
+    }
+}
+
+/// The calibration of `fuse` on this session, with the same options: every
+/// step of it up to the reference skeleton, none of the per-instant work.
+pub fn calibrate(session: &Session, options: &FuseOptions) -> Result<Calibration, FuseError> {
+    Ok(calibrate_session(session, options, &mut |_| {})?.calibration(session, options))
+}
+
+/// What the calibration steps leave for the fusion over time.
+struct Calibrated {
+    sync: SyncResult,
+    sensor_times_s: Vec<Vec<f64>>,
+    gyro_bias: Vec<Vector3<f64>>,
+    tracks: Vec<SensorTrack>,
+    to_camera: Vec<UnitQuaternion<f64>>,
+    plank: (f64, f64),
+    kinect: Vec<KinectFrame>,
+    reference: ReferencePose,
+    at_reference: Vec<UnitQuaternion<f64>>,
+    reference_positions: [Vector3<f64>; Joint::COUNT],
+    notes: Notes,
+}
+
+impl Calibrated {
+    fn calibration(&self, session: &Session, options: &FuseOptions) -> Calibration {
+        let sensors = self
+            .tracks
+            .iter()
+            .enumerate()
+            .map(|(k, track)| SensorCalibration {
+                name: track.name.clone(),
+                segment: track.segment,
+                clock: sensor_clock(&self.sync, &track.name),
+                gyro_bias: self.gyro_bias[k],
+                earth_to_camera: self.to_camera[k],
+                at_reference: self.at_reference[k],
+            })
+            .collect();
+        Calibration {
+            sensors,
+            kinect_clock: kinect_clock(&self.sync),
+            clock_sensor: clock_track(session, &self.tracks).unwrap_or(0),
+            rate_hz: session.manifest.imu.rate_hz,
+            filter: filter_settings(options, session.manifest.imu.rate_hz),
+            reference_time_s: self.reference.time_s(),
+            reference_positions: self.reference_positions,
+            sensor_max_gap_s: options.sensor_max_gap_s,
+            torso_max_gap_s: options.torso_max_gap_s,
+        }
+    }
+}
+
 /// The paper's method on one session.
 pub fn fuse(
     session: &Session,
     options: &FuseOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<FuseOutput, FuseError> {
+    let calibrated = calibrate_session(session, options, progress)?;
+    let calibration = calibrated.calibration(session, options);
+    let Calibrated {
+        sync,
+        sensor_times_s,
+        tracks,
+        plank,
+        kinect,
+        reference,
+        at_reference,
+        reference_positions,
+        mut notes,
+        ..
+    } = calibrated;
+    let torso_path = match options.torso_fusion {
+        true => fused_torso_path(session, &tracks, &kinect, plank),
+        false => None,
+    };
+    if let Some((_, lines)) = &torso_path {
+        notes.push(("Torso path".into(), lines.clone()));
+    }
+    progress("fusing the skeleton");
+    let times = output_times(session, &tracks);
+    let (skeleton, angles) = fuse_over_time(
+        &times,
+        &tracks,
+        &at_reference,
+        &reference_positions,
+        &kinect,
+        torso_path.as_ref().map(|(path, _)| path),
+        options,
+    )?;
+    let angles = with_velocities(angles, &VelocitySettings::default());
+    let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
+    let orientations = sample_orientations(&times, &tracks, options);
+    let motion_s = (
+        motion_start_s(&sync, options),
+        times.last().copied().unwrap_or(0.0),
+    );
+    Ok(FuseOutput {
+        angles,
+        kinect_angles,
+        skeleton,
+        orientations,
+        sync,
+        sensor_times_s,
+        reference,
+        motion_s,
+        notes,
+        calibration,
+    })
+}
+
+/// Sections 3.1, 2.2, 2.3 and the reference skeleton of 2.4: everything
+/// before the fusion over time.
+fn calibrate_session(
+    session: &Session,
+    options: &FuseOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Calibrated, FuseError> {
     let mut notes = Notes::new();
     progress("synchronising clocks by the jumps");
     let sync = synchronise_session(session)?;
@@ -214,6 +380,7 @@ pub fn fuse(
     progress("aligning to the plank and the camera");
     let Aligned {
         tracks,
+        to_camera,
         plank,
         notes: mut plank_notes,
     } = align_to_camera(session, earth_tracks, plank)?;
@@ -267,40 +434,17 @@ pub fn fuse(
         let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
         notes.push(("Neutral-stand prior".into(), lines));
     }
-    let torso_path = match options.torso_fusion {
-        true => fused_torso_path(session, &tracks, &kinect, plank),
-        false => None,
-    };
-    if let Some((_, lines)) = &torso_path {
-        notes.push(("Torso path".into(), lines.clone()));
-    }
-    progress("fusing the skeleton");
-    let times = output_times(session, &tracks);
-    let (skeleton, angles) = fuse_over_time(
-        &times,
-        &tracks,
-        &at_reference,
-        &reference_positions,
-        &kinect,
-        torso_path.as_ref().map(|(path, _)| path),
-        options,
-    )?;
-    let angles = with_velocities(angles, &VelocitySettings::default());
-    let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
-    let orientations = sample_orientations(&times, &tracks, options);
-    let motion_s = (
-        motion_start_s(&sync, options),
-        times.last().copied().unwrap_or(0.0),
-    );
-    Ok(FuseOutput {
-        angles,
-        kinect_angles,
-        skeleton,
-        orientations,
+    Ok(Calibrated {
         sync,
         sensor_times_s,
+        gyro_bias,
+        tracks,
+        to_camera,
+        plank,
+        kinect,
         reference,
-        motion_s,
+        at_reference,
+        reference_positions,
         notes,
     })
 }
@@ -640,18 +784,13 @@ fn orient_sensors(
                 .collect()
         })
         .collect();
-    let orientations = match options.filter {
-        FilterChoice::Madgwick => {
-            let settings = madgwick::Settings {
-                beta: options.beta,
-                ..madgwick::Settings::default()
-            };
+    let orientations = match filter_settings(options, session.manifest.imu.rate_hz) {
+        FilterSettings::Madgwick(settings) => {
             let recordings: Vec<&[ImuSample]> = corrected.iter().map(|r| &r[..]).collect();
             orient_session(settings, &recordings)
         }
-        FilterChoice::Vqf => {
+        FilterSettings::Vqf(settings) => {
             use rayon::prelude::*;
-            let settings = vqf::Settings::new(session.manifest.imu.rate_hz);
             corrected
                 .par_iter()
                 .map(|samples| orient_all(&mut vqf::Vqf::new(settings), samples))
@@ -674,6 +813,8 @@ fn orient_sensors(
 /// The sensors in the camera frame, and the plank interval that tied them.
 struct Aligned {
     tracks: Vec<SensorTrack>,
+    /// Each sensor's filter earth frame → camera.
+    to_camera: Vec<UnitQuaternion<f64>>,
     plank: (f64, f64),
     notes: Vec<String>,
 }
@@ -713,26 +854,33 @@ fn align_to_camera(
             for q in &mut sensor.track.rotation {
                 *q = to_camera * *q;
             }
-            Ok(sensor)
+            Ok((sensor, to_camera))
         })
         .collect::<Result<Vec<_>, FuseError>>()?;
+    let (aligned, to_camera): (Vec<SensorTrack>, Vec<UnitQuaternion<f64>>) =
+        aligned.into_iter().unzip();
     notes.push(format!(
         "{} sensors tied to the camera by plank_to_kinect",
         aligned.len()
     ));
     Ok(Aligned {
         tracks: aligned,
+        to_camera,
         plank,
         notes,
     })
 }
 
-fn kinect_on_session_clock(session: &Session, sync: &SyncResult) -> Vec<KinectFrame> {
-    let clock = sync
-        .kinect
+/// The camera's clock map (the identity when it was not synchronised).
+fn kinect_clock(sync: &SyncResult) -> ClockMap {
+    sync.kinect
         .as_ref()
         .map(|k| k.map)
-        .unwrap_or(ClockMap::IDENTITY);
+        .unwrap_or(ClockMap::IDENTITY)
+}
+
+fn kinect_on_session_clock(session: &Session, sync: &SyncResult) -> Vec<KinectFrame> {
+    let clock = kinect_clock(sync);
     session
         .kinect
         .iter()
@@ -812,10 +960,7 @@ fn orientations_at(
 /// The output instants: the nominal IMU rate over the span of the clock
 /// sensor's recording.
 fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
-    let clock = tracks
-        .iter()
-        .find(|t| t.name == session.manifest.imu.clock)
-        .or(tracks.first());
+    let clock = clock_track(session, tracks).map(|k| &tracks[k]);
     let Some((&first, &last)) =
         clock.and_then(|c| c.track.time_s.first().zip(c.track.time_s.last()))
     else {
@@ -824,6 +969,15 @@ fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
     let step = 1.0 / session.manifest.imu.rate_hz;
     let count = ((last - first) / step).floor() as usize + 1;
     (0..count).map(|k| first + k as f64 * step).collect()
+}
+
+/// The index of the sensor whose recording spans the output instants: the
+/// manifest's clock sensor, else the first.
+fn clock_track(session: &Session, tracks: &[SensorTrack]) -> Option<usize> {
+    tracks
+        .iter()
+        .position(|t| t.name == session.manifest.imu.clock)
+        .or((!tracks.is_empty()).then_some(0))
 }
 
 /// Equations 5-6 at every output instant, and the angles of the result.
