@@ -1,9 +1,11 @@
 //! Live view: the fused skeleton and its joint angles streamed to a browser
 //! as Server-Sent Events, and the page that draws them ([`server`]). Today
-//! it replays a fused session at its recorded pace (`skelfuse view`); the
-//! streaming engine fed sample by sample from the devices is planned and
-//! will push the same [`ViewFrame`]s to the same page.
+//! it replays a fused session at its recorded pace (`skelfuse view`). The
+//! fusion engine fed sample by sample ([`engine`]) computes each instant
+//! with the offline pipeline's own step; feeding its frames to this page
+//! is the next piece.
 
+pub mod engine;
 pub mod server;
 
 use serde::Serialize;
