@@ -9,47 +9,23 @@
 mod sim_support;
 
 use skelfuse::fusion::step::angle_column_names;
-use skelfuse::live::engine::{Engine, EngineError, FusedFrame};
+use skelfuse::live::engine::{recorded_arrivals, Arrival, Engine, EngineError, FusedFrame};
 use skelfuse::pipeline::{fuse, Calibration, FuseOptions, FuseOutput};
 use skelfuse::session::{read_session, shared_session_dir, Session};
 use skelfuse::sim::{write_session, Preset, SimSettings};
 use skelfuse::skeleton::HINGE_JOINTS;
 
-/// Every sample of the session as it would arrive: session-time order.
-#[derive(Clone, Copy)]
-enum Input {
-    Imu(usize, usize),
-    Kinect(usize),
-}
+type Input = Arrival;
 
 fn arrival_order(session: &Session, calibration: &Calibration) -> Vec<Input> {
-    let mut inputs: Vec<(f64, Input)> = Vec::new();
-    for (k, recording) in session.imus.iter().enumerate() {
-        let clock = calibration.sensors[k].clock;
-        inputs.extend(
-            recording
-                .series
-                .samples
-                .iter()
-                .enumerate()
-                .map(|(i, s)| (clock.to_session(s.time_s), Input::Imu(k, i))),
-        );
-    }
-    inputs.extend(session.kinect.iter().enumerate().map(|(i, f)| {
-        (
-            calibration.kinect_clock.to_session(f.time_s),
-            Input::Kinect(i),
-        )
-    }));
-    inputs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    inputs.into_iter().map(|(_, i)| i).collect()
+    recorded_arrivals(session, calibration)
+        .into_iter()
+        .map(|(_, a)| a)
+        .collect()
 }
 
 fn push(engine: &mut Engine, session: &Session, input: Input) -> Result<(), EngineError> {
-    match input {
-        Input::Imu(k, i) => engine.push_imu(k, &session.imus[k].series.samples[i]),
-        Input::Kinect(i) => engine.push_kinect(&session.kinect[i]),
-    }
+    engine.push_recorded(session, input)
 }
 
 /// The engine's frames for `inputs`, taken as they come out.
@@ -266,4 +242,65 @@ fn samples_in_any_order_do_not_panic() {
     assert!(refused > 0);
     assert!(!frames.is_empty());
     assert!(frames.windows(2).all(|w| w[0].time_s < w[1].time_s));
+}
+
+/// Kills the viewer when the test ends, passed or not.
+struct Running(std::process::Child);
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn view_live_streams_the_engines_frames_to_the_browser() {
+    use std::io::{BufRead, BufReader, Write};
+    let (tmp, _session) = simulated(8);
+    let dir = tmp.path().join("walk");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(["view", dir.to_str().expect("path"), "--live", "--port", "0"])
+        .args(["--speed", "8"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("run skelfuse view");
+    let mut viewer = Running(child);
+    let mut stdout = BufReader::new(viewer.0.stdout.take().expect("stdout"));
+    let mut line = String::new();
+    stdout.read_line(&mut line).expect("address line");
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .and_then(|rest| rest.split('/').next())
+        .unwrap_or_else(|| panic!("no address in {line:?}"))
+        .to_string();
+    let mut socket = std::net::TcpStream::connect(&addr).expect("connect");
+    write!(socket, "GET /frames HTTP/1.1\r\nHost: localhost\r\n\r\n").expect("request");
+    let mut frames: Vec<serde_json::Value> = Vec::new();
+    let mut layout = None;
+    for line in BufReader::new(socket).lines() {
+        let line = line.expect("stream");
+        let Some(data) = line.strip_prefix("data: ") else {
+            continue;
+        };
+        let value: serde_json::Value = serde_json::from_str(data).expect("json");
+        match layout {
+            None => layout = Some(value),
+            Some(_) => frames.push(value),
+        }
+        if frames.len() == 30 {
+            break;
+        }
+    }
+    let layout = layout.expect("layout");
+    assert_eq!(layout["angles"].as_array().map(Vec::len), Some(4));
+    let times: Vec<f64> = frames
+        .iter()
+        .map(|f| f["time_s"].as_f64().expect("time"))
+        .collect();
+    assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
+    assert!(frames
+        .iter()
+        .all(|f| f["angles"].as_array().map(Vec::len) == Some(4)));
 }

@@ -1,24 +1,33 @@
 //! `skelfuse view`: a fused session's skeleton and flexion angles replayed
-//! in the browser at the recorded pace.
+//! in the browser at the recorded pace; with `--live`, a raw session's
+//! samples fed in real time through the live engine, its frames streamed
+//! as they are fused.
 
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 
 use skelfuse::formats::angles_csv::read_angles_csv;
 use skelfuse::formats::skeleton_csv::read_skeleton_csv;
-use skelfuse::live::server::ViewServer;
+use skelfuse::live::engine::{recorded_arrivals, Engine};
+use skelfuse::live::server::{LiveFeed, ViewServer};
 use skelfuse::live::{Replay, ViewFrame, ViewLayout};
-use skelfuse::session::REFERENCE_COLUMNS;
+use skelfuse::pipeline::{calibrate, FuseOptions};
+use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 
 /// Replay `fuse`'s output (skeleton.csv, angles.csv) in a browser: open the
 /// address it prints. Runs until stopped (Ctrl-C).
 #[derive(ClapArgs)]
 pub struct Args {
-    /// A folder `skelfuse fuse` wrote.
+    /// A folder `skelfuse fuse` wrote (with `--live`: a session folder).
     fused: PathBuf,
+    /// Feed the session's raw samples through the live fusion engine in
+    /// real time (times `--speed`), calibrated by the offline pipeline
+    /// from the session's plank and stand; over and over.
+    #[arg(long)]
+    live: bool,
     /// Port on 127.0.0.1 (0: any free one).
     #[arg(long, default_value_t = 8080)]
     port: u16,
@@ -35,6 +44,9 @@ pub fn run(args: Args) -> Result<()> {
         if !(value.is_finite() && value > 0.0) {
             bail!("{name} must be > 0, got {value}");
         }
+    }
+    if args.live {
+        return run_live(&args);
     }
     let (times, poses) = read_skeleton_csv(&args.fused.join("skeleton.csv"))?;
     let angles = read_angles_csv(&args.fused.join("angles.csv"))?;
@@ -61,11 +73,73 @@ pub fn run(args: Args) -> Result<()> {
         .collect();
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
     let replay = Arc::new(Replay::new(layout, frames, args.rate_hz));
-    let server = ViewServer::bind(&format!("127.0.0.1:{}", args.port))?;
+    let server = bind(args.port)?;
+    server.serve(replay, args.speed);
+    Ok(())
+}
+
+fn bind(port: u16) -> Result<ViewServer> {
+    let server = ViewServer::bind(&format!("127.0.0.1:{port}"))?;
     match server.local_addr() {
         Some(addr) => println!("viewer: http://{addr}/ (Ctrl-C to stop)"),
         None => println!("viewer: listening (Ctrl-C to stop)"),
     }
-    server.serve(replay, args.speed);
+    Ok(server)
+}
+
+fn run_live(args: &Args) -> Result<()> {
+    let session = read_session(&args.fused)?;
+    let options = FuseOptions::default();
+    let calibration = calibrate(&session, &options)
+        .with_context(|| format!("calibrating {}", args.fused.display()))?;
+    // The engine's flexions come in FLEXION_COLUMNS order, the spec's.
+    let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
+    let feed = Arc::new(LiveFeed::new(layout));
+    let server = bind(args.port)?;
+    let served = Arc::clone(&feed);
+    std::thread::spawn(move || server.serve_live(served));
+    loop {
+        feed_in_real_time(&session, &calibration, &feed, args)?;
+    }
+}
+
+/// One pass over the session: each sample pushed when its time comes,
+/// each fused frame published (at most `rate_hz` a second).
+fn feed_in_real_time(
+    session: &Session,
+    calibration: &skelfuse::pipeline::Calibration,
+    feed: &LiveFeed,
+    args: &Args,
+) -> Result<()> {
+    let mut engine = Engine::new(calibration.clone())?;
+    let arrivals = recorded_arrivals(session, calibration);
+    let Some(&(first_s, _)) = arrivals.first() else {
+        bail!("{}: no samples", args.fused.display());
+    };
+    let start = std::time::Instant::now();
+    let mut last_sent = f64::NEG_INFINITY;
+    let mut late = 0usize;
+    for (time_s, arrival) in arrivals {
+        let due = std::time::Duration::from_secs_f64(((time_s - first_s) / args.speed).max(0.0));
+        if let Some(wait) = due.checked_sub(start.elapsed()) {
+            std::thread::sleep(wait);
+        }
+        // A recording's own odd sample (a repeated time) is the engine's
+        // to refuse; the stream goes on.
+        late += usize::from(engine.push_recorded(session, arrival).is_err());
+        for frame in engine.take_frames() {
+            if frame.time_s - last_sent >= 1.0 / args.rate_hz - 1e-9 {
+                last_sent = frame.time_s;
+                feed.publish(&ViewFrame::new(
+                    frame.time_s,
+                    &frame.pose,
+                    &frame.angles.flexion_deg,
+                ));
+            }
+        }
+    }
+    if late > 0 {
+        eprintln!("{late} samples refused (not after their sensor's latest)");
+    }
     Ok(())
 }

@@ -37,6 +37,7 @@ use crate::fusion::SegmentMotion;
 use crate::imu::ImuSample;
 use crate::orientation::OrientationFilter;
 use crate::pipeline::Calibration;
+use crate::session::Session;
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
 
 /// Instants past the clock sensor's latest sample wait at most this long,
@@ -315,6 +316,76 @@ impl Engine {
                 track.time_s.drain(..keep_from);
                 track.rotation.drain(..keep_from);
             }
+        }
+    }
+}
+
+/// One input of a recorded session, as a device delivered it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arrival {
+    /// Sample `sample` of sensor `sensor` (session order).
+    Imu { sensor: usize, sample: usize },
+    /// Camera frame `frame`.
+    Kinect { frame: usize },
+}
+
+/// A recorded session's samples and frames in the order the devices would
+/// have delivered them live: by time on the session clock (the
+/// calibration's clock maps), each with that time.
+pub fn recorded_arrivals(session: &Session, calibration: &Calibration) -> Vec<(f64, Arrival)> {
+    let mut arrivals: Vec<(f64, Arrival)> = Vec::new();
+    for ((sensor, recording), cal) in session.imus.iter().enumerate().zip(&calibration.sensors) {
+        arrivals.extend(
+            recording
+                .series
+                .samples
+                .iter()
+                .enumerate()
+                .map(|(sample, s)| {
+                    (
+                        cal.clock.to_session(s.time_s),
+                        Arrival::Imu { sensor, sample },
+                    )
+                }),
+        );
+    }
+    arrivals.extend(session.kinect.iter().enumerate().map(|(frame, f)| {
+        (
+            calibration.kinect_clock.to_session(f.time_s),
+            Arrival::Kinect { frame },
+        )
+    }));
+    // Stable: a tie keeps sensor order, then the camera, as a merge would.
+    arrivals.sort_by(|a, b| a.0.total_cmp(&b.0));
+    arrivals
+}
+
+impl Engine {
+    /// One input of a recorded session (see [`recorded_arrivals`]); an
+    /// index outside the session is [`EngineError::NoSensor`] or ignored
+    /// for a missing camera frame.
+    pub fn push_recorded(
+        &mut self,
+        session: &Session,
+        arrival: Arrival,
+    ) -> Result<(), EngineError> {
+        match arrival {
+            Arrival::Imu { sensor, sample } => {
+                let count = self.sensors.len();
+                let recorded = session
+                    .imus
+                    .get(sensor)
+                    .and_then(|r| r.series.samples.get(sample))
+                    .ok_or(EngineError::NoSensor {
+                        index: sensor,
+                        count,
+                    })?;
+                self.push_imu(sensor, recorded)
+            }
+            Arrival::Kinect { frame } => match session.kinect.get(frame) {
+                Some(f) => self.push_kinect(f),
+                None => Ok(()),
+            },
         }
     }
 }

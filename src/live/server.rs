@@ -2,14 +2,17 @@
 //! the Server-Sent Events stream: one `layout` event, then one `frame`
 //! event per frame at the recorded pace (times `speed`), over and over
 //! (`?once` for a single pass, which ends the stream). Each client gets its
-//! own thread; a client that goes away ends only its stream.
+//! own thread; a client that goes away ends only its stream. Live
+//! ([`ViewServer::serve_live`]), `/frames` is the same `layout` event, then
+//! every frame a [`LiveFeed`] publishes from when the client connected.
 
 use std::io::Write;
 use std::net::SocketAddr;
-use std::sync::Arc;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
-use super::{Replay, VIEWER_HTML};
+use super::{Replay, ViewFrame, ViewLayout, VIEWER_HTML};
 
 /// Why the viewer could not start.
 #[derive(Debug, thiserror::Error)]
@@ -49,7 +52,81 @@ impl ViewServer {
     }
 }
 
+/// Frames fused live, handed to every connected viewer as they come.
+pub struct LiveFeed {
+    layout: ViewLayout,
+    /// `None` once the feed has ended.
+    subscribers: Mutex<Option<Vec<Sender<Arc<String>>>>>,
+}
+
+impl LiveFeed {
+    pub fn new(layout: ViewLayout) -> Self {
+        Self {
+            layout,
+            subscribers: Mutex::new(Some(Vec::new())),
+        }
+    }
+
+    /// Sends `frame` to every viewer connected now; a viewer that has gone
+    /// is forgotten.
+    pub fn publish(&self, frame: &ViewFrame) {
+        let Ok(json) = serde_json::to_string(frame) else {
+            return;
+        };
+        let json = Arc::new(json);
+        if let Some(subscribers) = self.lock().as_mut() {
+            subscribers.retain(|s| s.send(Arc::clone(&json)).is_ok());
+        }
+    }
+
+    /// The viewers connected now.
+    pub fn viewers(&self) -> usize {
+        self.lock().as_ref().map_or(0, Vec::len)
+    }
+
+    /// Ends every viewer's stream, and those of viewers yet to come.
+    pub fn close(&self) {
+        *self.lock() = None;
+    }
+
+    fn subscribe(&self) -> Option<Receiver<Arc<String>>> {
+        let (tx, rx) = channel();
+        self.lock().as_mut()?.push(tx);
+        Some(rx)
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Option<Vec<Sender<Arc<String>>>>> {
+        // A publisher that panicked left a valid list: senders only.
+        self.subscribers
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
+impl ViewServer {
+    /// Serves the page and `feed` until the process ends.
+    pub fn serve_live(self, feed: Arc<LiveFeed>) {
+        for request in self.server.incoming_requests() {
+            let feed = Arc::clone(&feed);
+            std::thread::spawn(move || {
+                respond_with(request, |out, _| stream_live(out, &feed));
+            });
+        }
+    }
+}
+
 fn respond(request: tiny_http::Request, replay: &Replay, speed: f64) {
+    respond_with(request, |out, query| {
+        let once = query.split('&').any(|p| p == "once");
+        stream(out, replay, speed, once)
+    });
+}
+
+/// The page, or the event stream `frames` writes, or 404.
+fn respond_with(
+    request: tiny_http::Request,
+    frames: impl FnOnce(&mut dyn Write, &str) -> std::io::Result<()>,
+) {
     let url = request.url().to_string();
     let (path, query) = url.split_once('?').unwrap_or((&url, ""));
     match path {
@@ -60,16 +137,39 @@ fn respond(request: tiny_http::Request, replay: &Replay, speed: f64) {
             let _ = request.respond(page);
         }
         "/frames" => {
-            let once = query.split('&').any(|p| p == "once");
+            let query = query.to_string();
             let mut out = request.into_writer();
             // A write error is the client leaving: its stream just ends.
-            let _ = stream(&mut out, replay, speed, once);
+            let _ = frames(&mut out, &query);
         }
         _ => {
             let _ = request
                 .respond(tiny_http::Response::from_string("not found").with_status_code(404));
         }
     }
+}
+
+fn write_head(out: &mut dyn Write, layout: &ViewLayout) -> std::io::Result<()> {
+    write!(
+        out,
+        "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-cache\r\nConnection: close\r\n\r\n"
+    )?;
+    let layout = serde_json::to_string(layout).map_err(std::io::Error::other)?;
+    write!(out, "event: layout\ndata: {layout}\n\n")?;
+    out.flush()
+}
+
+/// Writes the HTTP head and the feed's frames until the feed ends.
+fn stream_live(out: &mut dyn Write, feed: &LiveFeed) -> std::io::Result<()> {
+    write_head(out, &feed.layout)?;
+    let Some(frames) = feed.subscribe() else {
+        return Ok(());
+    };
+    for json in frames {
+        write!(out, "event: frame\ndata: {json}\n\n")?;
+        out.flush()?;
+    }
+    Ok(())
 }
 
 fn header(name: &str, value: &str) -> tiny_http::Header {
@@ -80,13 +180,7 @@ fn header(name: &str, value: &str) -> tiny_http::Header {
 
 /// Writes the HTTP head and the events; paced by the frames' times.
 fn stream(out: &mut dyn Write, replay: &Replay, speed: f64, once: bool) -> std::io::Result<()> {
-    write!(
-        out,
-        "HTTP/1.1 200 OK\r\nContent-Type: text/event-stream\r\nCache-Control: no-cache\r\nConnection: close\r\n\r\n"
-    )?;
-    let layout = serde_json::to_string(&replay.layout).map_err(std::io::Error::other)?;
-    write!(out, "event: layout\ndata: {layout}\n\n")?;
-    out.flush()?;
+    write_head(out, &replay.layout)?;
     let Some(first) = replay.frames.first() else {
         return Ok(());
     };
@@ -169,5 +263,40 @@ mod tests {
         }
         // The last frame is due 1.9 s / 10 after the first.
         assert!(took >= 0.18, "not paced: {took} s");
+    }
+
+    #[test]
+    fn a_live_feed_reaches_the_viewer_connected_until_it_ends() {
+        let pose = Pose::from_positions([Vector3::new(0.0, 1.0, 2.0); Joint::COUNT]);
+        let feed = Arc::new(LiveFeed::new(ViewLayout::new(vec!["knee".into()])));
+        let server = ViewServer::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        let served = Arc::clone(&feed);
+        std::thread::spawn(move || server.serve_live(served));
+        // Before anyone watches, frames go nowhere.
+        feed.publish(&ViewFrame::new(0.0, &pose, &[1.0]));
+        let client = std::thread::spawn(move || get(addr, "/frames"));
+        let start = Instant::now();
+        while feed.viewers() == 0 {
+            assert!(start.elapsed() < Duration::from_secs(5), "no viewer");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let frames: Vec<ViewFrame> = (1..4)
+            .map(|k| ViewFrame::new(k as f64, &pose, &[k as f64]))
+            .collect();
+        for f in &frames {
+            feed.publish(f);
+        }
+        feed.close();
+        let text = client.join().unwrap();
+        let data: Vec<&str> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("data: "))
+            .collect();
+        assert_eq!(data.len(), 1 + frames.len(), "{text}");
+        for (line, frame) in data[1..].iter().zip(&frames) {
+            assert_eq!(*line, serde_json::to_string(frame).unwrap());
+        }
+        assert_eq!(feed.viewers(), 0);
     }
 }
