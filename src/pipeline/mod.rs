@@ -246,6 +246,9 @@ pub fn filter_settings(options: &FuseOptions, rate_hz: f64) -> FilterSettings {
 
 /// The calibration of `fuse` on this session, with the same options: every
 /// step of it up to the reference skeleton, none of the per-instant work.
+/// With `camera_aid` on, the reference orientations are those of the
+/// corrected tracks, a correction the live engine does not make: its
+/// orientations then differ from `fuse`'s.
 pub fn calibrate(session: &Session, options: &FuseOptions) -> Result<Calibration, FuseError> {
     Ok(calibrate_session(session, options, &mut |_| {})?.calibration(session, options))
 }
