@@ -96,21 +96,8 @@ pub struct Args {
     /// even when the manifest declares a neutral stand.
     #[arg(long)]
     no_stand_prior: bool,
-    /// Also write fused.c3d (joint positions in mm, knee and elbow angles
-    /// as RKneeAngles... pseudo-points, with --events the events) for
-    /// Nexus, Mokka, Visual3D and OpenSim.
-    #[arg(long)]
-    c3d: bool,
-    /// Also write fused.bvh: the fused skeleton as a BVH animation
-    /// (centimetres, ZXY Euler angles, rest pose at the stand) for Blender,
-    /// MotionBuilder and BVH viewers.
-    #[arg(long)]
-    bvh: bool,
-    /// Also write OpenSim's files: fused.trc (joints as markers, mm),
-    /// fused_angles.mot (knee and elbow angles) and fused_orientations.sto
-    /// (each sensor's orientation as OpenSense reads IMU data).
-    #[arg(long)]
-    opensim: bool,
+    #[command(flatten)]
+    exports: Exports,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -189,25 +176,31 @@ pub fn run(args: Args) -> Result<()> {
         &args.out,
         &options,
         events.as_ref(),
-        &Exports {
-            c3d: args.c3d,
-            bvh: args.bvh,
-            opensim: args.opensim,
-        },
+        &args.exports,
         &progress_bar(),
     )?;
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
 }
 
-/// The files beyond fuse's own that other tools open.
-#[derive(Debug, Clone, Copy, Default)]
+/// The files beyond fuse's own that other tools open (flags of `fuse` and
+/// `study`).
+#[derive(Debug, Clone, Copy, Default, ClapArgs)]
 pub struct Exports {
-    /// fused.c3d.
+    /// Also write fused.c3d (joint positions in mm, knee and elbow angles
+    /// as RKneeAngles... pseudo-points, with --events the events) for
+    /// Nexus, Mokka, Visual3D and OpenSim.
+    #[arg(long)]
     pub c3d: bool,
-    /// fused.bvh.
+    /// Also write fused.bvh: the fused skeleton as a BVH animation
+    /// (centimetres, ZXY Euler angles, rest pose at the stand) for Blender,
+    /// MotionBuilder and BVH viewers.
+    #[arg(long)]
     pub bvh: bool,
-    /// fused.trc, fused_angles.mot, fused_orientations.sto.
+    /// Also write OpenSim's files: fused.trc (joints as markers, mm),
+    /// fused_angles.mot (knee and elbow angles) and fused_orientations.sto
+    /// (each sensor's orientation as OpenSense reads IMU data).
+    #[arg(long)]
     pub opensim: bool,
 }
 

@@ -37,15 +37,9 @@ pub struct Args {
     /// Sessions fused at once; default: one per core.
     #[arg(long)]
     jobs: Option<usize>,
-    /// Also write every session's fused.c3d (see `fuse --c3d`).
-    #[arg(long)]
-    c3d: bool,
-    /// Also write every session's fused.bvh (see `fuse --bvh`).
-    #[arg(long)]
-    bvh: bool,
-    /// Also write every session's OpenSim files (see `fuse --opensim`).
-    #[arg(long)]
-    opensim: bool,
+    /// Every session's exports, as `fuse` writes them.
+    #[command(flatten)]
+    exports: Exports,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -61,11 +55,6 @@ pub fn run(args: Args) -> Result<()> {
         Method::Full => FuseOptions::default(),
     };
     let events = args.events.then(|| EventRequest::new(false));
-    let exports = Exports {
-        c3d: args.c3d,
-        bvh: args.bvh,
-        opensim: args.opensim,
-    };
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(jobs) = args.jobs {
         if jobs == 0 {
@@ -88,7 +77,7 @@ pub fn run(args: Args) -> Result<()> {
                     &args.out.join(&name),
                     &options,
                     events.as_ref(),
-                    &exports,
+                    &args.exports,
                     &ProgressBar::hidden(),
                 );
                 overall.inc(1);
