@@ -39,10 +39,10 @@ pub struct Args {
     rate_hz: f64,
     /// Replay from this session time, s (e.g. the motion after the jumps:
     /// before the mounting the sensors lie on the plank, not on the body).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "live")]
     from: Option<f64>,
     /// Replay up to this session time, s.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "live")]
     to: Option<f64>,
 }
 
