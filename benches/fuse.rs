@@ -5,7 +5,8 @@
 //! method needs at the least) is the baseline the others are ratios to:
 //! `fuse` with `--method paper`, `fuse` with every calibration (VQF, bone
 //! and hinge fits, torso fusion), reading the session folder, writing the
-//! CSV outputs `fuse` writes (angles, orientations, skeleton), and four
+//! CSV outputs `fuse` writes (angles, orientations, skeleton), the live
+//! engine fed the whole recording sample by sample, and four
 //! sessions fused one after the other or side by side (`skelfuse study`).
 
 use std::path::Path;
@@ -16,8 +17,9 @@ use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::imu::ImuSample;
+use skelfuse::live::engine::{recorded_arrivals, Engine};
 use skelfuse::orientation::madgwick::{self, orient_session};
-use skelfuse::pipeline::{fuse, FuseOptions};
+use skelfuse::pipeline::{calibrate, fuse, FuseOptions};
 use skelfuse::session::read_session;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 
@@ -61,6 +63,22 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("read_session", |b| {
         b.iter(|| read_session(&session_dir).expect("session"))
+    });
+    // The live engine over the whole recording, sample by sample (what
+    // `view --live` does in real time): its margin over real time.
+    let calibration = calibrate(&session, &FuseOptions::default()).expect("calibration");
+    let arrivals = recorded_arrivals(&session, &calibration);
+    group.bench_function("live_engine_whole_session", |b| {
+        b.iter(|| {
+            let mut engine = Engine::new(calibration.clone()).expect("engine");
+            let mut frames = 0;
+            for (_, arrival) in &arrivals {
+                // Every recorded sample arrives in order: none is refused.
+                engine.push_recorded(&session, *arrival).expect("sample");
+                frames += engine.take_frames().len();
+            }
+            frames + engine.finish().len()
+        })
     });
     // What `skelfuse fuse` adds to the fusion: writing its CSV outputs.
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
