@@ -128,7 +128,22 @@ fn sim_a_seed_reproduces_byte_identical_output() {
         tmp.path().join("b/s"),
         tmp.path().join("c/s"),
     );
-    write_session(&clip, &s, &a, &|_| {}).unwrap();
+    // The progress a bar is sized by is what the writing reports.
+    let written = std::sync::atomic::AtomicU64::new(0);
+    write_session(&clip, &s, &a, &|n| {
+        written.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    })
+    .unwrap();
+    // Exact but for the camera frames the Kinect model drops (measured:
+    // 99.6 % of the units here).
+    let (written, units) = (
+        written.into_inner(),
+        Simulator::new(&clip, &s).unwrap().work_units(),
+    );
+    assert!(
+        written <= units && written * 100 >= units * 99,
+        "{written} of {units}"
+    );
     write_session(&clip, &s, &b, &|_| {}).unwrap();
     // In memory, then written: the same bytes as streaming.
     let sim = simulate(&clip, &s).unwrap();

@@ -400,7 +400,9 @@ impl Simulator {
         let k = &self.scenario;
         let kinect =
             ((k.kinect_recording.1 - k.kinect_recording.0) * k.settings.kinect_rate_hz) as usize;
-        (imu + kinect + 4 * self.truth_len()) as u64
+        // reference.csv, truth_skeleton.csv, truth_orientations.csv; the
+        // truth's copy of reference.csv is a file copy.
+        (imu + kinect + 3 * self.truth_len()) as u64
     }
 
     /// truth.json, from what the streams reported.
@@ -674,7 +676,7 @@ enum Job {
     Manifest,
     Imu(usize),
     Kinect,
-    Reference(bool),
+    Reference,
     Skeleton,
     Orientations,
 }
@@ -688,7 +690,8 @@ enum JobOut {
 /// Simulates a session straight into `dir` (and `DIR.truth/`), streaming:
 /// every file in one pass, the files in parallel, memory independent of
 /// the length. `progress` receives row counts as they are written (their
-/// sum reaches [`Simulator::work_units`]). Returns truth.json's content.
+/// sum reaches [`Simulator::work_units`] but for the camera frames the
+/// Kinect model drops). Returns truth.json's content.
 pub fn write_session(
     clip: &MotionClip,
     settings: &SimSettings,
@@ -712,12 +715,7 @@ pub fn write_simulator(
     let manifest = sim.manifest();
     let mut jobs = vec![Job::Manifest, Job::Kinect];
     jobs.extend((0..SENSORS.len()).map(Job::Imu));
-    jobs.extend([
-        Job::Reference(false),
-        Job::Reference(true),
-        Job::Skeleton,
-        Job::Orientations,
-    ]);
+    jobs.extend([Job::Reference, Job::Skeleton, Job::Orientations]);
     let sim = &sim;
     let results: Vec<Result<JobOut, WriteError>> = jobs
         .into_par_iter()
@@ -753,11 +751,8 @@ pub fn write_simulator(
                     )?;
                     Ok(JobOut::Kinect(stream.plan().clone(), stream.stats.clone()))
                 }
-                Job::Reference(in_truth) => {
-                    let path = match in_truth {
-                        false => dir.join(crate::session::REFERENCE_FILE),
-                        true => truth_dir.join(crate::session::REFERENCE_FILE),
-                    };
+                Job::Reference => {
+                    let path = dir.join(crate::session::REFERENCE_FILE);
                     let rows = (0..sim.truth_len()).map(|n| {
                         let t = sim.truth_time(n);
                         let body = sim
@@ -803,6 +798,13 @@ pub fn write_simulator(
             JobOut::Kinect(p, s) => kinect = Some((p, s)),
         }
     }
+    // The truth folder's reference.csv is the session's, byte for byte:
+    // copied rather than computed from the body a second time.
+    let reference = dir.join(crate::session::REFERENCE_FILE);
+    let copy = truth_dir.join(crate::session::REFERENCE_FILE);
+    crate::formats::atomic::write_atomically(&copy, |out| {
+        std::io::copy(&mut std::fs::File::open(&reference)?, out).map(|_| ())
+    })?;
     let imu: Vec<(ImuErrors, ImuStats)> = imu.into_iter().flatten().collect();
     let (plan, kstats) = kinect.expect("the Kinect job ran");
     let info = sim.truth_info(&imu, (&plan, &kstats));
