@@ -3,8 +3,10 @@
 //!
 //! The crate follows the method of Destelle et al. (EUSIPCO 2014), one module
 //! per step of it. The math core (orientation, sync, calibration, skeleton,
-//! fusion, angles, eval) knows nothing of files or the terminal; `session` and
-//! `formats` read and write files, `cli` (in the binary) wires the steps.
+//! fusion, angles, eval) knows nothing of files or the terminal; `events`
+//! and `pipeline` build on it, `session` and `formats` read and write files,
+//! `sim` makes sessions with a known truth, `live` feeds the engine sample by
+//! sample and serves the browser view, `cli` (in the binary) wires the steps.
 //!
 //! ```
 //! use skelfuse::imu::ImuSample;

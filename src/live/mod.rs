@@ -1,9 +1,10 @@
-//! Live view: the fused skeleton and its joint angles streamed to a browser
-//! as Server-Sent Events, and the page that draws them ([`server`]). Today
-//! it replays a fused session at its recorded pace (`skelfuse view`). The
-//! fusion engine fed sample by sample ([`engine`]) computes each instant
-//! with the offline pipeline's own step; feeding its frames to this page
-//! is the next piece.
+//! Live: the fusion engine fed sample by sample ([`engine`], computing each
+//! instant with the offline pipeline's own step), and the browser view
+//! ([`server`]): the fused skeleton and its joint angles streamed as
+//! Server-Sent Events to a page that draws them, from a fused session
+//! replayed at its recorded pace (`skelfuse view OUT`) or from the engine
+//! fed a raw session in real time (`skelfuse view SESSION --live`). Device
+//! drivers that feed the engine from hardware are planned.
 
 pub mod engine;
 pub mod server;
