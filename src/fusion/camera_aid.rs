@@ -11,7 +11,7 @@
 //! - each confident camera frame observes the bone direction u; the
 //!   prediction is exp(δ)·R·b (b the bone in the sensor frame), so the
 //!   innovation, in the plane across the bone, is linear in δ with
-//!   H = −[p]× (the rotation about the bone itself is not observed by one
+//!   H = −`[p]×` (the rotation about the bone itself is not observed by one
 //!   bone, and stays where the gyro put it);
 //! - a frame is used only when both joints are tracked (confidence 1), the
 //!   seen length is plausible and the innovation lies within a χ² gate, so

@@ -1,6 +1,6 @@
 //! Simulation: sessions with a known truth made from real motion capture.
 //!
-//! A [`MotionClip`](clip::MotionClip) (BVH or ASF/AMC, `formats`) drives a
+//! A [`MotionClip`] (BVH or ASF/AMC, `formats`) drives a
 //! rigid body model ([`body`], built from the clip by [`rig`]) through the
 //! paper's protocol ([`scenario`]): nine sensors still on one plank, carried
 //! to their segments, a still neutral stand facing the camera, five vertical
