@@ -36,6 +36,19 @@ fn simulate(dir: &Path, seed: u64) {
     );
 }
 
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for entry in std::fs::read_dir(from).expect("read dir") {
+        let path = entry.expect("entry").path();
+        let target = to.join(path.file_name().expect("name"));
+        if path.is_dir() {
+            copy_dir(&path, &target);
+        } else {
+            std::fs::copy(&path, &target).expect("copy");
+        }
+    }
+}
+
 /// (column, rmse) of the `fused` method in a report.json.
 fn fused_rmse(report: &Path) -> Vec<(String, f64)> {
     let json: serde_json::Value =
@@ -65,6 +78,10 @@ fn study_scores_every_session_as_fuse_does_and_names_the_broken_one() {
     for seed in [1, 2] {
         simulate(&sessions.join(format!("kick_{seed}")), seed);
     }
+    // A recording without a gold standard is fused all the same.
+    let unlabelled = sessions.join("unlabelled");
+    copy_dir(&sessions.join("kick_1"), &unlabelled);
+    std::fs::remove_file(unlabelled.join("reference.csv")).expect("no reference");
     let broken = sessions.join("broken");
     std::fs::create_dir_all(&broken).expect("mkdir");
     std::fs::write(broken.join("session.toml"), "format = \"session/1\"\n").expect("write");
@@ -81,7 +98,14 @@ fn study_scores_every_session_as_fuse_does_and_names_the_broken_one() {
     ]);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success(), "a failed session makes the run fail");
-    assert!(stderr.contains("1 session(s) not scored"), "{stderr}");
+    assert!(
+        stderr.contains("1 session(s) could not be fused"),
+        "{stderr}"
+    );
+    assert!(
+        out.join("unlabelled/angles.csv").is_file(),
+        "the unlabelled session is fused"
+    );
 
     // Each session as `fuse` alone scores it.
     let csv = std::fs::read_to_string(out.join("study.csv")).expect("study.csv");
@@ -132,6 +156,11 @@ fn study_scores_every_session_as_fuse_does_and_names_the_broken_one() {
     assert!(md.contains("2 session(s) scored"), "{md}");
     assert!(md.contains("## fused") && md.contains("## Kinect"), "{md}");
     assert!(md.contains("- broken: "), "{md}");
+    assert!(
+        md.contains("## Fused without a reference (not scored)\n\n- unlabelled\n"),
+        "{md}"
+    );
+    assert!(!csv.contains("unlabelled,"), "nothing to score: {csv}");
     assert!(
         md.contains("session.toml"),
         "the reason names the file: {md}"

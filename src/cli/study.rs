@@ -13,7 +13,7 @@ use rayon::prelude::*;
 
 use skelfuse::eval::study::SessionScores;
 use skelfuse::formats::report::Report;
-use skelfuse::formats::study_report::{write_study_csv, write_study_markdown};
+use skelfuse::formats::study_report::{write_study_csv, write_study_markdown, StudyOutcome};
 use skelfuse::pipeline::FuseOptions;
 
 use super::fuse::{fuse_folder, EventRequest, Exports};
@@ -90,11 +90,12 @@ pub fn run(args: Args) -> Result<()> {
             .collect()
     });
     overall.finish_and_clear();
-    let (mut scored, mut failures) = (Vec::new(), Vec::new());
+    let (mut scored, mut unscored, mut failures) = (Vec::new(), Vec::new(), Vec::new());
     for (name, result) in results {
         match result {
             Ok(Some(report)) => scored.push(session_scores(name, &report)),
-            Ok(None) => failures.push((name, "no reference.csv: nothing to score".to_string())),
+            // Fused all the same: a study of unlabelled recordings is a batch.
+            Ok(None) => unscored.push(name),
             Err(e) => failures.push((name, format!("{e:#}"))),
         }
     }
@@ -102,7 +103,12 @@ pub fn run(args: Args) -> Result<()> {
         .with_context(|| format!("creating {}", args.out.display()))?;
     write_study_csv(&args.out.join("study.csv"), &scored)?;
     let title = format!("Study: {}", args.sessions.display());
-    write_study_markdown(&args.out.join("study.md"), &title, &scored, &failures)?;
+    let outcome = StudyOutcome {
+        scored: &scored,
+        unscored: &unscored,
+        failures: &failures,
+    };
+    write_study_markdown(&args.out.join("study.md"), &title, &outcome)?;
     println!(
         "{} of {} sessions scored -> {}",
         scored.len(),
@@ -113,7 +119,10 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("{name}: {why}");
     }
     if !failures.is_empty() {
-        bail!("{} session(s) not scored (see study.md)", failures.len());
+        bail!(
+            "{} session(s) could not be fused (see study.md)",
+            failures.len()
+        );
     }
     Ok(())
 }

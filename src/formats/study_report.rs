@@ -49,31 +49,40 @@ pub fn write_study_csv(path: &Path, sessions: &[SessionScores]) -> Result<(), Wr
     })
 }
 
+/// What became of a study's sessions.
+pub struct StudyOutcome<'a> {
+    /// Fused and scored against their reference.
+    pub scored: &'a [SessionScores],
+    /// Fused, but without a reference.csv to score against.
+    pub unscored: &'a [String],
+    /// Not fused: the session and why.
+    pub failures: &'a [(String, String)],
+}
+
 /// Writes study.md: see [`render_study_markdown`].
 pub fn write_study_markdown(
     path: &Path,
     title: &str,
-    sessions: &[SessionScores],
-    failures: &[(String, String)],
+    outcome: &StudyOutcome<'_>,
 ) -> Result<(), WriteError> {
-    let text = render_study_markdown(title, sessions, failures);
+    let text = render_study_markdown(title, outcome);
     write_atomically(path, |out| out.write_all(text.as_bytes()))
 }
 
-/// The summary table per method, then the failed sessions.
-pub fn render_study_markdown(
-    title: &str,
-    sessions: &[SessionScores],
-    failures: &[(String, String)],
-) -> String {
+/// The summary table per method, then the sessions fused without a
+/// reference and those not fused.
+pub fn render_study_markdown(title: &str, outcome: &StudyOutcome<'_>) -> String {
+    let (sessions, failures) = (outcome.scored, outcome.failures);
     let mut md = format!("# {title}\n\n");
     let _ = writeln!(
         md,
-        "{} session(s) scored against their reference, {} could not be fused. Per joint, over the \
+        "{} session(s) scored against their reference, {} fused without one, {} could not be \
+         fused. Per joint, over the \
          sessions: RMSE mean ± sd (median, best–worst), Pearson C mean, mean offset ± sd \
          (estimate − reference). Angles in degrees, velocities in degrees per second; every \
          session's figures are in study.csv.\n",
         sessions.len(),
+        outcome.unscored.len(),
         failures.len()
     );
     let summary = summarise(sessions);
@@ -103,6 +112,13 @@ pub fn render_study_markdown(
                 mean_sd(&j.mean_offset_deg, 2),
                 j.worst_session
             );
+        }
+        md.push('\n');
+    }
+    if !outcome.unscored.is_empty() {
+        md.push_str("## Fused without a reference (not scored)\n\n");
+        for session in outcome.unscored {
+            let _ = writeln!(md, "- {session}");
         }
         md.push('\n');
     }
@@ -151,8 +167,21 @@ mod tests {
         let sessions = [session("s1", 1.0), session("s2", 3.0)];
         let md = render_study_markdown(
             "Study",
-            &sessions,
-            &[("s3".into(), "no session.toml".into())],
+            &StudyOutcome {
+                scored: &sessions,
+                unscored: &["s4".into()],
+                failures: &[("s3".into(), "no session.toml".into())],
+            },
+        );
+        assert!(
+            md.contains(
+                "2 session(s) scored against their reference, 1 fused without one, 1 could not be"
+            ),
+            "{md}"
+        );
+        assert!(
+            md.contains("## Fused without a reference (not scored)\n\n- s4\n"),
+            "{md}"
         );
         assert!(
             md.contains("| 2 | 2.00 ± 1.41 | 2.00 (1.00–3.00) | 0.990 |"),
