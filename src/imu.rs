@@ -38,9 +38,16 @@ impl ImuSample {
 /// The sampling rate, Hz, from the median step between the samples' times:
 /// robust to the missing samples that make the mean step wrong.
 pub fn median_rate_hz(samples: &[ImuSample]) -> Option<f64> {
-    let mut steps: Vec<f64> = samples
+    let times: Vec<f64> = samples.iter().map(|s| s.time_s).collect();
+    median_step(&times).map(|step| 1.0 / step)
+}
+
+/// The median of the positive, finite steps between `times`; `None` when
+/// there is none.
+pub fn median_step(times: &[f64]) -> Option<f64> {
+    let mut steps: Vec<f64> = times
         .windows(2)
-        .map(|w| w[1].time_s - w[0].time_s)
+        .map(|w| w[1] - w[0])
         .filter(|dt| dt.is_finite() && *dt > 0.0)
         .collect();
     if steps.is_empty() {
@@ -48,7 +55,7 @@ pub fn median_rate_hz(samples: &[ImuSample]) -> Option<f64> {
     }
     let mid = steps.len() / 2;
     let (_, median, _) = steps.select_nth_unstable_by(mid, f64::total_cmp);
-    Some(1.0 / *median)
+    Some(*median)
 }
 
 #[cfg(test)]

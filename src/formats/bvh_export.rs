@@ -46,6 +46,7 @@ use std::path::Path;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::atomic::{write_atomically, WriteError};
+use super::grid::{bracket, uniform_grid, GridError, UniformGrid};
 use crate::skeleton::{Joint, Pose};
 
 /// Why an animation could not be made.
@@ -214,10 +215,13 @@ pub fn animate(
             names.len()
         )));
     }
-    let (step, grid) = grid(time_s)?;
-    let resampled = grid.is_some();
-    let frames = match &grid {
-        Some(grid) => resample(time_s, frames, grid),
+    let UniformGrid { step, resample_to } = uniform_grid(time_s).map_err(|e| match e {
+        GridError::TooFew(n) => BvhExportError::TooFewFrames(n),
+        GridError::BadTime(k) => BvhExportError::BadTimes(k),
+    })?;
+    let resampled = resample_to.is_some();
+    let frames = match &resample_to {
+        Some(grid) => resample(time_s, frames, grid, step),
         None => frames
             .iter()
             .map(|f| f.iter().map(|p| p.filter(finite)).collect())
@@ -307,51 +311,19 @@ fn check_hierarchy(names: &[String], parents: &[Option<usize>]) -> Result<(), Bv
     Ok(())
 }
 
-/// The frame step and, when the times are not on a uniform grid, the grid
-/// to resample to. Uniform means every time within a thousandth of a step
-/// of `t0 + k·step`, which leaves only floating-point noise.
-fn grid(time_s: &[f64]) -> Result<(f64, Option<Vec<f64>>), BvhExportError> {
-    if time_s.len() < 2 {
-        return Err(BvhExportError::TooFewFrames(time_s.len()));
-    }
-    if let Some(k) =
-        (0..time_s.len()).find(|&k| !time_s[k].is_finite() || (k > 0 && time_s[k] <= time_s[k - 1]))
-    {
-        return Err(BvhExportError::BadTimes(k));
-    }
-    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
-    steps.sort_by(f64::total_cmp);
-    let step = steps[steps.len() / 2];
-    let t0 = time_s[0];
-    let uniform = time_s
-        .iter()
-        .enumerate()
-        .all(|(k, t)| (t - (t0 + k as f64 * step)).abs() <= 1e-3 * step);
-    if uniform {
-        return Ok((step, None));
-    }
-    let last = time_s[time_s.len() - 1];
-    let count = ((last - t0) / step).floor() as usize + 1;
-    Ok((
-        step,
-        Some((0..count).map(|k| t0 + k as f64 * step).collect()),
-    ))
-}
-
+/// Linear interpolation of every joint onto `grid`; unknown where a
+/// neighbour is.
 fn resample(
     time_s: &[f64],
     frames: &[Vec<Option<Vector3<f64>>>],
     grid: &[f64],
+    step: f64,
 ) -> Vec<Vec<Option<Vector3<f64>>>> {
     grid.iter()
         .map(|&t| {
-            let hi = time_s.partition_point(|&s| s < t).min(time_s.len() - 1);
-            let lo = hi.saturating_sub(1);
-            let w = if hi == lo {
-                0.0
-            } else {
-                (t - time_s[lo]) / (time_s[hi] - time_s[lo])
-            };
+            // The grid spans the samples: every instant has neighbours.
+            let (lo, hi, w) =
+                bracket(time_s, t, step).unwrap_or((time_s.len() - 1, time_s.len() - 1, 0.0));
             frames[lo]
                 .iter()
                 .zip(&frames[hi])

@@ -41,6 +41,7 @@
 use std::path::Path;
 
 use super::atomic::{write_atomically, WriteError};
+use super::grid::{bracket, uniform_grid, GridError, UniformGrid};
 use crate::eval::angles::AngleSeries;
 use crate::events::EventKind;
 use crate::pipeline::EventRow;
@@ -86,9 +87,6 @@ pub const ANGLE_POINTS: [(&str, [&str; 3]); 4] = [
 const MAX_FRAMES: usize = u16::MAX as usize;
 /// A parameter's dimensions are bytes: at most 255 labels or events.
 const MAX_DIMENSION: usize = u8::MAX as usize;
-/// A grid whose steps differ by more than this fraction of the median is
-/// resampled (the fused grid is `first + k / rate`, exact to rounding).
-const UNIFORM_TOLERANCE: f64 = 1e-6;
 
 /// Why the fused result cannot become a C3D file.
 #[derive(Debug, thiserror::Error)]
@@ -222,30 +220,15 @@ pub fn fused_c3d(
             angles.time_s.len()
         )));
     }
-    if time_s.len() < 2 {
-        return Err(data_error(format!(
-            "{} output frames: a C3D file needs at least two to have a rate",
-            time_s.len()
-        )));
-    }
-    if time_s.iter().any(|t| !t.is_finite()) || time_s.windows(2).any(|w| w[1] <= w[0]) {
-        return Err(data_error("the output times are not finite and increasing"));
-    }
-    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
-    steps.sort_by(f64::total_cmp);
-    let step = steps[steps.len() / 2];
+    let UniformGrid { step, resample_to } = uniform_grid(time_s).map_err(|e| match e {
+        GridError::TooFew(n) => data_error(format!(
+            "{n} output frames: a C3D file needs at least two to have a rate"
+        )),
+        GridError::BadTime(_) => data_error("the output times are not finite and increasing"),
+    })?;
+    let uniform = resample_to.is_none();
     let t0 = time_s[0];
-    let uniform = time_s
-        .iter()
-        .enumerate()
-        .all(|(k, t)| (t - (t0 + k as f64 * step)).abs() <= UNIFORM_TOLERANCE * step);
-    let grid: Vec<f64> = if uniform {
-        time_s.to_vec()
-    } else {
-        let last = time_s[time_s.len() - 1];
-        let count = ((last - t0) / step + UNIFORM_TOLERANCE).floor() as usize + 1;
-        (0..count).map(|k| t0 + k as f64 * step).collect()
-    };
+    let grid: Vec<f64> = resample_to.unwrap_or_else(|| time_s.to_vec());
     let frames = grid.len();
     if frames > MAX_FRAMES {
         return Err(data_error(format!(
@@ -316,25 +299,6 @@ pub fn fused_c3d(
         frames,
         resampled: !uniform,
     })
-}
-
-/// Where `x` falls among `time_s`: the two neighbours and the fraction of
-/// the way from the first; `None` outside. An instant within rounding of a
-/// sample takes that sample alone, so that a gap does not grow by a frame
-/// on each side when the new grid lands a hair off the old one.
-fn bracket(time_s: &[f64], x: f64, step: f64) -> Option<(usize, usize, f64)> {
-    let i = time_s.partition_point(|&t| t < x);
-    let near = |k: usize| (time_s[k] - x).abs() <= UNIFORM_TOLERANCE * step;
-    if i < time_s.len() && near(i) {
-        return Some((i, i, 0.0));
-    }
-    if i > 0 && near(i - 1) {
-        return Some((i - 1, i - 1, 0.0));
-    }
-    if i == 0 || i == time_s.len() {
-        return None;
-    }
-    Some((i - 1, i, (x - time_s[i - 1]) / (time_s[i] - time_s[i - 1])))
 }
 
 /// Linear interpolation of angles; NaN where a neighbour is NaN.

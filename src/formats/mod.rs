@@ -14,6 +14,7 @@ pub mod c3d;
 pub mod c3d_export;
 pub mod device;
 pub mod events_csv;
+pub mod grid;
 pub mod mocap_error;
 pub mod opensim;
 pub mod plot;

@@ -17,6 +17,7 @@ use nalgebra::UnitQuaternion;
 
 use super::atomic::{write_atomically, WriteError};
 use crate::eval::angles::AngleSeries;
+use crate::imu::median_step;
 use crate::skeleton::{Joint, Pose, Segment};
 
 /// The OpenSim body (Rajagopal / OpenSense models) a segment's sensor
@@ -37,13 +38,7 @@ pub fn opensense_imu_name(segment: Segment) -> &'static str {
 
 /// The sampling rate the headers declare: from the median step.
 fn rate_hz(time_s: &[f64]) -> f64 {
-    let mut steps: Vec<f64> = time_s.windows(2).map(|w| w[1] - w[0]).collect();
-    if steps.is_empty() {
-        return f64::NAN;
-    }
-    let mid = steps.len() / 2;
-    let (_, median, _) = steps.select_nth_unstable_by(mid, f64::total_cmp);
-    1.0 / *median
+    median_step(time_s).map_or(f64::NAN, |step| 1.0 / step)
 }
 
 /// Writes `fused.trc`: one marker per joint (named as in skeleton.csv), mm.
