@@ -10,7 +10,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use skelfuse::formats::bvh::{parse_bvh, read_bvh_with, Units};
 use skelfuse::formats::bvh_export::{animate, write_bvh, write_text, FUSED_BVH_METRES_PER_UNIT};
 use skelfuse::session::shared_session_dir;
-use skelfuse::skeleton::Joint;
+use skelfuse::skeleton::{Joint, JOINT_TREE};
 
 /// The name our reader gives the BVH joint at `joint`: the head, hands and
 /// feet end their chains, and an End Site is called after its parent.
@@ -55,22 +55,11 @@ fn read_skeleton_csv(path: &Path) -> (Vec<f64>, Vec<Row>) {
 }
 
 /// The bones of the fused skeleton as (proximal, distal) joints.
-const BONES: [(Joint, Joint); 14] = [
-    (Joint::Torso, Joint::Neck),
-    (Joint::Neck, Joint::Head),
-    (Joint::Neck, Joint::RightShoulder),
-    (Joint::Neck, Joint::LeftShoulder),
-    (Joint::RightShoulder, Joint::RightElbow),
-    (Joint::RightElbow, Joint::RightHand),
-    (Joint::LeftShoulder, Joint::LeftElbow),
-    (Joint::LeftElbow, Joint::LeftHand),
-    (Joint::Torso, Joint::RightHip),
-    (Joint::Torso, Joint::LeftHip),
-    (Joint::RightHip, Joint::RightKnee),
-    (Joint::RightKnee, Joint::RightFoot),
-    (Joint::LeftHip, Joint::LeftKnee),
-    (Joint::LeftKnee, Joint::LeftFoot),
-];
+fn bones() -> impl Iterator<Item = (Joint, Joint)> {
+    JOINT_TREE
+        .iter()
+        .filter_map(|(joint, parent)| parent.map(|p| (p, *joint)))
+}
 
 fn fuse(session: &Path, out: &Path, bvh: bool) {
     let mut command = Command::new(env!("CARGO_BIN_EXE_skelfuse"));
@@ -125,7 +114,7 @@ fn fused_bvh_reproduces_skeleton_csv_on_the_shared_sessions() {
         // BVH offsets are fixed: the test of positions needs bones of
         // constant length (the fused skeleton turns rigid bones).
         let mut length_spread: f64 = 0.0;
-        for (a, b) in BONES {
+        for (a, b) in bones() {
             let lengths: Vec<f64> = rows
                 .iter()
                 .filter_map(|r| Some((r[b.index()]? - r[a.index()]?).norm()))
@@ -161,7 +150,7 @@ fn fused_bvh_reproduces_skeleton_csv_on_the_shared_sessions() {
                 }
                 compared += 1;
             }
-            for (a, b) in BONES {
+            for (a, b) in bones() {
                 if let (Some(pa), Some(pb)) = (row[a.index()], row[b.index()]) {
                     let angle = (at(b) - at(a)).angle(&(pb - pa)).to_degrees();
                     worst_angle = worst_angle.max(angle);

@@ -9,7 +9,7 @@
 //!   from a rest pose, per frame the root position and each joint's local
 //!   rotation);
 //! * [`fused_skeleton_bvh`]: the fused skeleton ([`crate::skeleton::Pose`]s)
-//!   in the hierarchy [`FUSED_HIERARCHY`], rest pose taken at the stand;
+//!   in the hierarchy [`JOINT_TREE`], rest pose taken at the stand;
 //! * [`write_bvh`]: the file, atomically.
 //!
 //! Conventions (those of [`super::bvh`]):
@@ -47,7 +47,7 @@ use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::atomic::{write_atomically, WriteError};
 use super::grid::{bracket, uniform_grid, GridError, UniformGrid};
-use crate::skeleton::{Joint, Pose};
+use crate::skeleton::{Joint, Pose, JOINT_TREE};
 
 /// Why an animation could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -121,35 +121,12 @@ impl BvhAnimation {
     }
 }
 
-/// The BVH hierarchy of the fused skeleton, as (joint, parent): the torso
-/// joint is the root (the joint the fused skeleton is placed by); the neck
-/// hangs from it, and head and shoulders from the neck, as the torso
-/// sensor's rotation carries them; the hips hang from the torso joint. The
-/// head, hands and feet end their chains (End Sites). Depth-first order.
-pub const FUSED_HIERARCHY: [(Joint, Option<Joint>); Joint::COUNT] = [
-    (Joint::Torso, None),
-    (Joint::Neck, Some(Joint::Torso)),
-    (Joint::Head, Some(Joint::Neck)),
-    (Joint::RightShoulder, Some(Joint::Neck)),
-    (Joint::RightElbow, Some(Joint::RightShoulder)),
-    (Joint::RightHand, Some(Joint::RightElbow)),
-    (Joint::LeftShoulder, Some(Joint::Neck)),
-    (Joint::LeftElbow, Some(Joint::LeftShoulder)),
-    (Joint::LeftHand, Some(Joint::LeftElbow)),
-    (Joint::RightHip, Some(Joint::Torso)),
-    (Joint::RightKnee, Some(Joint::RightHip)),
-    (Joint::RightFoot, Some(Joint::RightKnee)),
-    (Joint::LeftHip, Some(Joint::Torso)),
-    (Joint::LeftKnee, Some(Joint::LeftHip)),
-    (Joint::LeftFoot, Some(Joint::LeftKnee)),
-];
-
 /// Metres per unit of `fused.bvh`: centimetres, the unit of most BVH files
 /// (CMU's conversions, MotionBuilder's default), which Blender imports as
 /// they are and our reader's unit detection recognises.
 pub const FUSED_BVH_METRES_PER_UNIT: f64 = 0.01;
 
-/// The fused skeleton as a BVH animation in [`FUSED_HIERARCHY`]. The rest
+/// The fused skeleton as a BVH animation in [`JOINT_TREE`]. The rest
 /// pose (the offsets) is the fused sample nearest `stand_s` with every
 /// joint known: at the middle of the stand that is the calibrated
 /// reference skeleton itself (fitted bones, stand prior), with the fused
@@ -168,20 +145,17 @@ pub fn fused_skeleton_bvh(
         .min_by(|(a, _), (b, _)| (*a - stand_s).abs().total_cmp(&(*b - stand_s).abs()))
         .map(|(_, p)| p)
         .ok_or(BvhExportError::NoCompletePose)?;
-    let index_of = |joint: Joint| FUSED_HIERARCHY.iter().position(|(j, _)| *j == joint);
-    let names: Vec<String> = FUSED_HIERARCHY
+    let index_of = |joint: Joint| JOINT_TREE.iter().position(|(j, _)| *j == joint);
+    let names: Vec<String> = JOINT_TREE
         .iter()
         .map(|(j, _)| j.as_str().to_string())
         .collect();
-    let parents: Vec<Option<usize>> = FUSED_HIERARCHY
+    let parents: Vec<Option<usize>> = JOINT_TREE
         .iter()
         .map(|(_, p)| p.and_then(index_of))
         .collect();
     let in_order = |p: &Pose| -> Vec<Option<Vector3<f64>>> {
-        FUSED_HIERARCHY
-            .iter()
-            .map(|(j, _)| p.position(*j))
-            .collect()
+        JOINT_TREE.iter().map(|(j, _)| p.position(*j)).collect()
     };
     let frames: Vec<Vec<Option<Vector3<f64>>>> = poses.iter().map(in_order).collect();
     let rest: Vec<Vector3<f64>> = in_order(rest).into_iter().flatten().collect();

@@ -11,30 +11,12 @@ pub mod server;
 
 use serde::Serialize;
 
-use crate::skeleton::{Joint, Pose};
+use crate::skeleton::{Joint, Pose, JOINT_TREE};
 
 /// The viewer page: a front and a side view of the skeleton, the four
 /// flexion angles and their recent history. Self-contained (no scripts from
 /// the network), so it works on a lab machine without internet.
 pub const VIEWER_HTML: &str = include_str!("viewer.html");
-
-/// The lines the viewer draws, between joints in [`Joint::ALL`] order.
-pub const LINKS: [(Joint, Joint); 14] = [
-    (Joint::Head, Joint::Neck),
-    (Joint::Neck, Joint::Torso),
-    (Joint::Neck, Joint::RightShoulder),
-    (Joint::Neck, Joint::LeftShoulder),
-    (Joint::RightShoulder, Joint::RightElbow),
-    (Joint::RightElbow, Joint::RightHand),
-    (Joint::LeftShoulder, Joint::LeftElbow),
-    (Joint::LeftElbow, Joint::LeftHand),
-    (Joint::Torso, Joint::RightHip),
-    (Joint::Torso, Joint::LeftHip),
-    (Joint::RightHip, Joint::RightKnee),
-    (Joint::RightKnee, Joint::RightFoot),
-    (Joint::LeftHip, Joint::LeftKnee),
-    (Joint::LeftKnee, Joint::LeftFoot),
-];
 
 /// One instant as the viewer gets it: joints in [`Joint::ALL`] order
 /// (metres, camera frame, y up; `null` when unknown) and the named angles
@@ -76,7 +58,11 @@ impl ViewLayout {
     pub fn new(angles: Vec<String>) -> Self {
         Self {
             joints: Joint::ALL.iter().map(|j| j.as_str()).collect(),
-            links: LINKS.iter().map(|(a, b)| [a.index(), b.index()]).collect(),
+            // The lines drawn: every bone of the joint tree.
+            links: JOINT_TREE
+                .iter()
+                .filter_map(|(joint, parent)| parent.map(|p| [p.index(), joint.index()]))
+                .collect(),
             angles,
         }
     }
@@ -130,6 +116,10 @@ mod tests {
             .collect();
         let replay = Replay::new(ViewLayout::new(vec![]), frames, 50.0);
         assert_eq!(replay.frames.len(), 43, "every 6th of 256 Hz");
-        assert_eq!(replay.layout.links.len(), LINKS.len());
+        assert_eq!(
+            replay.layout.links.len(),
+            Joint::COUNT - 1,
+            "a tree's bones"
+        );
     }
 }

@@ -243,6 +243,30 @@ pub struct HingeJoint {
     pub knee: bool,
 }
 
+/// The fused skeleton's joints as a tree, (joint, parent): the torso
+/// joint is the root (the joint the fused skeleton is placed by); the neck
+/// hangs from it, and head and shoulders from the neck, as the torso
+/// sensor's rotation carries them; the hips hang from the torso joint. The
+/// head, hands and feet end their chains. Depth-first order: the BVH
+/// export's hierarchy, the viewer's lines, the bones a test measures.
+pub const JOINT_TREE: [(Joint, Option<Joint>); Joint::COUNT] = [
+    (Joint::Torso, None),
+    (Joint::Neck, Some(Joint::Torso)),
+    (Joint::Head, Some(Joint::Neck)),
+    (Joint::RightShoulder, Some(Joint::Neck)),
+    (Joint::RightElbow, Some(Joint::RightShoulder)),
+    (Joint::RightHand, Some(Joint::RightElbow)),
+    (Joint::LeftShoulder, Some(Joint::Neck)),
+    (Joint::LeftElbow, Some(Joint::LeftShoulder)),
+    (Joint::LeftHand, Some(Joint::LeftElbow)),
+    (Joint::RightHip, Some(Joint::Torso)),
+    (Joint::RightKnee, Some(Joint::RightHip)),
+    (Joint::RightFoot, Some(Joint::RightKnee)),
+    (Joint::LeftHip, Some(Joint::Torso)),
+    (Joint::LeftKnee, Some(Joint::LeftHip)),
+    (Joint::LeftFoot, Some(Joint::LeftKnee)),
+];
+
 /// The four hinge joints, in the order of the flexion columns
 /// (`angles::FLEXION_COLUMNS`): right knee, left knee, right elbow, left
 /// elbow.
