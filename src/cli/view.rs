@@ -13,7 +13,7 @@ use skelfuse::formats::angles_csv::read_angles_csv;
 use skelfuse::formats::skeleton_csv::read_skeleton_csv;
 use skelfuse::live::engine::{recorded_arrivals, Engine};
 use skelfuse::live::server::{LiveFeed, ViewServer};
-use skelfuse::live::{Replay, ViewFrame, ViewLayout};
+use skelfuse::live::{Pace, RateLimit, Replay, ViewFrame, ViewLayout};
 use skelfuse::pipeline::{calibrate, FuseOptions};
 use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 
@@ -135,20 +135,16 @@ fn feed_in_real_time(
     let Some(&(first_s, _)) = arrivals.first() else {
         bail!("{}: no samples", args.fused.display());
     };
-    let start = std::time::Instant::now();
-    let mut last_sent = f64::NEG_INFINITY;
+    let pace = Pace::start(first_s, args.speed);
+    let mut limit = RateLimit::new(args.rate_hz);
     let mut late = 0usize;
     for (time_s, arrival) in arrivals {
-        let due = std::time::Duration::from_secs_f64(((time_s - first_s) / args.speed).max(0.0));
-        if let Some(wait) = due.checked_sub(start.elapsed()) {
-            std::thread::sleep(wait);
-        }
+        pace.wait_for(time_s);
         // A recording's own odd sample (a repeated time) is the engine's
         // to refuse; the stream goes on.
         late += usize::from(engine.push_recorded(session, arrival).is_err());
         for frame in engine.take_frames() {
-            if frame.time_s - last_sent >= 1.0 / args.rate_hz - 1e-9 {
-                last_sent = frame.time_s;
+            if limit.admit(frame.time_s) {
                 feed.publish(&ViewFrame::new(
                     frame.time_s,
                     &frame.pose,

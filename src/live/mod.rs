@@ -78,19 +78,69 @@ pub struct Replay {
 
 impl Replay {
     pub fn new(layout: ViewLayout, frames: Vec<ViewFrame>, rate_hz: f64) -> Self {
-        let step = 1.0 / rate_hz;
-        let mut kept: Vec<ViewFrame> = Vec::new();
-        for f in frames {
-            if kept
-                .last()
-                .is_none_or(|last| f.time_s - last.time_s >= step - 1e-9)
-            {
-                kept.push(f);
-            }
-        }
+        let mut limit = RateLimit::new(rate_hz);
         Self {
             layout,
-            frames: kept,
+            frames: frames
+                .into_iter()
+                .filter(|f| limit.admit(f.time_s))
+                .collect(),
+        }
+    }
+}
+
+/// At most `rate_hz` frames per second of the recording: a frame is let
+/// through when it is a step (less rounding) after the last one let
+/// through.
+#[derive(Debug, Clone, Copy)]
+pub struct RateLimit {
+    step: f64,
+    last: f64,
+}
+
+impl RateLimit {
+    pub fn new(rate_hz: f64) -> Self {
+        Self {
+            step: 1.0 / rate_hz,
+            last: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Whether the frame at `time_s` goes out (and if so it is the last).
+    pub fn admit(&mut self, time_s: f64) -> bool {
+        let due = time_s - self.last >= self.step - 1e-9;
+        if due {
+            self.last = time_s;
+        }
+        due
+    }
+}
+
+/// A recording played at its own pace times `speed`: the instant `time_s`
+/// is due `(time_s − first) / speed` after the play began.
+#[derive(Debug, Clone, Copy)]
+pub struct Pace {
+    start: std::time::Instant,
+    first_s: f64,
+    speed: f64,
+}
+
+impl Pace {
+    /// Starts now, with `first_s` the recording's first instant.
+    pub fn start(first_s: f64, speed: f64) -> Self {
+        Self {
+            start: std::time::Instant::now(),
+            first_s,
+            speed,
+        }
+    }
+
+    /// Sleeps until `time_s` is due (not at all when it already is).
+    pub fn wait_for(&self, time_s: f64) {
+        let due =
+            std::time::Duration::from_secs_f64(((time_s - self.first_s) / self.speed).max(0.0));
+        if let Some(wait) = due.checked_sub(self.start.elapsed()) {
+            std::thread::sleep(wait);
         }
     }
 }

@@ -10,9 +10,8 @@ use std::io::Write;
 use std::net::SocketAddr;
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex, PoisonError};
-use std::time::{Duration, Instant};
 
-use super::{Replay, ViewFrame, ViewLayout, VIEWER_HTML};
+use super::{Pace, Replay, ViewFrame, ViewLayout, VIEWER_HTML};
 
 /// Why the viewer could not start.
 #[derive(Debug, thiserror::Error)]
@@ -185,12 +184,9 @@ fn stream(out: &mut dyn Write, replay: &Replay, speed: f64, once: bool) -> std::
         return Ok(());
     };
     loop {
-        let start = Instant::now();
+        let pace = Pace::start(first.time_s, speed);
         for frame in &replay.frames {
-            let due = Duration::from_secs_f64(((frame.time_s - first.time_s) / speed).max(0.0));
-            if let Some(wait) = due.checked_sub(start.elapsed()) {
-                std::thread::sleep(wait);
-            }
+            pace.wait_for(frame.time_s);
             let json = serde_json::to_string(frame).map_err(std::io::Error::other)?;
             write!(out, "event: frame\ndata: {json}\n\n")?;
             out.flush()?;
@@ -209,6 +205,7 @@ mod tests {
     use nalgebra::Vector3;
     use std::io::Read;
     use std::net::TcpStream;
+    use std::time::{Duration, Instant};
 
     fn get(addr: SocketAddr, path: &str) -> String {
         let mut s = TcpStream::connect(addr).unwrap();
