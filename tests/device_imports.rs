@@ -180,13 +180,17 @@ fn whole_shared_recordings_agree_with_the_devices_own() {
         assert!(madgwick < 4.0 && vqf < 4.0, "{}: {madgwick} {vqf}", d.name);
     }
     // The OpenSense walking exports have no gyroscope: refused, by name.
+    // A missing folder would pass this part unseen: it says so instead.
     let walking = base.join("xsens-opensense/IMUData");
-    if let Some(f) = std::fs::read_dir(&walking)
-        .ok()
-        .and_then(|mut d| d.next())
-        .and_then(|e| e.ok())
-    {
-        let e = read_xsens_txt(&f.path()).expect_err("no gyro").to_string();
+    let mut exports: Vec<PathBuf> = std::fs::read_dir(&walking)
+        .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
+        .unwrap_or_default();
+    exports.retain(|p| p.extension().is_some_and(|e| e == "txt"));
+    if exports.is_empty() {
+        skip_without_shared(&format!("{}: no .txt export", walking.display()));
+    }
+    for f in &exports {
+        let e = read_xsens_txt(f).expect_err("no gyro").to_string();
         assert!(e.contains("'Gyr_X'") && e.contains("line 6"), "{e}");
     }
 }
