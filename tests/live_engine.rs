@@ -158,7 +158,13 @@ fn the_engine_gives_offline_angles_on_a_simulated_session() {
 #[test]
 fn a_gap_gives_unknown_angles_as_offline_and_late_samples_change_nothing() {
     let (_tmp, mut session) = simulated(6);
-    let options = FuseOptions::default();
+    // The offline recovery after a drop-out (`fusion::dropouts`) uses the
+    // stretch's future, which a live engine does not have: without it,
+    // offline and live are the same computation.
+    let options = FuseOptions {
+        recover_dropouts: false,
+        ..FuseOptions::default()
+    };
     let first = fuse(&session, &options, &mut |_| {}).expect("fuse");
     let motion = first.motion_s;
     // Half a second of the right shank sensor lost in the motion, longer

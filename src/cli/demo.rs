@@ -34,7 +34,8 @@ pub struct Args {
     /// Seed of the simulated errors.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Sensor and camera model: clean, realistic or hard.
+    /// Sensor and camera model: clean, realistic, hard or wireless (realistic
+    /// sensors streaming over a radio that drops out for seconds).
     #[arg(long, default_value = "realistic", value_parser = parse_preset)]
     preset: Preset,
     /// Length of the kicking phase, seconds.

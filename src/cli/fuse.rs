@@ -96,6 +96,12 @@ pub struct Args {
     /// even when the manifest declares a neutral stand.
     #[arg(long)]
     no_stand_prior: bool,
+    /// After a sensor's radio drop-out (longer than its filter bridges),
+    /// leave its orientation as the filter resumes it instead of re-running
+    /// its tilt backward and turning its heading onto the camera and its
+    /// joint partner.
+    #[arg(long)]
+    no_dropout_recovery: bool,
     #[command(flatten)]
     exports: Exports,
 }
@@ -148,6 +154,7 @@ impl Args {
             stand_prior: base.stand_prior && !self.no_stand_prior,
             hinge_axes: base.hinge_axes && !self.no_hinge,
             torso_fusion: base.torso_fusion && !self.no_torso_fusion,
+            recover_dropouts: base.recover_dropouts && !self.no_dropout_recovery,
             camera_aid: match self.camera_aid {
                 CameraAid::Off => None,
                 CameraAid::Causal => Some(CameraAidPass::Causal),

@@ -31,7 +31,8 @@ pub struct Args {
     /// Seed of every random draw: the same seed gives the same files.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Sensor and camera model: clean, realistic or hard.
+    /// Sensor and camera model: clean, realistic, hard or wireless (realistic
+    /// sensors streaming over a radio that drops out for seconds).
     #[arg(long, default_value = "realistic", value_parser = parse_preset)]
     preset: Preset,
     /// Length of the motion phase, seconds (the clip is looped with

@@ -13,6 +13,7 @@
 
 pub mod camera;
 pub mod camera_aid;
+pub mod dropouts;
 pub mod step;
 pub mod torso;
 pub mod track;

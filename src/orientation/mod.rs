@@ -20,6 +20,11 @@ pub trait OrientationFilter {
     fn update(&mut self, sample: &ImuSample) -> StepReport;
     /// The current orientation, sensor to earth.
     fn quaternion(&self) -> UnitQuaternion<f64>;
+    /// From the next sample on, pull the tilt in fast for a while, as after
+    /// a drop-out: for a filter started where its orientation is unknown.
+    /// Filters without such a mode ignore it (Madgwick re-initialises its
+    /// tilt from the accelerometer instead).
+    fn settle(&mut self) {}
 }
 
 /// What one update of a filter noticed, so that callers can report it.
@@ -45,6 +50,15 @@ pub enum FilterSettings {
 }
 
 impl FilterSettings {
+    /// The longest step the filter bridges with its gyroscope; after a
+    /// longer one it re-starts (its drop-out, see `fusion::dropouts`).
+    pub fn max_gap_s(&self) -> f64 {
+        match self {
+            Self::Madgwick(s) => s.max_gap_s,
+            Self::Vqf(s) => s.max_gap_s,
+        }
+    }
+
     pub fn build(&self) -> Box<dyn OrientationFilter + Send> {
         match self {
             Self::Madgwick(s) => Box::new(madgwick::Madgwick::new(*s)),

@@ -67,7 +67,18 @@ pub struct Vqf {
     settings: Settings,
     inner: VQF,
     last_time_s: Option<f64>,
+    /// Settling after a re-start: `Some(None)` from the next sample,
+    /// `Some(Some(t))` since `t`.
+    settling: Option<Option<f64>>,
 }
+
+/// After a re-start (a drop-out longer than `max_gap_s`, or [`Vqf::settle`])
+/// the accelerometer's time constant starts at this, s, and grows back to
+/// the setting's over [`SETTLE_S`]: VQF's own 3 s takes about eight seconds
+/// of limb motion to take out a 50° tilt error (measured on a simulated
+/// wireless walk), most of the drop-out's damage.
+const SETTLE_TAU_ACC_S: f64 = 0.4;
+const SETTLE_S: f64 = 3.0;
 
 impl Vqf {
     pub fn new(settings: Settings) -> Self {
@@ -76,7 +87,26 @@ impl Vqf {
             inner: VQF::new(ts, None, None, Some(settings.params)),
             settings,
             last_time_s: None,
+            settling: None,
         }
+    }
+
+    /// The accelerometer time constant of the settling ramp at `t`, and
+    /// whether it has ended.
+    fn settling_tau(&mut self, t: f64) -> Option<f64> {
+        let since = match self.settling? {
+            Some(start) => t - start,
+            None => {
+                self.settling = Some(Some(t));
+                0.0
+            }
+        };
+        let full = self.settings.params.tau_acc;
+        if since >= SETTLE_S || full <= SETTLE_TAU_ACC_S {
+            self.settling = None;
+            return Some(full);
+        }
+        Some(SETTLE_TAU_ACC_S + (full - SETTLE_TAU_ACC_S) * since / SETTLE_S)
     }
 
     /// The gyroscope bias VQF estimates, rad/s, sensor frame.
@@ -115,6 +145,7 @@ impl OrientationFilter for Vqf {
                 }
                 if dt > self.settings.max_gap_s {
                     report.gap_reset = true;
+                    self.settling = Some(None);
                     nominal
                 } else {
                     dt
@@ -122,6 +153,9 @@ impl OrientationFilter for Vqf {
             }
         };
         self.last_time_s = Some(sample.time_s);
+        if let Some(tau) = self.settling_tau(sample.time_s) {
+            self.inner.set_tau_acc(tau);
+        }
         self.inner.update_gyr_with_ts(gyr.into(), step);
         match usable(&sample.acc) {
             Some(acc) => self.inner.update_acc(acc),
@@ -134,6 +168,10 @@ impl OrientationFilter for Vqf {
             }
         }
         report
+    }
+
+    fn settle(&mut self) {
+        self.settling = Some(None);
     }
 
     fn quaternion(&self) -> UnitQuaternion<f64> {

@@ -192,6 +192,17 @@ pub(super) fn fit_hinges(
 }
 
 impl JointHinge {
+    /// `(proximal sensor, its axis, distal sensor, its axis)`, sensor
+    /// frames, when the fit is trusted.
+    pub(super) fn trusted_axes(&self) -> Option<(usize, Vector3<f64>, usize, Vector3<f64>)> {
+        self.trusted().then_some((
+            self.proximal,
+            self.fit.proximal_axis,
+            self.distal,
+            self.fit.distal_axis,
+        ))
+    }
+
     fn trusted(&self) -> bool {
         self.fit.observability.weakest_rad_s >= HINGE_MIN_EXCITATION_RAD_S
             && self.fit.residual_rms_rad_s <= HINGE_MAX_RESIDUAL_RAD_S

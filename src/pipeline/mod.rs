@@ -10,6 +10,7 @@ mod limbs;
 
 use limbs::{
     correct_drift, describe_hinges, fit_hinges, fit_limb_bones, flexion_axes, place_fitted_bones,
+    JointHinge,
 };
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -27,6 +28,9 @@ use crate::eval::angles::{resample_linear, AngleSeries};
 use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
 use crate::fusion::camera_aid::CameraAidPass;
+use crate::fusion::dropouts::{
+    reanchor_headings, reanchor_on_hinge, retilt_after_gaps, Reanchor, ReanchorSettings,
+};
 use crate::fusion::step::{angle_column_names, FusionStep, InstantAngles};
 use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSighting};
 use crate::fusion::track::{PositionTrack, RotationTrack};
@@ -79,6 +83,9 @@ pub struct FuseOptions {
     /// An automatically chosen stand ends at least this long before the
     /// first jump landing, seconds (the crouch and take-off come first).
     pub stand_before_landing_s: f64,
+    /// After a sensor's radio drop-out, re-run its tilt backward and turn
+    /// its heading onto the camera's view (`fusion::dropouts`).
+    pub recover_dropouts: bool,
 }
 
 impl Default for FuseOptions {
@@ -104,6 +111,7 @@ impl Default for FuseOptions {
             camera_aid: None,
             hinge_axes: true,
             torso_fusion: true,
+            recover_dropouts: true,
         }
     }
 }
@@ -118,6 +126,7 @@ impl FuseOptions {
             camera_aid: None,
             hinge_axes: false,
             torso_fusion: false,
+            recover_dropouts: false,
             filter: FilterChoice::Madgwick,
             ..Self::default()
         }
@@ -403,6 +412,19 @@ fn calibrate_session(
     notes.push(("Reference skeleton".into(), describe_reference(&reference)));
     notes.extend(missing_segments_note(&tracks, options.sensor_max_gap_s));
     let mut tracks = tracks;
+    if options.recover_dropouts {
+        let drop_out_s = filter_settings(options, session.manifest.imu.rate_hz).max_gap_s();
+        let lines = recover_headings(
+            &mut tracks,
+            &kinect,
+            &hinges,
+            reference.time_s(),
+            drop_out_s,
+        );
+        if !lines.is_empty() {
+            notes.push(("Recovery after radio drop-outs".into(), lines));
+        }
+    }
     let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
     let mut fitted_bones = Vec::new();
     if options.fit_bones {
@@ -787,7 +809,8 @@ fn orient_sensors(
                 .collect()
         })
         .collect();
-    let orientations = match filter_settings(options, session.manifest.imu.rate_hz) {
+    let filter = filter_settings(options, session.manifest.imu.rate_hz);
+    let mut orientations = match filter {
         FilterSettings::Madgwick(settings) => {
             let recordings: Vec<&[ImuSample]> = corrected.iter().map(|r| &r[..]).collect();
             orient_session(settings, &recordings)
@@ -800,6 +823,15 @@ fn orient_sensors(
                 .collect()
         }
     };
+    if options.recover_dropouts {
+        use rayon::prelude::*;
+        orientations
+            .par_iter_mut()
+            .zip(corrected.par_iter())
+            .for_each(|(rotation, samples)| {
+                retilt_after_gaps(samples, rotation, &filter);
+            });
+    }
     session
         .imus
         .iter()
@@ -811,6 +843,82 @@ fn orient_sensors(
             track: RotationTrack { time_s, rotation },
         })
         .collect()
+}
+
+/// Every sensor's stretches after a drop-out turned onto the camera's view
+/// ([`reanchor_headings`]; their tilt was re-run in [`orient_sensors`]),
+/// with a line per stretch for the report.
+fn recover_headings(
+    tracks: &mut [SensorTrack],
+    kinect: &[KinectFrame],
+    hinges: &[JointHinge],
+    trusted_from_s: f64,
+    drop_out_s: f64,
+) -> Vec<String> {
+    let settings = ReanchorSettings::default();
+    let mut lines = Vec::new();
+    for sensor in tracks.iter_mut() {
+        let done = reanchor_headings(
+            &mut sensor.track,
+            sensor.segment,
+            kinect,
+            trusted_from_s,
+            drop_out_s,
+            &settings,
+        );
+        for r in done {
+            let by = format!("{} camera sightings", r.sightings);
+            lines.push(reanchor_line(
+                sensor,
+                &r,
+                "tilt re-run backward, heading",
+                &by,
+            ));
+        }
+    }
+    // Then each sensor of a knee or an elbow onto its partner's heading
+    // (now the camera's, where the partner dropped out too).
+    for (proximal, proximal_axis, distal, distal_axis) in
+        hinges.iter().filter_map(JointHinge::trusted_axes)
+    {
+        for (this, axis, other, other_axis) in [
+            (distal, distal_axis, proximal, proximal_axis),
+            (proximal, proximal_axis, distal, distal_axis),
+        ] {
+            let partner = tracks[other].track.clone();
+            let done = reanchor_on_hinge(
+                &mut tracks[this].track,
+                axis,
+                &partner,
+                other_axis,
+                drop_out_s,
+                &settings,
+            );
+            for r in done {
+                let by = format!(
+                    "{} samples of {}'s hinge axis",
+                    r.sightings, tracks[other].name
+                );
+                lines.push(reanchor_line(&tracks[this], &r, "then heading", &by));
+            }
+        }
+    }
+    lines
+}
+
+/// One report line of the drop-out recovery.
+fn reanchor_line(sensor: &SensorTrack, r: &Reanchor, what: &str, by: &str) -> String {
+    let result = match r.turn_deg {
+        Some(turn) => format!("turned by {turn:.1}° from {by}"),
+        None => format!("left as it was ({by}: too few or too vertical to tell)"),
+    };
+    format!(
+        "{} ({}): {:.2}–{:.2} s after a drop-out: {what} {result}",
+        sensor.name,
+        sensor.segment.as_str(),
+        r.start_s,
+        r.end_s
+    )
 }
 
 /// The sensors in the camera frame, and the plank interval that tied them.

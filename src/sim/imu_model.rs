@@ -13,14 +13,15 @@
 //! for motion low-passed at 8 Hz, the round-off ~1e-8 m/s²; at touch-down
 //! the force rises within ±h, as on a real impact.
 //!
-//! With the preset's `anti_aliasing` (realistic, hard) the window is
+//! With the preset's `anti_aliasing` (all but clean) the window is
 //! ±1/2 sample period instead: the sensors' own low-pass, which turns the
 //! touch-down step into a ramp over one sample, as in real recordings.
 //!
 //! Errors, in this order (see [`super::presets`] for values and sources):
 //! scale `(1 + s)` per axis, bias (initial + random walk), white noise,
 //! saturation at full scale, 16-bit quantisation; single samples dropped
-//! (never two in a row, never the first or the last).
+//! (never two in a row, never the first or the last); with the preset's
+//! `dropouts`, whole stretches lost (a streaming sensor's radio).
 
 use nalgebra::Vector3;
 
@@ -39,6 +40,8 @@ pub struct ImuErrors {
     pub acc_bias_m_s2: [f64; 3],
     pub gyr_bias_rad_s: [f64; 3],
     pub drop_fraction: f64,
+    /// Radio drop-outs: no sample from `start` to `end`, true time, s.
+    pub dropouts_true_s: Vec<(f64, f64)>,
 }
 
 /// What a stream did, known once it has run.
@@ -69,12 +72,21 @@ pub fn draw_errors(sc: &Scenario, i: usize) -> ImuErrors {
     let acc_bias_m_s2 = sym(p.acc_bias_m_s2);
     let gyr_bias_rad_s = sym(p.gyro_bias_rad_s);
     let drop_fraction = rng.within(p.drop_fraction);
+    let dropouts = if p.dropouts[1] > 0 {
+        rng.int(p.dropouts[0], p.dropouts[1])
+    } else {
+        0
+    };
+    // Each sensor loses the radio on its own; two drop-outs of one sensor
+    // are a few seconds apart so each is a separate recovery.
+    let dropouts_true_s = sc.motion_intervals(&mut rng, dropouts, p.dropout_s, 3.0);
     ImuErrors {
         acc_scale,
         gyr_scale,
         acc_bias_m_s2,
         gyr_bias_rad_s,
         drop_fraction,
+        dropouts_true_s,
     }
 }
 
@@ -148,6 +160,13 @@ impl<'a> ImuStream<'a> {
         self.count - self.n
     }
 
+    fn in_dropout(&self, true_s: f64) -> bool {
+        self.errors
+            .dropouts_true_s
+            .iter()
+            .any(|&(a, b)| true_s >= a && true_s < b)
+    }
+
     fn finish_stats(&mut self) {
         self.stats.acc_bias_end_m_s2 = self.acc_bias.into();
         self.stats.gyr_bias_end_rad_s = self.gyr_bias.into();
@@ -179,6 +198,10 @@ impl Iterator for ImuStream<'_> {
             let step = dt.sqrt();
             self.gyr_bias += walk_g * (p.gyro_bias_rw_rad_s_sqrt_s * step);
             self.acc_bias += walk_a * (p.acc_bias_rw_m_s2_sqrt_s * step);
+            if self.in_dropout(t) {
+                self.stats.dropped += 1;
+                continue;
+            }
             let droppable = n > 0 && n + 1 < self.count && !self.previous_dropped;
             if droppable && drop_u < self.errors.drop_fraction {
                 self.previous_dropped = true;

@@ -116,26 +116,7 @@ pub fn draw_plan(sc: &Scenario) -> KinectPlan {
         }
     }
     // Tracking losses: inside the motion, away from its blends.
-    let mut tracking_loss = Vec::new();
-    let (m0, m1) = tl.motion;
-    let lo = m0 + sc.blend_in_s + 1.0;
-    let hi = m1 - sc.blend_out_s - 1.0;
-    for _ in 0..p.tracking_losses {
-        let len = rng.within(p.tracking_loss_s);
-        if hi - lo > len + 1.0 {
-            for _attempt in 0..20 {
-                let start = rng.range(lo, hi - len);
-                let clash = tracking_loss
-                    .iter()
-                    .any(|&(a, b): &(f64, f64)| start < b + 2.0 && start + len > a - 2.0);
-                if !clash {
-                    tracking_loss.push((start, start + len));
-                    break;
-                }
-            }
-        }
-    }
-    tracking_loss.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let tracking_loss = sc.motion_intervals(&mut rng, p.tracking_losses, p.tracking_loss_s, 2.0);
     KinectPlan {
         sigma0_m,
         static_bias_m,

@@ -95,16 +95,25 @@ pub enum Preset {
     Realistic,
     /// Worse sensors, mounting and camera.
     Hard,
+    /// Realistic devices streaming over a radio: every sensor loses its
+    /// link for a while, once or more, during the motion.
+    Wireless,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 3] = [Preset::Clean, Preset::Realistic, Preset::Hard];
+    pub const ALL: [Preset; 4] = [
+        Preset::Clean,
+        Preset::Realistic,
+        Preset::Hard,
+        Preset::Wireless,
+    ];
 
     pub const fn as_str(self) -> &'static str {
         match self {
             Preset::Clean => "clean",
             Preset::Realistic => "realistic",
             Preset::Hard => "hard",
+            Preset::Wireless => "wireless",
         }
     }
 }
@@ -122,7 +131,7 @@ impl std::str::FromStr for Preset {
         Preset::ALL
             .into_iter()
             .find(|p| p.as_str() == s)
-            .ok_or_else(|| format!("'{s}' is not a preset (clean, realistic, hard)"))
+            .ok_or_else(|| format!("'{s}' is not a preset (clean, realistic, hard, wireless)"))
     }
 }
 

@@ -188,6 +188,11 @@ pub struct ImuParams {
     pub gyro_range_rad_s: f64,
     pub acc_range_m_s2: f64,
     pub drop_fraction: [f64; 2],
+    /// Radio drop-outs of a streaming sensor: per sensor this many (drawn
+    /// in the range) stretches of `dropout_s` without a sample, inside the
+    /// motion.
+    pub dropouts: [usize; 2],
+    pub dropout_s: [f64; 2],
     /// Model the sensors' anti-aliasing: each output is the mean of the
     /// true signal over one sample period around its time (gyro: the mean
     /// rate; accelerometer: a triangular kernel of ±1/2 period), as the
@@ -250,6 +255,7 @@ impl Params {
             Preset::Realistic => realistic(),
             Preset::Clean => clean(),
             Preset::Hard => hard(),
+            Preset::Wireless => wireless(),
         }
     }
 }
@@ -334,6 +340,8 @@ fn realistic() -> Params {
             gyro_range_rad_s: deg(2000.0),
             acc_range_m_s2: 16.0 * G,
             drop_fraction: [0.001, 0.005],
+            dropouts: [0, 0],
+            dropout_s: [0.0, 0.0],
             anti_aliasing: true,
         },
         kinect: KinectParams {
@@ -460,5 +468,20 @@ fn hard() -> Params {
     p.kinect.tracking_losses = 2;
     p.kinect.tracking_loss_s = [1.5, 3.0];
     p.kinect.smoothing_alpha = 0.7;
+    p
+}
+
+/// Realistic devices, but streaming (Bluetooth or proprietary radio, as
+/// live capture needs) instead of logging on board: besides the single
+/// lost samples, each sensor loses its link one to three times during the
+/// motion, for 0.3 to 2.5 s (a limb between the sensor and the receiver, a
+/// crowded 2.4 GHz band, a reconnect). The numbers are chosen to exercise
+/// recovery (each drop-out is longer than the filters' `max_gap_s`, so the
+/// orientation is re-initialised after it), not measured on one device.
+fn wireless() -> Params {
+    let mut p = realistic();
+    p.name = "wireless";
+    p.imu.dropouts = [1, 3];
+    p.imu.dropout_s = [0.3, 2.5];
     p
 }

@@ -535,6 +535,42 @@ impl Scenario {
     }
 
     /// The session clock (the clock sensor T's).
+    /// `count` intervals of a length drawn from `length_s`, inside the
+    /// motion phase and a second away from its blends, at least
+    /// `spacing_s` apart, in time order (true time). A draw that finds no
+    /// room in 20 attempts is left out, so a short motion gets fewer. The
+    /// camera's tracking losses and the radio's drop-outs both come from
+    /// here: both interrupt the motion, not the calibration.
+    pub fn motion_intervals(
+        &self,
+        rng: &mut Rng,
+        count: usize,
+        length_s: [f64; 2],
+        spacing_s: f64,
+    ) -> Vec<(f64, f64)> {
+        let (m0, m1) = self.timeline.motion;
+        let lo = m0 + self.blend_in_s + 1.0;
+        let hi = m1 - self.blend_out_s - 1.0;
+        let mut intervals: Vec<(f64, f64)> = Vec::new();
+        for _ in 0..count {
+            let len = rng.within(length_s);
+            if hi - lo > len + 1.0 {
+                for _attempt in 0..20 {
+                    let start = rng.range(lo, hi - len);
+                    let clash = intervals
+                        .iter()
+                        .any(|&(a, b)| start < b + spacing_s && start + len > a - spacing_s);
+                    if !clash {
+                        intervals.push((start, start + len));
+                        break;
+                    }
+                }
+            }
+        }
+        intervals.sort_by(|a, b| a.0.total_cmp(&b.0));
+        intervals
+    }
+
     pub fn session_clock(&self) -> ClockModel {
         self.sensors[0].clock
     }
