@@ -673,10 +673,13 @@ fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(Stri
             .collect();
         if !gaps.is_empty() {
             lines.push(format!(
-                "{} ({}): {} gaps longer than {:.2} s, {:.2} s in all, longest {:.2} s: the segment follows the Kinect there",
+                "{} ({}): {} longer than {:.2} s, {:.2} s in all, longest {:.2} s: the segment follows the Kinect there",
                 track.name,
                 track.segment,
-                gaps.len(),
+                match gaps.len() {
+                    1 => "1 gap".to_string(),
+                    n => format!("{n} gaps"),
+                },
                 max_gap_s,
                 gaps.iter().sum::<f64>(),
                 gaps.iter().copied().fold(0.0, f64::max)
