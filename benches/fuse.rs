@@ -6,8 +6,10 @@
 //! `fuse` with `--method paper`, `fuse` with every calibration (VQF, bone
 //! and hinge fits, torso fusion), reading the session folder, writing the
 //! CSV outputs `fuse` writes (angles, orientations, skeleton), the live
-//! engine fed the whole recording sample by sample, and four
-//! sessions fused one after the other or side by side (`skelfuse study`).
+//! engine fed the whole recording sample by sample, four sessions fused
+//! one after the other or side by side (`skelfuse study`), and the same
+//! clip with the `wireless` preset (every sensor drops out one to three
+//! times) fused with and without the recovery after drop-outs.
 
 use std::path::Path;
 
@@ -24,6 +26,10 @@ use skelfuse::session::read_session;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 
 fn demo_session(dir: &Path) {
+    simulated_demo(dir, Preset::Realistic);
+}
+
+fn simulated_demo(dir: &Path, preset: Preset) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/mocap");
     let clip = read_asf_amc_with(
         root.join("11.asf"),
@@ -33,7 +39,7 @@ fn demo_session(dir: &Path) {
     )
     .expect("bundled clip");
     let settings = SimSettings {
-        preset: Preset::Realistic,
+        preset,
         seed: 1,
         duration_s: Some(20.0),
         ..SimSettings::default()
@@ -60,6 +66,19 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("fuse_full", |b| {
         b.iter(|| fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse"))
+    });
+    let wireless_dir = dir.path().join("kick_wireless");
+    simulated_demo(&wireless_dir, Preset::Wireless);
+    let wireless = read_session(&wireless_dir).expect("wireless session");
+    group.bench_function("fuse_full_wireless", |b| {
+        b.iter(|| fuse(&wireless, &FuseOptions::default(), &mut |_| {}).expect("fuse"))
+    });
+    let unrecovered = FuseOptions {
+        recover_dropouts: false,
+        ..FuseOptions::default()
+    };
+    group.bench_function("fuse_full_wireless_unrecovered", |b| {
+        b.iter(|| fuse(&wireless, &unrecovered, &mut |_| {}).expect("fuse"))
     });
     group.bench_function("read_session", |b| {
         b.iter(|| read_session(&session_dir).expect("session"))

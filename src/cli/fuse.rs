@@ -98,7 +98,7 @@ pub struct Args {
     no_stand_prior: bool,
     /// After a sensor's radio drop-out (longer than its filter bridges),
     /// leave its orientation as the filter resumes it instead of re-running
-    /// its tilt backward and turning its heading onto the camera and its
+    /// its tilt forward and backward and turning its heading onto the camera and its
     /// joint partner.
     #[arg(long)]
     no_dropout_recovery: bool,

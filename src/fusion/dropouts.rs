@@ -68,14 +68,16 @@ pub fn stretches_after_gaps(time_s: &[f64], max_gap_s: f64) -> Vec<Range<usize>>
 }
 
 /// Time constant of a re-started filter's tilt error, seconds: measured on
-/// a simulated wireless walk (VQF), 56° just after a 2 s drop-out, 42° two
-/// seconds later, 21° four seconds later, settled after about eight.
+/// a simulated wireless walk (VQF without its settling ramp), 56° just
+/// after a 2 s drop-out, 42° two seconds later, 21° four seconds later,
+/// settled after about eight.
 const TILT_SETTLE_S: f64 = 4.0;
 
 /// Step 1 (module notes): replaces the orientations of every stretch after
-/// a drop-out with the blend of the forward pass (`forward`, one per
-/// sample, earth frame) and a backward pass of the same filter over the
-/// stretch. Returns the stretches mended.
+/// a drop-out in `forward` (the filter's run over the whole recording, one
+/// per sample, earth frame) with the blend of two fresh passes of the same
+/// filter over the stretch, forward and backward, on the heading `forward`
+/// held. Returns the stretches mended.
 pub fn retilt_after_gaps(
     samples: &[ImuSample],
     forward: &mut [UnitQuaternion<f64>],
@@ -159,13 +161,25 @@ fn heading_offset(
     weight: impl Fn(f64) -> f64,
 ) -> UnitQuaternion<f64> {
     let up = Vector3::z();
-    let (mut sin, mut cos) = (0.0, 0.0);
-    for ((a, b), w) in onto.iter().zip(from).zip(weights) {
-        let angle = heading_about(&(a * b.inverse()), &up);
-        sin += weight(*w) * angle.sin();
-        cos += weight(*w) * angle.cos();
+    let angles = onto
+        .iter()
+        .zip(from)
+        .zip(weights)
+        .map(|((a, b), w)| (heading_about(&(a * b.inverse()), &up), weight(*w)));
+    let (angle, _) = circular_mean(angles);
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), angle)
+}
+
+/// The weighted mean of angles (radians) on the circle, and the weights'
+/// sum: the direction of the weighted sum of their unit vectors.
+fn circular_mean(angles: impl Iterator<Item = (f64, f64)>) -> (f64, f64) {
+    let (mut sin, mut cos, mut total) = (0.0, 0.0, 0.0);
+    for (angle, weight) in angles {
+        sin += weight * angle.sin();
+        cos += weight * angle.cos();
+        total += weight;
     }
-    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), sin.atan2(cos))
+    (sin.atan2(cos), total)
 }
 
 /// The rotation angle of `q`'s twist about the unit axis `axis` (swing–twist
@@ -265,15 +279,14 @@ pub fn reanchor_headings(
     let mut done = Vec::new();
     for stretch in stretches {
         let span = (track.time_s[stretch.start], track.time_s[stretch.end - 1]);
-        let view = RotationTrack {
-            time_s: track.time_s[stretch.clone()].to_vec(),
-            rotation: track.rotation[stretch.clone()].to_vec(),
-        };
+        // Frames within the stretch only: the track's interpolation then
+        // never reaches across the drop-out before it.
+        let track_now = &*track;
         let sightings: Vec<(Vector3<f64>, Vector3<f64>)> = kinect
             .iter()
             .filter(|f| f.time_s >= span.0 && f.time_s <= span.1)
             .flat_map(|f| {
-                let q = view.at(f.time_s, settings.max_gap_s);
+                let q = track_now.at(f.time_s, settings.max_gap_s);
                 directions
                     .iter()
                     .zip(&in_sensor)
@@ -385,25 +398,19 @@ fn heading_fit(pairs: &[(Vector3<f64>, Vector3<f64>)], settings: &ReanchorSettin
             (cross.atan2(dot), cross.hypot(dot))
         })
         .collect();
-    let fit = |keep: &dyn Fn(f64) -> bool| -> Option<(f64, f64)> {
-        let (mut sin, mut cos, mut weight) = (0.0, 0.0, 0.0);
-        for &(angle, w) in each.iter().filter(|(a, _)| keep(*a)) {
-            sin += w * angle.sin();
-            cos += w * angle.cos();
-            weight += w;
-        }
-        (weight >= settings.min_weight).then(|| (sin.atan2(cos), weight))
+    let fit = |keep: &dyn Fn(f64) -> bool| -> Option<f64> {
+        let (angle, weight) = circular_mean(each.iter().copied().filter(|(a, _)| keep(*a)));
+        (weight > 0.0 && weight >= settings.min_weight).then_some(angle)
     };
-    let (first, _) = fit(&|_| true)?;
+    let first = fit(&|_| true)?;
     let residual = |a: f64| {
         let d = a - first;
         d.sin().atan2(d.cos()).abs()
     };
     let mut residuals: Vec<f64> = each.iter().map(|(a, _)| residual(*a)).collect();
     residuals.sort_by(f64::total_cmp);
-    let mad = residuals[residuals.len() / 2].max(1e-3);
-    let (angle, _) = fit(&|a| residual(a) <= settings.outlier_mads * mad)?;
-    Some(angle)
+    let mad = residuals.get(residuals.len() / 2)?.max(1e-3);
+    fit(&|a| residual(a) <= settings.outlier_mads * mad)
 }
 
 #[cfg(test)]

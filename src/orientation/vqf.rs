@@ -67,9 +67,17 @@ pub struct Vqf {
     settings: Settings,
     inner: VQF,
     last_time_s: Option<f64>,
-    /// Settling after a re-start: `Some(None)` from the next sample,
-    /// `Some(Some(t))` since `t`.
-    settling: Option<Option<f64>>,
+    settling: Settling,
+}
+
+/// Where the filter is in the settling ramp after a re-start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Settling {
+    Off,
+    /// From the next sample on.
+    Pending,
+    /// Since this sample time, s.
+    Since(f64),
 }
 
 /// After a re-start (a drop-out longer than `max_gap_s`, or [`Vqf::settle`])
@@ -87,23 +95,24 @@ impl Vqf {
             inner: VQF::new(ts, None, None, Some(settings.params)),
             settings,
             last_time_s: None,
-            settling: None,
+            settling: Settling::Off,
         }
     }
 
-    /// The accelerometer time constant of the settling ramp at `t`, and
-    /// whether it has ended.
+    /// The accelerometer time constant at `t` while settling (the setting's
+    /// own once the ramp ends), `None` when not settling.
     fn settling_tau(&mut self, t: f64) -> Option<f64> {
-        let since = match self.settling? {
-            Some(start) => t - start,
-            None => {
-                self.settling = Some(Some(t));
+        let since = match self.settling {
+            Settling::Off => return None,
+            Settling::Since(start) => t - start,
+            Settling::Pending => {
+                self.settling = Settling::Since(t);
                 0.0
             }
         };
         let full = self.settings.params.tau_acc;
         if since >= SETTLE_S || full <= SETTLE_TAU_ACC_S {
-            self.settling = None;
+            self.settling = Settling::Off;
             return Some(full);
         }
         Some(SETTLE_TAU_ACC_S + (full - SETTLE_TAU_ACC_S) * since / SETTLE_S)
@@ -145,7 +154,7 @@ impl OrientationFilter for Vqf {
                 }
                 if dt > self.settings.max_gap_s {
                     report.gap_reset = true;
-                    self.settling = Some(None);
+                    self.settling = Settling::Pending;
                     nominal
                 } else {
                     dt
@@ -171,7 +180,7 @@ impl OrientationFilter for Vqf {
     }
 
     fn settle(&mut self) {
-        self.settling = Some(None);
+        self.settling = Settling::Pending;
     }
 
     fn quaternion(&self) -> UnitQuaternion<f64> {

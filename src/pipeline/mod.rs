@@ -874,7 +874,7 @@ fn recover_headings(
             lines.push(reanchor_line(
                 sensor,
                 &r,
-                "tilt re-run backward, heading",
+                "tilt re-run both ways, heading",
                 &by,
             ));
         }
@@ -888,11 +888,11 @@ fn recover_headings(
             (distal, distal_axis, proximal, proximal_axis),
             (proximal, proximal_axis, distal, distal_axis),
         ] {
-            let partner = tracks[other].track.clone();
+            let (track, partner) = track_and_partner(tracks, this, other);
             let done = reanchor_on_hinge(
-                &mut tracks[this].track,
+                &mut track.track,
                 axis,
-                &partner,
+                &partner.track,
                 other_axis,
                 drop_out_s,
                 &settings,
@@ -907,6 +907,22 @@ fn recover_headings(
         }
     }
     lines
+}
+
+/// Sensor `this` to change and sensor `other` to read, two different ones.
+fn track_and_partner(
+    tracks: &mut [SensorTrack],
+    this: usize,
+    other: usize,
+) -> (&mut SensorTrack, &SensorTrack) {
+    debug_assert_ne!(this, other);
+    if this < other {
+        let (low, high) = tracks.split_at_mut(other);
+        (&mut low[this], &high[0])
+    } else {
+        let (low, high) = tracks.split_at_mut(this);
+        (&mut high[0], &low[other])
+    }
 }
 
 /// One report line of the drop-out recovery.
