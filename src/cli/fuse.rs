@@ -96,6 +96,11 @@ pub struct Args {
     /// even when the manifest declares a neutral stand.
     #[arg(long)]
     no_stand_prior: bool,
+    /// Take each arm bone's direction in its sensor's frame from the camera
+    /// alone, without weighing it against the protocol's mounting (sensor
+    /// x along the bone).
+    #[arg(long)]
+    no_mounting_prior: bool,
     /// After a sensor's radio drop-out (longer than its filter bridges),
     /// leave its orientation as the filter resumes it instead of re-running
     /// its tilt forward and backward and turning its heading onto the camera and its
@@ -152,6 +157,7 @@ impl Args {
             fit_bones,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
             stand_prior: base.stand_prior && !self.no_stand_prior,
+            mounting_prior: base.mounting_prior && !self.no_mounting_prior,
             hinge_axes: base.hinge_axes && !self.no_hinge,
             torso_fusion: base.torso_fusion && !self.no_torso_fusion,
             recover_dropouts: base.recover_dropouts && !self.no_dropout_recovery,

@@ -9,6 +9,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::{felt_on_plank, motion_start_s, FuseOptions, SensorTrack};
 use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
 use crate::calibration::hinge::{hinge_axes, mounting_rotation, HingeFit, HingeSettings};
+use crate::calibration::mounting_prior::{MountingPosterior, MountingPrior};
 use crate::fusion::camera_aid::{estimate_correction, CameraAidPass, CameraAidSettings, Sighting};
 use crate::fusion::LIMBS;
 use crate::session::Session;
@@ -96,6 +97,7 @@ pub(super) fn place_fitted_bones(
     tracks: &[SensorTrack],
     at_reference: &[UnitQuaternion<f64>],
     stand: &[Vector3<f64>; Joint::COUNT],
+    mounting_prior: Option<&MountingPrior>,
 ) -> ([Vector3<f64>; Joint::COUNT], Vec<String>) {
     let mut positions = *stand;
     let mut lines = Vec::new();
@@ -109,10 +111,16 @@ pub(super) fn place_fitted_bones(
         let stand_bone = stand[bone.distal.index()] - stand[bone.proximal.index()];
         let vector = match fit {
             Some(fit) => {
-                let direction = match hinge_axis_of(hinges, *sensor) {
+                let axis = hinge_axis_of(hinges, *sensor);
+                let mut direction = match axis {
                     Some(axis) => on_hinge_plane(&fit.direction, &axis),
                     None => fit.direction,
                 };
+                let prior = mounting_prior.filter(|_| segment.is_arm());
+                let posterior = prior.map(|p| p.apply(&direction, axis.as_ref(), fit.length_m));
+                if let Some(posterior) = &posterior {
+                    direction = posterior.direction;
+                }
                 lines.push(format!(
                     "{segment} ({}): bone {:.1}° off the sensor's x axis (the tilt part of its mounting misalignment), length {:.3} m, camera offset {:.0} mm, {} of {} frames, spread {:.1}°, {:.1}° from the stand's bone",
                     tracks[*sensor].name,
@@ -124,6 +132,13 @@ pub(super) fn place_fitted_bones(
                     fit.spread_deg,
                     (at_reference[*sensor] * fit.direction).angle(&stand_bone).to_degrees()
                 ));
+                if let Some(post) = posterior {
+                    lines.push(describe_mounting_prior(
+                        &tracks[*sensor].name,
+                        &post,
+                        axis.is_some(),
+                    ));
+                }
                 at_reference[*sensor] * direction * fit.length_m
             }
             None => {
@@ -136,6 +151,29 @@ pub(super) fn place_fitted_bones(
         positions[bone.distal.index()] = positions[bone.proximal.index()] + vector;
     }
     (positions, lines)
+}
+
+/// The report's line on what the mounting prior did to one arm bone.
+fn describe_mounting_prior(sensor: &str, post: &MountingPosterior, on_hinge: bool) -> String {
+    let plane = if on_hinge {
+        " about its hinge axis"
+    } else {
+        ""
+    };
+    if post.used {
+        format!(
+            "  {sensor}: mounting prior: the camera's bone {:+.1}° from the sensor's x axis{plane} (camera spread {:.1}° for this length), turned {:.1}° toward x (prior weight {:.2})",
+            post.camera_from_nominal_deg,
+            post.camera_sd_deg,
+            post.camera_from_nominal_deg.abs() * post.prior_weight,
+            post.prior_weight
+        )
+    } else {
+        format!(
+            "  {sensor}: mounting prior not used: the camera's bone is {:+.1}° from the sensor's x axis{plane}, too far for a sensor mounted along its bone; the camera's fit kept",
+            post.camera_from_nominal_deg
+        )
+    }
 }
 
 /// A knee's or elbow's functional hinge axis, fitted from its two sensors'

@@ -17,6 +17,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::angles::velocity::{derivative, VelocitySettings};
 use crate::angles::{FlexionAngles, FLEXION_COLUMNS};
+use crate::calibration::mounting_prior::MountingPrior;
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
 };
@@ -80,6 +81,10 @@ pub struct FuseOptions {
     /// With `stand_pose = "neutral"`, pull the reference knees and elbows
     /// toward how people stand (issue 5).
     pub stand_prior: bool,
+    /// Weigh each arm bone's camera fit against the protocol's mounting
+    /// (sensor x along the bone; `calibration::mounting_prior`; needs
+    /// `fit_bones`).
+    pub mounting_prior: bool,
     /// An automatically chosen stand ends at least this long before the
     /// first jump landing, seconds (the crouch and take-off come first).
     pub stand_before_landing_s: f64,
@@ -105,6 +110,7 @@ impl Default for FuseOptions {
             fit_bones: true,
             plank_gyro_bias: true,
             stand_prior: true,
+            mounting_prior: true,
             // Measured on the shared and simulated sessions, the camera's
             // pose-dependent errors outweigh the filters' drift over a
             // minute: the correction is for longer recordings (README).
@@ -123,6 +129,7 @@ impl FuseOptions {
             fit_bones: false,
             plank_gyro_bias: false,
             stand_prior: false,
+            mounting_prior: false,
             camera_aid: None,
             hinge_axes: false,
             torso_fusion: false,
@@ -450,6 +457,7 @@ fn calibrate_session(
             &tracks,
             &at_reference,
             &reference_positions,
+            options.mounting_prior.then(MountingPrior::default).as_ref(),
         );
         reference_positions = fitted;
         notes.push(("Bone calibration".into(), lines));

@@ -169,6 +169,17 @@ impl Segment {
         }
     }
 
+    /// An upper arm or a forearm.
+    pub const fn is_arm(self) -> bool {
+        matches!(
+            self,
+            Segment::RightUpperArm
+                | Segment::LeftUpperArm
+                | Segment::RightForearm
+                | Segment::LeftForearm
+        )
+    }
+
     /// The names joined for messages.
     pub fn names() -> String {
         Segment::ALL.map(Segment::as_str).join(", ")
