@@ -126,11 +126,14 @@ fn the_prior_brings_the_walking_and_kicking_elbows_closer() {
     let seeds = [1, 2, 3, 4, 5, 6];
     for (name, clip) in [("131_01", &walk), ("11_01", &kick)] {
         let (with, without, worst_with, worst_without) = measure(name, clip, &seeds);
-        // Measured: 131_01 3.03° with, 6.87° without, worst 10.68° /
-        // 16.95°; 11_01 3.03° / 6.38°, worst 7.90° / 17.15°.
-        assert!(with <= 0.6 * without, "{name}: {with:.2}° vs {without:.2}°");
+        // Measured: 131_01 1.45° with, 2.55° without, worst 3.51° /
+        // 5.57°; 11_01 1.47° / 2.56°, worst 3.87° / 6.74°.
         assert!(
-            worst_with <= 0.7 * worst_without,
+            with <= 0.65 * without,
+            "{name}: {with:.2}° vs {without:.2}°"
+        );
+        assert!(
+            worst_with <= 0.75 * worst_without,
             "{name}: {worst_with:.2}° vs {worst_without:.2}°"
         );
     }

@@ -302,17 +302,18 @@ pub(super) fn flexion_axes(
     at_reference: &[UnitQuaternion<f64>],
 ) -> [Option<Vector3<f64>>; 4] {
     HINGE_JOINTS.map(|joint| {
-        // Elbows stand bent by 5–15°, where the bones' own plane is well
-        // defined, and the axis-signed angle did worse on the measured
-        // sessions; the knees stand nearly straight, where it is not.
-        if !joint.knee {
-            return None;
-        }
+        // Elbows too (since session 5): turned in the plane of its two bones,
+        // a forearm left the hinge plane it had just been put on (a 10° stand
+        // bend is partly the carrying angle, out of that plane), which the
+        // camera-only bones hid. With the arms' mounting prior, over 22
+        // simulated and the two shared sessions the elbows' mean RMSE went
+        // 2.78° → 2.08° and the worst 7.7° → 4.5° (README).
         let hinge = hinges.iter().find(|h| h.joint == joint && h.trusted())?;
-        // A medial axis points to the other side on the left limbs.
-        let sign = match joint.side {
-            Side::Right => 1.0,
-            Side::Left => -1.0,
+        // A medial axis points to the other side on the left limbs, and the
+        // elbow flexes the other way about it than the knee.
+        let sign = match (joint.side, joint.knee) {
+            (Side::Right, true) | (Side::Left, false) => 1.0,
+            (Side::Left, true) | (Side::Right, false) => -1.0,
         };
         Some(at_reference[hinge.distal] * hinge.fit.distal_axis * sign)
     })
