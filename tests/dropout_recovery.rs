@@ -9,30 +9,12 @@ mod report_support;
 mod sim_support;
 
 use std::path::Path;
-use std::process::Command;
 
-use report_support::{read_report, scores};
+use report_support::{fuse_cli as fuse, read_report, scores};
 use sim_support::{shared_mocap, synthetic_clip};
 use skelfuse::formats::bvh::read_bvh;
 use skelfuse::sim::clip::MotionClip;
 use skelfuse::sim::{write_session, Preset, SimSettings};
-
-fn fuse(session: &Path, out: &Path, extra: &[&str]) {
-    let run = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
-        .arg("fuse")
-        .arg(session)
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .output()
-        .expect("run skelfuse");
-    assert!(
-        run.status.success(),
-        "fuse {}: {}",
-        session.display(),
-        String::from_utf8_lossy(&run.stderr)
-    );
-}
 
 /// Mean fused flexion RMSE over the four joints, each printed.
 fn mean_rmse(label: &str, out: &Path) -> f64 {

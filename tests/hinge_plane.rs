@@ -5,13 +5,14 @@
 //! prior turned the forearm in the plane of the two bones, partly out of its
 //! hinge plane (5° on a simulated session). Checked on the shared sessions.
 
+mod report_support;
 mod truth_support;
 
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::Command;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use report_support::fuse_cli;
 use truth_support::shared_session;
 
 /// Each sensor's hinge axis (sensor frame) from report.md's lines
@@ -86,18 +87,7 @@ fn check(name: &str) {
         return;
     };
     let tmp = tempfile::tempdir().expect("tmp");
-    let run = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
-        .arg("fuse")
-        .arg(&dir)
-        .arg("--out")
-        .arg(tmp.path())
-        .output()
-        .expect("run skelfuse");
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    fuse_cli(&dir, tmp.path(), &[]);
     let report = std::fs::read_to_string(tmp.path().join("report.md")).expect("report");
     let axes = trusted_axes(&report);
     let skeleton = columns(&tmp.path().join("skeleton.csv"));

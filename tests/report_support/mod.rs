@@ -6,8 +6,28 @@
 
 use std::fs;
 use std::path::Path;
+use std::process::Command;
 
 use serde_json::Value;
+
+/// Runs `skelfuse fuse SESSION --out OUT EXTRA...`, failing the test with
+/// its stderr when it fails.
+pub fn fuse_cli(session: &Path, out: &Path, extra: &[&str]) {
+    let run = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .arg("fuse")
+        .arg(session)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .expect("run skelfuse");
+    assert!(
+        run.status.success(),
+        "fuse {}: {}",
+        session.display(),
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
 
 /// report.json of a results folder.
 pub fn read_report(out: &Path) -> Value {
