@@ -4,7 +4,9 @@
 //! every output instant of the motion: the two share the per-instant step
 //! and the calibration. On the shared sessions when ../shared is there, and
 //! always on a simulated one; and late, duplicated or missing samples
-//! neither panic nor change what the engine fuses from the rest.
+//! neither panic nor change what the engine fuses from the rest. After
+//! radio drop-outs (the simulator's `wireless` preset) the engine's live
+//! heading re-anchoring brings the angles back.
 
 mod sim_support;
 
@@ -185,7 +187,11 @@ fn a_gap_gives_unknown_angles_as_offline_and_late_samples_change_nothing() {
     let inputs = arrival_order(&session, calibration);
 
     // Every 7th input comes again a little later: the engine refuses it.
-    let mut engine = Engine::new(calibration.clone()).expect("engine");
+    // The heading's live re-anchoring after the gap is off, as offline's
+    // recovery is.
+    let mut engine = Engine::new(calibration.clone())
+        .expect("engine")
+        .without_heading_reanchor();
     let mut frames = Vec::new();
     let mut refused = 0;
     for (n, &input) in inputs.iter().enumerate() {
@@ -309,4 +315,100 @@ fn view_live_streams_the_engines_frames_to_the_browser() {
     assert!(frames
         .iter()
         .all(|f| f["angles"].as_array().map(Vec::len) == Some(4)));
+}
+
+/// Fused flexion RMSE of the engine's frames against the session's
+/// reference over the motion, per joint, with and without the live
+/// heading re-anchoring.
+fn live_rmse_after_drop_outs(
+    clip: &skelfuse::sim::clip::MotionClip,
+    seed: u64,
+) -> ([f64; 4], [f64; 4]) {
+    use skelfuse::angles::FLEXION_COLUMNS;
+    use skelfuse::eval::angles::{score_column, ScoreOptions};
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("wireless");
+    let settings = SimSettings {
+        preset: Preset::Wireless,
+        seed,
+        duration_s: Some(30.0),
+        ..SimSettings::default()
+    };
+    write_session(clip, &settings, &dir, &|_| {}).expect("simulate");
+    let session = read_session(&dir).expect("read session");
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let inputs = arrival_order(&session, &output.calibration);
+    let run = |reanchor: bool| {
+        let mut engine = Engine::new(output.calibration.clone()).expect("engine");
+        if !reanchor {
+            engine = engine.without_heading_reanchor();
+        }
+        let mut frames = Vec::new();
+        for &input in &inputs {
+            push(&mut engine, &session, input).expect("in order");
+            frames.extend(engine.take_frames());
+        }
+        frames.extend(engine.finish());
+        let turned = (0..output.calibration.sensors.len())
+            .filter(|&k| engine.heading_turn_deg(k).is_some())
+            .count();
+        (frames, turned)
+    };
+    let reference = session.reference.as_ref().expect("reference angles");
+    let options = ScoreOptions {
+        interval: Some(output.motion_s),
+        ..ScoreOptions::default()
+    };
+    let rmse = |frames: &[FusedFrame]| -> [f64; 4] {
+        let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
+        std::array::from_fn(|k| {
+            let (name, _) = FLEXION_COLUMNS[k];
+            let values: Vec<f64> = frames.iter().map(|f| f.angles.flexion_deg[k]).collect();
+            let truth = reference.column(name).expect("column");
+            score_column(
+                name,
+                (&times, &values),
+                (&reference.time_s, truth),
+                &options,
+            )
+            .rmse_deg
+        })
+    };
+    let (on, turned) = run(true);
+    let (off, untouched) = run(false);
+    assert_eq!(untouched, 0, "re-anchoring off turns nothing");
+    assert!(
+        turned >= 5,
+        "only {turned} sensors re-anchored after their drop-outs"
+    );
+    (rmse(&on), rmse(&off))
+}
+
+fn mean(v: &[f64; 4]) -> f64 {
+    v.iter().sum::<f64>() / 4.0
+}
+
+#[test]
+fn live_headings_come_back_after_drop_outs_on_a_synthetic_session() {
+    let (on, off) = live_rmse_after_drop_outs(&sim_support::synthetic_clip(4.0), 5);
+    eprintln!("synthetic wireless, live: re-anchored {on:.2?}, not {off:.2?}");
+    // Measured: 6.92° either way (5.38, 9.51, 5.89, 6.88 / 5.39, 9.53,
+    // 5.65, 7.11): this clip hardly turns, what its drop-outs leave is tilt,
+    // which the filter's settling mends live. The re-anchoring must not
+    // make it worse.
+    assert!(mean(&on) <= 1.01 * mean(&off), "{on:.2?} vs {off:.2?}");
+}
+
+#[test]
+fn live_headings_come_back_after_drop_outs_on_a_walk_turning_on_the_spot() {
+    let Some(mocap) = sim_support::shared_mocap() else {
+        return;
+    };
+    let clip = skelfuse::formats::bvh::read_bvh(mocap.join("131_01.bvh")).expect("131_01.bvh");
+    let (on, off) = live_rmse_after_drop_outs(&clip, 3);
+    eprintln!("131_01 wireless, live: re-anchored {on:.2?}, not {off:.2?}");
+    // Measured: 7.69, 11.18, 15.33, 13.19° against 14.43, 12.09, 32.62,
+    // 19.04° (mean 11.85° / 19.55°); offline, with the stretches' future,
+    // reaches 5.30° (tests/dropout_recovery.rs).
+    assert!(mean(&on) <= 0.7 * mean(&off), "{on:.2?} vs {off:.2?}");
 }

@@ -15,7 +15,9 @@
 //! offline one.
 //!
 //! What differs from `fuse`: the passes that use the future are not run
-//! here. Bone fits, hinge fits, the stand prior and the alignment are inputs
+//! here. After a sensor's drop-out its heading is re-anchored on the camera
+//! as the frames come ([`LiveReanchor`]; offline mends the whole stretch
+//! from its future, `fusion::dropouts`). Bone fits, hinge fits, the stand prior and the alignment are inputs
 //! (the [`Calibration`]); the camera-aided drift correction is not applied
 //! (its orientations would need the whole session), the torso position is
 //! the latest camera frame's joint rather than the Kalman + RTS path or the
@@ -31,6 +33,8 @@
 use nalgebra::UnitQuaternion;
 
 use crate::fusion::camera::motion_from;
+use crate::fusion::dropouts::live::LiveReanchor;
+use crate::fusion::dropouts::ReanchorSettings;
 use crate::fusion::step::{FusionStep, InstantAngles};
 use crate::fusion::track::RotationTrack;
 use crate::fusion::SegmentMotion;
@@ -86,6 +90,8 @@ struct SensorState {
     /// Aligned orientations (sensor → camera), session clock, from the one
     /// at or before the next instant on.
     track: RotationTrack,
+    /// The heading's re-anchoring after a drop-out; `None` when off.
+    reanchor: Option<LiveReanchor>,
 }
 
 /// The fusion engine of one session's devices.
@@ -117,10 +123,20 @@ impl Engine {
                 count,
             });
         }
-        let sensors = (0..count)
-            .map(|_| SensorState {
+        let drop_out_s = calibration.filter.max_gap_s();
+        let sensors = calibration
+            .sensors
+            .iter()
+            .map(|sensor| SensorState {
                 filter: calibration.filter.build(),
                 track: RotationTrack::default(),
+                reanchor: Some(LiveReanchor::new(
+                    sensor.segment,
+                    &sensor.at_reference,
+                    &calibration.reference_positions,
+                    drop_out_s,
+                    ReanchorSettings::default(),
+                )),
             })
             .collect();
         Ok(Self {
@@ -134,6 +150,21 @@ impl Engine {
             ready: Vec::new(),
             calibration,
         })
+    }
+
+    /// Without re-anchoring headings after drop-outs: then every
+    /// orientation is offline's with `recover_dropouts` off.
+    pub fn without_heading_reanchor(mut self) -> Self {
+        for sensor in &mut self.sensors {
+            sensor.reanchor = None;
+        }
+        self
+    }
+
+    /// The heading turn sensor `index` now gets after its latest drop-out,
+    /// degrees (`None`: no drop-out yet, or not enough camera frames since).
+    pub fn heading_turn_deg(&self, index: usize) -> Option<f64> {
+        self.sensors.get(index)?.reanchor.as_ref()?.turn_deg()
     }
 
     pub fn calibration(&self) -> &Calibration {
@@ -179,7 +210,10 @@ impl Engine {
             ..*sample
         };
         state.filter.update(&corrected);
-        let rotation = calibration.earth_to_camera * state.filter.quaternion();
+        let mut rotation = calibration.earth_to_camera * state.filter.quaternion();
+        if let Some(reanchor) = &mut state.reanchor {
+            rotation = reanchor.sample(time_s, rotation);
+        }
         state.track.time_s.push(time_s);
         state.track.rotation.push(rotation);
         self.newest_s = self.newest_s.max(time_s);
@@ -209,10 +243,16 @@ impl Engine {
                 });
             }
         }
-        self.kinect = Some(KinectFrame {
+        let frame = KinectFrame {
             time_s,
             ..frame.clone()
-        });
+        };
+        for sensor in &mut self.sensors {
+            if let Some(reanchor) = &mut sensor.reanchor {
+                reanchor.camera(&frame);
+            }
+        }
+        self.kinect = Some(frame);
         Ok(())
     }
 

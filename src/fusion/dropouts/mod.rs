@@ -41,8 +41,11 @@
 //! after which the heading is unknown, and a whole stretch of frames
 //! estimates one constant.
 //!
-//! Both need the future, so they belong to the offline path; the live
-//! engine recovers tilt by its filter alone, and heading not yet.
+//! Offline they use the stretch's future. The live engine recovers tilt by
+//! its filter's settling alone, and heading by [`live::LiveReanchor`]: step
+//! 2 made causal, the fit growing frame by frame from the drop-out on.
+
+pub mod live;
 
 use std::ops::Range;
 
