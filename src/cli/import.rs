@@ -1,17 +1,21 @@
 //! `skelfuse import`: a device's own export into the session's IMU CSV
 //! format (and the device's own orientation into the quaternion CSV that
 //! `orient` writes, so `eval-orientation` can compare our filters with the
-//! vendor's).
+//! vendor's), or a depth camera's body tracking into the session's
+//! kinect.csv.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::{Args as ClapArgs, Subcommand};
 
+use skelfuse::formats::azure_kinect::read_azure_kinect_json;
 use skelfuse::formats::device::DeviceRecording;
+use skelfuse::formats::session_writer::write_kinect_csv;
 use skelfuse::formats::ximu3::read_ximu3_log;
 use skelfuse::formats::xsens::read_xsens_txt;
 use skelfuse::imu::median_rate_hz;
+use skelfuse::session::KINECT_FILE;
 
 /// Convert a device's export into IMU CSV files of the session format.
 #[derive(ClapArgs)]
@@ -39,12 +43,22 @@ enum Device {
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
+    /// Azure Kinect body tracking, the Body Tracking SDK offline processor's
+    /// JSON: written as OUT/kinect.csv (the session's camera file).
+    AzureKinect {
+        /// The processor's output (.json).
+        file: PathBuf,
+        /// The body to read (its body_id); default: the one tracked in the
+        /// most frames.
+        #[arg(long)]
+        body: Option<u32>,
+    },
 }
 
 pub fn run(args: Args) -> Result<()> {
     let out = args
         .out
-        .context("--out is required: the folder the IMU CSV files go into")?;
+        .context("--out is required: the folder the converted files go into")?;
     // Everything is read before anything is written: a bad file leaves no
     // partial import behind.
     let devices: Vec<DeviceRecording> = match &args.device {
@@ -53,6 +67,7 @@ pub fn run(args: Args) -> Result<()> {
             .iter()
             .map(|f| read_xsens_txt(f))
             .collect::<Result<_, _>>()?,
+        Device::AzureKinect { file, body } => return import_azure_kinect(file, *body, &out),
     };
     let mut names: Vec<&str> = devices.iter().map(|d| d.name.as_str()).collect();
     names.sort_unstable();
@@ -68,6 +83,44 @@ pub fn run(args: Args) -> Result<()> {
         println!("{}", summary(device, written.len() > 1));
     }
     eprintln!("{} device(s) -> {}", devices.len(), out.display());
+    Ok(())
+}
+
+/// The camera's body track into OUT/kinect.csv, with what a user checks
+/// before using it.
+fn import_azure_kinect(file: &Path, body: Option<u32>, out: &Path) -> Result<()> {
+    let track = read_azure_kinect_json(file, body)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let target = out.join(KINECT_FILE);
+    let span = match (track.frames.first(), track.frames.last()) {
+        (Some(a), Some(b)) => b.time_s - a.time_s,
+        _ => 0.0,
+    };
+    let count = track.frames.len();
+    write_kinect_csv(&target, track.frames)
+        .with_context(|| format!("writing {}", target.display()))?;
+    let others: Vec<String> = track
+        .bodies
+        .iter()
+        .filter(|(id, _)| **id != track.body_id)
+        .map(|(id, n)| format!("{id} ({n} frames)"))
+        .collect();
+    println!(
+        "body {}: {count} frames over {span:.1} s ({:.1} Hz), {} without it (tracking losses){}",
+        track.body_id,
+        if span > 0.0 {
+            (count - 1) as f64 / span
+        } else {
+            0.0
+        },
+        track.frames_without_body,
+        if others.is_empty() {
+            String::new()
+        } else {
+            format!("; other bodies left out: {}", others.join(", "))
+        }
+    );
+    eprintln!("-> {}", target.display());
     Ok(())
 }
 
