@@ -25,7 +25,7 @@ pub struct Args {
     /// Output folder: `<device>.csv` (time_s,acc_*,gyr_*: s, m/s², rad/s)
     /// and, where the export has the device's own orientation,
     /// `<device>.orientation.csv` (time_s,qw,qx,qy,qz, sensor → the device's
-    /// earth frame).
+    /// earth frame); for a camera, `kinect.csv`.
     #[arg(long, global = true)]
     out: Option<PathBuf>,
 }
