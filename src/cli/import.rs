@@ -17,7 +17,7 @@ use skelfuse::formats::xsens::read_xsens_txt;
 use skelfuse::imu::median_rate_hz;
 use skelfuse::session::KINECT_FILE;
 
-/// Convert a device's export into IMU CSV files of the session format.
+/// Convert a device's export into the session format: IMU CSV files, or a camera's kinect.csv.
 #[derive(ClapArgs)]
 pub struct Args {
     #[command(subcommand)]
