@@ -88,8 +88,13 @@ fn a_two_degree_offset_scores_rmse_2_c_1_offset_2() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(stdout.starts_with("column"), "{stdout}");
     for column in COLUMNS {
-        // samples, RMSE, C, offset, RMSE after offset, lag (ms)
+        // samples, RMSE, C, offset, RMSE after offset, lag (ms), limits of
+        // agreement: a constant offset of 2° has both limits at 2°.
         let r = row(&stdout, column);
+        assert!(
+            (r[6] - 2.0).abs() < 0.1 && (r[7] - 2.0).abs() < 0.1,
+            "{stdout}"
+        );
         assert_eq!(r[0], 2501.0, "{stdout}");
         assert!((r[1] - 2.0).abs() < 0.02, "{stdout}");
         assert!(r[2] > 0.9999, "{stdout}");

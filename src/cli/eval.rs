@@ -1,6 +1,7 @@
 //! `skelfuse eval`: an angles file (what `fuse` writes) against a
 //! reference.csv, per column: RMSE, correlation C, mean offset, RMSE after
-//! the offset and, on request, the lag, as the paper's Table 1 reports.
+//! the offset and, on request, the lag, as the paper's Table 1 reports, and
+//! Bland & Altman's 95 % limits of agreement.
 
 use std::path::{Path, PathBuf};
 
@@ -104,19 +105,29 @@ fn print_table(scores: &[ColumnScore]) {
         .max()
         .unwrap_or(6);
     println!(
-        "{:<width$}  {:>8}  {:>9}  {:>7}  {:>10}  {:>15}  {:>8}",
-        "column", "samples", "RMSE_deg", "C", "offset_deg", "RMSE_offset_deg", "lag_ms"
+        "{:<width$}  {:>8}  {:>9}  {:>7}  {:>10}  {:>15}  {:>8}  {:>11}  {:>12}",
+        "column",
+        "samples",
+        "RMSE_deg",
+        "C",
+        "offset_deg",
+        "RMSE_offset_deg",
+        "lag_ms",
+        "LoA_low_deg",
+        "LoA_high_deg"
     );
     for s in scores {
         println!(
-            "{:<width$}  {:>8}  {:>9}  {:>7}  {:>10}  {:>15}  {:>8}",
+            "{:<width$}  {:>8}  {:>9}  {:>7}  {:>10}  {:>15}  {:>8}  {:>11}  {:>12}",
             s.column,
             s.samples,
             fixed(s.rmse_deg, 3),
             fixed(s.pearson_c, 4),
             fixed(s.mean_offset_deg, 3),
             fixed(s.rmse_after_offset_deg, 3),
-            fixed(s.lag_s * 1000.0, 1)
+            fixed(s.lag_s * 1000.0, 1),
+            fixed(s.limits_of_agreement_deg.0, 3),
+            fixed(s.limits_of_agreement_deg.1, 3)
         );
     }
 }

@@ -171,6 +171,11 @@ pub struct ColumnScore {
     /// RMSE once `mean_offset_deg` is subtracted from the estimate, degrees
     /// (the standard deviation of the difference).
     pub rmse_after_offset_deg: f64,
+    /// Bland & Altman's 95 % limits of agreement (Lancet 1986): the mean
+    /// offset ± 1.96 sample standard deviations of the difference, degrees.
+    /// Between them lie 95 % of the instants' errors when the errors are
+    /// about normal; NaN with fewer than two pairs.
+    pub limits_of_agreement_deg: (f64, f64),
     /// The estimate's delay, seconds: reference(t) was compared with
     /// estimate(t + lag_s), so a positive lag means the estimate is late.
     /// Zero unless a lag search was asked for.
@@ -309,6 +314,9 @@ fn paired(
         .collect()
 }
 
+/// The normal quantile of Bland & Altman's 95 % limits.
+const LOA_Z: f64 = 1.96;
+
 fn metrics(name: &str, pairs: &[(f64, f64)], lag_s: f64) -> ColumnScore {
     let n = pairs.len() as f64;
     let mean_offset = pairs.iter().map(|(e, r)| e - r).sum::<f64>() / n;
@@ -317,6 +325,11 @@ fn metrics(name: &str, pairs: &[(f64, f64)], lag_s: f64) -> ColumnScore {
         .iter()
         .map(|(e, r)| (e - r - mean_offset).powi(2))
         .sum::<f64>();
+    let sample_sd = if pairs.len() < 2 {
+        f64::NAN
+    } else {
+        (residual / (n - 1.0)).sqrt()
+    };
     ColumnScore {
         column: name.to_string(),
         samples: pairs.len(),
@@ -324,6 +337,10 @@ fn metrics(name: &str, pairs: &[(f64, f64)], lag_s: f64) -> ColumnScore {
         pearson_c: pearson(pairs),
         mean_offset_deg: mean_offset,
         rmse_after_offset_deg: (residual / n).sqrt(),
+        limits_of_agreement_deg: (
+            mean_offset - LOA_Z * sample_sd,
+            mean_offset + LOA_Z * sample_sd,
+        ),
         lag_s,
     }
 }
@@ -527,6 +544,26 @@ mod tests {
         assert_relative_eq!(c.mean_offset_deg, 0.0, epsilon = 1e-12);
         assert_relative_eq!(c.rmse_after_offset_deg, 3.0, epsilon = 1e-12);
         assert!(c.pearson_c.is_nan());
+    }
+
+    #[test]
+    fn limits_of_agreement_are_the_offset_and_the_sample_spread() {
+        // Errors 1, 3, 1, 3: offset 2, sample variance (4 * 1²) / 3, so the
+        // limits are 2 ± 1.96 * sqrt(4/3) = 2 ± 2.2632.
+        let t: Vec<f64> = (0..4).map(f64::from).collect();
+        let reference = series(t.clone(), vec![10.0; 4]);
+        let est = series(t, vec![11.0, 13.0, 11.0, 13.0]);
+        let c = one(&est, &reference, ScoreOptions::default());
+        let half = 1.96 * (4.0f64 / 3.0).sqrt();
+        assert_relative_eq!(c.limits_of_agreement_deg.0, 2.0 - half, epsilon = 1e-12);
+        assert_relative_eq!(c.limits_of_agreement_deg.1, 2.0 + half, epsilon = 1e-12);
+        // One pair has no spread to tell.
+        let single = one(
+            &series(vec![0.0], vec![1.0]),
+            &series(vec![0.0], vec![0.0]),
+            ScoreOptions::default(),
+        );
+        assert!(single.limits_of_agreement_deg.0.is_nan());
     }
 
     #[test]

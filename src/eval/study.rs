@@ -135,6 +135,7 @@ mod tests {
             pearson_c: c,
             mean_offset_deg: offset,
             rmse_after_offset_deg: (rmse * rmse - offset * offset).max(0.0).sqrt(),
+            limits_of_agreement_deg: (f64::NAN, f64::NAN),
             lag_s: 0.0,
         }
     }

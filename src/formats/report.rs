@@ -256,6 +256,7 @@ fn details_table(report: &Report) -> String {
         "Joint angle",
         "Mean offset (°)",
         "RMSE after offset (°)",
+        "95 % limits of agreement (°)",
         "Lag (ms)",
         "Samples",
     ]
@@ -268,13 +269,14 @@ fn details_table(report: &Report) -> String {
                 joint_label(&s.column),
                 number(Some(s.mean_offset_deg), 2),
                 number(Some(s.rmse_after_offset_deg), 2),
+                limits(s.limits_of_agreement_deg),
                 number(Some(s.lag_s * 1000.0), 1),
                 s.samples.to_string(),
             ]
         })
     });
     format!(
-        "Mean offset is estimate − reference; lag > 0: the estimate is late.\n\n{}\n",
+        "Mean offset is estimate − reference; the limits of agreement are the offset ± 1.96 standard deviations of the difference (Bland & Altman 1986): 95 % of the instants' errors lie between them; lag > 0: the estimate is late.\n\n{}\n",
         markdown_table(&header, rows)
     )
 }
@@ -310,6 +312,15 @@ pub fn joint_label(column: &str) -> String {
         None => String::new(),
     };
     cell(&label)
+}
+
+/// Limits of agreement as `low to high`.
+fn limits((low, high): (f64, f64)) -> String {
+    if low.is_finite() && high.is_finite() {
+        format!("{low:.2} to {high:.2}")
+    } else {
+        "n/a".to_string()
+    }
 }
 
 fn number(value: Option<f64>, decimals: usize) -> String {
@@ -368,6 +379,7 @@ mod tests {
             pearson_c: c,
             mean_offset_deg: -1.25,
             rmse_after_offset_deg: 0.5,
+            limits_of_agreement_deg: (-2.23, -0.27),
             lag_s: 0.012,
         }
     }
@@ -403,7 +415,9 @@ mod tests {
             "{md}"
         );
         assert!(
-            md.contains("| fused | Right knee flexion | -1.25 | 0.50 | 12.0 | 100 |"),
+            md.contains(
+                "| fused | Right knee flexion | -1.25 | 0.50 | -2.23 to -0.27 | 12.0 | 100 |"
+            ),
             "{md}"
         );
         assert!(

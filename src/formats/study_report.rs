@@ -156,6 +156,7 @@ mod tests {
                     pearson_c: 0.99,
                     mean_offset_deg: 0.5,
                     rmse_after_offset_deg: 0.1,
+                    limits_of_agreement_deg: (0.3, 0.7),
                     lag_s: 0.0,
                 }],
             )],
