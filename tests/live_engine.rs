@@ -407,8 +407,9 @@ fn live_headings_come_back_after_drop_outs_on_a_walk_turning_on_the_spot() {
     let clip = skelfuse::formats::bvh::read_bvh(mocap.join("131_01.bvh")).expect("131_01.bvh");
     let (on, off) = live_rmse_after_drop_outs(&clip, 3);
     eprintln!("131_01 wireless, live: re-anchored {on:.2?}, not {off:.2?}");
-    // Measured: 7.69, 11.18, 15.33, 13.19° against 14.43, 12.09, 32.62,
-    // 19.04° (mean 11.85° / 19.55°); offline, with the stretches' future,
-    // reaches 5.30° (tests/dropout_recovery.rs).
+    // Measured: 7.57, 7.23, 15.41, 10.90° against 14.43, 12.09, 32.62,
+    // 19.04° (mean 10.28° / 19.55°; the camera alone, without the joint
+    // partners' hinge axes: 11.85°); offline, with the stretches' future,
+    // reaches 5.19° (tests/dropout_recovery.rs).
     assert!(mean(&on) <= 0.7 * mean(&off), "{on:.2?} vs {off:.2?}");
 }

@@ -16,8 +16,9 @@
 //!
 //! What differs from `fuse`: the passes that use the future are not run
 //! here. After a sensor's drop-out its heading is re-anchored on the camera
-//! as the frames come ([`LiveReanchor`]; offline mends the whole stretch
-//! from its future, `fusion::dropouts`). Bone fits, hinge fits, the stand prior and the alignment are inputs
+//! and on its joint partner's hinge axis as the samples come
+//! ([`LiveReanchor`]; offline mends the whole stretch from its future,
+//! `fusion::dropouts`). Bone fits, hinge fits, the stand prior and the alignment are inputs
 //! (the [`Calibration`]); the camera-aided drift correction is not applied
 //! (its orientations would need the whole session), the torso position is
 //! the latest camera frame's joint rather than the Kalman + RTS path or the
@@ -52,6 +53,11 @@ pub const MAX_HOLD_S: f64 = 1.0;
 /// Once an instant's samples are this many entries into a buffer, the older
 /// ones go: pruning in batches keeps a sample's cost constant.
 const PRUNE_AFTER: usize = 256;
+
+/// A recovering sensor takes its joint partner's view of their hinge axis
+/// every this many of its samples (32 a second at 256 Hz: plenty for one
+/// angle, and the fit's cost stays small).
+const PARTNER_STEP: usize = 8;
 
 /// Why the engine refused an input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -216,6 +222,7 @@ impl Engine {
         }
         state.track.time_s.push(time_s);
         state.track.rotation.push(rotation);
+        self.offer_partners(index, time_s);
         self.newest_s = self.newest_s.max(time_s);
         if index == self.calibration.clock_sensor && self.first_s.is_none() {
             self.first_s = Some(time_s);
@@ -274,6 +281,47 @@ impl Engine {
             }
         }
         self.take_frames()
+    }
+
+    /// After sensor `index`'s drop-out, every [`PARTNER_STEP`]th sample: the
+    /// hinge axis as it carries it now and as each settled joint partner
+    /// does (its latest orientation, within the interpolation's reach).
+    fn offer_partners(&mut self, index: usize, time_s: f64) {
+        let wants = self.sensors[index]
+            .reanchor
+            .as_ref()
+            .is_some_and(|r| r.wants_sightings());
+        let count = self.sensors[index].track.time_s.len();
+        if !wants || count % PARTNER_STEP != 0 {
+            return;
+        }
+        let reach = self.calibration.sensor_max_gap_s;
+        for hinge in &self.calibration.hinge_axes {
+            let (axis, other, other_axis) = if hinge.proximal == index {
+                (hinge.proximal_axis, hinge.distal, hinge.distal_axis)
+            } else if hinge.distal == index {
+                (hinge.distal_axis, hinge.proximal, hinge.proximal_axis)
+            } else {
+                continue;
+            };
+            let partner = &self.sensors[other];
+            let settled = partner.reanchor.as_ref().is_none_or(|r| r.is_settled());
+            let latest = partner
+                .track
+                .time_s
+                .last()
+                .zip(partner.track.rotation.last());
+            let Some((_, &observed)) =
+                latest.filter(|(&at, _)| settled && (time_s - at).abs() <= reach)
+            else {
+                continue;
+            };
+            if let Some(reanchor) = &mut self.sensors[index].reanchor {
+                if let Some(raw) = reanchor.latest_raw() {
+                    reanchor.partner(raw * axis, observed * other_axis);
+                }
+            }
+        }
     }
 
     fn step_s(&self) -> f64 {

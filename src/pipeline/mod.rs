@@ -232,6 +232,18 @@ pub struct Calibration {
     pub sensor_max_gap_s: f64,
     /// As [`FuseOptions::torso_max_gap_s`].
     pub torso_max_gap_s: f64,
+    /// The knees' and elbows' trusted hinge fits.
+    pub hinge_axes: Vec<HingeAxes>,
+}
+
+/// A knee's or elbow's hinge axis as each of its two sensors carries it
+/// (sensor frames, `calibration::hinge`'s sign convention), by sensor index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HingeAxes {
+    pub proximal: usize,
+    pub proximal_axis: Vector3<f64>,
+    pub distal: usize,
+    pub distal_axis: Vector3<f64>,
 }
 
 /// One sensor's part of a [`Calibration`].
@@ -281,6 +293,7 @@ struct Calibrated {
     reference: ReferencePose,
     at_reference: Vec<UnitQuaternion<f64>>,
     reference_positions: [Vector3<f64>; Joint::COUNT],
+    hinge_axes: Vec<HingeAxes>,
     notes: Notes,
 }
 
@@ -309,6 +322,7 @@ impl Calibrated {
             reference_positions: self.reference_positions,
             sensor_max_gap_s: options.sensor_max_gap_s,
             torso_max_gap_s: options.torso_max_gap_s,
+            hinge_axes: self.hinge_axes.clone(),
         }
     }
 }
@@ -478,6 +492,16 @@ fn calibrate_session(
         reference,
         at_reference,
         reference_positions,
+        hinge_axes: hinges
+            .iter()
+            .filter_map(JointHinge::trusted_axes)
+            .map(|(proximal, proximal_axis, distal, distal_axis)| HingeAxes {
+                proximal,
+                proximal_axis,
+                distal,
+                distal_axis,
+            })
+            .collect(),
         notes,
     })
 }

@@ -7,21 +7,27 @@
 //! second of frames), refined with every frame for [`MAX_SIGHTINGS`], then
 //! held: instants already emitted are never changed.
 //!
+//! A knee's or elbow's partner sensor adds its sightings too (step 3): the
+//! hinge axis as this sensor carries it, and as the partner does
+//! ([`LiveReanchor::partner`]); the engine offers them while the partner is
+//! itself settled. Both kinds go into the one fit, weighted by their
+//! horizontal extent, so a shank hanging near vertical (which the camera's
+//! bone hardly orients) is turned by its knee axis.
+//!
 //! What differs from offline: the directions' sensor-frame coordinates come
 //! from the calibration's reference skeleton (the live engine keeps no
-//! history before the drop-out), the fit uses the frames since the drop-out
-//! only, and there is no hinge step (the partner's heading would need its
-//! own settled state; left for later).
+//! history before the drop-out), and the fit uses the sightings since the
+//! drop-out only, camera and partner together.
 
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::{heading_fit, off_vertical, seen, seen_directions, ReanchorSettings};
 use crate::skeleton::{Joint, KinectFrame, Segment};
 
-/// The fit stops taking sightings after this many (about ten seconds of
-/// camera frames): the estimate is settled, and each frame's cost stays
-/// bounded.
-pub const MAX_SIGHTINGS: usize = 300;
+/// The fit stops taking sightings after this many (ten seconds or more of
+/// camera frames and partner samples): the estimate is settled, and each
+/// sighting's cost stays bounded.
+pub const MAX_SIGHTINGS: usize = 1000;
 
 /// One sensor's causal heading re-anchoring.
 #[derive(Debug, Clone)]
@@ -76,6 +82,37 @@ impl LiveReanchor {
         self.turn.map(f64::to_degrees)
     }
 
+    /// Whether its heading can be leant on: no drop-out yet, or a turn
+    /// fitted since the latest one.
+    pub fn is_settled(&self) -> bool {
+        !self.recovering || self.turn.is_some()
+    }
+
+    /// Whether it is taking sightings (after a drop-out, until the fit has
+    /// [`MAX_SIGHTINGS`]).
+    pub fn wants_sightings(&self) -> bool {
+        self.recovering && self.sightings.len() < MAX_SIGHTINGS
+    }
+
+    /// A partner's sighting, camera frame: a direction fixed in this sensor
+    /// as its latest raw orientation carries it (`carried`), and the same
+    /// direction as the settled partner carries it (`observed`).
+    pub fn partner(&mut self, carried: Vector3<f64>, observed: Vector3<f64>) {
+        if !self.wants_sightings() {
+            return;
+        }
+        let pair = (carried, observed);
+        if off_vertical(&pair, &self.settings) {
+            self.sightings.push(pair);
+            self.refit();
+        }
+    }
+
+    /// The raw orientation of the latest sample.
+    pub fn latest_raw(&self) -> Option<UnitQuaternion<f64>> {
+        self.last.map(|(_, q)| q)
+    }
+
     /// One raw orientation sample (sensor → camera), session clock, in time
     /// order; returns the orientation to use.
     pub fn sample(&mut self, time_s: f64, raw: UnitQuaternion<f64>) -> UnitQuaternion<f64> {
@@ -99,7 +136,7 @@ impl LiveReanchor {
 
     /// One camera frame, session clock, in time order.
     pub fn camera(&mut self, frame: &KinectFrame) {
-        if !self.recovering || self.sightings.len() >= MAX_SIGHTINGS {
+        if !self.wants_sightings() {
             return;
         }
         for (k, &(joints, _)) in self.directions.iter().enumerate() {
@@ -141,9 +178,13 @@ impl LiveReanchor {
         }
         self.pending = keep;
         if paired {
-            if let Some(angle) = heading_fit(&self.sightings, &self.settings) {
-                self.turn = Some(angle);
-            }
+            self.refit();
+        }
+    }
+
+    fn refit(&mut self) {
+        if let Some(angle) = heading_fit(&self.sightings, &self.settings) {
+            self.turn = Some(angle);
         }
     }
 }
@@ -228,6 +269,44 @@ mod tests {
             assert_eq!(r.sample(t, at_reference), at_reference);
         }
         assert_eq!(r.turn_deg(), None);
+    }
+
+    #[test]
+    fn a_partner_alone_turns_the_heading_through_the_hinge_axis() {
+        // A shank hanging straight down (no camera heading to tell), its
+        // knee axis along the sensor's z; after the drop-out the partner
+        // carries that axis 30° further round the vertical.
+        let mut positions = [Vector3::zeros(); Joint::COUNT];
+        positions[Joint::RightFoot.index()] = Vector3::new(0.0, -0.4, 0.0);
+        let at_reference =
+            UnitQuaternion::rotation_between(&Vector3::x(), &-Vector3::y()).expect("turn");
+        let mut r = LiveReanchor::new(
+            Segment::RightShank,
+            &at_reference,
+            &positions,
+            0.25,
+            ReanchorSettings::default(),
+        );
+        let axis = Vector3::z();
+        let turned = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 30f64.to_radians());
+        r.sample(0.0, at_reference);
+        assert!(!r.wants_sightings());
+        for n in 0..256 {
+            let t = 1.0 + f64::from(n) / 256.0;
+            r.sample(t, at_reference);
+            if n % 8 == 0 {
+                let raw = r.latest_raw().expect("raw");
+                r.partner(raw * axis, turned * at_reference * axis);
+            }
+            // The camera sees the vertical shank: no heading from it.
+            if n % 8 == 4 {
+                let mut f = frame(t, Vector3::zeros());
+                f.joints[Joint::RightFoot.index()].position = Some(Vector3::new(0.0, -0.4, 0.0));
+                r.camera(&f);
+            }
+        }
+        assert_relative_eq!(r.turn_deg().expect("a turn"), 30.0, epsilon = 1e-6);
+        assert!(r.is_settled());
     }
 
     #[test]
