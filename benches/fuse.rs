@@ -87,17 +87,23 @@ fn bench(c: &mut Criterion) {
     // `view --live` does in real time): its margin over real time.
     let calibration = calibrate(&session, &FuseOptions::default()).expect("calibration");
     let arrivals = recorded_arrivals(&session, &calibration);
-    group.bench_function("live_engine_whole_session", |b| {
-        b.iter(|| {
-            let mut engine = Engine::new(calibration.clone()).expect("engine");
-            let mut frames = 0;
-            for (_, arrival) in &arrivals {
-                // Every recorded sample arrives in order: none is refused.
-                engine.push_recorded(&session, *arrival).expect("sample");
-                frames += engine.take_frames().len();
-            }
-            frames + engine.finish().len()
-        })
+    let stream = |reanchor: bool| {
+        let mut engine = Engine::new(calibration.clone()).expect("engine");
+        if !reanchor {
+            engine = engine.without_heading_reanchor();
+        }
+        let mut frames = 0;
+        for (_, arrival) in &arrivals {
+            // Every recorded sample arrives in order: none is refused.
+            engine.push_recorded(&session, *arrival).expect("sample");
+            frames += engine.take_frames().len();
+        }
+        frames + engine.finish().len()
+    };
+    group.bench_function("live_engine_whole_session", |b| b.iter(|| stream(true)));
+    // What watching for drop-outs costs where there are none.
+    group.bench_function("live_engine_whole_session_no_reanchor", |b| {
+        b.iter(|| stream(false))
     });
     // What `skelfuse fuse` adds to the fusion: writing its CSV outputs.
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
