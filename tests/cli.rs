@@ -212,6 +212,7 @@ fn demo_runs_the_whole_method_on_the_bundled_clip() {
         "fused/angles.csv",
         "fused/events.csv",
         "fused/angles.png",
+        "fused/bland_altman.png",
         "README.txt",
     ] {
         assert!(out.join(file).exists(), "no {file}");

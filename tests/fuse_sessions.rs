@@ -72,6 +72,7 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
             "report.md",
             "report.json",
             "angles.png",
+            "bland_altman.png",
         ] {
             assert!(out.path().join(file).exists(), "{name}: no {file}");
         }

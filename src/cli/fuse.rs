@@ -10,11 +10,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use nalgebra::{Quaternion, UnitQuaternion};
 use skelfuse::angles::velocity::VelocitySettings;
-use skelfuse::eval::angles::{score, AngleSeries, ScoreOptions};
+use skelfuse::eval::angles::{agreement_pairs, score, AngleSeries, ScoreOptions};
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::bland_altman::{plot_bland_altman_png, Agreement, AgreementPanel};
 use skelfuse::formats::bvh_export::{fused_skeleton_bvh, write_bvh, FUSED_BVH_METRES_PER_UNIT};
 use skelfuse::formats::c3d_export::{fused_c3d, C3dEvent};
 use skelfuse::formats::events_csv::write_events_csv;
@@ -34,8 +35,8 @@ use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
-/// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json and
-/// angles.png; with --events also events.csv; with --c3d, --bvh and
+/// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json,
+/// angles.png and bland_altman.png; with --events also events.csv; with --c3d, --bvh and
 /// --opensim also fused.c3d, fused.bvh and the OpenSim files.
 #[derive(ClapArgs)]
 pub struct Args {
@@ -391,8 +392,59 @@ pub fn fuse_folder(
         ..PlotOptions::default()
     };
     plot_angles_png(&out.join("angles.png"), &flexion_panels(&sources), &plot)?;
+    plot_bland_altman_png(
+        &out.join("bland_altman.png"),
+        &agreement_panels(&output, &reference, &report),
+        &format!(
+            "{}: agreement with the reference (Bland–Altman)",
+            session_name(session_dir)
+        ),
+        (1600, 1000),
+    )?;
     bar.finish_and_clear();
     Ok(Some(report))
+}
+
+/// The Bland–Altman panels: per flexion angle, fused and Kinect against the
+/// reference over the scored motion, with the report's bias and limits.
+fn agreement_panels(
+    output: &FuseOutput,
+    reference: &AngleSeries,
+    report: &Report,
+) -> Vec<AgreementPanel> {
+    let series = [("fused", &output.angles), ("Kinect", &output.kinect_angles)];
+    REFERENCE_COLUMNS
+        .iter()
+        .filter_map(|&column| {
+            let truth = reference.column(column)?;
+            let methods = series
+                .iter()
+                .filter_map(|&(name, angles)| {
+                    let score = report
+                        .methods
+                        .iter()
+                        .find(|m| m.name == name)?
+                        .scores
+                        .iter()
+                        .find(|s| s.column == column)?;
+                    Some(Agreement {
+                        method: name.to_string(),
+                        pairs: agreement_pairs(
+                            (&angles.time_s, angles.column(column)?),
+                            (&reference.time_s, truth),
+                            Some(output.motion_s),
+                        ),
+                        bias_deg: score.mean_offset_deg,
+                        limits_deg: score.limits_of_agreement_deg,
+                    })
+                })
+                .collect();
+            Some(AgreementPanel {
+                title: column.trim_end_matches("_deg").replace('_', " "),
+                methods,
+            })
+        })
+        .collect()
 }
 
 /// Events as plot markers on the flexion panel of the joint their sensor's

@@ -296,6 +296,17 @@ pub fn score_column(
     metrics(name, &pairs, lag_s)
 }
 
+/// `(estimate, reference)` value pairs at the reference times in
+/// `interval` (all without), the estimate interpolated there; gaps skipped:
+/// the pairs every score of [`score_column`] without a lag is taken over.
+pub fn agreement_pairs(
+    estimate: (&[f64], &[f64]),
+    reference: (&[f64], &[f64]),
+    interval: Option<(f64, f64)>,
+) -> Vec<(f64, f64)> {
+    paired(estimate, reference, interval, 0.0)
+}
+
 /// `(estimate, reference)` value pairs at the reference times in the
 /// interval, the estimate read at `t + lag_s`; gaps skipped.
 fn paired(

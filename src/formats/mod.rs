@@ -1,6 +1,7 @@
 //! File formats at the edge of the crate: results written atomically, the
 //! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
-//! C3D motion-capture readers, the fused result as C3D and as BVH, the
+//! C3D motion-capture readers, the Bland–Altman figure, the fused result as
+//! C3D and as BVH, the
 //! fused result for OpenSim (TRC, MOT, OpenSense orientations), the x-IMU3
 //! and Xsens device adapters, Azure Kinect body tracking; (planned) more
 //! adapters (NiTE, Kinect v2, Shimmer).
@@ -9,6 +10,7 @@ pub mod angles_csv;
 pub mod asf_amc;
 pub mod atomic;
 pub mod azure_kinect;
+pub mod bland_altman;
 pub mod bvh;
 pub mod bvh_export;
 pub mod c3d;

@@ -19,11 +19,11 @@ use super::atomic::{write_atomically, WriteError};
 use crate::eval::angles::AngleSeries;
 use crate::session::reference_csv::REFERENCE_COLUMNS;
 
-const FONT: &str = "sans-serif";
+pub(super) const FONT: &str = "sans-serif";
 static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Tableau's ten colours, distinct from one another on white.
-const PALETTE: [RGBColor; 10] = [
+pub(super) const PALETTE: [RGBColor; 10] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -186,18 +186,19 @@ pub fn plot_angles_svg(
 }
 
 fn check_size(options: &PlotOptions) -> Result<(), PlotError> {
+    check_pixels(options.width, options.height)
+}
+
+pub(super) fn check_pixels(width: u32, height: u32) -> Result<(), PlotError> {
     let ok = |v: u32| (100..=16384).contains(&v);
-    if ok(options.width) && ok(options.height) {
+    if ok(width) && ok(height) {
         Ok(())
     } else {
-        Err(PlotError::Size {
-            width: options.width,
-            height: options.height,
-        })
+        Err(PlotError::Size { width, height })
     }
 }
 
-fn register_font() -> Result<(), PlotError> {
+pub(super) fn register_font() -> Result<(), PlotError> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     let ok = *REGISTERED.get_or_init(|| {
         plotters::style::register_font(FONT, FontStyle::Normal, DEJAVU_SANS).is_ok()
@@ -207,7 +208,11 @@ fn register_font() -> Result<(), PlotError> {
 
 /// plotters encodes PNG only into a file named *.png; its bytes are then
 /// copied, so the target still appears atomically.
-fn encode_png(target: &Path, rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, PlotError> {
+pub(super) fn encode_png(
+    target: &Path,
+    rgb: &[u8],
+    (w, h): (u32, u32),
+) -> Result<Vec<u8>, PlotError> {
     let fail = |message: String| PlotError::Encode {
         path: target.to_path_buf(),
         message,
@@ -224,7 +229,7 @@ fn encode_png(target: &Path, rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, 
     std::fs::read(&file).map_err(|e| fail(e.to_string()))
 }
 
-fn draw_error<E: std::error::Error>(e: E) -> PlotError {
+pub(super) fn draw_error<E: std::error::Error>(e: E) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 
