@@ -15,66 +15,10 @@ use std::path::Path;
 use std::process::Command;
 
 use report_support::{fuse_cli, read_report, scores};
+use skelfuse::formats::azure_kinect::{sources, SDK_JOINT_NAMES};
 use skelfuse::session::read_session;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 use skelfuse::skeleton::{Joint, KinectFrame};
-
-const SDK_JOINTS: [&str; 32] = [
-    "PELVIS",
-    "SPINE_NAVEL",
-    "SPINE_CHEST",
-    "NECK",
-    "CLAVICLE_LEFT",
-    "SHOULDER_LEFT",
-    "ELBOW_LEFT",
-    "WRIST_LEFT",
-    "HAND_LEFT",
-    "HANDTIP_LEFT",
-    "THUMB_LEFT",
-    "CLAVICLE_RIGHT",
-    "SHOULDER_RIGHT",
-    "ELBOW_RIGHT",
-    "WRIST_RIGHT",
-    "HAND_RIGHT",
-    "HANDTIP_RIGHT",
-    "THUMB_RIGHT",
-    "HIP_LEFT",
-    "KNEE_LEFT",
-    "ANKLE_LEFT",
-    "FOOT_LEFT",
-    "HIP_RIGHT",
-    "KNEE_RIGHT",
-    "ANKLE_RIGHT",
-    "FOOT_RIGHT",
-    "HEAD",
-    "NOSE",
-    "EYE_LEFT",
-    "EAR_LEFT",
-    "EYE_RIGHT",
-    "EAR_RIGHT",
-];
-
-/// The SDK joint a spec joint is read from (the importer's mapping; the
-/// torso is the midpoint of SPINE_NAVEL and SPINE_CHEST).
-fn sdk_name(joint: Joint) -> &'static str {
-    match joint {
-        Joint::Head => "HEAD",
-        Joint::Neck => "NECK",
-        Joint::Torso => "SPINE_NAVEL",
-        Joint::RightShoulder => "SHOULDER_RIGHT",
-        Joint::RightElbow => "ELBOW_RIGHT",
-        Joint::RightHand => "WRIST_RIGHT",
-        Joint::LeftShoulder => "SHOULDER_LEFT",
-        Joint::LeftElbow => "ELBOW_LEFT",
-        Joint::LeftHand => "WRIST_LEFT",
-        Joint::RightHip => "HIP_RIGHT",
-        Joint::RightKnee => "KNEE_RIGHT",
-        Joint::RightFoot => "ANKLE_RIGHT",
-        Joint::LeftHip => "HIP_LEFT",
-        Joint::LeftKnee => "KNEE_LEFT",
-        Joint::LeftFoot => "ANKLE_LEFT",
-    }
-}
 
 /// A body's `joint_positions` from a camera frame (spec frame, m) in the
 /// depth camera's frame (mm); joints the frame lacks borrow the torso's.
@@ -82,9 +26,9 @@ fn joint_positions(frame: &KinectFrame, shift_m: f64) -> String {
     let torso = frame.position(Joint::Torso).expect("torso");
     let mut sdk = [torso; 32];
     for joint in Joint::ALL {
-        let k = SDK_JOINTS
+        let k = SDK_JOINT_NAMES
             .iter()
-            .position(|n| *n == sdk_name(joint))
+            .position(|n| *n == sources(joint).0)
             .expect("name");
         sdk[k] = frame.position(joint).unwrap_or(torso);
     }
@@ -110,7 +54,7 @@ fn joint_positions(frame: &KinectFrame, shift_m: f64) -> String {
 /// every frame the camera tracked its torso, a passer-by (body 2, 1.5 m to
 /// the side) in a few.
 fn offline_processor_json(frames: &[KinectFrame]) -> (String, usize) {
-    let names: Vec<String> = SDK_JOINTS.iter().map(|n| format!("\"{n}\"")).collect();
+    let names: Vec<String> = SDK_JOINT_NAMES.iter().map(|n| format!("\"{n}\"")).collect();
     let mut without = 0;
     let rows: Vec<String> = frames
         .iter()
@@ -269,7 +213,7 @@ fn a_broken_file_is_refused_with_its_line_and_nothing_is_written() {
 
     // A body that is not there is named with the ones that are.
     let file = tmp.path().join("one.json");
-    let names: Vec<String> = SDK_JOINTS.iter().map(|n| format!("\"{n}\"")).collect();
+    let names: Vec<String> = SDK_JOINT_NAMES.iter().map(|n| format!("\"{n}\"")).collect();
     let positions = vec!["[0, 0, 2000]"; 32].join(", ");
     std::fs::write(
         &file,

@@ -100,8 +100,45 @@ pub struct AzureKinectTrack {
     pub frames_without_body: usize,
 }
 
+/// The SDK's 32 joint names in its order (`k4abt_joint_id_t`), as the
+/// offline processor writes them in `joint_names`.
+pub const SDK_JOINT_NAMES: [&str; 32] = [
+    "PELVIS",
+    "SPINE_NAVEL",
+    "SPINE_CHEST",
+    "NECK",
+    "CLAVICLE_LEFT",
+    "SHOULDER_LEFT",
+    "ELBOW_LEFT",
+    "WRIST_LEFT",
+    "HAND_LEFT",
+    "HANDTIP_LEFT",
+    "THUMB_LEFT",
+    "CLAVICLE_RIGHT",
+    "SHOULDER_RIGHT",
+    "ELBOW_RIGHT",
+    "WRIST_RIGHT",
+    "HAND_RIGHT",
+    "HANDTIP_RIGHT",
+    "THUMB_RIGHT",
+    "HIP_LEFT",
+    "KNEE_LEFT",
+    "ANKLE_LEFT",
+    "FOOT_LEFT",
+    "HIP_RIGHT",
+    "KNEE_RIGHT",
+    "ANKLE_RIGHT",
+    "FOOT_RIGHT",
+    "HEAD",
+    "NOSE",
+    "EYE_LEFT",
+    "EAR_LEFT",
+    "EYE_RIGHT",
+    "EAR_RIGHT",
+];
+
 /// Where each spec joint comes from: one SDK joint, or the midpoint of two.
-fn sources(joint: Joint) -> (&'static str, Option<&'static str>) {
+pub fn sources(joint: Joint) -> (&'static str, Option<&'static str>) {
     match joint {
         Joint::Head => ("HEAD", None),
         Joint::Neck => ("NECK", None),
@@ -260,42 +297,6 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    /// The SDK's 32 joint names, in its order (k4abt_joint_id_t).
-    pub const SDK_JOINTS: [&str; 32] = [
-        "PELVIS",
-        "SPINE_NAVEL",
-        "SPINE_CHEST",
-        "NECK",
-        "CLAVICLE_LEFT",
-        "SHOULDER_LEFT",
-        "ELBOW_LEFT",
-        "WRIST_LEFT",
-        "HAND_LEFT",
-        "HANDTIP_LEFT",
-        "THUMB_LEFT",
-        "CLAVICLE_RIGHT",
-        "SHOULDER_RIGHT",
-        "ELBOW_RIGHT",
-        "WRIST_RIGHT",
-        "HAND_RIGHT",
-        "HANDTIP_RIGHT",
-        "THUMB_RIGHT",
-        "HIP_LEFT",
-        "KNEE_LEFT",
-        "ANKLE_LEFT",
-        "FOOT_LEFT",
-        "HIP_RIGHT",
-        "KNEE_RIGHT",
-        "ANKLE_RIGHT",
-        "FOOT_RIGHT",
-        "HEAD",
-        "NOSE",
-        "EYE_LEFT",
-        "EAR_LEFT",
-        "EYE_RIGHT",
-        "EAR_RIGHT",
-    ];
-
     fn body(id: u32, offset_mm: f64) -> String {
         // Joint k at (k, 2k, 1000 + k) mm plus the offset on x.
         let joints: Vec<String> = (0..32)
@@ -308,7 +309,7 @@ mod tests {
     }
 
     fn json(frames: &[(u64, Vec<String>)]) -> String {
-        let names: Vec<String> = SDK_JOINTS.iter().map(|n| format!("\"{n}\"")).collect();
+        let names: Vec<String> = SDK_JOINT_NAMES.iter().map(|n| format!("\"{n}\"")).collect();
         let frames: Vec<String> = frames
             .iter()
             .enumerate()

@@ -12,7 +12,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::atomic::write_atomically;
-use super::plot::{check_pixels, draw_error, encode_png, register_font, PlotError, FONT, PALETTE};
+use super::plot::{
+    check_pixels, draw_error, draw_legend, encode_png, panel_chart, register_font, PlotError, FONT,
+    PALETTE,
+};
 
 /// One method's agreement on one angle.
 #[derive(Debug, Clone, PartialEq)]
@@ -91,22 +94,15 @@ where
 {
     let clouds: Vec<Vec<(f64, f64)>> = panel.methods.iter().map(|m| points(&m.pairs)).collect();
     let (x_range, y_range) = ranges(&clouds, &panel.methods);
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, (FONT, 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x_range.clone(), y_range)
-        .map_err(draw_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("mean of estimate and reference (°)")
-        .y_desc("estimate − reference (°)")
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 17))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(draw_error)?;
+    let mut chart = panel_chart(
+        area,
+        &panel.title,
+        (x_range.clone(), y_range),
+        (
+            "mean of estimate and reference (°)",
+            "estimate − reference (°)",
+        ),
+    )?;
     // The first method's cloud last, on top: the Kinect's spreads widely
     // and would hide the fused one.
     for (k, cloud) in clouds.iter().enumerate().rev() {
@@ -141,14 +137,7 @@ where
             ))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(200, 200, 200))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(draw_error)?;
+    draw_legend(&mut chart)?;
     Ok(())
 }
 

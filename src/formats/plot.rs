@@ -9,9 +9,11 @@
 //! the pixels), then encoded by plotters through a scratch file, whose bytes
 //! are written to the target atomically.
 
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -272,22 +274,12 @@ where
     DB::ErrorType: 'static,
 {
     let (x_range, y_range) = ranges(panel);
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, (FONT, 22))
-        .margin(12)
-        .x_label_area_size(45)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x_range.clone(), y_range.clone())
-        .map_err(draw_error)?;
-    chart
-        .configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("angle (°)")
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 17))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(draw_error)?;
+    let mut chart = panel_chart(
+        area,
+        &panel.title,
+        (x_range.clone(), y_range.clone()),
+        ("time (s)", "angle (°)"),
+    )?;
     let mut labelled = false;
     for (i, series) in panel.series.iter().enumerate() {
         let colour = PALETTE[i % PALETTE.len()];
@@ -326,16 +318,56 @@ where
             .legend(move |(x, y)| PathElement::new(vec![(x + 10, y - 6), (x + 10, y + 6)], style));
     }
     if labelled {
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(200, 200, 200))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(draw_error)?;
+        draw_legend(&mut chart)?;
     }
     Ok(())
+}
+
+/// A panel's chart with the figures' one look: its title, both axes
+/// described with their units, a light grid.
+pub(super) fn panel_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    (x_range, y_range): (Range<f64>, Range<f64>),
+    (x_desc, y_desc): (&str, &str),
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x_range, y_range)
+        .map_err(draw_error)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(draw_error)?;
+    Ok(chart)
+}
+
+/// The series' legend, upper right, over a veil.
+pub(super) fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+) -> Result<(), PlotError>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(200, 200, 200))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(draw_error)
 }
 
 /// The unbroken stretches of a curve, split at gaps.

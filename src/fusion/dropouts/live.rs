@@ -204,6 +204,21 @@ mod tests {
         (p, at_reference)
     }
 
+    /// Drop-outs longer than 0.25 s, the default settings.
+    fn reanchor(
+        segment: Segment,
+        at_reference: &UnitQuaternion<f64>,
+        positions: &[Vector3<f64>; Joint::COUNT],
+    ) -> LiveReanchor {
+        LiveReanchor::new(
+            segment,
+            at_reference,
+            positions,
+            0.25,
+            ReanchorSettings::default(),
+        )
+    }
+
     fn frame(time_s: f64, hand: Vector3<f64>) -> KinectFrame {
         let mut joints = [KinectJoint {
             position: Some(Vector3::zeros()),
@@ -216,13 +231,7 @@ mod tests {
     #[test]
     fn after_a_drop_out_the_heading_turns_onto_the_camera() {
         let (positions, at_reference) = reference();
-        let mut r = LiveReanchor::new(
-            Segment::RightForearm,
-            &at_reference,
-            &positions,
-            0.25,
-            ReanchorSettings::default(),
-        );
+        let mut r = reanchor(Segment::RightForearm, &at_reference, &positions);
         let dt = 1.0 / 256.0;
         // Before: the sensor and the camera agree; nothing is turned.
         let mut t = 0.0;
@@ -253,13 +262,7 @@ mod tests {
     #[test]
     fn without_a_drop_out_frames_change_nothing() {
         let (positions, at_reference) = reference();
-        let mut r = LiveReanchor::new(
-            Segment::RightForearm,
-            &at_reference,
-            &positions,
-            0.25,
-            ReanchorSettings::default(),
-        );
+        let mut r = reanchor(Segment::RightForearm, &at_reference, &positions);
         let elsewhere = Vector3::new(-0.2, -0.1, 0.1);
         for n in 0..2560 {
             let t = n as f64 / 256.0;
@@ -280,13 +283,7 @@ mod tests {
         positions[Joint::RightFoot.index()] = Vector3::new(0.0, -0.4, 0.0);
         let at_reference =
             UnitQuaternion::rotation_between(&Vector3::x(), &-Vector3::y()).expect("turn");
-        let mut r = LiveReanchor::new(
-            Segment::RightShank,
-            &at_reference,
-            &positions,
-            0.25,
-            ReanchorSettings::default(),
-        );
+        let mut r = reanchor(Segment::RightShank, &at_reference, &positions);
         let axis = Vector3::z();
         let turned = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 30f64.to_radians());
         r.sample(0.0, at_reference);
@@ -313,13 +310,7 @@ mod tests {
     fn a_camera_that_shows_too_little_leaves_the_heading_alone() {
         // Only a few frames after the drop-out: below the fit's weight.
         let (positions, at_reference) = reference();
-        let mut r = LiveReanchor::new(
-            Segment::RightForearm,
-            &at_reference,
-            &positions,
-            0.25,
-            ReanchorSettings::default(),
-        );
+        let mut r = reanchor(Segment::RightForearm, &at_reference, &positions);
         r.sample(0.0, at_reference);
         let turned = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 0.5);
         let hand = turned * positions[Joint::RightHand.index()];
