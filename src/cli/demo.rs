@@ -122,7 +122,9 @@ the Kinect alone, then the angular velocities in deg/s.
     orientations.csv, events.csv (jump landings, impacts, foot contacts,
     toe-offs and the kicks' ball contacts, each with the angles, angular
     velocities and joint positions at its instant), report.md, report.json,
-    angles.png (the paper's Figure 2, events marked), and for other tools
+    angles.png (the paper's Figure 2, events marked), bland_altman.png
+    (each joint's error against its size, with the bias and the 95 %
+    limits of agreement), and for other tools
     fused.c3d (joints, knee and elbow angles, events: Nexus, Mokka,
     Visual3D, OpenSim), fused.bvh (the skeleton animated: Blender, BVH
     viewers; centimetres), and for OpenSim fused.trc (joints as markers),
