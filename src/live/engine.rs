@@ -138,7 +138,7 @@ impl Engine {
                 track: RotationTrack::default(),
                 reanchor: Some(LiveReanchor::new(
                     sensor.segment,
-                    &sensor.at_reference,
+                    (calibration.reference_time_s, &sensor.at_reference),
                     &calibration.reference_positions,
                     drop_out_s,
                     ReanchorSettings::default(),

@@ -35,6 +35,8 @@ pub struct LiveReanchor {
     /// (joints seen, the direction's unit vector in the sensor frame).
     directions: Vec<((Joint, Joint), Vector3<f64>)>,
     drop_out_s: f64,
+    /// Drop-outs before this instant are the calibration's business.
+    active_from_s: f64,
     settings: ReanchorSettings,
     /// The latest raw (uncorrected) orientation, session clock.
     last: Option<(f64, UnitQuaternion<f64>)>,
@@ -48,12 +50,16 @@ pub struct LiveReanchor {
 }
 
 impl LiveReanchor {
-    /// A sensor on `segment` whose orientation at the reference instant was
-    /// `at_reference`, with the calibration's `reference_positions`; a
-    /// drop-out is a step longer than `drop_out_s` between its samples.
+    /// A sensor on `segment` whose orientation at the reference instant
+    /// (`reference_time_s`) was `at_reference`, with the calibration's
+    /// `reference_positions`; a drop-out is a step longer than `drop_out_s`
+    /// between its samples, from the reference instant on. Why not before
+    /// it: the sensor may not be on its segment yet (plank, mounting), and
+    /// the heading at the reference instant, whatever happened before, is
+    /// what the calibration was made with.
     pub fn new(
         segment: Segment,
-        at_reference: &UnitQuaternion<f64>,
+        (reference_time_s, at_reference): (f64, &UnitQuaternion<f64>),
         reference_positions: &[Vector3<f64>; Joint::COUNT],
         drop_out_s: f64,
         settings: ReanchorSettings,
@@ -68,6 +74,7 @@ impl LiveReanchor {
         Self {
             directions,
             drop_out_s,
+            active_from_s: reference_time_s,
             settings,
             last: None,
             pending: Vec::new(),
@@ -117,7 +124,7 @@ impl LiveReanchor {
     /// order; returns the orientation to use.
     pub fn sample(&mut self, time_s: f64, raw: UnitQuaternion<f64>) -> UnitQuaternion<f64> {
         if let Some((before_s, before)) = self.last {
-            if time_s - before_s > self.drop_out_s {
+            if time_s - before_s > self.drop_out_s && before_s >= self.active_from_s {
                 // The heading is unknown again; the turn so far stays until
                 // the new fit (it is the best guess of the old error).
                 self.recovering = true;
@@ -212,7 +219,7 @@ mod tests {
     ) -> LiveReanchor {
         LiveReanchor::new(
             segment,
-            at_reference,
+            (0.0, at_reference),
             positions,
             0.25,
             ReanchorSettings::default(),
@@ -257,6 +264,24 @@ mod tests {
         }
         assert_relative_eq!(r.turn_deg().expect("a turn"), 40.0, epsilon = 1e-6);
         assert_relative_eq!(last.angle_to(&(turned * at_reference)), 0.0, epsilon = 1e-6);
+    }
+
+    #[test]
+    fn a_gap_before_the_reference_instant_is_not_a_drop_out() {
+        let (positions, at_reference) = reference();
+        let mut r = LiveReanchor::new(
+            Segment::RightForearm,
+            (5.0, &at_reference),
+            &positions,
+            0.25,
+            ReanchorSettings::default(),
+        );
+        r.sample(1.0, at_reference);
+        r.sample(3.0, at_reference);
+        assert!(!r.wants_sightings());
+        r.sample(6.0, at_reference);
+        r.sample(7.0, at_reference);
+        assert!(r.wants_sightings());
     }
 
     #[test]
