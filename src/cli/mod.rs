@@ -6,7 +6,9 @@ mod eval;
 mod eval_orientation;
 mod fuse;
 mod import;
+mod live;
 mod orient;
+mod send;
 mod simulate;
 mod study;
 mod view;
@@ -35,6 +37,8 @@ enum Command {
     Import(import::Args),
     Study(study::Args),
     View(view::Args),
+    Live(live::Args),
+    Send(send::Args),
 }
 
 pub fn run() -> ExitCode {
@@ -49,6 +53,8 @@ pub fn run() -> ExitCode {
         Command::Import(args) => import::run(args),
         Command::Study(args) => study::run(args),
         Command::View(args) => view::run(args),
+        Command::Live(args) => live::run(args),
+        Command::Send(args) => send::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -97,7 +97,7 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-fn bind(port: u16) -> Result<ViewServer> {
+pub(super) fn bind(port: u16) -> Result<ViewServer> {
     let server = ViewServer::bind(&format!("127.0.0.1:{port}"))?;
     match server.local_addr() {
         Some(addr) => println!("viewer: http://{addr}/ (Ctrl-C to stop)"),

@@ -209,28 +209,60 @@ where
         for s in samples {
             check_increasing("IMU", s.time_s, &mut previous)?;
             line.clear();
-            push_fixed(&mut line, s.time_s, 6);
-            for v in s.acc.iter() {
-                line.push(',');
-                push_fixed(&mut line, *v, 5);
-            }
-            for v in s.gyr.iter() {
-                line.push(',');
-                push_fixed(&mut line, *v, 6);
-            }
-            if has_mag {
-                for k in 0..3 {
-                    line.push(',');
-                    if let Some(m) = s.mag {
-                        push_fixed(&mut line, m[k], 4);
-                    }
-                }
-            }
+            push_imu_row(&mut line, &s, has_mag);
             line.push('\n');
             out.write_all(line.as_bytes())?;
         }
         Ok(())
     })
+}
+
+/// Appends one IMU CSV row (no line end): the file's and the live
+/// stream's (`live::protocol`) numbers are the same text.
+pub fn push_imu_row(line: &mut String, s: &ImuSample, has_mag: bool) {
+    push_fixed(line, s.time_s, 6);
+    for v in s.acc.iter() {
+        line.push(',');
+        push_fixed(line, *v, 5);
+    }
+    for v in s.gyr.iter() {
+        line.push(',');
+        push_fixed(line, *v, 6);
+    }
+    if has_mag {
+        for k in 0..3 {
+            line.push(',');
+            if let Some(m) = s.mag {
+                push_fixed(line, m[k], 4);
+            }
+        }
+    }
+}
+
+/// Appends one kinect.csv row (no line end), confidence-0 joints with
+/// empty coordinates.
+pub fn push_kinect_row(line: &mut String, f: &KinectFrame) {
+    push_fixed(line, f.time_s, 6);
+    for j in &f.joints {
+        let c = j.confidence;
+        match j.position {
+            Some(p) if c > 0.0 && p.iter().all(|v| v.is_finite()) => {
+                for v in p.iter() {
+                    line.push(',');
+                    push_fixed(line, *v, 4);
+                }
+            }
+            _ => line.push_str(",,,"),
+        }
+        line.push(',');
+        line.push_str(if c >= 1.0 {
+            "1"
+        } else if c > 0.0 {
+            "0.5"
+        } else {
+            "0"
+        });
+    }
 }
 
 /// Writes kinect.csv: confidence-0 joints have empty coordinates.
@@ -245,27 +277,7 @@ where
         for f in frames {
             check_increasing("Kinect", f.time_s, &mut previous)?;
             line.clear();
-            push_fixed(&mut line, f.time_s, 6);
-            for j in &f.joints {
-                let c = j.confidence;
-                match j.position {
-                    Some(p) if c > 0.0 && p.iter().all(|v| v.is_finite()) => {
-                        for v in p.iter() {
-                            line.push(',');
-                            push_fixed(&mut line, *v, 4);
-                        }
-                    }
-                    _ => line.push_str(",,,"),
-                }
-                line.push(',');
-                line.push_str(if c >= 1.0 {
-                    "1"
-                } else if c > 0.0 {
-                    "0.5"
-                } else {
-                    "0"
-                });
-            }
+            push_kinect_row(&mut line, &f);
             line.push('\n');
             out.write_all(line.as_bytes())?;
         }

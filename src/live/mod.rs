@@ -1,12 +1,17 @@
 //! Live: the fusion engine fed sample by sample ([`engine`], computing each
-//! instant with the offline pipeline's own step), and the browser view
+//! instant with the offline pipeline's own step), the stream a device
+//! bridge sends ([`protocol`]: rows of the session files, one a line), a
+//! live session that records that stream, calibrates on the protocol's
+//! prefix and fuses the rest ([`ingest`]), and the browser view
 //! ([`server`]): the fused skeleton and its joint angles streamed as
 //! Server-Sent Events to a page that draws them, from a fused session
-//! replayed at its recorded pace (`skelfuse view OUT`) or from the engine
-//! fed a raw session in real time (`skelfuse view SESSION --live`). Device
-//! drivers that feed the engine from hardware are planned.
+//! replayed at its recorded pace (`skelfuse view OUT`), from the engine fed
+//! a raw session in real time (`skelfuse view SESSION --live`) or from a
+//! stream (`skelfuse live`). Drivers for real hardware are planned.
 
 pub mod engine;
+pub mod ingest;
+pub mod protocol;
 pub mod server;
 
 use serde::Serialize;

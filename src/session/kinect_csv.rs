@@ -74,39 +74,66 @@ pub fn read_kinect_csv_from_reader<R: Read>(
 /// Reads the joint whose `_x` column is `first`.
 fn read_joint<R: Read>(table: &CsvTable<R>, first: usize) -> Result<KinectJoint, SessionError> {
     let c_col = first + 3;
-    let confidence = match table.number(c_col)? {
-        Some(c) if c == 0.0 || c == 0.5 || c == 1.0 => c,
-        _ => {
-            return Err(SessionError::BadConfidence {
-                path: table.path().to_path_buf(),
-                line: table.line(),
-                column: table.column(c_col),
-                value: table.quoted(c_col),
-            })
-        }
-    };
-    let mut xyz = [0.0; 3];
+    let confidence = table.number(c_col)?;
+    let mut xyz = [None; 3];
     for (k, v) in xyz.iter_mut().enumerate() {
-        let col = first + k;
-        let value = table.number(col)?;
-        if confidence == 0.0 {
-            continue;
-        }
-        *v = match value {
-            None => {
-                return Err(SessionError::MissingPosition {
-                    path: table.path().to_path_buf(),
-                    line: table.line(),
-                    column: table.column(col),
-                    confidence,
-                })
-            }
-            Some(v) if !v.is_finite() => return Err(table.non_finite(col)),
+        *v = table.number(first + k)?;
+    }
+    kinect_joint(confidence, xyz).map_err(|problem| match problem {
+        JointProblem::BadConfidence => SessionError::BadConfidence {
+            path: table.path().to_path_buf(),
+            line: table.line(),
+            column: table.column(c_col),
+            value: table.quoted(c_col),
+        },
+        JointProblem::MissingPosition { axis, confidence } => SessionError::MissingPosition {
+            path: table.path().to_path_buf(),
+            line: table.line(),
+            column: table.column(first + axis),
+            confidence,
+        },
+        JointProblem::NonFinite { axis } => table.non_finite(first + axis),
+    })
+}
+
+/// What is wrong with a joint's four fields (axis 0-2: x, y, z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointProblem {
+    /// The confidence is missing or not 0, 0.5 or 1.
+    BadConfidence,
+    /// A tracked joint (confidence > 0) without this coordinate.
+    MissingPosition { axis: usize, confidence: f64 },
+    /// A tracked joint with an infinite or NaN coordinate.
+    NonFinite { axis: usize },
+}
+
+/// A joint from its fields as numbers (`None`: empty), by the rules of the
+/// module notes; shared by the file reader and the live stream
+/// (`live::protocol`), so a joint means the same from either.
+pub fn kinect_joint(
+    confidence: Option<f64>,
+    xyz: [Option<f64>; 3],
+) -> Result<KinectJoint, JointProblem> {
+    let confidence = match confidence {
+        Some(c) if c == 0.0 || c == 0.5 || c == 1.0 => c,
+        _ => return Err(JointProblem::BadConfidence),
+    };
+    if confidence == 0.0 {
+        return Ok(KinectJoint {
+            position: None,
+            confidence,
+        });
+    }
+    let mut position = Vector3::zeros();
+    for (axis, value) in xyz.into_iter().enumerate() {
+        position[axis] = match value {
+            None => return Err(JointProblem::MissingPosition { axis, confidence }),
+            Some(v) if !v.is_finite() => return Err(JointProblem::NonFinite { axis }),
             Some(v) => v,
         };
     }
     Ok(KinectJoint {
-        position: (confidence > 0.0).then(|| Vector3::from(xyz)),
+        position: Some(position),
         confidence,
     })
 }

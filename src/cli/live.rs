@@ -1,0 +1,191 @@
+//! `skelfuse live`: a session streamed in over TCP (`live::protocol`),
+//! recorded, calibrated on the protocol's prefix and fused as it comes,
+//! the skeleton shown in the browser; `skelfuse send` is a device bridge
+//! that streams a recorded session into it.
+
+use std::io::{BufRead, BufReader};
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{bail, Context, Result};
+use clap::Args as ClapArgs;
+
+use skelfuse::formats::session_writer::write_session;
+use skelfuse::live::engine::FusedFrame;
+use skelfuse::live::ingest::{Event, LiveSession};
+use skelfuse::live::protocol::parse_line;
+use skelfuse::live::server::LiveFeed;
+use skelfuse::live::{RateLimit, ViewFrame, ViewLayout};
+use skelfuse::pipeline::FuseOptions;
+use skelfuse::session::{read_manifest, MANIFEST_FILE, REFERENCE_COLUMNS};
+
+/// Receive one session's stream, fuse it live and show it: send lines of
+/// `imu,NAME,<IMU CSV row>`, `kinect,<kinect.csv row>` and, after the
+/// jumps, `mark,calibrate` (see the README's "Live streaming"). Ends when
+/// the sender closes the connection.
+#[derive(ClapArgs)]
+pub struct Args {
+    /// The session's session.toml: its sensors, plank_to_kinect and stand
+    /// pose. Windows are optional (found in the stream when absent).
+    #[arg(long)]
+    manifest: PathBuf,
+    /// Address the stream is accepted on (port 0: any free one).
+    #[arg(long, default_value = "127.0.0.1:9000")]
+    listen: String,
+    /// Viewer port on 127.0.0.1 (0: any free one).
+    #[arg(long, default_value_t = 8080)]
+    port: u16,
+    /// Write the stream as a session folder here when it ends (for `fuse`).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Calibrate when the clock sensor reaches this time (its own clock,
+    /// s), if no `mark,calibrate` came before.
+    #[arg(long)]
+    calibrate_at: Option<f64>,
+    /// Frames sent to the viewer per second, at most.
+    #[arg(long, default_value_t = 50.0)]
+    rate_hz: f64,
+}
+
+/// Bad lines and refused samples are reported one by one up to this many;
+/// past it, only counted (a broken bridge would flood the terminal).
+const REPORTED: usize = 10;
+
+pub fn run(args: Args) -> Result<()> {
+    if !(args.rate_hz.is_finite() && args.rate_hz > 0.0) {
+        bail!("--rate-hz must be > 0, got {}", args.rate_hz);
+    }
+    let manifest = read_manifest(&args.manifest)?;
+    if let Some(dir) = &args.record {
+        if dir.join(MANIFEST_FILE).exists() {
+            bail!(
+                "{} already holds a session: record into a new folder",
+                dir.display()
+            );
+        }
+    }
+    let listener =
+        TcpListener::bind(&args.listen).with_context(|| format!("listening on {}", args.listen))?;
+    println!("stream: listening on {}", listener.local_addr()?);
+    let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
+    let feed = Arc::new(LiveFeed::new(layout));
+    let server = super::view::bind(args.port)?;
+    let served = Arc::clone(&feed);
+    std::thread::spawn(move || server.serve_live(served));
+
+    let (stream, peer) = listener.accept().context("accepting the stream")?;
+    println!("stream: {peer} connected");
+    let dir = args.record.clone().unwrap_or_else(|| PathBuf::from("live"));
+    let mut live = LiveSession::new(manifest, &dir, FuseOptions::default());
+    if let Some(at) = args.calibrate_at {
+        live = live.calibrate_at(at);
+    }
+    let mut counts = Counts::default();
+    let mut limit = RateLimit::new(args.rate_hz);
+    let mut publish = |frames: Vec<FusedFrame>, counts: &mut Counts| {
+        counts.fused += frames.len();
+        for frame in frames {
+            if limit.admit(frame.time_s) {
+                feed.publish(&ViewFrame::new(
+                    frame.time_s,
+                    &frame.pose,
+                    &frame.angles.flexion_deg,
+                ));
+            }
+        }
+    };
+    for (k, line) in BufReader::new(stream).lines().enumerate() {
+        let line = line.context("reading the stream")?;
+        counts.lines += 1;
+        let message = match parse_line(&line, k as u64 + 1) {
+            Ok(Some(message)) => message,
+            Ok(None) => continue,
+            Err(e) => {
+                counts.report_bad(&e.to_string());
+                continue;
+            }
+        };
+        match live.push(message) {
+            Ok(Some(event)) => report(&event),
+            Ok(None) => {}
+            Err(e) => counts.report_refused(&format!("stream line {}: {e}", k + 1)),
+        }
+        publish(live.take_frames(), &mut counts);
+    }
+    publish(live.finish(), &mut counts);
+    feed.close();
+    println!(
+        "stream: ended after {} lines; fused {} instants; {} bad lines, {} samples refused",
+        counts.lines, counts.fused, counts.bad, counts.refused
+    );
+    if let Some(dir) = &args.record {
+        record(&live, dir)?;
+    }
+    if live.calibration().is_none() {
+        bail!("the stream ended before a calibration: send mark,calibrate after the jumps, or give --calibrate-at");
+    }
+    Ok(())
+}
+
+fn report(event: &Event) {
+    match event {
+        Event::Calibrated {
+            at_s,
+            reference_time_s,
+        } => println!(
+            "calibrated at {at_s:.2} s on the stream so far (reference stand at {reference_time_s:.2} s): fusing"
+        ),
+        Event::CalibrationFailed(why) => {
+            println!("calibration failed: {why}; still recording (send mark,calibrate to try again)")
+        }
+    }
+}
+
+#[derive(Default)]
+struct Counts {
+    lines: usize,
+    fused: usize,
+    bad: usize,
+    refused: usize,
+}
+
+impl Counts {
+    fn report_bad(&mut self, what: &str) {
+        self.bad += 1;
+        say_up_to(self.bad, what);
+    }
+
+    fn report_refused(&mut self, what: &str) {
+        self.refused += 1;
+        say_up_to(self.refused, what);
+    }
+}
+
+fn say_up_to(count: usize, what: &str) {
+    if count <= REPORTED {
+        eprintln!("{what}");
+    }
+    if count == REPORTED {
+        eprintln!("(further ones of this kind are only counted)");
+    }
+}
+
+fn record(live: &LiveSession, dir: &Path) -> Result<()> {
+    let silent = live.silent_streams();
+    if !silent.is_empty() {
+        bail!(
+            "not recorded to {}: nothing came from {} (a session needs every stream its manifest declares)",
+            dir.display(),
+            silent.join(", ")
+        );
+    }
+    let comments = ["Recorded live by skelfuse live".to_string()];
+    write_session(dir, live.recording(), &comments)
+        .with_context(|| format!("recording to {}", dir.display()))?;
+    println!(
+        "recorded: {} (skelfuse fuse it for the offline passes)",
+        dir.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,385 @@
+//! The live stream's line protocol: what a device bridge sends `skelfuse
+//! live`, one message a line (UTF-8, `\n` or `\r\n`), over one TCP
+//! connection:
+//!
+//! - `imu,NAME,<a row of the sensor's session CSV>`: `time_s` on the
+//!   sensor's own clock, `acc_x..z` (m/s²), `gyr_x..z` (rad/s), optionally
+//!   `mag_x..z` (µT); empty or `nan` is a missing value, as in the files;
+//! - `kinect,<a row of kinect.csv>`: `time_s` on the camera's clock, then
+//!   `_x,_y,_z,_c` of the 15 joints, with the file's confidence rules;
+//! - `mark,calibrate`: the protocol's plank, stand and jumps are done:
+//!   calibrate on what has come so far and start fusing;
+//! - empty lines and lines starting with `#` are ignored.
+//!
+//! Why rows of the session files: a bridge that can write a session can
+//! stream one, the numbers mean exactly what they mean on disk (the same
+//! formatting, `formats::session_writer`, and the same joint rules,
+//! `session::kinect_csv::kinect_joint`), and the receiver records the
+//! stream as a session folder that `fuse` reads.
+
+use nalgebra::Vector3;
+
+use crate::formats::session_writer::{push_imu_row, push_kinect_row};
+use crate::imu::ImuSample;
+use crate::session::kinect_csv::{kinect_joint, JointProblem};
+use crate::session::{Joint, KinectFrame, KinectJoint, Session, IMU_COLUMNS, MAG_COLUMNS};
+
+use super::engine::Arrival;
+
+/// One message of the stream.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Message {
+    /// A sample of the sensor the manifest calls `sensor`; `has_mag`: the
+    /// line carried the three magnetometer fields (empty ones included).
+    Imu {
+        sensor: String,
+        sample: ImuSample,
+        has_mag: bool,
+    },
+    /// A camera frame (boxed: 15 joints are ten times an IMU sample).
+    Kinect(Box<KinectFrame>),
+    /// An operator's mark.
+    Mark(Mark),
+}
+
+/// What a `mark` line says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// Calibrate on the samples so far, then fuse.
+    Calibrate,
+}
+
+impl Mark {
+    pub const ALL: [Mark; 1] = [Mark::Calibrate];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mark::Calibrate => "calibrate",
+        }
+    }
+}
+
+/// A line the protocol cannot take, with its 1-based number.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("stream line {line}: {problem}")]
+pub struct ProtocolError {
+    pub line: u64,
+    pub problem: String,
+}
+
+/// Reads line number `line` (for errors); `Ok(None)` for an empty or
+/// comment line.
+pub fn parse_line(text: &str, line: u64) -> Result<Option<Message>, ProtocolError> {
+    let text = text.trim_end_matches(['\r', '\n']);
+    if text.trim().is_empty() || text.starts_with('#') {
+        return Ok(None);
+    }
+    let fail = |problem: String| ProtocolError { line, problem };
+    let (kind, rest) = text.split_once(',').unwrap_or((text, ""));
+    match kind {
+        "imu" => parse_imu(rest).map(Some).map_err(fail),
+        "kinect" => parse_kinect(rest).map(Some).map_err(fail),
+        "mark" => Mark::ALL
+            .into_iter()
+            .find(|m| m.as_str() == rest)
+            .map(|m| Some(Message::Mark(m)))
+            .ok_or_else(|| {
+                fail(format!(
+                    "unknown mark {rest:?} (allowed: {})",
+                    Mark::ALL.map(Mark::as_str).join(", ")
+                ))
+            }),
+        other => Err(fail(format!(
+            "unknown message {other:?} (allowed: imu, kinect, mark)"
+        ))),
+    }
+}
+
+/// A field as a number, `None` when empty: the files' grammar (std's:
+/// decimal, exponent, `nan`, `inf`).
+fn number(field: &str, name: &str) -> Result<Option<f64>, String> {
+    if field.is_empty() {
+        return Ok(None);
+    }
+    field
+        .parse::<f64>()
+        .map(Some)
+        .map_err(|_| format!("field {name}: {field:?} is not a number"))
+}
+
+fn time(field: &str, name: &str) -> Result<f64, String> {
+    match number(field, name)? {
+        Some(t) if t.is_finite() => Ok(t),
+        _ => Err(format!("field {name}: the time must be a finite number")),
+    }
+}
+
+fn parse_imu(rest: &str) -> Result<Message, String> {
+    let (sensor, row) = rest
+        .split_once(',')
+        .ok_or_else(|| "imu: expected imu,NAME,time_s,acc_x,...".to_string())?;
+    let fields: Vec<&str> = row.split(',').collect();
+    let has_mag = match fields.len() {
+        7 => false,
+        10 => true,
+        n => {
+            return Err(format!(
+                "imu {sensor}: {n} fields after the name, expected 7 ({}) or 10 (and {})",
+                IMU_COLUMNS.join(","),
+                MAG_COLUMNS.join(",")
+            ))
+        }
+    };
+    let names: Vec<&str> = IMU_COLUMNS
+        .iter()
+        .chain(MAG_COLUMNS.iter())
+        .copied()
+        .collect();
+    let value = |k: usize| -> Result<f64, String> {
+        let v = number(fields[k], &format!("{sensor} {}", names[k]))?;
+        Ok(v.filter(|v| v.is_finite()).unwrap_or(f64::NAN))
+    };
+    let vector = |first: usize| -> Result<Vector3<f64>, String> {
+        Ok(Vector3::new(
+            value(first)?,
+            value(first + 1)?,
+            value(first + 2)?,
+        ))
+    };
+    let mut sample = ImuSample::new(
+        time(fields[0], &format!("{sensor} time_s"))?,
+        vector(1)?,
+        vector(4)?,
+    );
+    if has_mag {
+        let mag = vector(7)?;
+        if mag.iter().all(|v| v.is_finite()) {
+            sample = sample.with_mag(mag);
+        }
+    }
+    Ok(Message::Imu {
+        sensor: sensor.to_string(),
+        sample,
+        has_mag,
+    })
+}
+
+fn parse_kinect(row: &str) -> Result<Message, String> {
+    let fields: Vec<&str> = row.split(',').collect();
+    let expected = 1 + 4 * Joint::COUNT;
+    if fields.len() != expected {
+        return Err(format!(
+            "kinect: {} fields, expected {expected} (time_s, then x,y,z,c of the {} joints)",
+            fields.len(),
+            Joint::COUNT
+        ));
+    }
+    let time_s = time(fields[0], "time_s")?;
+    let mut joints = [KinectJoint {
+        position: None,
+        confidence: 0.0,
+    }; Joint::COUNT];
+    for (j, (joint, slot)) in Joint::ALL.iter().zip(joints.iter_mut()).enumerate() {
+        let first = 1 + 4 * j;
+        let field = |axis: &str| format!("{}_{axis}", joint.as_str());
+        let mut xyz = [None; 3];
+        for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
+            xyz[k] = number(fields[first + k], &field(axis))?;
+        }
+        let confidence = number(fields[first + 3], &field("c"))?;
+        *slot = kinect_joint(confidence, xyz).map_err(|problem| match problem {
+            JointProblem::BadConfidence => format!(
+                "field {}: confidence {:?} is not 0, 0.5 or 1",
+                field("c"),
+                fields[first + 3]
+            ),
+            JointProblem::MissingPosition { axis, confidence } => format!(
+                "field {}: empty for a joint with confidence {confidence}",
+                field(["x", "y", "z"][axis])
+            ),
+            JointProblem::NonFinite { axis } => format!(
+                "field {}: {:?} is not finite",
+                field(["x", "y", "z"][axis]),
+                fields[first + axis]
+            ),
+        })?;
+    }
+    Ok(Message::Kinect(Box::new(KinectFrame { time_s, joints })))
+}
+
+/// Appends `message` as one line, `\n` included.
+pub fn push_line(out: &mut String, message: &Message) {
+    match message {
+        Message::Imu {
+            sensor,
+            sample,
+            has_mag,
+        } => {
+            out.push_str("imu,");
+            out.push_str(sensor);
+            out.push(',');
+            push_imu_row(out, sample, *has_mag);
+        }
+        Message::Kinect(frame) => {
+            out.push_str("kinect,");
+            push_kinect_row(out, frame);
+        }
+        Message::Mark(mark) => {
+            out.push_str("mark,");
+            out.push_str(mark.as_str());
+        }
+    }
+    out.push('\n');
+}
+
+/// A recorded session's input (see `engine::recorded_arrivals`) as the
+/// message a device bridge would have sent; `None` for an index outside
+/// the session.
+pub fn recorded_message(session: &Session, arrival: Arrival) -> Option<Message> {
+    match arrival {
+        Arrival::Imu { sensor, sample } => {
+            let recording = session.imus.get(sensor)?;
+            Some(Message::Imu {
+                sensor: recording.name.clone(),
+                sample: *recording.series.samples.get(sample)?,
+                has_mag: recording.series.has_mag,
+            })
+        }
+        Arrival::Kinect { frame } => session
+            .kinect
+            .get(frame)
+            .map(|f| Message::Kinect(Box::new(f.clone()))),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Option<Message>, ProtocolError> {
+        parse_line(text, 7)
+    }
+
+    fn err(text: &str) -> String {
+        parse(text).expect_err("should be refused").to_string()
+    }
+
+    fn kinect_row(c: &str) -> String {
+        let mut fields = vec!["12.5".to_string()];
+        for j in 0..Joint::COUNT {
+            fields.extend([format!("{j}"), "1".into(), "2.5".into(), c.into()]);
+        }
+        fields.join(",")
+    }
+
+    #[test]
+    fn imu_lines_read_as_the_files_rows() {
+        let Some(Message::Imu {
+            sensor,
+            sample,
+            has_mag,
+        }) = parse("imu,RS,19.128906,0.0862,0.1293,10.0016,-0.00639,,nan\r\n").unwrap()
+        else {
+            panic!("not an IMU message");
+        };
+        assert_eq!(sensor, "RS");
+        assert!(!has_mag);
+        assert_eq!(sample.time_s, 19.128906);
+        assert_eq!(sample.acc, Vector3::new(0.0862, 0.1293, 10.0016));
+        assert_eq!(sample.gyr.x, -0.00639);
+        assert!(sample.gyr.y.is_nan() && sample.gyr.z.is_nan());
+        let Some(Message::Imu {
+            sample, has_mag, ..
+        }) = parse("imu,T,1,0,0,9.8,0,0,0,1.5,16,-42").unwrap()
+        else {
+            panic!("not an IMU message");
+        };
+        assert!(has_mag);
+        assert_eq!(sample.mag, Some(Vector3::new(1.5, 16.0, -42.0)));
+    }
+
+    #[test]
+    fn kinect_lines_follow_the_joint_rules() {
+        let Some(Message::Kinect(frame)) = parse(&format!("kinect,{}", kinect_row("0.5"))).unwrap()
+        else {
+            panic!("not a frame");
+        };
+        assert_eq!(frame.time_s, 12.5);
+        assert_eq!(frame.joints[3].position, Some(Vector3::new(3.0, 1.0, 2.5)));
+        assert_eq!(frame.joints[3].confidence, 0.5);
+        // Confidence 0: the position is dropped whatever the fields say.
+        let Some(Message::Kinect(frame)) = parse(&format!("kinect,{}", kinect_row("0"))).unwrap()
+        else {
+            panic!("not a frame");
+        };
+        assert!(frame.joints.iter().all(|j| j.position.is_none()));
+    }
+
+    #[test]
+    fn bad_lines_name_the_line_and_the_field() {
+        assert_eq!(
+            err("imu,RS,1,0,0,9.8,0,abc,0"),
+            "stream line 7: field RS gyr_y: \"abc\" is not a number"
+        );
+        assert!(err("imu,RS,1,0,0").contains("3 fields after the name, expected 7"));
+        assert!(err("imu,RS,,0,0,9.8,0,0,0").contains("field RS time_s: the time must be"));
+        assert!(err("imu,RS,inf,0,0,9.8,0,0,0").contains("finite"));
+        assert!(err("imu").contains("expected imu,NAME"));
+        let row = kinect_row("1");
+        assert!(
+            err(&format!("kinect,{}", row.replace(",2.5,1,", ",2.5,0.3,")))
+                .contains("field head_c: confidence \"0.3\" is not 0, 0.5 or 1")
+        );
+        let missing = kinect_row("1").replacen(",0,1,2.5,1", ",0,,2.5,1", 1);
+        assert!(err(&format!("kinect,{missing}")).contains("field head_y: empty"));
+        assert!(err("kinect,1,2,3").contains("3 fields, expected 61"));
+        assert!(err("mark,stand").contains("unknown mark \"stand\" (allowed: calibrate)"));
+        assert!(err("imx,1").contains("unknown message \"imx\""));
+    }
+
+    #[test]
+    fn empty_and_comment_lines_are_nothing() {
+        assert_eq!(parse("").unwrap(), None);
+        assert_eq!(parse("  \r\n").unwrap(), None);
+        assert_eq!(parse("# bridge v1").unwrap(), None);
+        assert_eq!(
+            parse("mark,calibrate\n").unwrap(),
+            Some(Message::Mark(Mark::Calibrate))
+        );
+    }
+
+    #[test]
+    fn written_lines_read_back() {
+        let sample = ImuSample::new(
+            3.25,
+            Vector3::new(0.1, -9.81, 0.02),
+            Vector3::new(1.5, -0.25, 0.0),
+        )
+        .with_mag(Vector3::new(20.0, -3.5, 40.25));
+        let mut joints = [KinectJoint {
+            position: None,
+            confidence: 0.0,
+        }; Joint::COUNT];
+        joints[2] = KinectJoint {
+            position: Some(Vector3::new(0.1, 0.2, 2.5)),
+            confidence: 1.0,
+        };
+        for message in [
+            Message::Imu {
+                sensor: "LF".into(),
+                sample,
+                has_mag: true,
+            },
+            Message::Kinect(Box::new(KinectFrame {
+                time_s: 8.0,
+                joints,
+            })),
+            Message::Mark(Mark::Calibrate),
+        ] {
+            let mut line = String::new();
+            push_line(&mut line, &message);
+            assert!(line.ends_with('\n') && line.matches('\n').count() == 1);
+            assert_eq!(parse(&line).unwrap(), Some(message));
+        }
+    }
+}

@@ -1,0 +1,369 @@
+//! A live session (`live::ingest`) fed a recorded session as a device
+//! bridge would stream it: `live::protocol` lines in the order the devices
+//! delivered them (every recording on the session clock, merged), with a
+//! `mark,calibrate` 3 s after the last jump. It calibrates on that prefix
+//! alone (plank, stand, jumps) and fuses everything; measured per joint
+//! against the session's reference, next to the same engine calibrated on
+//! the whole recording (what `view --live` does) and offline `fuse`. The
+//! recording it keeps is the session, sample for sample. On the shared
+//! sessions when ../shared is there, always on a simulated one; and the
+//! two commands (`skelfuse live`, `skelfuse send`) over a real socket.
+
+mod sim_support;
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use skelfuse::angles::FLEXION_COLUMNS;
+use skelfuse::eval::angles::{score_column, ScoreOptions};
+use skelfuse::live::engine::{recorded_arrivals, Engine, FusedFrame};
+use skelfuse::live::ingest::{Event, LiveSession};
+use skelfuse::live::protocol::{parse_line, push_line, recorded_message, Mark, Message};
+use skelfuse::pipeline::{fuse, FuseOptions, FuseOutput};
+use skelfuse::session::{read_session, shared_session_dir, Manifest, Session};
+use skelfuse::sim::{write_session, Preset, SimSettings};
+
+/// Fused flexion RMSE per joint over the motion, degrees.
+fn rmse(session: &Session, motion: (f64, f64), frames: &[FusedFrame]) -> [f64; 4] {
+    let reference = session.reference.as_ref().expect("reference angles");
+    let options = ScoreOptions {
+        interval: Some(motion),
+        ..ScoreOptions::default()
+    };
+    let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
+    std::array::from_fn(|k| {
+        let (name, _) = FLEXION_COLUMNS[k];
+        let values: Vec<f64> = frames.iter().map(|f| f.angles.flexion_deg[k]).collect();
+        let truth = reference.column(name).expect("reference column");
+        score_column(
+            name,
+            (&times, &values),
+            (&reference.time_s, truth),
+            &options,
+        )
+        .rmse_deg
+    })
+}
+
+fn offline_rmse(session: &Session, output: &FuseOutput) -> [f64; 4] {
+    let reference = session.reference.as_ref().expect("reference angles");
+    let options = ScoreOptions {
+        interval: Some(output.motion_s),
+        ..ScoreOptions::default()
+    };
+    std::array::from_fn(|k| {
+        let (name, _) = FLEXION_COLUMNS[k];
+        let est = output.angles.column(name).expect("fused column");
+        let truth = reference.column(name).expect("reference column");
+        score_column(
+            name,
+            (&output.angles.time_s, est),
+            (&reference.time_s, truth),
+            &options,
+        )
+        .rmse_deg
+    })
+}
+
+fn mean(v: &[f64; 4]) -> f64 {
+    v.iter().sum::<f64>() / 4.0
+}
+
+/// The session's messages in delivery order (each line written and read
+/// back, so the wire format is on the path), a calibrate mark once the
+/// session clock passes `mark_s`.
+fn wire_messages(session: &Session, output: &FuseOutput, mark_s: f64) -> Vec<Message> {
+    let mut messages = Vec::new();
+    let mut marked = false;
+    let mut line = String::new();
+    for (k, (time_s, arrival)) in recorded_arrivals(session, &output.calibration)
+        .into_iter()
+        .enumerate()
+    {
+        if !marked && time_s > mark_s {
+            messages.push(Message::Mark(Mark::Calibrate));
+            marked = true;
+        }
+        let message = recorded_message(session, arrival).expect("in the session");
+        line.clear();
+        push_line(&mut line, &message);
+        let read = parse_line(&line, k as u64 + 1).expect("a line it wrote");
+        messages.push(read.expect("not empty"));
+    }
+    messages
+}
+
+struct Streamed {
+    live: LiveSession,
+    frames: Vec<FusedFrame>,
+    calibrated_at_s: f64,
+}
+
+fn stream(manifest: Manifest, messages: Vec<Message>) -> Streamed {
+    let mut live = LiveSession::new(manifest, Path::new("recorded"), FuseOptions::default());
+    let mut frames = Vec::new();
+    let mut calibrated_at_s = f64::NAN;
+    for message in messages {
+        match live.push(message).expect("every message taken") {
+            Some(Event::Calibrated { at_s, .. }) => calibrated_at_s = at_s,
+            Some(Event::CalibrationFailed(why)) => panic!("calibration failed: {why}"),
+            None => {}
+        }
+        frames.extend(live.take_frames());
+    }
+    frames.extend(live.finish());
+    Streamed {
+        live,
+        frames,
+        calibrated_at_s,
+    }
+}
+
+/// The engine calibrated on the whole recording, fed the same inputs.
+fn whole_calibration_frames(session: &Session, output: &FuseOutput) -> Vec<FusedFrame> {
+    let mut engine = Engine::new(output.calibration.clone()).expect("engine");
+    let mut frames = Vec::new();
+    for (_, arrival) in recorded_arrivals(session, &output.calibration) {
+        engine.push_recorded(session, arrival).expect("in order");
+        frames.extend(engine.take_frames());
+    }
+    frames.extend(engine.finish());
+    frames
+}
+
+/// Streams `session` with its own manifest (or `manifest`), checks the
+/// recording and the clocks, and returns (live, whole-calibration engine,
+/// offline) RMSE per joint.
+fn check_stream(label: &str, session: &Session, manifest: Manifest) -> [[f64; 4]; 3] {
+    let output = fuse(session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let jumps_end = session
+        .manifest
+        .sync
+        .window
+        .expect("the session gives its jump window")
+        .end_s;
+    let mark_s = jumps_end + 3.0;
+    let streamed = stream(manifest, wire_messages(session, &output, mark_s));
+
+    // The recording is the session, sample for sample.
+    let recording = streamed.live.recording();
+    assert_eq!(recording.kinect, session.kinect, "{label}: camera frames");
+    for (got, want) in recording.imus.iter().zip(&session.imus) {
+        assert_eq!(got.name, want.name);
+        assert_eq!(
+            got.series.samples, want.series.samples,
+            "{label}: {}",
+            got.name
+        );
+        assert_eq!(got.series.has_mag, want.series.has_mag);
+    }
+    assert!(
+        (streamed.calibrated_at_s - mark_s).abs() < 0.05,
+        "{label}: calibrated at {} s, marked at {mark_s} s",
+        streamed.calibrated_at_s
+    );
+    // The prefix holds all the jumps: the same clocks as the whole.
+    let live_cal = streamed.live.calibration().expect("calibrated");
+    for (a, b) in live_cal.sensors.iter().zip(&output.calibration.sensors) {
+        let at = |c: &skelfuse::sync::ClockMap| c.to_session(b.clock.to_own(jumps_end));
+        assert!(
+            (at(&a.clock) - at(&b.clock)).abs() < 1e-3,
+            "{label} {}: clock {:?} vs {:?}",
+            a.name,
+            a.clock,
+            b.clock
+        );
+    }
+
+    let live = rmse(session, output.motion_s, &streamed.frames);
+    let whole = rmse(
+        session,
+        output.motion_s,
+        &whole_calibration_frames(session, &output),
+    );
+    let offline = offline_rmse(session, &output);
+    eprintln!("{label}: flexion RMSE deg (R knee, L knee, R elbow, L elbow)");
+    eprintln!(
+        "  live, prefix calibration {live:.2?} mean {:.2}",
+        mean(&live)
+    );
+    eprintln!(
+        "  live, whole calibration  {whole:.2?} mean {:.2}",
+        mean(&whole)
+    );
+    eprintln!(
+        "  offline fuse             {offline:.2?} mean {:.2}",
+        mean(&offline)
+    );
+    [live, whole, offline]
+}
+
+fn without_windows(manifest: &Manifest) -> Manifest {
+    let mut m = manifest.clone();
+    m.calibration.plank = None;
+    m.calibration.stand = None;
+    m.sync.window = None;
+    m
+}
+
+/// The live figures against the whole-recording calibration's: the prefix
+/// may not cost more than `mean_margin` on average nor 1.5° on a joint.
+fn assert_close(label: &str, [live, whole, _]: [[f64; 4]; 3], mean_margin: f64) {
+    assert!(
+        mean(&live) <= mean(&whole) + mean_margin,
+        "{label}: live {live:.2?} vs whole {whole:.2?}"
+    );
+    for k in 0..4 {
+        assert!(
+            live[k] <= whole[k] + 1.5 && live[k] < 5.0,
+            "{label} joint {k}: live {live:.2?} vs whole {whole:.2?}"
+        );
+    }
+}
+
+#[test]
+fn calibrated_on_the_protocol_alone_the_shared_sessions_fuse_as_well() {
+    // Measured: walk live 2.20, 1.17, 1.89, 2.23 (mean 1.87) vs whole
+    // calibration 1.46, 1.19, 3.18, 2.28 (2.03); kick 1.42, 3.55, 1.70,
+    // 1.85 (2.13) vs 1.99, 3.17, 1.28, 1.44 (1.97). Without the
+    // manifest's windows (plank, stand and jumps detected in the prefix)
+    // walk 1.87, kick 2.31.
+    for name in ["walk_cmu131_01", "kick_cmu11_01"] {
+        let Some(dir) = shared_session_dir(name) else {
+            return;
+        };
+        let session = read_session(&dir).expect("read session");
+        let figures = check_stream(name, &session, session.manifest.clone());
+        assert_close(name, figures, 0.3);
+        let label = format!("{name}, windows detected");
+        let figures = check_stream(&label, &session, without_windows(&session.manifest));
+        assert_close(&label, figures, 0.5);
+    }
+}
+
+#[test]
+fn calibrated_on_the_protocol_alone_a_simulated_session_fuses_as_well() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("walk");
+    let settings = SimSettings {
+        preset: Preset::Realistic,
+        seed: 7,
+        duration_s: Some(12.0),
+        ..SimSettings::default()
+    };
+    write_session(&sim_support::synthetic_clip(4.0), &settings, &dir, &|_| {}).expect("simulate");
+    let session = read_session(&dir).expect("read session");
+    let figures = check_stream("simulated", &session, session.manifest.clone());
+    assert_close("simulated", figures, 0.5);
+}
+
+/// Kills the child on drop, so a failing test leaves no server behind.
+struct Child(std::process::Child);
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("session");
+    let settings = SimSettings {
+        preset: Preset::Realistic,
+        seed: 3,
+        duration_s: Some(6.0),
+        ..SimSettings::default()
+    };
+    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let recorded = tmp.path().join("recorded");
+    let mut live = Child(
+        Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+            .args(["live", "--manifest"])
+            .arg(dir.join("session.toml"))
+            .args(["--listen", "127.0.0.1:0", "--port", "0", "--record"])
+            .arg(&recorded)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start skelfuse live"),
+    );
+    let mut out = BufReader::new(live.0.stdout.take().expect("stdout"));
+    let mut printed = Vec::new();
+    let address = loop {
+        let mut line = String::new();
+        assert!(
+            out.read_line(&mut line).expect("read stdout") > 0,
+            "live ended before listening: {printed:?}"
+        );
+        printed.push(line.clone());
+        if let Some(rest) = line.trim().strip_prefix("stream: listening on ") {
+            break rest.to_string();
+        }
+    };
+    let send = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(["send"])
+        .arg(&dir)
+        .args(["--to", &address, "--speed", "0"])
+        .output()
+        .expect("run skelfuse send");
+    assert!(
+        send.status.success(),
+        "send: {}",
+        String::from_utf8_lossy(&send.stderr)
+    );
+    let status = live.0.wait().expect("live ends with the stream");
+    let rest: Vec<String> = out.lines().map(|l| l.expect("stdout")).collect();
+    let mut stderr = String::new();
+    if let Some(mut e) = live.0.stderr.take() {
+        std::io::Read::read_to_string(&mut e, &mut stderr).expect("stderr");
+    }
+    assert!(status.success(), "live: {stderr}\n{rest:?}");
+    let text = rest.join("\n");
+    assert!(text.contains("calibrated at"), "{text}");
+    assert!(text.contains("fused"), "{text}");
+
+    // The recording is the session: `fuse` gives the same angles from it.
+    let original = read_session(&dir).expect("original");
+    let copy = read_session(&recorded).expect("the recording is a session");
+    assert_eq!(copy.kinect, original.kinect);
+    for (a, b) in copy.imus.iter().zip(&original.imus) {
+        assert_eq!(a.series.samples, b.series.samples, "{}", a.name);
+    }
+    let options = FuseOptions::default();
+    let fused_copy = fuse(&copy, &options, &mut |_| {}).expect("fuse the recording");
+    let fused_original = fuse(&original, &options, &mut |_| {}).expect("fuse the original");
+    // Bit for bit (NaN, an unknown angle, included).
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(
+        bits(&fused_copy.angles.time_s),
+        bits(&fused_original.angles.time_s)
+    );
+    assert_eq!(
+        fused_copy.angles.columns.len(),
+        fused_original.angles.columns.len()
+    );
+    for ((name, a), (_, b)) in fused_copy
+        .angles
+        .columns
+        .iter()
+        .zip(&fused_original.angles.columns)
+    {
+        assert!(bits(a) == bits(b), "{name} differs");
+    }
+
+    // A second recording into the same folder is refused before listening.
+    let again = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .args(["live", "--manifest"])
+        .arg(dir.join("session.toml"))
+        .args(["--listen", "127.0.0.1:0", "--port", "0", "--record"])
+        .arg(&recorded)
+        .output()
+        .expect("run skelfuse live");
+    assert!(!again.status.success());
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("already holds a session"), "{err}");
+}
