@@ -280,30 +280,7 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     };
     write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
     let recorded = tmp.path().join("recorded");
-    let mut live = Child(
-        Command::new(env!("CARGO_BIN_EXE_skelfuse"))
-            .args(["live", "--manifest"])
-            .arg(dir.join("session.toml"))
-            .args(["--listen", "127.0.0.1:0", "--port", "0", "--record"])
-            .arg(&recorded)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start skelfuse live"),
-    );
-    let mut out = BufReader::new(live.0.stdout.take().expect("stdout"));
-    let mut printed = Vec::new();
-    let address = loop {
-        let mut line = String::new();
-        assert!(
-            out.read_line(&mut line).expect("read stdout") > 0,
-            "live ended before listening: {printed:?}"
-        );
-        printed.push(line.clone());
-        if let Some(rest) = line.trim().strip_prefix("stream: listening on ") {
-            break rest.to_string();
-        }
-    };
+    let (mut live, address, out) = start_live(&dir.join("session.toml"), &recorded);
     let send = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .args(["send"])
         .arg(&dir)
@@ -366,4 +343,107 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     assert!(!again.status.success());
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("already holds a session"), "{err}");
+}
+
+/// Starts `skelfuse live` on `manifest` and returns it with the stream's
+/// address (read from its first lines) and its stdout.
+fn start_live(
+    manifest: &Path,
+    record: &Path,
+) -> (Child, String, BufReader<std::process::ChildStdout>) {
+    let mut live = Child(
+        Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+            .args(["live", "--manifest"])
+            .arg(manifest)
+            .args(["--listen", "127.0.0.1:0", "--port", "0", "--record"])
+            .arg(record)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start skelfuse live"),
+    );
+    let mut out = BufReader::new(live.0.stdout.take().expect("stdout"));
+    let mut printed = Vec::new();
+    let address = loop {
+        let mut line = String::new();
+        assert!(
+            out.read_line(&mut line).expect("read stdout") > 0,
+            "live ended before listening: {printed:?}"
+        );
+        printed.push(line.clone());
+        if let Some(rest) = line.trim().strip_prefix("stream: listening on ") {
+            break rest.to_string();
+        }
+    };
+    (live, address, out)
+}
+
+#[test]
+fn bad_lines_are_named_and_skipped_and_an_uncalibrated_stream_is_an_error() {
+    use std::io::Write;
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let manifest = tmp.path().join("session.toml");
+    std::fs::write(
+        &manifest,
+        r#"format = "session/1"
+[imu]
+rate_hz = 256.0
+clock = "T"
+[imu.sensors.T]
+file = "imu/T.csv"
+segment = "torso"
+[imu.sensors.RS]
+file = "imu/RS.csv"
+segment = "right_shank"
+[calibration]
+plank_to_kinect = [1.0, 0.0, 0.0, 0.0]
+[sync]
+method = "jumps"
+jumps = 5
+"#,
+    )
+    .expect("write manifest");
+    let recorded = tmp.path().join("recorded");
+    let (mut live, address, out) = start_live(&manifest, &recorded);
+    let mut stream = std::net::TcpStream::connect(&address).expect("connect");
+    stream
+        .write_all(
+            b"imu,RS,1,0,0,9.8,0,abc,0\n\
+              imu,XX,1,0,0,9.8,0,0,0\n\
+              imu,RS,1,0,0,9.8,0,0,0\n\
+              imu,RS,1,0,0,9.8,0,0,0\n\
+              \xff\xfe\n\
+              # a comment\n\
+              mark,calibrate\n",
+        )
+        .expect("send");
+    drop(stream);
+    let status = live.0.wait().expect("live ends with the stream");
+    let text: Vec<String> = out.lines().map(|l| l.expect("stdout")).collect();
+    let mut stderr = String::new();
+    if let Some(mut e) = live.0.stderr.take() {
+        std::io::Read::read_to_string(&mut e, &mut stderr).expect("stderr");
+    }
+    assert!(!status.success(), "{text:?}");
+    for expected in [
+        "stream line 1: field RS gyr_y: \"abc\" is not a number",
+        "stream line 2: unknown sensor \"XX\"",
+        "stream line 4: RS: time 1 s does not come after its latest, 1 s: dropped",
+        "stream line 5: not UTF-8 text",
+        "not recorded to",
+        "nothing came from T,",
+        "the stream ended before a calibration",
+    ] {
+        assert!(stderr.contains(expected), "{expected:?} not in {stderr}");
+    }
+    let text = text.join("\n");
+    assert!(
+        text.contains("calibration failed: no samples yet from T; still recording"),
+        "{text}"
+    );
+    assert!(
+        text.contains("ended after 7 lines; fused 0 instants; 2 bad lines, 2 samples refused"),
+        "{text}"
+    );
+    assert!(!recorded.exists(), "nothing half-written");
 }

@@ -95,10 +95,25 @@ pub fn run(args: Args) -> Result<()> {
             }
         }
     };
-    for (k, line) in BufReader::new(stream).lines().enumerate() {
-        let line = line.context("reading the stream")?;
+    let mut reader = BufReader::new(stream);
+    let mut bytes = Vec::with_capacity(1024);
+    for k in 1u64.. {
+        bytes.clear();
+        match reader.read_until(b'\n', &mut bytes) {
+            Ok(0) => break,
+            Ok(_) => {}
+            Err(e) => {
+                // What came is kept: the recording is written below.
+                eprintln!("stream: connection lost after {} lines: {e}", counts.lines);
+                break;
+            }
+        }
         counts.lines += 1;
-        let message = match parse_line(&line, k as u64 + 1) {
+        let Ok(line) = std::str::from_utf8(&bytes) else {
+            counts.report_bad(&format!("stream line {k}: not UTF-8 text"));
+            continue;
+        };
+        let message = match parse_line(line, k) {
             Ok(Some(message)) => message,
             Ok(None) => continue,
             Err(e) => {
@@ -109,7 +124,7 @@ pub fn run(args: Args) -> Result<()> {
         match live.push(message) {
             Ok(Some(event)) => report(&event),
             Ok(None) => {}
-            Err(e) => counts.report_refused(&format!("stream line {}: {e}", k + 1)),
+            Err(e) => counts.report_refused(&format!("stream line {k}: {e}")),
         }
         publish(live.take_frames(), &mut counts);
     }
@@ -119,13 +134,18 @@ pub fn run(args: Args) -> Result<()> {
         "stream: ended after {} lines; fused {} instants; {} bad lines, {} samples refused",
         counts.lines, counts.fused, counts.bad, counts.refused
     );
-    if let Some(dir) = &args.record {
-        record(&live, dir)?;
-    }
+    let recorded = match &args.record {
+        Some(dir) => record(&live, dir),
+        None => Ok(()),
+    };
     if live.calibration().is_none() {
+        // Both failures are the user's to know.
+        if let Err(e) = &recorded {
+            eprintln!("error: {e:#}");
+        }
         bail!("the stream ended before a calibration: send mark,calibrate after the jumps, or give --calibrate-at");
     }
-    Ok(())
+    recorded
 }
 
 fn report(event: &Event) {
