@@ -6,7 +6,8 @@
 //! `fuse` with `--method paper`, `fuse` with every calibration (VQF, bone
 //! and hinge fits, torso fusion), reading the session folder, writing the
 //! CSV outputs `fuse` writes (angles, orientations, skeleton), the live
-//! engine fed the whole recording sample by sample, four sessions fused
+//! engine fed the whole recording sample by sample, the same as a live
+//! stream (lines parsed, recorded, calibrated on the prefix), four sessions fused
 //! one after the other or side by side (`skelfuse study`), and the same
 //! clip with the `wireless` preset (every sensor drops out one to three
 //! times) fused with and without the recovery after drop-outs.
@@ -20,6 +21,8 @@ use skelfuse::formats::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::imu::ImuSample;
 use skelfuse::live::engine::{recorded_arrivals, Engine};
+use skelfuse::live::ingest::LiveSession;
+use skelfuse::live::protocol::{parse_line, push_line, recorded_message, Mark, Message};
 use skelfuse::orientation::madgwick::{self, orient_session};
 use skelfuse::pipeline::{calibrate, fuse, FuseOptions};
 use skelfuse::session::read_session;
@@ -104,6 +107,42 @@ fn bench(c: &mut Criterion) {
     // What watching for drop-outs costs where there are none.
     group.bench_function("live_engine_whole_session_no_reanchor", |b| {
         b.iter(|| stream(false))
+    });
+    // `skelfuse live` without the socket: every line of the recording
+    // parsed, recorded, the calibration made on the prefix at the mark,
+    // and the engine fed (what a live session costs beyond the engine).
+    let mark_s = session
+        .manifest
+        .sync
+        .window
+        .map_or(f64::INFINITY, |w| w.end_s + 3.0);
+    let mut wire = String::new();
+    let mut marked = false;
+    for &(time_s, arrival) in &arrivals {
+        if !marked && time_s > mark_s {
+            push_line(&mut wire, &Message::Mark(Mark::Calibrate));
+            marked = true;
+        }
+        push_line(
+            &mut wire,
+            &recorded_message(&session, arrival).expect("in the session"),
+        );
+    }
+    group.bench_function("live_stream_whole_session", |b| {
+        b.iter(|| {
+            let mut live = LiveSession::new(
+                session.manifest.clone(),
+                Path::new("live"),
+                FuseOptions::default(),
+            );
+            let mut frames = 0;
+            for (k, line) in wire.lines().enumerate() {
+                let message = parse_line(line, k as u64 + 1).expect("a line it wrote");
+                live.push(message.expect("not empty")).expect("taken");
+                frames += live.take_frames().len();
+            }
+            frames + live.finish().len()
+        })
     });
     // What `skelfuse fuse` adds to the fusion: writing its CSV outputs.
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
