@@ -280,7 +280,8 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     };
     write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
     let recorded = tmp.path().join("recorded");
-    let (mut live, address, out) = start_live(&dir.join("session.toml"), &recorded);
+    let (mut live, addresses, out) = start_live(&dir.join("session.toml"), &recorded);
+    let address = addresses.stream;
     let send = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .args(["send"])
         .arg(&dir)
@@ -346,11 +347,11 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
 }
 
 /// Starts `skelfuse live` on `manifest` and returns it with the stream's
-/// address (read from its first lines) and its stdout.
+/// and the viewer's addresses (read from its first lines) and its stdout.
 fn start_live(
     manifest: &Path,
     record: &Path,
-) -> (Child, String, BufReader<std::process::ChildStdout>) {
+) -> (Child, Addresses, BufReader<std::process::ChildStdout>) {
     let mut live = Child(
         Command::new(env!("CARGO_BIN_EXE_skelfuse"))
             .args(["live", "--manifest"])
@@ -364,18 +365,32 @@ fn start_live(
     );
     let mut out = BufReader::new(live.0.stdout.take().expect("stdout"));
     let mut printed = Vec::new();
-    let address = loop {
+    let (mut stream, mut viewer) = (None, None);
+    while stream.is_none() || viewer.is_none() {
         let mut line = String::new();
         assert!(
             out.read_line(&mut line).expect("read stdout") > 0,
             "live ended before listening: {printed:?}"
         );
         printed.push(line.clone());
-        if let Some(rest) = line.trim().strip_prefix("stream: listening on ") {
-            break rest.to_string();
+        let line = line.trim();
+        if let Some(rest) = line.strip_prefix("stream: listening on ") {
+            stream = Some(rest.to_string());
         }
+        if let Some(rest) = line.strip_prefix("viewer: http://") {
+            viewer = rest.split('/').next().map(str::to_string);
+        }
+    }
+    let addresses = Addresses {
+        stream: stream.expect("seen"),
+        viewer: viewer.expect("seen"),
     };
-    (live, address, out)
+    (live, addresses, out)
+}
+
+struct Addresses {
+    stream: String,
+    viewer: String,
 }
 
 #[test]
@@ -404,8 +419,8 @@ jumps = 5
     )
     .expect("write manifest");
     let recorded = tmp.path().join("recorded");
-    let (mut live, address, out) = start_live(&manifest, &recorded);
-    let mut stream = std::net::TcpStream::connect(&address).expect("connect");
+    let (mut live, addresses, out) = start_live(&manifest, &recorded);
+    let mut stream = std::net::TcpStream::connect(&addresses.stream).expect("connect");
     stream
         .write_all(
             b"imu,RS,1,0,0,9.8,0,abc,0\n\
@@ -446,4 +461,118 @@ jumps = 5
         "{text}"
     );
     assert!(!recorded.exists(), "nothing half-written");
+}
+
+/// The viewer's status events, as they come, from a thread reading
+/// `/frames`.
+fn status_events(viewer: &str) -> std::sync::mpsc::Receiver<String> {
+    use std::io::Write;
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut http = std::net::TcpStream::connect(viewer).expect("connect to the viewer");
+    write!(http, "GET /frames HTTP/1.1\r\nHost: localhost\r\n\r\n").expect("request");
+    std::thread::spawn(move || {
+        let mut status = false;
+        for line in BufReader::new(http).lines() {
+            let Ok(line) = line else { return };
+            if line == "event: status" {
+                status = true;
+            } else if let Some(data) = line.strip_prefix("data: ") {
+                if status {
+                    let text: String = serde_json::from_str(data).expect("a JSON string");
+                    if tx.send(text).is_err() {
+                        return;
+                    }
+                }
+                status = false;
+            }
+        }
+    });
+    rx
+}
+
+#[test]
+fn the_viewer_s_calibrate_button_calibrates_the_live_session() {
+    use std::io::Write;
+    use std::time::Duration;
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("session");
+    let settings = SimSettings {
+        preset: Preset::Realistic,
+        seed: 2,
+        duration_s: Some(5.0),
+        ..SimSettings::default()
+    };
+    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let session = read_session(&dir).expect("read session");
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
+    let lines: Vec<(f64, String)> = recorded_arrivals(&session, &output.calibration)
+        .into_iter()
+        .map(|(t, arrival)| {
+            let mut line = String::new();
+            push_line(
+                &mut line,
+                &recorded_message(&session, arrival).expect("in it"),
+            );
+            (t, line)
+        })
+        .collect();
+
+    let recorded = tmp.path().join("recorded");
+    let (mut live, addresses, out) = start_live(&dir.join("session.toml"), &recorded);
+    let statuses = status_events(&addresses.viewer);
+    let mut stream = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    let (before, after): (Vec<_>, Vec<_>) = lines.iter().partition(|(t, _)| *t <= mark_s);
+    for (_, line) in &before {
+        stream.write_all(line.as_bytes()).expect("send");
+    }
+    stream.flush().expect("flush");
+    // Wait until live has taken the prefix: its status says how far.
+    let clock_at_mark = output.calibration.sensors[output.calibration.clock_sensor]
+        .clock
+        .to_own(mark_s);
+    let mut seen = Vec::new();
+    loop {
+        let text = statuses
+            .recv_timeout(Duration::from_secs(30))
+            .unwrap_or_else(|_| panic!("no status reached {mark_s} s: {seen:?}"));
+        let at: Option<f64> = text
+            .strip_prefix("recording, ")
+            .and_then(|r| r.split(' ').next())
+            .and_then(|v| v.parse().ok());
+        seen.push(text);
+        if at.is_some_and(|t| t >= clock_at_mark - 1.0) {
+            break;
+        }
+    }
+    let mut http = std::net::TcpStream::connect(&addresses.viewer).expect("viewer");
+    write!(
+        http,
+        "POST /mark/calibrate HTTP/1.1\r\nHost: localhost\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+    )
+    .expect("post");
+    let mut reply = String::new();
+    std::io::Read::read_to_string(&mut http, &mut reply).expect("reply");
+    assert!(reply.starts_with("HTTP/1.1 204"), "{reply}");
+    for (_, line) in &after {
+        stream.write_all(line.as_bytes()).expect("send");
+    }
+    drop(stream);
+    let calibrated = loop {
+        let text = statuses
+            .recv_timeout(Duration::from_secs(30))
+            .expect("a status after the mark");
+        if text.starts_with("calibrated at") || text.starts_with("calibration failed") {
+            break text;
+        }
+    };
+    assert!(calibrated.starts_with("calibrated at"), "{calibrated}");
+    let status = live.0.wait().expect("live ends with the stream");
+    let text: Vec<String> = out.lines().map(|l| l.expect("stdout")).collect();
+    assert!(status.success(), "{text:?}");
+    assert!(
+        text.iter().any(|l| l.starts_with("calibrated at")),
+        "{text:?}"
+    );
+    assert!(read_session(&recorded).is_ok(), "recorded");
 }

@@ -14,7 +14,7 @@ use clap::Args as ClapArgs;
 use skelfuse::formats::session_writer::write_session;
 use skelfuse::live::engine::FusedFrame;
 use skelfuse::live::ingest::{Event, LiveSession};
-use skelfuse::live::protocol::parse_line;
+use skelfuse::live::protocol::{parse_line, Mark, Message};
 use skelfuse::live::server::LiveFeed;
 use skelfuse::live::{RateLimit, ViewFrame, ViewLayout};
 use skelfuse::pipeline::FuseOptions;
@@ -22,8 +22,8 @@ use skelfuse::session::{read_manifest, MANIFEST_FILE, REFERENCE_COLUMNS};
 
 /// Receive one session's stream, fuse it live and show it: send lines of
 /// `imu,NAME,<IMU CSV row>`, `kinect,<kinect.csv row>` and, after the
-/// jumps, `mark,calibrate` (see the README's "Live streaming"). Ends when
-/// the sender closes the connection.
+/// jumps, `mark,calibrate` or press the viewer's Calibrate button (see the
+/// README's "Live streaming"). Ends when the sender closes the connection.
 #[derive(ClapArgs)]
 pub struct Args {
     /// The session's session.toml: its sensors, plank_to_kinect and stand
@@ -69,19 +69,22 @@ pub fn run(args: Args) -> Result<()> {
         TcpListener::bind(&args.listen).with_context(|| format!("listening on {}", args.listen))?;
     println!("stream: listening on {}", listener.local_addr()?);
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
-    let feed = Arc::new(LiveFeed::new(layout));
+    let (feed, marks) = LiveFeed::new(layout).with_marks(&Mark::ALL);
+    let feed = Arc::new(feed);
     let server = super::view::bind(args.port)?;
     let served = Arc::clone(&feed);
     std::thread::spawn(move || server.serve_live(served));
 
     let (stream, peer) = listener.accept().context("accepting the stream")?;
     println!("stream: {peer} connected");
+    feed.status("recording: calibrate once the plank, the stand and the jumps are done");
     let dir = args.record.clone().unwrap_or_else(|| PathBuf::from("live"));
     let mut live = LiveSession::new(manifest, &dir, FuseOptions::default());
     if let Some(at) = args.calibrate_at {
         live = live.calibrate_at(at);
     }
     let mut counts = Counts::default();
+    let mut said_at = f64::NEG_INFINITY;
     let mut limit = RateLimit::new(args.rate_hz);
     let mut publish = |frames: Vec<FusedFrame>, counts: &mut Counts| {
         counts.fused += frames.len();
@@ -122,13 +125,24 @@ pub fn run(args: Args) -> Result<()> {
             }
         };
         match live.push(message) {
-            Ok(Some(event)) => report(&event),
+            Ok(Some(event)) => report(&event, &feed),
             Ok(None) => {}
             Err(e) => counts.report_refused(&format!("stream line {k}: {e}")),
+        }
+        // The page's marks are taken between lines (a stream brings
+        // hundreds a second).
+        while let Ok(mark) = marks.try_recv() {
+            if let Ok(Some(event)) = live.push(Message::Mark(mark)) {
+                report(&event, &feed);
+            }
+        }
+        if live.calibration().is_none() {
+            say_recording(&live, &feed, &mut said_at);
         }
         publish(live.take_frames(), &mut counts);
     }
     publish(live.finish(), &mut counts);
+    feed.status("the stream has ended");
     feed.close();
     println!(
         "stream: ended after {} lines; fused {} instants; {} bad lines, {} samples refused",
@@ -148,17 +162,33 @@ pub fn run(args: Args) -> Result<()> {
     recorded
 }
 
-fn report(event: &Event) {
-    match event {
+/// Prints what the session did and tells the viewers.
+fn report(event: &Event, feed: &LiveFeed) {
+    let text = match event {
         Event::Calibrated {
             at_s,
             reference_time_s,
-        } => println!(
+        } => format!(
             "calibrated at {at_s:.2} s on the stream so far (reference stand at {reference_time_s:.2} s): fusing"
         ),
         Event::CalibrationFailed(why) => {
-            println!("calibration failed: {why}; still recording (send mark,calibrate to try again)")
+            format!("calibration failed: {why}; still recording (send mark,calibrate to try again)")
         }
+    };
+    println!("{text}");
+    feed.status(&text);
+}
+
+/// Before the calibration, once a second of the stream: how far it is.
+fn say_recording(live: &LiveSession, feed: &LiveFeed, said_at: &mut f64) {
+    let Some(now) = live.clock_time_s() else {
+        return;
+    };
+    if now - *said_at >= 1.0 {
+        *said_at = now;
+        feed.status(&format!(
+            "recording, {now:.1} s on the clock sensor; not calibrated yet: calibrate once the plank, the stand and the jumps are done"
+        ));
     }
 }
 

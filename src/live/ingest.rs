@@ -118,6 +118,15 @@ impl LiveSession {
         &self.recording
     }
 
+    /// The clock sensor's latest sample time (its clock: the session's).
+    pub fn clock_time_s(&self) -> Option<f64> {
+        self.recording.imus[self.clock_sensor]
+            .series
+            .samples
+            .last()
+            .map(|s| s.time_s)
+    }
+
     /// The calibration, once made.
     pub fn calibration(&self) -> Option<&Calibration> {
         self.engine.as_ref().map(Engine::calibration)
@@ -237,11 +246,7 @@ impl LiveSession {
         }
         self.frames.extend(engine.take_frames());
         self.engine = Some(engine);
-        let at_s = self.recording.imus[self.clock_sensor]
-            .series
-            .samples
-            .last()
-            .map_or(f64::NAN, |s| s.time_s);
+        let at_s = self.clock_time_s().unwrap_or(f64::NAN);
         Ok(Event::Calibrated {
             at_s,
             reference_time_s,

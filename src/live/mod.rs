@@ -51,12 +51,14 @@ impl ViewFrame {
 }
 
 /// What the viewer needs to know before the frames: the joint names, the
-/// lines between them and the angle names.
+/// lines between them, the angle names and the operator's marks it may
+/// send (`POST /mark/NAME`; none for a replay).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ViewLayout {
     pub joints: Vec<&'static str>,
     pub links: Vec<[usize; 2]>,
     pub angles: Vec<String>,
+    pub marks: Vec<&'static str>,
 }
 
 impl ViewLayout {
@@ -69,6 +71,7 @@ impl ViewLayout {
                 .filter_map(|(joint, parent)| parent.map(|p| [p.index(), joint.index()]))
                 .collect(),
             angles,
+            marks: Vec::new(),
         }
     }
 }

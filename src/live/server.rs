@@ -3,14 +3,18 @@
 //! event per frame at the recorded pace (times `speed`), over and over
 //! (`?once` for a single pass, which ends the stream). Each client gets its
 //! own thread; a client that goes away ends only its stream. Live
-//! ([`ViewServer::serve_live`]), `/frames` is the same `layout` event, then
-//! every frame a [`LiveFeed`] publishes from when the client connected.
+//! ([`ViewServer::serve_live`]), `/frames` is the same `layout` event, the
+//! latest `status` event (a JSON string: what the session is doing), then
+//! every frame and status a [`LiveFeed`] publishes from when the client
+//! connected; `POST /mark/NAME` passes an operator's mark the layout
+//! offers (e.g. `calibrate`) to the session (204; 404 for any other).
 
 use std::io::Write;
 use std::net::SocketAddr;
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::{Arc, Mutex, PoisonError};
 
+use super::protocol::Mark;
 use super::{Pace, Replay, ViewFrame, ViewLayout, VIEWER_HTML};
 
 /// Why the viewer could not start.
@@ -51,11 +55,22 @@ impl ViewServer {
     }
 }
 
-/// Frames fused live, handed to every connected viewer as they come.
+/// One Server-Sent Event: its name and its JSON data.
+struct Sse {
+    name: &'static str,
+    json: String,
+}
+
+/// Frames fused live and the session's status, handed to every connected
+/// viewer as they come; the operator's marks from the page, to whoever runs
+/// the session.
 pub struct LiveFeed {
     layout: ViewLayout,
     /// `None` once the feed has ended.
-    subscribers: Mutex<Option<Vec<Sender<Arc<String>>>>>,
+    subscribers: Mutex<Option<Vec<Sender<Arc<Sse>>>>>,
+    /// The latest status, for a viewer that connects after it was said.
+    status: Mutex<Option<Arc<Sse>>>,
+    marks: Option<Mutex<Sender<Mark>>>,
 }
 
 impl LiveFeed {
@@ -63,52 +78,104 @@ impl LiveFeed {
         Self {
             layout,
             subscribers: Mutex::new(Some(Vec::new())),
+            status: Mutex::new(None),
+            marks: None,
         }
+    }
+
+    /// Lets the page send `marks` (`POST /mark/NAME`); they arrive on the
+    /// receiver.
+    pub fn with_marks(mut self, marks: &[Mark]) -> (Self, Receiver<Mark>) {
+        let (tx, rx) = channel();
+        self.layout.marks = marks.iter().map(|m| m.as_str()).collect();
+        self.marks = Some(Mutex::new(tx));
+        (self, rx)
     }
 
     /// Sends `frame` to every viewer connected now; a viewer that has gone
     /// is forgotten.
     pub fn publish(&self, frame: &ViewFrame) {
-        let Ok(json) = serde_json::to_string(frame) else {
+        if let Ok(json) = serde_json::to_string(frame) {
+            self.send(Arc::new(Sse {
+                name: "frame",
+                json,
+            }));
+        }
+    }
+
+    /// Tells every viewer, now and later, what the session is doing.
+    pub fn status(&self, text: &str) {
+        let Ok(json) = serde_json::to_string(text) else {
             return;
         };
-        let json = Arc::new(json);
-        if let Some(subscribers) = self.lock().as_mut() {
-            subscribers.retain(|s| s.send(Arc::clone(&json)).is_ok());
+        let event = Arc::new(Sse {
+            name: "status",
+            json,
+        });
+        *lock(&self.status) = Some(Arc::clone(&event));
+        self.send(event);
+    }
+
+    fn send(&self, event: Arc<Sse>) {
+        if let Some(subscribers) = lock(&self.subscribers).as_mut() {
+            subscribers.retain(|s| s.send(Arc::clone(&event)).is_ok());
         }
     }
 
     /// The viewers connected now.
     pub fn viewers(&self) -> usize {
-        self.lock().as_ref().map_or(0, Vec::len)
+        lock(&self.subscribers).as_ref().map_or(0, Vec::len)
     }
 
     /// Ends every viewer's stream, and those of viewers yet to come.
     pub fn close(&self) {
-        *self.lock() = None;
+        *lock(&self.subscribers) = None;
     }
 
-    fn subscribe(&self) -> Option<Receiver<Arc<String>>> {
+    fn subscribe(&self) -> Option<Receiver<Arc<Sse>>> {
         let (tx, rx) = channel();
-        self.lock().as_mut()?.push(tx);
+        if let Some(status) = lock(&self.status).as_ref() {
+            // The receiver is right here: this cannot fail.
+            let _ = tx.send(Arc::clone(status));
+        }
+        lock(&self.subscribers).as_mut()?.push(tx);
         Some(rx)
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, Option<Vec<Sender<Arc<String>>>>> {
-        // A publisher that panicked left a valid list: senders only.
-        self.subscribers
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
+    /// Passes on the page's mark `name`; false when the page may not send
+    /// it (or nobody listens any more).
+    fn mark(&self, name: &str) -> bool {
+        let allowed = self.layout.marks.contains(&name);
+        let mark = Mark::ALL.into_iter().find(|m| m.as_str() == name);
+        match (&self.marks, mark) {
+            (Some(tx), Some(mark)) if allowed => lock(tx).send(mark).is_ok(),
+            _ => false,
+        }
     }
 }
 
+/// A poisoned lock still holds valid data here (senders, an event): the
+/// holder that panicked changed nothing half-way.
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
 impl ViewServer {
-    /// Serves the page and `feed` until the process ends.
+    /// Serves the page, `feed` and the page's marks until the process ends.
     pub fn serve_live(self, feed: Arc<LiveFeed>) {
         for request in self.server.incoming_requests() {
             let feed = Arc::clone(&feed);
             std::thread::spawn(move || {
-                respond_with(request, |out, _| stream_live(out, &feed));
+                let mark = (request.method() == &tiny_http::Method::Post)
+                    .then(|| request.url().strip_prefix("/mark/").map(str::to_string))
+                    .flatten();
+                match mark {
+                    Some(name) => {
+                        let status = if feed.mark(&name) { 204 } else { 404 };
+                        let _ = request.respond(tiny_http::Response::empty(status));
+                    }
+                    None => respond_with(request, |out, _| stream_live(out, &feed)),
+                }
             });
         }
     }
@@ -164,8 +231,8 @@ fn stream_live(out: &mut dyn Write, feed: &LiveFeed) -> std::io::Result<()> {
     let Some(frames) = feed.subscribe() else {
         return Ok(());
     };
-    for json in frames {
-        write!(out, "event: frame\ndata: {json}\n\n")?;
+    for event in frames {
+        write!(out, "event: {}\ndata: {}\n\n", event.name, event.json)?;
         out.flush()?;
     }
     Ok(())
@@ -260,6 +327,70 @@ mod tests {
         }
         // The last frame is due 1.9 s / 10 after the first.
         assert!(took >= 0.18, "not paced: {took} s");
+    }
+
+    fn post(addr: SocketAddr, path: &str) -> String {
+        let mut s = TcpStream::connect(addr).unwrap();
+        write!(
+            s,
+            "POST {path} HTTP/1.1\r\nHost: localhost\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+        )
+        .unwrap();
+        let mut text = String::new();
+        s.read_to_string(&mut text).unwrap();
+        text
+    }
+
+    #[test]
+    fn the_page_s_marks_reach_the_session_and_its_status_every_viewer() {
+        let layout = ViewLayout::new(vec!["knee".into()]);
+        let (feed, marks) = LiveFeed::new(layout).with_marks(&[Mark::Calibrate]);
+        let feed = Arc::new(feed);
+        let server = ViewServer::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        let served = Arc::clone(&feed);
+        std::thread::spawn(move || server.serve_live(served));
+
+        assert!(post(addr, "/mark/calibrate").starts_with("HTTP/1.1 204"));
+        assert_eq!(
+            marks.recv_timeout(Duration::from_secs(5)),
+            Ok(Mark::Calibrate)
+        );
+        assert!(post(addr, "/mark/stand").starts_with("HTTP/1.1 404"));
+        assert!(get(addr, "/mark/calibrate").starts_with("HTTP/1.1 404"));
+        assert!(marks.try_recv().is_err(), "only the one mark");
+
+        // Said before the viewer came: it still gets it, first.
+        feed.status("recording; not calibrated yet");
+        let client = std::thread::spawn(move || get(addr, "/frames"));
+        let start = Instant::now();
+        while feed.viewers() == 0 {
+            assert!(start.elapsed() < Duration::from_secs(5), "no viewer");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        feed.status("calibrated");
+        feed.close();
+        let text = client.join().unwrap();
+        let events: Vec<&str> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("event: "))
+            .collect();
+        assert_eq!(events, ["layout", "status", "status"], "{text}");
+        assert!(text.contains("\"marks\":[\"calibrate\"]"), "{text}");
+        assert!(
+            text.contains("data: \"recording; not calibrated yet\""),
+            "{text}"
+        );
+        assert!(text.contains("data: \"calibrated\""), "{text}");
+    }
+
+    #[test]
+    fn without_marks_the_page_may_send_none() {
+        let feed = Arc::new(LiveFeed::new(ViewLayout::new(vec![])));
+        let server = ViewServer::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        std::thread::spawn(move || server.serve_live(feed));
+        assert!(post(addr, "/mark/calibrate").starts_with("HTTP/1.1 404"));
     }
 
     #[test]
