@@ -8,7 +8,10 @@
 //! radio drop-outs (the simulator's `wireless` preset) the engine's live
 //! heading re-anchoring brings the angles back.
 
+mod live_support;
 mod sim_support;
+
+use live_support::{frames_rmse, mean};
 
 use skelfuse::fusion::step::angle_column_names;
 use skelfuse::live::engine::{recorded_arrivals, Arrival, Engine, EngineError, FusedFrame};
@@ -324,8 +327,6 @@ fn live_rmse_after_drop_outs(
     clip: &skelfuse::sim::clip::MotionClip,
     seed: u64,
 ) -> ([f64; 4], [f64; 4]) {
-    use skelfuse::angles::FLEXION_COLUMNS;
-    use skelfuse::eval::angles::{score_column, ScoreOptions};
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = tmp.path().join("wireless");
     let settings = SimSettings {
@@ -354,26 +355,7 @@ fn live_rmse_after_drop_outs(
             .count();
         (frames, turned)
     };
-    let reference = session.reference.as_ref().expect("reference angles");
-    let options = ScoreOptions {
-        interval: Some(output.motion_s),
-        ..ScoreOptions::default()
-    };
-    let rmse = |frames: &[FusedFrame]| -> [f64; 4] {
-        let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
-        std::array::from_fn(|k| {
-            let (name, _) = FLEXION_COLUMNS[k];
-            let values: Vec<f64> = frames.iter().map(|f| f.angles.flexion_deg[k]).collect();
-            let truth = reference.column(name).expect("column");
-            score_column(
-                name,
-                (&times, &values),
-                (&reference.time_s, truth),
-                &options,
-            )
-            .rmse_deg
-        })
-    };
+    let rmse = |frames: &[FusedFrame]| frames_rmse(&session, output.motion_s, frames);
     let (on, turned) = run(true);
     let (off, untouched) = run(false);
     assert_eq!(untouched, 0, "re-anchoring off turns nothing");
@@ -382,10 +364,6 @@ fn live_rmse_after_drop_outs(
         "only {turned} sensors re-anchored after their drop-outs"
     );
     (rmse(&on), rmse(&off))
-}
-
-fn mean(v: &[f64; 4]) -> f64 {
-    v.iter().sum::<f64>() / 4.0
 }
 
 #[test]

@@ -9,66 +9,21 @@
 //! sessions when ../shared is there, always on a simulated one; and the
 //! two commands (`skelfuse live`, `skelfuse send`) over a real socket.
 
+mod live_support;
 mod sim_support;
+
+use live_support::{frames_rmse, mean, offline_rmse};
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use skelfuse::angles::FLEXION_COLUMNS;
-use skelfuse::eval::angles::{score_column, ScoreOptions};
 use skelfuse::live::engine::{recorded_arrivals, Engine, FusedFrame};
 use skelfuse::live::ingest::{Event, LiveSession};
 use skelfuse::live::protocol::{parse_line, push_line, recorded_message, Mark, Message};
 use skelfuse::pipeline::{fuse, FuseOptions, FuseOutput};
 use skelfuse::session::{read_session, shared_session_dir, Manifest, Session};
 use skelfuse::sim::{write_session, Preset, SimSettings};
-
-/// Fused flexion RMSE per joint over the motion, degrees.
-fn rmse(session: &Session, motion: (f64, f64), frames: &[FusedFrame]) -> [f64; 4] {
-    let reference = session.reference.as_ref().expect("reference angles");
-    let options = ScoreOptions {
-        interval: Some(motion),
-        ..ScoreOptions::default()
-    };
-    let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
-    std::array::from_fn(|k| {
-        let (name, _) = FLEXION_COLUMNS[k];
-        let values: Vec<f64> = frames.iter().map(|f| f.angles.flexion_deg[k]).collect();
-        let truth = reference.column(name).expect("reference column");
-        score_column(
-            name,
-            (&times, &values),
-            (&reference.time_s, truth),
-            &options,
-        )
-        .rmse_deg
-    })
-}
-
-fn offline_rmse(session: &Session, output: &FuseOutput) -> [f64; 4] {
-    let reference = session.reference.as_ref().expect("reference angles");
-    let options = ScoreOptions {
-        interval: Some(output.motion_s),
-        ..ScoreOptions::default()
-    };
-    std::array::from_fn(|k| {
-        let (name, _) = FLEXION_COLUMNS[k];
-        let est = output.angles.column(name).expect("fused column");
-        let truth = reference.column(name).expect("reference column");
-        score_column(
-            name,
-            (&output.angles.time_s, est),
-            (&reference.time_s, truth),
-            &options,
-        )
-        .rmse_deg
-    })
-}
-
-fn mean(v: &[f64; 4]) -> f64 {
-    v.iter().sum::<f64>() / 4.0
-}
 
 /// The session's messages in delivery order (each line written and read
 /// back, so the wire format is on the path), a calibrate mark once the
@@ -176,8 +131,8 @@ fn check_stream(label: &str, session: &Session, manifest: Manifest) -> [[f64; 4]
         );
     }
 
-    let live = rmse(session, output.motion_s, &streamed.frames);
-    let whole = rmse(
+    let live = frames_rmse(session, output.motion_s, &streamed.frames);
+    let whole = frames_rmse(
         session,
         output.motion_s,
         &whole_calibration_frames(session, &output),
