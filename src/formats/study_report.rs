@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::atomic::{write_atomically, WriteError};
 use super::report::joint_label;
-use crate::eval::study::{summarise, SessionScores, Spread};
+use crate::eval::study::{summarise, PooledAgreement, SessionScores, Spread};
 
 /// Columns of study.csv.
 pub const STUDY_COLUMNS: [&str; 8] = [
@@ -79,8 +79,11 @@ pub fn render_study_markdown(title: &str, outcome: &StudyOutcome<'_>) -> String 
         "{} session(s) scored against their reference, {} fused without one, {} could not be \
          fused. Per joint, over the \
          sessions: RMSE mean ± sd (median, best–worst), Pearson C mean, mean offset ± sd \
-         (estimate − reference). Angles in degrees, velocities in degrees per second; every \
-         session's figures are in study.csv.\n",
+         (estimate − reference), and the bias with its 95 % limits of agreement over every \
+         instant of every session (Bland & Altman 2007, repeated measurements: the \
+         between-session spread of the offsets and the within-session spread together). \
+         Angles in degrees, velocities in degrees per second; every session's figures are in \
+         study.csv.\n",
         sessions.len(),
         outcome.unscored.len(),
         failures.len()
@@ -95,13 +98,13 @@ pub fn render_study_markdown(title: &str, outcome: &StudyOutcome<'_>) -> String 
     for method in methods {
         let _ = writeln!(md, "## {method}\n");
         md.push_str(
-            "| joint | sessions | RMSE | median (best–worst) | C | offset | worst session |\n",
+            "| joint | sessions | RMSE | median (best–worst) | C | offset | bias [95 % limits] | worst session |\n",
         );
-        md.push_str("|---|---|---|---|---|---|---|\n");
+        md.push_str("|---|---|---|---|---|---|---|---|\n");
         for j in summary.iter().filter(|j| j.method == method) {
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {:.2} ({:.2}–{:.2}) | {:.3} | {} | {} |",
+                "| {} | {} | {} | {:.2} ({:.2}–{:.2}) | {:.3} | {} | {} | {} |",
                 joint_label(&j.column),
                 j.sessions,
                 mean_sd(&j.rmse_deg, 2),
@@ -110,6 +113,7 @@ pub fn render_study_markdown(title: &str, outcome: &StudyOutcome<'_>) -> String 
                 j.rmse_deg.max,
                 j.pearson_c.mean,
                 mean_sd(&j.mean_offset_deg, 2),
+                agreement(j.agreement.as_ref()),
                 j.worst_session
             );
         }
@@ -129,6 +133,17 @@ pub fn render_study_markdown(title: &str, outcome: &StudyOutcome<'_>) -> String 
         }
     }
     md
+}
+
+/// `bias [low, high]`, or a dash with one session.
+fn agreement(a: Option<&PooledAgreement>) -> String {
+    match a {
+        Some(a) => {
+            let (low, high) = a.limits_deg();
+            format!("{:.2} [{low:.2}, {high:.2}]", a.bias_deg)
+        }
+        None => "–".into(),
+    }
 }
 
 fn mean_sd(s: &Spread, decimals: usize) -> String {
@@ -187,6 +202,14 @@ mod tests {
         assert!(
             md.contains("| 2 | 2.00 ± 1.41 | 2.00 (1.00–3.00) | 0.990 |"),
             "{md}"
+        );
+        // Both sessions: offset 0.5, instants 0.1 about it (10 each): no
+        // between-session spread, within 10·0.01·2 / (20 − 2).
+        let sd = (0.2f64 / 18.0).sqrt();
+        let limits = format!("0.50 [{:.2}, {:.2}]", 0.5 - 1.96 * sd, 0.5 + 1.96 * sd);
+        assert!(
+            md.contains(&format!("| {limits} | s2 |")),
+            "{limits} in {md}"
         );
         assert!(md.contains("| s2 |"), "{md}");
         assert!(md.contains("- s3: no session.toml"), "{md}");
