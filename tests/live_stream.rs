@@ -412,7 +412,9 @@ jumps = 5
         "{text}"
     );
     assert!(
-        text.contains("ended after 7 lines; fused 0 instants; 2 bad lines, 2 samples refused"),
+        text.contains(
+            "ended after 7 lines from 1 connection(s); fused 0 instants; 2 bad lines, 2 samples refused"
+        ),
         "{text}"
     );
     assert!(!recorded.exists(), "nothing half-written");
@@ -530,4 +532,60 @@ fn the_viewer_s_calibrate_button_calibrates_the_live_session() {
         "{text:?}"
     );
     assert!(read_session(&recorded).is_ok(), "recorded");
+}
+
+#[test]
+fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
+    use skelfuse::live::engine::Arrival;
+    use std::io::Write;
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("session");
+    let settings = SimSettings {
+        preset: Preset::Realistic,
+        seed: 4,
+        duration_s: Some(5.0),
+        ..SimSettings::default()
+    };
+    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let session = read_session(&dir).expect("read session");
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
+    let (mut imu, mut camera) = (String::new(), String::new());
+    let mut marked = false;
+    for (t, arrival) in recorded_arrivals(&session, &output.calibration) {
+        let message = recorded_message(&session, arrival).expect("in it");
+        match arrival {
+            Arrival::Kinect { .. } => push_line(&mut camera, &message),
+            Arrival::Imu { .. } => {
+                if !marked && t > mark_s {
+                    push_line(&mut imu, &Message::Mark(Mark::Calibrate));
+                    marked = true;
+                }
+                push_line(&mut imu, &message);
+            }
+        }
+    }
+    let recorded = tmp.path().join("recorded");
+    let (mut live, addresses, out) = start_live(&dir.join("session.toml"), &recorded);
+    // The camera's bridge sends all it has, then the sensors' (with the
+    // mark long after the last frame): both open until the end.
+    let mut camera_link = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    let mut imu_link = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    camera_link
+        .write_all(camera.as_bytes())
+        .expect("send frames");
+    imu_link.write_all(imu.as_bytes()).expect("send samples");
+    drop(imu_link);
+    drop(camera_link);
+    let status = live.0.wait().expect("live ends when both have closed");
+    let text: Vec<String> = out.lines().map(|l| l.expect("stdout")).collect();
+    assert!(status.success(), "{text:?}");
+    let text = text.join("\n");
+    assert!(text.contains("calibrated at"), "{text}");
+    assert!(text.contains("from 2 connection(s)"), "{text}");
+    let copy = read_session(&recorded).expect("the recording is a session");
+    assert_eq!(copy.kinect, session.kinect);
+    for (a, b) in copy.imus.iter().zip(&session.imus) {
+        assert_eq!(a.series.samples, b.series.samples, "{}", a.name);
+    }
 }

@@ -4,8 +4,9 @@
 //! that streams a recorded session into it.
 
 use std::io::{BufRead, BufReader};
-use std::net::TcpListener;
+use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 
 use anyhow::{bail, Context, Result};
@@ -23,7 +24,9 @@ use skelfuse::session::{read_manifest, MANIFEST_FILE, REFERENCE_COLUMNS};
 /// Receive one session's stream, fuse it live and show it: send lines of
 /// `imu,NAME,<IMU CSV row>`, `kinect,<kinect.csv row>` and, after the
 /// jumps, `mark,calibrate` or press the viewer's Calibrate button (see the
-/// README's "Live streaming"). Ends when the sender closes the connection.
+/// README's "Live streaming"). Several bridges may connect (say, one for
+/// the sensors and one for the camera); the session ends when every
+/// connection that came has closed.
 #[derive(ClapArgs)]
 pub struct Args {
     /// The session's session.toml: its sensors, plank_to_kinect and stand
@@ -75,9 +78,7 @@ pub fn run(args: Args) -> Result<()> {
     let served = Arc::clone(&feed);
     std::thread::spawn(move || server.serve_live(served));
 
-    let (stream, peer) = listener.accept().context("accepting the stream")?;
-    println!("stream: {peer} connected");
-    feed.status("recording: calibrate once the plank, the stand and the jumps are done");
+    let inputs = receive(listener, marks);
     let dir = args.record.clone().unwrap_or_else(|| PathBuf::from("live"));
     let mut live = LiveSession::new(manifest, &dir, FuseOptions::default());
     if let Some(at) = args.calibrate_at {
@@ -98,43 +99,57 @@ pub fn run(args: Args) -> Result<()> {
             }
         }
     };
-    let mut reader = BufReader::new(stream);
-    let mut bytes = Vec::with_capacity(1024);
-    for k in 1u64.. {
-        bytes.clear();
-        match reader.read_until(b'\n', &mut bytes) {
-            Ok(0) => break,
-            Ok(_) => {}
-            Err(e) => {
-                // What came is kept: the recording is written below.
-                eprintln!("stream: connection lost after {} lines: {e}", counts.lines);
-                break;
+    let (mut open, mut seen) = (0usize, 0usize);
+    for input in inputs {
+        let (peer, k, bytes) = match input {
+            Input::Connected(peer) => {
+                (open, seen) = (open + 1, seen + 1);
+                println!("stream: {peer} connected");
+                if seen == 1 {
+                    feed.status(
+                        "recording: calibrate once the plank, the stand and the jumps are done",
+                    );
+                }
+                continue;
             }
-        }
+            Input::Closed(peer, why) => {
+                match why {
+                    // What came is kept: the recording is written below.
+                    Some(e) => eprintln!("stream: {peer}: connection lost: {e}"),
+                    None => println!("stream: {peer} closed"),
+                }
+                open -= 1;
+                if open == 0 {
+                    break;
+                }
+                continue;
+            }
+            Input::Mark(mark) => {
+                if let Ok(Some(event)) = live.push(Message::Mark(mark)) {
+                    report(&event, &feed);
+                }
+                publish(live.take_frames(), &mut counts);
+                continue;
+            }
+            Input::Line { peer, line, bytes } => (peer, line, bytes),
+        };
         counts.lines += 1;
         let Ok(line) = std::str::from_utf8(&bytes) else {
-            counts.report_bad(&format!("stream line {k}: not UTF-8 text"));
+            counts.report_bad(&format!("{peer}: stream line {k}: not UTF-8 text"));
             continue;
         };
         let message = match parse_line(line, k) {
             Ok(Some(message)) => message,
             Ok(None) => continue,
             Err(e) => {
-                counts.report_bad(&e.to_string());
+                counts.report_bad(&format!("{peer}: {e}"));
                 continue;
             }
         };
         match live.push(message) {
             Ok(Some(event)) => report(&event, &feed),
             Ok(None) => {}
-            Err(e) => counts.report_refused(&format!("stream line {k}: {e}")),
-        }
-        // The page's marks are taken between lines (a stream brings
-        // hundreds a second).
-        while let Ok(mark) = marks.try_recv() {
-            if let Ok(Some(event)) = live.push(Message::Mark(mark)) {
-                report(&event, &feed);
-            }
+            Err(e) => counts.report_refused(&format!("{peer}: stream line {k}: {e}")),
         }
         if live.calibration().is_none() {
             say_recording(&live, &feed, &mut said_at);
@@ -145,7 +160,7 @@ pub fn run(args: Args) -> Result<()> {
     feed.status("the stream has ended");
     feed.close();
     println!(
-        "stream: ended after {} lines; fused {} instants; {} bad lines, {} samples refused",
+        "stream: ended after {} lines from {seen} connection(s); fused {} instants; {} bad lines, {} samples refused",
         counts.lines, counts.fused, counts.bad, counts.refused
     );
     let recorded = match &args.record {
@@ -160,6 +175,68 @@ pub fn run(args: Args) -> Result<()> {
         bail!("the stream ended before a calibration: send mark,calibrate after the jumps, or give --calibrate-at");
     }
     recorded
+}
+
+/// What the session's loop is handed, in the order it happened.
+enum Input {
+    Connected(SocketAddr),
+    Line {
+        peer: SocketAddr,
+        line: u64,
+        bytes: Vec<u8>,
+    },
+    /// `Some`: the connection broke rather than closed.
+    Closed(SocketAddr, Option<std::io::Error>),
+    Mark(Mark),
+}
+
+/// Every connection's lines (one reader thread each: a device bridge a
+/// connection, say) and the page's marks, merged into one channel; a
+/// connection's `Connected` comes before its lines.
+fn receive(listener: TcpListener, marks: Receiver<Mark>) -> Receiver<Input> {
+    let (tx, rx) = channel();
+    let to_marks = tx.clone();
+    std::thread::spawn(move || {
+        for mark in marks {
+            if to_marks.send(Input::Mark(mark)).is_err() {
+                return;
+            }
+        }
+    });
+    std::thread::spawn(move || {
+        for stream in listener.incoming() {
+            let Ok(stream) = stream else { continue };
+            let Ok(peer) = stream.peer_addr() else {
+                continue;
+            };
+            if tx.send(Input::Connected(peer)).is_err() {
+                return;
+            }
+            let tx = tx.clone();
+            std::thread::spawn(move || read_lines(stream, peer, &tx));
+        }
+    });
+    rx
+}
+
+fn read_lines(stream: TcpStream, peer: SocketAddr, tx: &Sender<Input>) {
+    let mut reader = BufReader::new(stream);
+    for line in 1u64.. {
+        let mut bytes = Vec::with_capacity(128);
+        match reader.read_until(b'\n', &mut bytes) {
+            Ok(0) => break,
+            Ok(_) => {
+                if tx.send(Input::Line { peer, line, bytes }).is_err() {
+                    return;
+                }
+            }
+            Err(e) => {
+                let _ = tx.send(Input::Closed(peer, Some(e)));
+                return;
+            }
+        }
+    }
+    let _ = tx.send(Input::Closed(peer, None));
 }
 
 /// Prints what the session did and tells the viewers.
