@@ -1,6 +1,7 @@
 //! Command-line parsing and dispatch. Commands only: every computation lives
 //! in the library.
 
+mod bridge;
 mod demo;
 mod eval;
 mod eval_orientation;
@@ -39,6 +40,7 @@ enum Command {
     View(view::Args),
     Live(live::Args),
     Send(send::Args),
+    Bridge(bridge::Args),
 }
 
 pub fn run() -> ExitCode {
@@ -55,6 +57,7 @@ pub fn run() -> ExitCode {
         Command::View(args) => view::run(args),
         Command::Live(args) => live::run(args),
         Command::Send(args) => send::run(args),
+        Command::Bridge(args) => bridge::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -27,4 +27,5 @@ pub mod session_writer;
 pub mod skeleton_csv;
 pub mod study_report;
 pub mod ximu3;
+pub mod ximu3_stream;
 pub mod xsens;
