@@ -7,7 +7,8 @@
 //! Server-Sent Events to a page that draws them, from a fused session
 //! replayed at its recorded pace (`skelfuse view OUT`), from the engine fed
 //! a raw session in real time (`skelfuse view SESSION --live`) or from a
-//! stream (`skelfuse live`). Drivers for real hardware are planned.
+//! stream (`skelfuse live`, fed by device bridges such as `skelfuse bridge
+//! ximu3`, whose decoding is `formats::ximu3_stream`).
 
 pub mod engine;
 pub mod ingest;
