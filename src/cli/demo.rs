@@ -134,7 +134,11 @@ Next: open {out}/fused/angles.png, read {out}/fused/report.md, watch it with
   skelfuse view {out}/fused
 (then open the address it prints), or run
   skelfuse fuse {out}/{SESSION} --out {out}/paper --method paper
-to see the paper's method as published on the same data.
+to see the paper's method as published on the same data. To see it live,
+as devices would stream it, in two terminals:
+  skelfuse live --manifest {out}/{SESSION}/session.toml --record {out}/live
+  skelfuse send {out}/{SESSION} --to 127.0.0.1:9000
+(open the viewer address the first prints; it calibrates after the jumps).
 ",
         preset = args.preset,
         seed = args.seed,
