@@ -235,7 +235,12 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     };
     write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
     let recorded = tmp.path().join("recorded");
-    let (mut live, addresses, out) = start_live(&dir.join("session.toml"), &recorded);
+    let live_out = tmp.path().join("live");
+    let (mut live, addresses, out) = start_live_with(
+        &dir.join("session.toml"),
+        &recorded,
+        &["--out".as_ref(), live_out.as_os_str()],
+    );
     let address = addresses.stream;
     let send = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .args(["send"])
@@ -288,6 +293,48 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
         assert!(bits(a) == bits(b), "{name} differs");
     }
 
+    // What was fused live is what a live session fed the lines `send`
+    // sends gives, value for value; and `eval` scores it.
+    let mark_s = original.manifest.sync.window.expect("window").end_s + 3.0;
+    let calibration = skelfuse::pipeline::calibrate(&original, &options).expect("calibrate");
+    let mut messages = Vec::new();
+    let mut marked = false;
+    for (t, arrival) in recorded_arrivals(&original, &calibration) {
+        if !marked && t > mark_s {
+            messages.push(Message::Mark(Mark::Calibrate));
+            marked = true;
+        }
+        messages.push(recorded_message(&original, arrival).expect("in it"));
+    }
+    let streamed = stream(original.manifest.clone(), messages);
+    let want = skelfuse::live::engine::frames_angle_series(&streamed.frames);
+    let got = skelfuse::formats::angles_csv::read_angles_csv(&live_out.join("angles.csv"))
+        .expect("live angles.csv");
+    assert_eq!(got.time_s, want.time_s);
+    assert_eq!(got.columns.len(), want.columns.len());
+    for ((name, a), (_, b)) in got.columns.iter().zip(&want.columns) {
+        let same = a
+            .iter()
+            .zip(b)
+            .all(|(x, y)| x == y || (x.is_nan() && y.is_nan()));
+        assert!(same, "{name}");
+    }
+    assert!(live_out.join("skeleton.csv").is_file());
+    let eval = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .arg("eval")
+        .arg(live_out.join("angles.csv"))
+        .arg(dir.join("reference.csv"))
+        .args(["--from", &fused_original.motion_s.0.to_string()])
+        .output()
+        .expect("run eval");
+    assert!(
+        eval.status.success(),
+        "{}",
+        String::from_utf8_lossy(&eval.stderr)
+    );
+    let printed = String::from_utf8_lossy(&eval.stdout);
+    assert!(printed.contains("right_knee_flexion_deg"), "{printed}");
+
     // A second recording into the same folder is refused before listening.
     let again = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .args(["live", "--manifest"])
@@ -307,12 +354,21 @@ fn start_live(
     manifest: &Path,
     record: &Path,
 ) -> (Child, Addresses, BufReader<std::process::ChildStdout>) {
+    start_live_with(manifest, record, &[])
+}
+
+fn start_live_with(
+    manifest: &Path,
+    record: &Path,
+    extra: &[&std::ffi::OsStr],
+) -> (Child, Addresses, BufReader<std::process::ChildStdout>) {
     let mut live = Child(
         Command::new(env!("CARGO_BIN_EXE_skelfuse"))
             .args(["live", "--manifest"])
             .arg(manifest)
             .args(["--listen", "127.0.0.1:0", "--port", "0", "--record"])
             .arg(record)
+            .args(extra)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()

@@ -12,14 +12,17 @@ use std::sync::Arc;
 use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 
+use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::session_writer::write_session;
-use skelfuse::live::engine::FusedFrame;
+use skelfuse::formats::skeleton_csv::write_skeleton_csv;
+use skelfuse::live::engine::{frames_angle_series, FusedFrame};
 use skelfuse::live::ingest::{Event, LiveSession};
 use skelfuse::live::protocol::{parse_line, Mark, Message};
 use skelfuse::live::server::LiveFeed;
 use skelfuse::live::{RateLimit, ViewFrame, ViewLayout};
 use skelfuse::pipeline::FuseOptions;
 use skelfuse::session::{read_manifest, MANIFEST_FILE, REFERENCE_COLUMNS};
+use skelfuse::skeleton::Pose;
 
 /// Receive one session's stream, fuse it live and show it: send lines of
 /// `imu,NAME,<IMU CSV row>`, `kinect,<kinect.csv row>` and, after the
@@ -42,6 +45,10 @@ pub struct Args {
     /// Write the stream as a session folder here when it ends (for `fuse`).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Also write what was fused live here when the stream ends:
+    /// angles.csv and skeleton.csv in `fuse`'s layout (for `skelfuse eval`).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Calibrate when the clock sensor reaches this time (its own clock,
     /// s), if no `mark,calibrate` came before.
     #[arg(long)]
@@ -87,8 +94,14 @@ pub fn run(args: Args) -> Result<()> {
     let mut counts = Counts::default();
     let mut said_at = f64::NEG_INFINITY;
     let mut limit = RateLimit::new(args.rate_hz);
+    // Kept only when they are to be written (an hour at 256 Hz is ~0.5 GB).
+    let mut kept: Vec<FusedFrame> = Vec::new();
+    let keep = args.out.is_some();
     let mut publish = |frames: Vec<FusedFrame>, counts: &mut Counts| {
         counts.fused += frames.len();
+        if keep {
+            kept.extend_from_slice(&frames);
+        }
         for frame in frames {
             if limit.admit(frame.time_s) {
                 feed.publish(&ViewFrame::new(
@@ -163,6 +176,10 @@ pub fn run(args: Args) -> Result<()> {
         "stream: ended after {} lines from {seen} connection(s); fused {} instants; {} bad lines, {} samples refused",
         counts.lines, counts.fused, counts.bad, counts.refused
     );
+    drop(publish);
+    if let Some(out) = &args.out {
+        write_fused(&kept, out)?;
+    }
     let recorded = match &args.record {
         Some(dir) => record(&live, dir),
         None => Ok(()),
@@ -296,6 +313,21 @@ fn say_up_to(count: usize, what: &str) {
     if count == REPORTED {
         eprintln!("(further ones of this kind are only counted)");
     }
+}
+
+/// What was fused live, as `fuse` writes its angles and skeleton.
+fn write_fused(frames: &[FusedFrame], out: &Path) -> Result<()> {
+    if frames.is_empty() {
+        println!("nothing fused: {} not written", out.display());
+        return Ok(());
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    write_angles_csv(&out.join("angles.csv"), &frames_angle_series(frames))?;
+    let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
+    let poses: Vec<Pose> = frames.iter().map(|f| f.pose).collect();
+    write_skeleton_csv(&out.join("skeleton.csv"), &times, &poses)?;
+    println!("live results: {} (angles.csv, skeleton.csv)", out.display());
+    Ok(())
 }
 
 fn record(live: &LiveSession, dir: &Path) -> Result<()> {
