@@ -176,7 +176,6 @@ pub fn run(args: Args) -> Result<()> {
         "stream: ended after {} lines from {seen} connection(s); fused {} instants; {} bad lines, {} samples refused",
         counts.lines, counts.fused, counts.bad, counts.refused
     );
-    drop(publish);
     if let Some(out) = &args.out {
         write_fused(&kept, out)?;
     }
