@@ -645,3 +645,68 @@ fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
         assert_eq!(a.series.samples, b.series.samples, "{}", a.name);
     }
 }
+
+/// Unix: the interrupt is sent with kill(1).
+#[cfg(unix)]
+#[test]
+fn ctrl_c_ends_the_session_and_keeps_the_recording() {
+    use std::io::Write;
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let dir = tmp.path().join("session");
+    let settings = SimSettings {
+        preset: Preset::Realistic,
+        seed: 5,
+        duration_s: Some(4.0),
+        ..SimSettings::default()
+    };
+    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let session = read_session(&dir).expect("read session");
+    let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
+    let arrivals = recorded_arrivals(&session, &output.calibration);
+    // Up to 2 s after the jumps, then the mark, last: once live says it
+    // has calibrated, it has taken every line.
+    let mark_s = session.manifest.sync.window.expect("jump window").end_s + 2.0;
+    let mut text = String::new();
+    let mut sent = 0usize;
+    for (_, arrival) in arrivals.iter().filter(|(t, _)| *t <= mark_s) {
+        push_line(
+            &mut text,
+            &recorded_message(&session, *arrival).expect("in it"),
+        );
+        sent += 1;
+    }
+    push_line(&mut text, &Message::Mark(Mark::Calibrate));
+    let recorded = tmp.path().join("recorded");
+    let (mut live, addresses, mut out) = start_live(&dir.join("session.toml"), &recorded);
+    let mut link = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    link.write_all(text.as_bytes()).expect("send");
+    link.flush().expect("flush");
+    // The stream stays open: wait until it is fused, then Ctrl-C.
+    loop {
+        let mut line = String::new();
+        assert!(out.read_line(&mut line).expect("stdout") > 0, "live ended");
+        if line.starts_with("calibrated at") {
+            break;
+        }
+    }
+    let interrupted = Command::new("kill")
+        .args(["-INT", &live.0.id().to_string()])
+        .status()
+        .expect("run kill");
+    assert!(interrupted.success());
+    let status = live.0.wait().expect("live ends on Ctrl-C");
+    let rest: Vec<String> = out.lines().map(|l| l.expect("stdout")).collect();
+    assert!(status.success(), "{rest:?}");
+    assert!(
+        rest.iter().any(|l| l.contains("stopped (Ctrl-C)")),
+        "{rest:?}"
+    );
+    drop(link);
+    let copy = read_session(&recorded).expect("the recording is a session");
+    let samples: usize = copy.imus.iter().map(|r| r.series.samples.len()).sum();
+    assert_eq!(
+        samples + copy.kinect.len(),
+        sent,
+        "every line sent is recorded"
+    );
+}

@@ -85,7 +85,15 @@ pub fn run(args: Args) -> Result<()> {
     let served = Arc::clone(&feed);
     std::thread::spawn(move || server.serve_live(served));
 
-    let inputs = receive(listener, marks);
+    let (tx, inputs) = channel();
+    // Ctrl-C ends the session as a closed stream would: the recording and
+    // the outputs are still written (the viewer says to stop that way).
+    let stop = tx.clone();
+    ctrlc::set_handler(move || {
+        let _ = stop.send(Input::Stop);
+    })
+    .context("setting the Ctrl-C handler")?;
+    receive(listener, marks, tx);
     let dir = args.record.clone().unwrap_or_else(|| PathBuf::from("live"));
     let mut live = LiveSession::new(manifest, &dir, FuseOptions::default());
     if let Some(at) = args.calibrate_at {
@@ -143,6 +151,10 @@ pub fn run(args: Args) -> Result<()> {
                 }
                 publish(live.take_frames(), &mut counts);
                 continue;
+            }
+            Input::Stop => {
+                println!("stream: stopped (Ctrl-C); writing what came");
+                break;
             }
             Input::Line { peer, line, bytes } => (peer, line, bytes),
         };
@@ -204,13 +216,14 @@ enum Input {
     /// `Some`: the connection broke rather than closed.
     Closed(SocketAddr, Option<std::io::Error>),
     Mark(Mark),
+    /// Ctrl-C.
+    Stop,
 }
 
 /// Every connection's lines (one reader thread each: a device bridge a
-/// connection, say) and the page's marks, merged into one channel; a
-/// connection's `Connected` comes before its lines.
-fn receive(listener: TcpListener, marks: Receiver<Mark>) -> Receiver<Input> {
-    let (tx, rx) = channel();
+/// connection, say) and the page's marks, merged into `tx`; a connection's
+/// `Connected` comes before its lines.
+fn receive(listener: TcpListener, marks: Receiver<Mark>, tx: Sender<Input>) {
     let to_marks = tx.clone();
     std::thread::spawn(move || {
         for mark in marks {
@@ -232,7 +245,6 @@ fn receive(listener: TcpListener, marks: Receiver<Mark>) -> Receiver<Input> {
             std::thread::spawn(move || read_lines(stream, peer, &tx));
         }
     });
-    rx
 }
 
 fn read_lines(stream: TcpStream, peer: SocketAddr, tx: &Sender<Input>) {
