@@ -154,6 +154,32 @@ fn check_stream(label: &str, session: &Session, manifest: Manifest) -> [[f64; 4]
     [live, whole, offline]
 }
 
+/// A realistic simulated session of the synthetic clip (`clip_s` long,
+/// looped over `duration_s` of motion) in `tmp/name`.
+fn simulated(
+    tmp: &Path,
+    name: &str,
+    seed: u64,
+    duration_s: f64,
+    clip_s: f64,
+) -> std::path::PathBuf {
+    let dir = tmp.join(name);
+    let settings = SimSettings {
+        preset: Preset::Realistic,
+        seed,
+        duration_s: Some(duration_s),
+        ..SimSettings::default()
+    };
+    write_session(
+        &sim_support::synthetic_clip(clip_s),
+        &settings,
+        &dir,
+        &|_| {},
+    )
+    .expect("simulate");
+    dir
+}
+
 fn without_windows(manifest: &Manifest) -> Manifest {
     let mut m = manifest.clone();
     m.calibration.plank = None;
@@ -200,14 +226,7 @@ fn calibrated_on_the_protocol_alone_the_shared_sessions_fuse_as_well() {
 #[test]
 fn calibrated_on_the_protocol_alone_a_simulated_session_fuses_as_well() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let dir = tmp.path().join("walk");
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed: 7,
-        duration_s: Some(12.0),
-        ..SimSettings::default()
-    };
-    write_session(&sim_support::synthetic_clip(4.0), &settings, &dir, &|_| {}).expect("simulate");
+    let dir = simulated(tmp.path(), "walk", 7, 12.0, 4.0);
     let session = read_session(&dir).expect("read session");
     let figures = check_stream("simulated", &session, session.manifest.clone());
     assert_close("simulated", figures, 0.5);
@@ -226,14 +245,7 @@ impl Drop for Child {
 #[test]
 fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let dir = tmp.path().join("session");
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed: 3,
-        duration_s: Some(6.0),
-        ..SimSettings::default()
-    };
-    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let dir = simulated(tmp.path(), "session", 3, 6.0, 3.0);
     let recorded = tmp.path().join("recorded");
     let live_out = tmp.path().join("live");
     let (mut live, addresses, out) = start_live_with(
@@ -508,14 +520,7 @@ fn the_viewer_s_calibrate_button_calibrates_the_live_session() {
     use std::io::Write;
     use std::time::Duration;
     let tmp = tempfile::tempdir().expect("temp dir");
-    let dir = tmp.path().join("session");
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed: 2,
-        duration_s: Some(5.0),
-        ..SimSettings::default()
-    };
-    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let dir = simulated(tmp.path(), "session", 2, 5.0, 3.0);
     let session = read_session(&dir).expect("read session");
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
     let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
@@ -595,14 +600,7 @@ fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
     use skelfuse::live::engine::Arrival;
     use std::io::Write;
     let tmp = tempfile::tempdir().expect("temp dir");
-    let dir = tmp.path().join("session");
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed: 4,
-        duration_s: Some(5.0),
-        ..SimSettings::default()
-    };
-    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let dir = simulated(tmp.path(), "session", 4, 5.0, 3.0);
     let session = read_session(&dir).expect("read session");
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
     let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
@@ -652,14 +650,7 @@ fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
 fn ctrl_c_ends_the_session_and_keeps_the_recording() {
     use std::io::Write;
     let tmp = tempfile::tempdir().expect("temp dir");
-    let dir = tmp.path().join("session");
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed: 5,
-        duration_s: Some(4.0),
-        ..SimSettings::default()
-    };
-    write_session(&sim_support::synthetic_clip(3.0), &settings, &dir, &|_| {}).expect("simulate");
+    let dir = simulated(tmp.path(), "session", 5, 4.0, 3.0);
     let session = read_session(&dir).expect("read session");
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
     let arrivals = recorded_arrivals(&session, &output.calibration);
