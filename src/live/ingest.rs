@@ -21,7 +21,8 @@ use crate::session::{ImuSeries, KinectFrame, Manifest, SensorRecording, Session}
 use super::engine::{Arrival, Engine, EngineError, FusedFrame};
 use super::protocol::{Mark, Message};
 
-/// Why a message was not taken; the session is unchanged by it.
+/// Why a message was not taken; the session is unchanged by it (but for
+/// [`IngestError::Engine`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IngestError {
     #[error("unknown sensor {name:?}: the manifest's sensors are {known}")]
@@ -32,6 +33,10 @@ pub enum IngestError {
         time_s: f64,
         latest_s: f64,
     },
+    #[error("{device}: time {time_s} is not finite: dropped")]
+    BadTime { device: String, time_s: f64 },
+    /// The engine refused a sample the recording took (it cannot, for
+    /// samples in order: kept so that a refusal is said, not swallowed).
     #[error("engine: {0}")]
     Engine(#[from] EngineError),
 }
@@ -294,6 +299,12 @@ impl LiveSession {
 /// session format's times strictly increase, and the filters divide by
 /// the step).
 fn check_after(device: &str, time_s: f64, latest_s: Option<f64>) -> Result<(), IngestError> {
+    if !time_s.is_finite() {
+        return Err(IngestError::BadTime {
+            device: device.to_string(),
+            time_s,
+        });
+    }
     match latest_s {
         Some(latest_s) if time_s <= latest_s => Err(IngestError::NotIncreasing {
             device: device.to_string(),
@@ -352,6 +363,11 @@ jumps = 5
             late.to_string()
                 .contains("RS: time 1 s does not come after"),
             "{late}"
+        );
+        let nan = s.push(imu("RS", f64::NAN)).expect_err("not finite");
+        assert!(
+            nan.to_string().contains("RS: time NaN is not finite"),
+            "{nan}"
         );
         let unknown = s.push(imu("LS", 2.0)).expect_err("unknown");
         assert_eq!(
