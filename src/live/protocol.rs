@@ -135,9 +135,16 @@ fn parse_imu(rest: &str) -> Result<Message, String> {
         .chain(MAG_COLUMNS.iter())
         .copied()
         .collect();
+    // As the files: empty or NaN is a missing value, infinite an error.
     let value = |k: usize| -> Result<f64, String> {
-        let v = number(fields[k], &format!("{sensor} {}", names[k]))?;
-        Ok(v.filter(|v| v.is_finite()).unwrap_or(f64::NAN))
+        let name = format!("{sensor} {}", names[k]);
+        match number(fields[k], &name)? {
+            None => Ok(f64::NAN),
+            Some(v) if v.is_infinite() => {
+                Err(format!("field {name}: {:?} is not finite", fields[k]))
+            }
+            Some(v) => Ok(v),
+        }
     };
     let vector = |first: usize| -> Result<Vector3<f64>, String> {
         Ok(Vector3::new(
@@ -324,6 +331,10 @@ mod tests {
         assert!(err("imu,RS,1,0,0").contains("3 fields after the name, expected 7"));
         assert!(err("imu,RS,,0,0,9.8,0,0,0").contains("field RS time_s: the time must be"));
         assert!(err("imu,RS,inf,0,0,9.8,0,0,0").contains("finite"));
+        assert_eq!(
+            err("imu,RS,1,0,0,inf,0,0,0"),
+            "stream line 7: field RS acc_z: \"inf\" is not finite"
+        );
         assert!(err("imu").contains("expected imu,NAME"));
         let row = kinect_row("1");
         assert!(
