@@ -22,7 +22,7 @@ use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::imu::ImuSample;
 use skelfuse::live::engine::{recorded_arrivals, Engine};
 use skelfuse::live::ingest::LiveSession;
-use skelfuse::live::protocol::{parse_line, push_line, recorded_message, Mark, Message};
+use skelfuse::live::protocol::{parse_line, push_line, recorded_messages};
 use skelfuse::orientation::madgwick::{self, orient_session};
 use skelfuse::pipeline::{calibrate, fuse, FuseOptions};
 use skelfuse::session::read_session;
@@ -117,16 +117,8 @@ fn bench(c: &mut Criterion) {
         .window
         .map_or(f64::INFINITY, |w| w.end_s + 3.0);
     let mut wire = String::new();
-    let mut marked = false;
-    for &(time_s, arrival) in &arrivals {
-        if !marked && time_s > mark_s {
-            push_line(&mut wire, &Message::Mark(Mark::Calibrate));
-            marked = true;
-        }
-        push_line(
-            &mut wire,
-            &recorded_message(&session, arrival).expect("in the session"),
-        );
+    for (_, message) in recorded_messages(&session, &calibration, Some(mark_s)) {
+        push_line(&mut wire, &message);
     }
     group.bench_function("live_stream_whole_session", |b| {
         b.iter(|| {

@@ -20,7 +20,7 @@ use std::process::{Command, Stdio};
 
 use skelfuse::live::engine::{recorded_arrivals, Engine, FusedFrame};
 use skelfuse::live::ingest::{Event, LiveSession};
-use skelfuse::live::protocol::{parse_line, push_line, recorded_message, Mark, Message};
+use skelfuse::live::protocol::{parse_line, push_line, recorded_messages, Mark, Message};
 use skelfuse::pipeline::{fuse, FuseOptions, FuseOutput};
 use skelfuse::session::{read_session, shared_session_dir, Manifest, Session};
 use skelfuse::sim::{write_session, Preset, SimSettings};
@@ -29,24 +29,16 @@ use skelfuse::sim::{write_session, Preset, SimSettings};
 /// back, so the wire format is on the path), a calibrate mark once the
 /// session clock passes `mark_s`.
 fn wire_messages(session: &Session, output: &FuseOutput, mark_s: f64) -> Vec<Message> {
-    let mut messages = Vec::new();
-    let mut marked = false;
     let mut line = String::new();
-    for (k, (time_s, arrival)) in recorded_arrivals(session, &output.calibration)
-        .into_iter()
+    recorded_messages(session, &output.calibration, Some(mark_s))
         .enumerate()
-    {
-        if !marked && time_s > mark_s {
-            messages.push(Message::Mark(Mark::Calibrate));
-            marked = true;
-        }
-        let message = recorded_message(session, arrival).expect("in the session");
-        line.clear();
-        push_line(&mut line, &message);
-        let read = parse_line(&line, k as u64 + 1).expect("a line it wrote");
-        messages.push(read.expect("not empty"));
-    }
-    messages
+        .map(|(k, (_, message))| {
+            line.clear();
+            push_line(&mut line, &message);
+            let read = parse_line(&line, k as u64 + 1).expect("a line it wrote");
+            read.expect("not empty")
+        })
+        .collect()
 }
 
 struct Streamed {
@@ -309,17 +301,14 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     // sends gives, value for value; and `eval` scores it.
     let mark_s = original.manifest.sync.window.expect("window").end_s + 3.0;
     let calibration = skelfuse::pipeline::calibrate(&original, &options).expect("calibrate");
-    let mut messages = Vec::new();
-    let mut marked = false;
-    for (t, arrival) in recorded_arrivals(&original, &calibration) {
-        if !marked && t > mark_s {
-            messages.push(Message::Mark(Mark::Calibrate));
-            marked = true;
-        }
-        messages.push(recorded_message(&original, arrival).expect("in it"));
-    }
+    let messages = recorded_messages(&original, &calibration, Some(mark_s))
+        .map(|(_, m)| m)
+        .collect();
     let streamed = stream(original.manifest.clone(), messages);
-    let want = skelfuse::live::engine::frames_angle_series(&streamed.frames);
+    let want = skelfuse::pipeline::angle_table(
+        streamed.frames.iter().map(|f| f.time_s).collect(),
+        &streamed.frames.iter().map(|f| f.angles).collect::<Vec<_>>(),
+    );
     let got = skelfuse::formats::angles_csv::read_angles_csv(&live_out.join("angles.csv"))
         .expect("live angles.csv");
     assert_eq!(got.time_s, want.time_s);
@@ -524,14 +513,10 @@ fn the_viewer_s_calibrate_button_calibrates_the_live_session() {
     let session = read_session(&dir).expect("read session");
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
     let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
-    let lines: Vec<(f64, String)> = recorded_arrivals(&session, &output.calibration)
-        .into_iter()
-        .map(|(t, arrival)| {
+    let lines: Vec<(f64, String)> = recorded_messages(&session, &output.calibration, None)
+        .map(|(t, message)| {
             let mut line = String::new();
-            push_line(
-                &mut line,
-                &recorded_message(&session, arrival).expect("in it"),
-            );
+            push_line(&mut line, &message);
             (t, line)
         })
         .collect();
@@ -597,7 +582,6 @@ fn the_viewer_s_calibrate_button_calibrates_the_live_session() {
 
 #[test]
 fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
-    use skelfuse::live::engine::Arrival;
     use std::io::Write;
     let tmp = tempfile::tempdir().expect("temp dir");
     let dir = simulated(tmp.path(), "session", 4, 5.0, 3.0);
@@ -605,19 +589,13 @@ fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
     let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
     let (mut imu, mut camera) = (String::new(), String::new());
-    let mut marked = false;
-    for (t, arrival) in recorded_arrivals(&session, &output.calibration) {
-        let message = recorded_message(&session, arrival).expect("in it");
-        match arrival {
-            Arrival::Kinect { .. } => push_line(&mut camera, &message),
-            Arrival::Imu { .. } => {
-                if !marked && t > mark_s {
-                    push_line(&mut imu, &Message::Mark(Mark::Calibrate));
-                    marked = true;
-                }
-                push_line(&mut imu, &message);
-            }
-        }
+    for (_, message) in recorded_messages(&session, &output.calibration, Some(mark_s)) {
+        // The mark goes with the sensors' lines.
+        let link = match message {
+            Message::Kinect(_) => &mut camera,
+            _ => &mut imu,
+        };
+        push_line(link, &message);
     }
     let recorded = tmp.path().join("recorded");
     let (mut live, addresses, out) = start_live(&dir.join("session.toml"), &recorded);
@@ -653,17 +631,15 @@ fn ctrl_c_ends_the_session_and_keeps_the_recording() {
     let dir = simulated(tmp.path(), "session", 5, 4.0, 3.0);
     let session = read_session(&dir).expect("read session");
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
-    let arrivals = recorded_arrivals(&session, &output.calibration);
     // Up to 2 s after the jumps, then the mark, last: once live says it
     // has calibrated, it has taken every line.
     let mark_s = session.manifest.sync.window.expect("jump window").end_s + 2.0;
     let mut text = String::new();
     let mut sent = 0usize;
-    for (_, arrival) in arrivals.iter().filter(|(t, _)| *t <= mark_s) {
-        push_line(
-            &mut text,
-            &recorded_message(&session, *arrival).expect("in it"),
-        );
+    for (_, message) in
+        recorded_messages(&session, &output.calibration, None).take_while(|(t, _)| *t <= mark_s)
+    {
+        push_line(&mut text, &message);
         sent += 1;
     }
     push_line(&mut text, &Message::Mark(Mark::Calibrate));

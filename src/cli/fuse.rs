@@ -22,6 +22,7 @@ use skelfuse::formats::events_csv::write_events_csv;
 use skelfuse::formats::opensim::{
     opensense_imu_name, write_mot, write_orientations_sto, write_trc, SensorOrientations,
 };
+use skelfuse::formats::plot::panel_title;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
 use skelfuse::formats::report::gait_report;
 use skelfuse::formats::report::{write_report, Report};
@@ -440,7 +441,7 @@ fn agreement_panels(
                 })
                 .collect();
             Some(AgreementPanel {
-                title: column.trim_end_matches("_deg").replace('_', " "),
+                title: panel_title(column),
                 methods,
             })
         })

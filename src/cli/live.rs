@@ -15,12 +15,13 @@ use clap::Args as ClapArgs;
 use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::session_writer::write_session;
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
-use skelfuse::live::engine::{frames_angle_series, FusedFrame};
+use skelfuse::fusion::step::InstantAngles;
+use skelfuse::live::engine::FusedFrame;
 use skelfuse::live::ingest::{Event, LiveSession};
 use skelfuse::live::protocol::{parse_line, Mark, Message};
 use skelfuse::live::server::LiveFeed;
 use skelfuse::live::{RateLimit, ViewFrame, ViewLayout};
-use skelfuse::pipeline::FuseOptions;
+use skelfuse::pipeline::{angle_table, FuseOptions};
 use skelfuse::session::{read_manifest, MANIFEST_FILE, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Pose;
 
@@ -188,13 +189,19 @@ pub fn run(args: Args) -> Result<()> {
         "stream: ended after {} lines from {seen} connection(s); fused {} instants; {} bad lines, {} samples refused",
         counts.lines, counts.fused, counts.bad, counts.refused
     );
-    if let Some(out) = &args.out {
-        write_fused(&kept, out)?;
-    }
+    // The recording first: a failing --out must not cost it.
     let recorded = match &args.record {
         Some(dir) => record(&live, dir),
         None => Ok(()),
     };
+    if let Some(out) = &args.out {
+        if let Err(e) = write_fused(&kept, out) {
+            if let Err(r) = &recorded {
+                eprintln!("error: {r:#}");
+            }
+            return Err(e);
+        }
+    }
     if live.calibration().is_none() {
         // Both failures are the user's to know.
         if let Err(e) = &recorded {
@@ -333,8 +340,12 @@ fn write_fused(frames: &[FusedFrame], out: &Path) -> Result<()> {
         return Ok(());
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    write_angles_csv(&out.join("angles.csv"), &frames_angle_series(frames))?;
     let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
+    let angles: Vec<InstantAngles> = frames.iter().map(|f| f.angles).collect();
+    write_angles_csv(
+        &out.join("angles.csv"),
+        &angle_table(times.clone(), &angles),
+    )?;
     let poses: Vec<Pose> = frames.iter().map(|f| f.pose).collect();
     write_skeleton_csv(&out.join("skeleton.csv"), &times, &poses)?;
     println!("live results: {} (angles.csv, skeleton.csv)", out.display());

@@ -8,8 +8,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 
-use skelfuse::live::engine::recorded_arrivals;
-use skelfuse::live::protocol::{push_line, recorded_message, Mark, Message};
+use skelfuse::live::protocol::{push_line, recorded_messages, Message};
 use skelfuse::live::Pace;
 use skelfuse::pipeline::{calibrate, FuseOptions};
 use skelfuse::session::read_session;
@@ -48,32 +47,26 @@ pub fn run(args: Args) -> Result<()> {
     if mark_s.is_none() {
         eprintln!("no jump window in the manifest and no --calibrate-at: no calibrate mark sent");
     }
-    let arrivals = recorded_arrivals(&session, &calibration);
+    let messages = recorded_messages(&session, &calibration, mark_s);
     let stream =
         TcpStream::connect(&args.to).with_context(|| format!("connecting to {}", args.to))?;
     let mut out = BufWriter::new(stream);
-    let pace = arrivals
-        .first()
-        .filter(|_| args.speed > 0.0)
-        .map(|&(first_s, _)| Pace::start(first_s, args.speed));
+    let mut pace: Option<Pace> = None;
     let mut line = String::with_capacity(1024);
-    let mut marked = false;
-    let mut sent = 0usize;
-    for (time_s, arrival) in arrivals {
-        if let Some(pace) = &pace {
+    let (mut marked, mut sent) = (false, 0usize);
+    for (time_s, message) in messages {
+        if args.speed > 0.0 {
             // Lines wait in the buffer no longer than one instant.
             out.flush().context("sending")?;
-            pace.wait_for(time_s);
+            pace.get_or_insert_with(|| Pace::start(time_s, args.speed))
+                .wait_for(time_s);
+        }
+        match message {
+            Message::Mark(_) => marked = true,
+            _ => sent += 1,
         }
         line.clear();
-        if !marked && mark_s.is_some_and(|m| time_s > m) {
-            push_line(&mut line, &Message::Mark(Mark::Calibrate));
-            marked = true;
-        }
-        if let Some(message) = recorded_message(&session, arrival) {
-            push_line(&mut line, &message);
-            sent += 1;
-        }
+        push_line(&mut line, &message);
         out.write_all(line.as_bytes()).context("sending")?;
     }
     out.flush().context("sending")?;

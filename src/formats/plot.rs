@@ -132,8 +132,9 @@ pub fn panels_for<S: AsRef<str>>(columns: &[S], sources: &[(&str, &AngleSeries)]
         .collect()
 }
 
-/// `right_knee_flexion_deg` → `right knee flexion`.
-fn panel_title(column: &str) -> String {
+/// `right_knee_flexion_deg` → `right knee flexion`: the figures' panel
+/// titles (angles.png, bland_altman.png).
+pub fn panel_title(column: &str) -> String {
     column
         .strip_suffix("_deg")
         .unwrap_or(column)

@@ -33,11 +33,10 @@
 
 use nalgebra::UnitQuaternion;
 
-use crate::eval::angles::AngleSeries;
 use crate::fusion::camera::motion_from;
 use crate::fusion::dropouts::live::LiveReanchor;
 use crate::fusion::dropouts::ReanchorSettings;
-use crate::fusion::step::{angle_column_names, FusionStep, InstantAngles};
+use crate::fusion::step::{FusionStep, InstantAngles};
 use crate::fusion::track::RotationTrack;
 use crate::fusion::SegmentMotion;
 use crate::imu::ImuSample;
@@ -406,21 +405,6 @@ impl Engine {
                 track.rotation.drain(..keep_from);
             }
         }
-    }
-}
-
-/// The frames' angles in `fuse`'s angles.csv layout (the four flexions,
-/// then the equation-7 angles), for writing what was fused live.
-pub fn frames_angle_series(frames: &[FusedFrame]) -> AngleSeries {
-    let names = angle_column_names();
-    let rows: Vec<Vec<f64>> = frames.iter().map(|f| f.angles.values()).collect();
-    AngleSeries {
-        time_s: frames.iter().map(|f| f.time_s).collect(),
-        columns: names
-            .into_iter()
-            .enumerate()
-            .map(|(k, name)| (name, rows.iter().map(|r| r[k]).collect()))
-            .collect(),
     }
 }
 

@@ -13,7 +13,7 @@
 //! are fused at once when it is made (the engine catches up), so the
 //! fused output covers the whole recording.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::pipeline::{calibrate, Calibration, FuseError, FuseOptions};
 use crate::session::{ImuSeries, KinectFrame, Manifest, SensorRecording, Session};
@@ -225,13 +225,7 @@ impl LiveSession {
     }
 
     fn try_calibrate(&mut self) -> Result<Event, String> {
-        let silent: Vec<&str> = self
-            .recording
-            .imus
-            .iter()
-            .filter(|s| s.series.samples.is_empty())
-            .map(|s| s.name.as_str())
-            .collect();
+        let silent = self.silent_sensors();
         if !silent.is_empty() {
             return Err(format!("no samples yet from {}", silent.join(", ")));
         }
@@ -242,13 +236,15 @@ impl LiveSession {
             calibrate(&self.recording, &self.options).map_err(|e: FuseError| e.to_string())?;
         let reference_time_s = calibration.reference_time_s;
         let mut engine = Engine::new(calibration).map_err(|e| e.to_string())?;
-        for arrival in std::mem::take(&mut self.arrivals) {
+        for &arrival in &self.arrivals {
             // Each sample was checked to come after its stream's latest
             // when it was recorded, so the engine takes them all.
             engine
                 .push_recorded(&self.recording, arrival)
                 .map_err(|e| e.to_string())?;
         }
+        // Kept until here: a calibration that fails leaves them for the next.
+        self.arrivals = Vec::new();
         self.frames.extend(engine.take_frames());
         self.engine = Some(engine);
         let at_s = self.clock_time_s().unwrap_or(f64::NAN);
@@ -277,11 +273,9 @@ impl LiveSession {
     /// session (`session.toml` declares them).
     pub fn silent_streams(&self) -> Vec<String> {
         let mut silent: Vec<String> = self
-            .recording
-            .imus
-            .iter()
-            .filter(|s| s.series.samples.is_empty())
-            .map(|s| s.name.clone())
+            .silent_sensors()
+            .into_iter()
+            .map(str::to_string)
             .collect();
         if self.recording.kinect.is_empty() {
             silent.push("kinect".into());
@@ -289,9 +283,14 @@ impl LiveSession {
         silent
     }
 
-    /// Where the recording is meant to be written.
-    pub fn dir(&self) -> PathBuf {
-        self.recording.dir.clone()
+    /// The sensors that sent nothing yet.
+    fn silent_sensors(&self) -> Vec<&str> {
+        self.recording
+            .imus
+            .iter()
+            .filter(|s| s.series.samples.is_empty())
+            .map(|s| s.name.as_str())
+            .collect()
     }
 }
 
@@ -321,6 +320,7 @@ mod tests {
     use crate::imu::ImuSample;
     use crate::session::parse_manifest;
     use nalgebra::Vector3;
+    use std::path::PathBuf;
 
     const MANIFEST: &str = r#"
 format = "session/1"
@@ -378,7 +378,7 @@ jumps = 5
         assert_eq!(names, ["T", "RS"]);
         assert_eq!(s.recording().imus[1].series.samples.len(), 1);
         assert_eq!(s.silent_streams(), ["kinect"]);
-        assert_eq!(s.dir(), PathBuf::from("rec"));
+        assert_eq!(s.recording().dir, PathBuf::from("rec"));
     }
 
     #[test]

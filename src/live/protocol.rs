@@ -24,7 +24,8 @@ use crate::imu::ImuSample;
 use crate::session::kinect_csv::{kinect_joint, JointProblem};
 use crate::session::{Joint, KinectFrame, KinectJoint, Session, IMU_COLUMNS, MAG_COLUMNS};
 
-use super::engine::Arrival;
+use super::engine::{recorded_arrivals, Arrival};
+use crate::pipeline::Calibration;
 
 /// One message of the stream.
 #[derive(Debug, Clone, PartialEq)]
@@ -96,22 +97,38 @@ pub fn parse_line(text: &str, line: u64) -> Result<Option<Message>, ProtocolErro
 }
 
 /// A field as a number, `None` when empty: the files' grammar (std's:
-/// decimal, exponent, `nan`, `inf`).
-fn number(field: &str, name: &str) -> Result<Option<f64>, String> {
+/// decimal, exponent, `nan`, `inf`). The error says why; the caller names
+/// the field (only then: naming every field of every line would cost more
+/// than reading it).
+fn number(field: &str) -> Result<Option<f64>, String> {
     if field.is_empty() {
         return Ok(None);
     }
     field
         .parse::<f64>()
         .map(Some)
-        .map_err(|_| format!("field {name}: {field:?} is not a number"))
+        .map_err(|_| format!("{field:?} is not a number"))
 }
 
-fn time(field: &str, name: &str) -> Result<f64, String> {
-    match number(field, name)? {
+/// `why` about the field `name()` names.
+fn in_field(name: impl FnOnce() -> String) -> impl FnOnce(String) -> String {
+    move |why| format!("field {}: {why}", name())
+}
+
+fn time(field: &str, name: impl Fn() -> String) -> Result<f64, String> {
+    match number(field).map_err(in_field(&name))? {
         Some(t) if t.is_finite() => Ok(t),
-        _ => Err(format!("field {name}: the time must be a finite number")),
+        _ => Err(in_field(name)("the time must be a finite number".into())),
     }
+}
+
+/// The IMU row's `k`th column name.
+fn imu_column(k: usize) -> &'static str {
+    IMU_COLUMNS
+        .get(k)
+        .or_else(|| MAG_COLUMNS.get(k - IMU_COLUMNS.len()))
+        .copied()
+        .unwrap_or("?")
 }
 
 fn parse_imu(rest: &str) -> Result<Message, String> {
@@ -130,18 +147,13 @@ fn parse_imu(rest: &str) -> Result<Message, String> {
             ))
         }
     };
-    let names: Vec<&str> = IMU_COLUMNS
-        .iter()
-        .chain(MAG_COLUMNS.iter())
-        .copied()
-        .collect();
+    let name = |k: usize| move || format!("{sensor} {}", imu_column(k));
     // As the files: empty or NaN is a missing value, infinite an error.
     let value = |k: usize| -> Result<f64, String> {
-        let name = format!("{sensor} {}", names[k]);
-        match number(fields[k], &name)? {
+        match number(fields[k]).map_err(in_field(name(k)))? {
             None => Ok(f64::NAN),
             Some(v) if v.is_infinite() => {
-                Err(format!("field {name}: {:?} is not finite", fields[k]))
+                Err(in_field(name(k))(format!("{:?} is not finite", fields[k])))
             }
             Some(v) => Ok(v),
         }
@@ -153,11 +165,7 @@ fn parse_imu(rest: &str) -> Result<Message, String> {
             value(first + 2)?,
         ))
     };
-    let mut sample = ImuSample::new(
-        time(fields[0], &format!("{sensor} time_s"))?,
-        vector(1)?,
-        vector(4)?,
-    );
+    let mut sample = ImuSample::new(time(fields[0], name(0))?, vector(1)?, vector(4)?);
     if has_mag {
         let mag = vector(7)?;
         if mag.iter().all(|v| v.is_finite()) {
@@ -181,34 +189,29 @@ fn parse_kinect(row: &str) -> Result<Message, String> {
             Joint::COUNT
         ));
     }
-    let time_s = time(fields[0], "time_s")?;
+    let time_s = time(fields[0], || "time_s".to_string())?;
     let mut joints = [KinectJoint {
         position: None,
         confidence: 0.0,
     }; Joint::COUNT];
+    const PARTS: [&str; 4] = ["x", "y", "z", "c"];
     for (j, (joint, slot)) in Joint::ALL.iter().zip(joints.iter_mut()).enumerate() {
         let first = 1 + 4 * j;
-        let field = |axis: &str| format!("{}_{axis}", joint.as_str());
-        let mut xyz = [None; 3];
-        for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
-            xyz[k] = number(fields[first + k], &field(axis))?;
-        }
-        let confidence = number(fields[first + 3], &field("c"))?;
+        let name = |part: usize| move || format!("{}_{}", joint.as_str(), PARTS[part]);
+        let read = |part: usize| number(fields[first + part]).map_err(in_field(name(part)));
+        let xyz = [read(0)?, read(1)?, read(2)?];
+        let confidence = read(3)?;
         *slot = kinect_joint(confidence, xyz).map_err(|problem| match problem {
-            JointProblem::BadConfidence => format!(
-                "field {}: confidence {:?} is not 0, 0.5 or 1",
-                field("c"),
+            JointProblem::BadConfidence => in_field(name(3))(format!(
+                "confidence {:?} is not 0, 0.5 or 1",
                 fields[first + 3]
-            ),
-            JointProblem::MissingPosition { axis, confidence } => format!(
-                "field {}: empty for a joint with confidence {confidence}",
-                field(["x", "y", "z"][axis])
-            ),
-            JointProblem::NonFinite { axis } => format!(
-                "field {}: {:?} is not finite",
-                field(["x", "y", "z"][axis]),
-                fields[first + axis]
-            ),
+            )),
+            JointProblem::MissingPosition { axis, confidence } => {
+                in_field(name(axis))(format!("empty for a joint with confidence {confidence}"))
+            }
+            JointProblem::NonFinite { axis } => {
+                in_field(name(axis))(format!("{:?} is not finite", fields[first + axis]))
+            }
         })?;
     }
     Ok(Message::Kinect(Box::new(KinectFrame { time_s, joints })))
@@ -257,6 +260,29 @@ pub fn recorded_message(session: &Session, arrival: Arrival) -> Option<Message> 
             .get(frame)
             .map(|f| Message::Kinect(Box::new(f.clone()))),
     }
+}
+
+/// A recorded session as its devices would have streamed it: every sample
+/// and frame in the order taken (the calibration's clock maps put them on
+/// one clock; nothing else of it is used), each with its session time, and
+/// `mark,calibrate` before the first input after `mark_s`. What `skelfuse
+/// send` sends.
+pub fn recorded_messages<'a>(
+    session: &'a Session,
+    calibration: &Calibration,
+    mark_s: Option<f64>,
+) -> impl Iterator<Item = (f64, Message)> + 'a {
+    let mut mark_at = mark_s;
+    recorded_arrivals(session, calibration)
+        .into_iter()
+        .flat_map(move |(time_s, arrival)| {
+            let mark = mark_at.filter(|&m| time_s > m).map(|_| {
+                mark_at = None;
+                (time_s, Message::Mark(Mark::Calibrate))
+            });
+            let message = recorded_message(session, arrival).map(|m| (time_s, m));
+            mark.into_iter().chain(message)
+        })
 }
 
 #[cfg(test)]

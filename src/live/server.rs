@@ -274,16 +274,25 @@ mod tests {
     use std::net::TcpStream;
     use std::time::{Duration, Instant};
 
-    fn get(addr: SocketAddr, path: &str) -> String {
+    /// One request without a body; the whole response.
+    fn request(addr: SocketAddr, method: &str, path: &str) -> String {
         let mut s = TcpStream::connect(addr).unwrap();
         write!(
             s,
-            "GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n"
+            "{method} {path} HTTP/1.1\r\nHost: localhost\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
         )
         .unwrap();
         let mut text = String::new();
         s.read_to_string(&mut text).unwrap();
         text
+    }
+
+    fn get(addr: SocketAddr, path: &str) -> String {
+        request(addr, "GET", path)
+    }
+
+    fn post(addr: SocketAddr, path: &str) -> String {
+        request(addr, "POST", path)
     }
 
     #[test]
@@ -327,18 +336,6 @@ mod tests {
         }
         // The last frame is due 1.9 s / 10 after the first.
         assert!(took >= 0.18, "not paced: {took} s");
-    }
-
-    fn post(addr: SocketAddr, path: &str) -> String {
-        let mut s = TcpStream::connect(addr).unwrap();
-        write!(
-            s,
-            "POST {path} HTTP/1.1\r\nHost: localhost\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
-        )
-        .unwrap();
-        let mut text = String::new();
-        s.read_to_string(&mut text).unwrap();
-        text
     }
 
     #[test]

@@ -6,7 +6,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::{felt_on_plank, motion_start_s, FuseOptions, SensorTrack};
+use super::{felt_on_plank, motion_start_s, FuseOptions, HingeAxes, SensorTrack};
 use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
 use crate::calibration::hinge::{hinge_axes, mounting_rotation, HingeFit, HingeSettings};
 use crate::calibration::mounting_prior::{MountingPosterior, MountingPrior};
@@ -232,13 +232,13 @@ pub(super) fn fit_hinges(
 impl JointHinge {
     /// `(proximal sensor, its axis, distal sensor, its axis)`, sensor
     /// frames, when the fit is trusted.
-    pub(super) fn trusted_axes(&self) -> Option<(usize, Vector3<f64>, usize, Vector3<f64>)> {
-        self.trusted().then_some((
-            self.proximal,
-            self.fit.proximal_axis,
-            self.distal,
-            self.fit.distal_axis,
-        ))
+    pub(super) fn trusted_axes(&self) -> Option<HingeAxes> {
+        self.trusted().then_some(HingeAxes {
+            proximal: self.proximal,
+            proximal_axis: self.fit.proximal_axis,
+            distal: self.distal,
+            distal_axis: self.fit.distal_axis,
+        })
     }
 
     fn trusted(&self) -> bool {

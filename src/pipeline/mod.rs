@@ -492,16 +492,7 @@ fn calibrate_session(
         reference,
         at_reference,
         reference_positions,
-        hinge_axes: hinges
-            .iter()
-            .filter_map(JointHinge::trusted_axes)
-            .map(|(proximal, proximal_axis, distal, distal_axis)| HingeAxes {
-                proximal,
-                proximal_axis,
-                distal,
-                distal_axis,
-            })
-            .collect(),
+        hinge_axes: hinges.iter().filter_map(JointHinge::trusted_axes).collect(),
         notes,
     })
 }
@@ -913,8 +904,12 @@ fn recover_headings(
     }
     // Then each sensor of a knee or an elbow onto its partner's heading
     // (now the camera's, where the partner dropped out too).
-    for (proximal, proximal_axis, distal, distal_axis) in
-        hinges.iter().filter_map(JointHinge::trusted_axes)
+    for HingeAxes {
+        proximal,
+        proximal_axis,
+        distal,
+        distal_axis,
+    } in hinges.iter().filter_map(JointHinge::trusted_axes)
     {
         for (this, axis, other, other_axis) in [
             (distal, distal_axis, proximal, proximal_axis),
@@ -1253,8 +1248,10 @@ fn fused_torso_path(
     Some((track, lines))
 }
 
-/// The rows of angles as the table of a fused run.
-fn angle_table(time_s: Vec<f64>, rows: &[InstantAngles]) -> AngleSeries {
+/// The rows of angles as the table of a fused run (angles.csv's columns:
+/// the four flexions, then the equation-7 angles); the live engine's
+/// frames go through it too.
+pub fn angle_table(time_s: Vec<f64>, rows: &[InstantAngles]) -> AngleSeries {
     let rows: Vec<Vec<f64>> = rows.iter().map(InstantAngles::values).collect();
     let columns = angle_column_names()
         .into_iter()
