@@ -114,7 +114,7 @@ fn bench(c: &mut Criterion) {
     let mark_s = session
         .manifest
         .sync
-        .window
+        .window()
         .map_or(f64::INFINITY, |w| w.end_s + 3.0);
     let mut wire = String::new();
     for (_, message) in recorded_messages(&session, &calibration, Some(mark_s)) {

@@ -4,5 +4,6 @@
 mod cli;
 
 fn main() -> std::process::ExitCode {
+    skelfuse::panics::install_one_line_hook();
     cli::run()
 }

@@ -65,7 +65,7 @@ fn fuse(session: &Path, out: &Path, bvh: bool) {
     let mut command = Command::new(env!("CARGO_BIN_EXE_skelfuse"));
     command.arg("fuse").arg(session).arg("--out").arg(out);
     if bvh {
-        command.arg("--bvh");
+        command.args(["--bvh", "--frame", "camera"]);
     }
     let status = command.status().unwrap();
     assert!(status.success(), "{command:?}");
@@ -90,8 +90,6 @@ fn fused_bvh_reproduces_skeleton_csv_on_the_shared_sessions() {
             "kinect_angles.csv",
             "skeleton.csv",
             "orientations.csv",
-            "report.md",
-            "report.json",
         ] {
             let (a, b) = (with.join(file), without.join(file));
             assert!(
@@ -99,6 +97,22 @@ fn fused_bvh_reproduces_skeleton_csv_on_the_shared_sessions() {
                 "{name}: --bvh changed {file}"
             );
         }
+        // The report gains its Exports section, and nothing else.
+        let md = |dir: &Path| std::fs::read_to_string(dir.join("report.md")).unwrap();
+        let (with_md, without_md) = (md(&with), md(&without));
+        let (before, exports) = with_md
+            .split_once("## Exports\n")
+            .expect("an Exports section");
+        let after = exports
+            .split_once("\n## ")
+            .map_or(String::new(), |(_, rest)| format!("## {rest}"));
+        assert_eq!(
+            format!("{before}{after}"),
+            without_md,
+            "{name}: --bvh changed report.md"
+        );
+        assert!(exports.contains("fused_bvh_filled.csv"), "{exports}");
+        check_filled_sidecar(name, &with);
 
         let (times, rows) = read_skeleton_csv(&with.join("skeleton.csv"));
         let bvh = with.join("fused.bvh");
@@ -171,6 +185,50 @@ fn fused_bvh_reproduces_skeleton_csv_on_the_shared_sessions() {
         assert!(worst_root < 2e-6, "{name}: root {worst_root} m");
         assert!(worst_angle < 0.1, "{name}: {worst_angle}°");
     }
+}
+
+/// fused_bvh_filled.csv lists exactly the frames in which a joint of the
+/// hierarchy has no rotation from skeleton.csv: the joint unknown, or all
+/// its children (the root also when it is unknown itself).
+fn check_filled_sidecar(name: &str, out: &Path) {
+    let (_, rows) = read_skeleton_csv(&out.join("skeleton.csv"));
+    let text = std::fs::read_to_string(out.join("fused_bvh_filled.csv")).unwrap();
+    let mut listed = std::collections::BTreeSet::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let (first, last): (usize, usize) = (f[1].parse().unwrap(), f[2].parse().unwrap());
+        assert_eq!(f[5].parse::<usize>().unwrap(), last - first + 1, "{line}");
+        for k in first..=last {
+            listed.insert((f[0].to_string(), k));
+        }
+    }
+    let mut expected = std::collections::BTreeSet::new();
+    for (k, row) in rows.iter().enumerate() {
+        for (joint, _) in JOINT_TREE.iter() {
+            let children: Vec<Joint> = JOINT_TREE
+                .iter()
+                .filter(|(_, p)| *p == Some(*joint))
+                .map(|(c, _)| *c)
+                .collect();
+            if children.is_empty() {
+                continue;
+            }
+            let turned =
+                row[joint.index()].is_some() && children.iter().any(|c| row[c.index()].is_some());
+            if !turned {
+                expected.insert((joint.as_str().to_string(), k));
+            }
+        }
+    }
+    assert_eq!(listed, expected, "{name}: fused_bvh_filled.csv");
+    assert!(
+        !expected.is_empty(),
+        "{name}: the Kinect loses joints: some frames are filled"
+    );
+    eprintln!(
+        "{name}: fused_bvh_filled.csv lists {} joint-frames carried over",
+        listed.len()
+    );
 }
 
 /// A small hierarchy whose root has two children: a pelvis with a spine

@@ -132,7 +132,7 @@ fn check(name: &str, m: &Measured, max_gain: f64, max_excess_deg: f64) {
 fn a_synthetic_wireless_session_recovers_from_its_drop_outs() {
     let m = measure("synthetic", &synthetic_clip(4.0), 5);
     // Measured: 3.56° without drop-outs, 6.77° unrecovered, 3.69° recovered
-    // (4.22°, 7.10°, 4.01° before session 5's arm calibration).
+    // (4.22°, 7.10°, 4.01° without the arms' calibrations).
     check("synthetic", &m, 0.7, 1.5);
 }
 
@@ -144,7 +144,7 @@ fn a_wireless_walk_turning_on_the_spot_recovers_from_its_drop_outs() {
     let clip = read_bvh(mocap.join("131_01.bvh")).expect("131_01.bvh");
     let m = measure("131_01", &clip, 3);
     // Measured: 2.29° without drop-outs, 19.84° unrecovered, 5.19°
-    // recovered (2.60°, 20.95°, 5.30° before session 5's arm calibration); most of what is left is the drop-outs themselves, where
+    // recovered (2.60°, 20.95°, 5.30° without the arms' calibrations); most of what is left is the drop-outs themselves, where
     // the segment follows the Kinect (13-20° on its own).
     check("131_01", &m, 0.4, 4.0);
 }

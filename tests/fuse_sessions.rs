@@ -11,7 +11,7 @@ use std::fs;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use report_support::{read_report as report, scores, scores_in};
+use report_support::{copy_session, read_report as report, scores, scores_in};
 use skelfuse::formats::angles_csv::read_angles_csv;
 use skelfuse::session::REFERENCE_COLUMNS;
 use truth_support::shared_session;
@@ -38,18 +38,6 @@ fn fuse_paper(session: &Path, out: &Path) -> Output {
         Path::new("--method"),
         Path::new("paper"),
     ])
-}
-
-/// A writable copy of a shared session, for tests that alter it.
-fn copy_session(from: &Path, to: &Path) {
-    fs::create_dir_all(to.join("imu")).unwrap();
-    for entry in ["session.toml", "kinect.csv", "reference.csv"] {
-        fs::copy(from.join(entry), to.join(entry)).unwrap();
-    }
-    for entry in fs::read_dir(from.join("imu")).unwrap() {
-        let entry = entry.unwrap();
-        fs::copy(entry.path(), to.join("imu").join(entry.file_name())).unwrap();
-    }
 }
 
 #[test]
@@ -103,7 +91,7 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
             );
         }
         // What the 256 Hz sensors are for: angular velocities the 30 Hz
-        // camera cannot give (issue 6 expects several times smaller errors).
+        // camera cannot give (the project aims at several times smaller errors).
         let fused = scores_in(&report, "velocities", "fused");
         let kinect = scores_in(&report, "velocities", "Kinect");
         assert_eq!(fused.len(), 4);
@@ -256,6 +244,38 @@ fn jumps_that_are_not_there_are_a_clear_error_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let copy = dir.path().join("session");
     copy_session(&session, &copy);
+    // A jump window over the plank, where nobody jumps.
+    let manifest = fs::read_to_string(copy.join("session.toml")).unwrap();
+    let plank = manifest
+        .lines()
+        .find_map(|l| l.strip_prefix("plank = "))
+        .expect("the session gives its plank")
+        .to_string();
+    let window = manifest
+        .lines()
+        .find(|l| l.starts_with("window = "))
+        .expect("the session gives its jump window");
+    fs::write(
+        copy.join("session.toml"),
+        manifest.replace(window, &format!("window = {plank}")),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let run = fuse(&copy, &out);
+    assert!(!run.status.success());
+    let message = String::from_utf8_lossy(&run.stderr);
+    assert!(message.contains("expected 5 in the window"), "{message}");
+    assert!(!out.exists() || fs::read_dir(&out).unwrap().count() == 0);
+}
+
+#[test]
+fn more_jumps_announced_than_made_are_said_and_the_rest_used() {
+    let Some(session) = shared_session("walk_cmu131_01") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("session");
+    copy_session(&session, &copy);
     let manifest = fs::read_to_string(copy.join("session.toml")).unwrap();
     fs::write(
         copy.join("session.toml"),
@@ -264,10 +284,16 @@ fn jumps_that_are_not_there_are_a_clear_error_and_write_nothing() {
     .unwrap();
     let out = dir.path().join("out");
     let run = fuse(&copy, &out);
-    assert!(!run.status.success());
-    let message = String::from_utf8_lossy(&run.stderr);
-    assert!(message.contains("expected 8"), "{message}");
-    assert!(!out.exists() || fs::read_dir(&out).unwrap().count() == 0);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report = fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("the manifest announces 8 jumps; the clock sensor shows 5"),
+        "{report}"
+    );
 }
 
 #[test]

@@ -1,9 +1,9 @@
 //! A physical invariant of the fused skeleton: each limb bone of a knee or
 //! elbow with a trusted hinge fit stays perpendicular to that hinge axis,
 //! every sample, through every calibration step (bone fit, hinge plane,
-//! mounting prior, neutral-stand prior). Before session 5 the elbows' stand
-//! prior turned the forearm in the plane of the two bones, partly out of its
-//! hinge plane (5° on a simulated session). Checked on the shared sessions.
+//! mounting prior, neutral-stand prior). A stand prior turning the forearm
+//! in the plane of the two bones would take it partly out of its hinge
+//! plane (5° on a simulated session). Checked on the shared sessions.
 
 mod report_support;
 mod truth_support;

@@ -28,6 +28,8 @@ fn an_x_imu3_streaming_over_udp_reaches_live_as_its_logged_samples() {
     let mut bridge = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .args(["bridge", "ximu3", "--device", "127.0.0.1:0=RS", "--to", &to])
         .args(["--idle-s", "1"])
+        // No token: the stand-in takes the lines without a hello.
+        .env_remove("SKELFUSE_TOKEN")
         .stdout(Stdio::piped())
         .spawn()
         .expect("start the bridge");

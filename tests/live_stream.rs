@@ -12,18 +12,17 @@
 mod live_support;
 mod sim_support;
 
-use live_support::{frames_rmse, mean, offline_rmse};
+use live_support::{frames_rmse, mean, offline_rmse, simulated, start_live, start_live_with};
 
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use skelfuse::live::engine::{recorded_arrivals, Engine, FusedFrame};
 use skelfuse::live::ingest::{Event, LiveSession};
 use skelfuse::live::protocol::{parse_line, push_line, recorded_messages, Mark, Message};
 use skelfuse::pipeline::{fuse, FuseOptions, FuseOutput};
 use skelfuse::session::{read_session, shared_session_dir, Manifest, Session};
-use skelfuse::sim::{write_session, Preset, SimSettings};
 
 /// The session's messages in delivery order (each line written and read
 /// back, so the wire format is on the path), a calibrate mark once the
@@ -87,7 +86,7 @@ fn check_stream(label: &str, session: &Session, manifest: Manifest) -> [[f64; 4]
     let jumps_end = session
         .manifest
         .sync
-        .window
+        .window()
         .expect("the session gives its jump window")
         .end_s;
     let mark_s = jumps_end + 3.0;
@@ -146,37 +145,11 @@ fn check_stream(label: &str, session: &Session, manifest: Manifest) -> [[f64; 4]
     [live, whole, offline]
 }
 
-/// A realistic simulated session of the synthetic clip (`clip_s` long,
-/// looped over `duration_s` of motion) in `tmp/name`.
-fn simulated(
-    tmp: &Path,
-    name: &str,
-    seed: u64,
-    duration_s: f64,
-    clip_s: f64,
-) -> std::path::PathBuf {
-    let dir = tmp.join(name);
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed,
-        duration_s: Some(duration_s),
-        ..SimSettings::default()
-    };
-    write_session(
-        &sim_support::synthetic_clip(clip_s),
-        &settings,
-        &dir,
-        &|_| {},
-    )
-    .expect("simulate");
-    dir
-}
-
 fn without_windows(manifest: &Manifest) -> Manifest {
     let mut m = manifest.clone();
     m.calibration.plank = None;
     m.calibration.stand = None;
-    m.sync.window = None;
+    m.sync.windows.clear();
     m
 }
 
@@ -224,16 +197,6 @@ fn calibrated_on_the_protocol_alone_a_simulated_session_fuses_as_well() {
     assert_close("simulated", figures, 0.5);
 }
 
-/// Kills the child on drop, so a failing test leaves no server behind.
-struct Child(std::process::Child);
-
-impl Drop for Child {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 #[test]
 fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it() {
     let tmp = tempfile::tempdir().expect("temp dir");
@@ -249,7 +212,8 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     let send = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .args(["send"])
         .arg(&dir)
-        .args(["--to", &address, "--speed", "0"])
+        .args(["--to", &address, "--speed", "0", "--token-file"])
+        .arg(&addresses.token_file)
         .output()
         .expect("run skelfuse send");
     assert!(
@@ -299,7 +263,7 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
 
     // What was fused live is what a live session fed the lines `send`
     // sends gives, value for value; and `eval` scores it.
-    let mark_s = original.manifest.sync.window.expect("window").end_s + 3.0;
+    let mark_s = original.manifest.sync.window().expect("window").end_s + 3.0;
     let calibration = skelfuse::pipeline::calibrate(&original, &options).expect("calibrate");
     let messages = recorded_messages(&original, &calibration, Some(mark_s))
         .map(|(_, m)| m)
@@ -349,90 +313,14 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     assert!(err.contains("already holds a session"), "{err}");
 }
 
-/// Starts `skelfuse live` on `manifest` and returns it with the stream's
-/// and the viewer's addresses (read from its first lines) and its stdout.
-fn start_live(
-    manifest: &Path,
-    record: &Path,
-) -> (Child, Addresses, BufReader<std::process::ChildStdout>) {
-    start_live_with(manifest, record, &[])
-}
-
-fn start_live_with(
-    manifest: &Path,
-    record: &Path,
-    extra: &[&std::ffi::OsStr],
-) -> (Child, Addresses, BufReader<std::process::ChildStdout>) {
-    let mut live = Child(
-        Command::new(env!("CARGO_BIN_EXE_skelfuse"))
-            .args(["live", "--manifest"])
-            .arg(manifest)
-            .args(["--listen", "127.0.0.1:0", "--port", "0", "--record"])
-            .arg(record)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("start skelfuse live"),
-    );
-    let mut out = BufReader::new(live.0.stdout.take().expect("stdout"));
-    let mut printed = Vec::new();
-    let (mut stream, mut viewer) = (None, None);
-    while stream.is_none() || viewer.is_none() {
-        let mut line = String::new();
-        assert!(
-            out.read_line(&mut line).expect("read stdout") > 0,
-            "live ended before listening: {printed:?}"
-        );
-        printed.push(line.clone());
-        let line = line.trim();
-        if let Some(rest) = line.strip_prefix("stream: listening on ") {
-            stream = Some(rest.to_string());
-        }
-        if let Some(rest) = line.strip_prefix("viewer: http://") {
-            viewer = rest.split('/').next().map(str::to_string);
-        }
-    }
-    let addresses = Addresses {
-        stream: stream.expect("seen"),
-        viewer: viewer.expect("seen"),
-    };
-    (live, addresses, out)
-}
-
-struct Addresses {
-    stream: String,
-    viewer: String,
-}
-
 #[test]
 fn bad_lines_are_named_and_skipped_and_an_uncalibrated_stream_is_an_error() {
     use std::io::Write;
     let tmp = tempfile::tempdir().expect("temp dir");
-    let manifest = tmp.path().join("session.toml");
-    std::fs::write(
-        &manifest,
-        r#"format = "session/1"
-[imu]
-rate_hz = 256.0
-clock = "T"
-[imu.sensors.T]
-file = "imu/T.csv"
-segment = "torso"
-[imu.sensors.RS]
-file = "imu/RS.csv"
-segment = "right_shank"
-[calibration]
-plank_to_kinect = [1.0, 0.0, 0.0, 0.0]
-[sync]
-method = "jumps"
-jumps = 5
-"#,
-    )
-    .expect("write manifest");
+    let manifest = live_support::two_sensor_manifest(tmp.path());
     let recorded = tmp.path().join("recorded");
     let (mut live, addresses, out) = start_live(&manifest, &recorded);
-    let mut stream = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    let mut stream = addresses.connect();
     stream
         .write_all(
             b"imu,RS,1,0,0,9.8,0,abc,0\n\
@@ -453,12 +341,11 @@ jumps = 5
     }
     assert!(!status.success(), "{text:?}");
     for expected in [
-        "stream line 1: field RS gyr_y: \"abc\" is not a number",
-        "stream line 2: unknown sensor \"XX\"",
-        "stream line 4: RS: time 1 s does not come after its latest, 1 s: dropped",
-        "stream line 5: not UTF-8 text",
-        "not recorded to",
-        "nothing came from T,",
+        "stream line 2: field RS gyr_y: \"abc\" is not a number",
+        "stream line 3: unknown sensor \"XX\"",
+        "stream line 5: RS: time 1 s does not come after its latest, 1 s: dropped",
+        "stream line 6: not UTF-8 text",
+        "what came, but nothing came from T, kinect",
         "the stream ended before a calibration",
     ] {
         assert!(stderr.contains(expected), "{expected:?} not in {stderr}");
@@ -474,7 +361,9 @@ jumps = 5
         ),
         "{text}"
     );
-    assert!(!recorded.exists(), "nothing half-written");
+    // What came is kept: RS's one sample (the second came at the same time).
+    let rows = std::fs::read_to_string(recorded.join("imu/RS.csv")).expect("RS kept");
+    assert_eq!(rows.lines().count(), 2, "{rows}");
 }
 
 /// The viewer's status events, as they come, from a thread reading
@@ -512,7 +401,7 @@ fn the_viewer_s_calibrate_button_calibrates_the_live_session() {
     let dir = simulated(tmp.path(), "session", 2, 5.0, 3.0);
     let session = read_session(&dir).expect("read session");
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
-    let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
+    let mark_s = session.manifest.sync.window().expect("jump window").end_s + 3.0;
     let lines: Vec<(f64, String)> = recorded_messages(&session, &output.calibration, None)
         .map(|(t, message)| {
             let mut line = String::new();
@@ -524,7 +413,7 @@ fn the_viewer_s_calibrate_button_calibrates_the_live_session() {
     let recorded = tmp.path().join("recorded");
     let (mut live, addresses, out) = start_live(&dir.join("session.toml"), &recorded);
     let statuses = status_events(&addresses.viewer);
-    let mut stream = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    let mut stream = addresses.connect();
     let (before, after): (Vec<_>, Vec<_>) = lines.iter().partition(|(t, _)| *t <= mark_s);
     for (_, line) in &before {
         stream.write_all(line.as_bytes()).expect("send");
@@ -587,7 +476,7 @@ fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
     let dir = simulated(tmp.path(), "session", 4, 5.0, 3.0);
     let session = read_session(&dir).expect("read session");
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
-    let mark_s = session.manifest.sync.window.expect("jump window").end_s + 3.0;
+    let mark_s = session.manifest.sync.window().expect("jump window").end_s + 3.0;
     let (mut imu, mut camera) = (String::new(), String::new());
     for (_, message) in recorded_messages(&session, &output.calibration, Some(mark_s)) {
         // The mark goes with the sensors' lines.
@@ -601,8 +490,8 @@ fn two_bridges_one_for_the_sensors_one_for_the_camera_make_one_session() {
     let (mut live, addresses, out) = start_live(&dir.join("session.toml"), &recorded);
     // The camera's bridge sends all it has, then the sensors' (with the
     // mark long after the last frame): both open until the end.
-    let mut camera_link = std::net::TcpStream::connect(&addresses.stream).expect("connect");
-    let mut imu_link = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    let mut camera_link = addresses.connect();
+    let mut imu_link = addresses.connect();
     camera_link
         .write_all(camera.as_bytes())
         .expect("send frames");
@@ -633,7 +522,7 @@ fn ctrl_c_ends_the_session_and_keeps_the_recording() {
     let output = fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse");
     // Up to 2 s after the jumps, then the mark, last: once live says it
     // has calibrated, it has taken every line.
-    let mark_s = session.manifest.sync.window.expect("jump window").end_s + 2.0;
+    let mark_s = session.manifest.sync.window().expect("jump window").end_s + 2.0;
     let mut text = String::new();
     let mut sent = 0usize;
     for (_, message) in
@@ -645,7 +534,7 @@ fn ctrl_c_ends_the_session_and_keeps_the_recording() {
     push_line(&mut text, &Message::Mark(Mark::Calibrate));
     let recorded = tmp.path().join("recorded");
     let (mut live, addresses, mut out) = start_live(&dir.join("session.toml"), &recorded);
-    let mut link = std::net::TcpStream::connect(&addresses.stream).expect("connect");
+    let mut link = addresses.connect();
     link.write_all(text.as_bytes()).expect("send");
     link.flush().expect("flush");
     // The stream stays open: wait until it is fused, then Ctrl-C.

@@ -1,8 +1,11 @@
 //! `fuse --opensim` as a user runs it: fused.trc, fused_angles.mot and
 //! fused_orientations.sto hold what skeleton.csv, angles.csv and
 //! orientations.csv hold, in OpenSim's layouts (parsed here by hand, as
-//! OpenSim's readers split them). On a session simulated from the bundled
-//! clip, so no ../shared is needed.
+//! OpenSim's readers split them: TRCFileAdapter drops empty trailing
+//! fields, Storage stops at the first row with a NaN). On a session
+//! simulated from the bundled clip, so no ../shared is needed. The camera
+//! frame compares value for value; the lab frame puts the feet at the
+//! stand on the floor (y = 0).
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -52,10 +55,10 @@ fn same(a: f64, b: f64, tolerance: f64) -> bool {
     (a.is_nan() && b.is_nan()) || (a - b).abs() <= tolerance
 }
 
-#[test]
-fn opensim_files_hold_what_the_csv_files_hold() {
-    let tmp = tempfile::tempdir().expect("temp dir");
-    let session = tmp.path().join("kick");
+/// A 6 s kick simulated from the bundled clip into `dir`, fused with
+/// `--opensim` and `extra`: (session, output) folders.
+fn fuse_simulated(dir: &Path, extra: &[&str]) -> (std::path::PathBuf, std::path::PathBuf) {
+    let session = dir.join("kick");
     let root = env!("CARGO_MANIFEST_DIR");
     let (amc, asf) = (
         format!("{root}/assets/mocap/11_01.amc"),
@@ -75,11 +78,19 @@ fn opensim_files_hold_what_the_csv_files_hold() {
         "--duration",
         "6",
     ]);
-    let out = tmp.path().join("out");
-    let o = out.to_str().expect("path");
-    run(&["fuse", s, "--out", o, "--opensim"]);
+    let out = dir.join("out");
+    let mut args = vec!["fuse", s, "--out", out.to_str().expect("path"), "--opensim"];
+    args.extend(extra);
+    run(&args);
+    (session, out)
+}
 
-    // fused.trc: the joints of skeleton.csv, mm, empty where unknown.
+#[test]
+fn opensim_files_hold_what_the_csv_files_hold() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let (_, out) = fuse_simulated(tmp.path(), &["--frame", "camera"]);
+
+    // fused.trc: the joints of skeleton.csv, mm, NaN where unknown.
     let (skel_header, skel) = csv(&out.join("skeleton.csv"));
     let trc = std::fs::read_to_string(out.join("fused.trc")).expect("trc");
     let lines: Vec<&str> = trc.lines().collect();
@@ -100,7 +111,8 @@ fn opensim_files_hold_what_the_csv_files_hold() {
     assert_eq!(markers, joints);
     let mut unknown = 0;
     for (row, line) in skel.iter().zip(&lines[6..]) {
-        let fields: Vec<&str> = line.split('\t').collect();
+        // Split as TRCFileAdapter does: trailing empty fields dropped.
+        let fields: Vec<&str> = line.trim_end_matches('\t').split('\t').collect();
         assert_eq!(fields.len(), 2 + 45, "{line}");
         assert!(same(number(fields[1]), row[0], 1e-6));
         for k in 0..45 {
@@ -115,31 +127,60 @@ fn opensim_files_hold_what_the_csv_files_hold() {
         "the simulated camera loses joints: some gaps expected"
     );
 
-    // fused_angles.mot: angles.csv without the velocities, degrees.
+    // fused_angles.mot: the OpenSim coordinates of angles.csv's flexions,
+    // from the first to the last row with all four known, no NaN (Storage
+    // would stop there), the gaps between filled linearly.
     let (angle_header, angles) = csv(&out.join("angles.csv"));
+    let coordinates = [
+        ("knee_angle_r", "right_knee_flexion_deg"),
+        ("knee_angle_l", "left_knee_flexion_deg"),
+        ("elbow_flex_r", "right_elbow_flexion_deg"),
+        ("elbow_flex_l", "left_elbow_flexion_deg"),
+    ];
+    let index: Vec<usize> = coordinates
+        .iter()
+        .map(|(_, c)| angle_header.iter().position(|h| h == c).expect(c))
+        .collect();
+    let known = |row: &Vec<f64>| index.iter().all(|&i| row[i].is_finite());
+    let first = angles.iter().position(known).expect("a known row");
+    let last = angles.iter().rposition(known).expect("a known row");
+    assert!(
+        first > 0 || last + 1 < angles.len(),
+        "the simulated start has no angles yet: rows to trim expected"
+    );
     let mot = std::fs::read_to_string(out.join("fused_angles.mot")).expect("mot");
     let (head, body) = mot.split_once("endheader\n").expect("endheader");
     assert!(head.contains("inDegrees=yes"));
-    assert!(head.contains(&format!("nRows={}", angles.len())));
+    assert!(
+        head.contains(&format!("nRows={}", last - first + 1)),
+        "{head}"
+    );
+    assert!(head.contains(&format!(
+        "{} at the start, {} at the end",
+        first,
+        angles.len() - 1 - last
+    )));
     let mut body = body.lines();
     let columns: Vec<&str> = body.next().expect("columns").split('\t').collect();
-    let wanted: Vec<(usize, &String)> = angle_header
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| !c.ends_with("_velocity_dps"))
-        .collect();
-    assert_eq!(columns.len(), wanted.len());
+    let names: Vec<&str> = coordinates.iter().map(|(n, _)| *n).collect();
     assert_eq!(columns[0], "time");
-    for ((_, c), m) in wanted.iter().zip(&columns).skip(1) {
-        assert_eq!(c.as_str(), *m);
-    }
-    for (row, line) in angles.iter().zip(body) {
-        let values: Vec<f64> = line
-            .split('\t')
-            .map(|v| v.parse().expect("number"))
-            .collect();
-        for ((i, _), v) in wanted.iter().zip(&values) {
-            assert!(same(*v, row[*i], 1e-6), "{line}");
+    assert_eq!(columns[1..], names);
+    let rows: Vec<Vec<f64>> = body
+        .map(|line| {
+            line.split('\t')
+                .map(|v| v.parse().expect("number"))
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), last - first + 1);
+    for (k, values) in rows.iter().enumerate() {
+        let row = &angles[first + k];
+        assert!(values.iter().all(|v| v.is_finite()), "row {k}: {values:?}");
+        assert!(same(values[0], row[0], 1e-6));
+        for (c, &i) in index.iter().enumerate() {
+            if row[i].is_finite() {
+                assert!(same(values[1 + c], row[i], 1e-6), "row {k}");
+            }
         }
     }
 
@@ -185,4 +226,44 @@ fn opensim_files_hold_what_the_csv_files_hold() {
             }
         }
     }
+}
+
+/// The default lab frame: the TRC says its frame on its first line, the
+/// feet at the stand are on the floor (y up: their midpoint at y = 0) and
+/// the head above them.
+#[test]
+fn the_lab_frame_puts_the_trc_feet_on_the_floor() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let (session, out) = fuse_simulated(tmp.path(), &[]);
+    let trc = std::fs::read_to_string(out.join("fused.trc")).expect("trc");
+    let lines: Vec<&str> = trc.lines().collect();
+    assert!(lines[0].contains("fused.trc lab frame"), "{}", lines[0]);
+    let manifest = std::fs::read_to_string(session.join("session.toml")).expect("manifest");
+    let stand: Vec<f64> = manifest
+        .lines()
+        .find_map(|l| l.strip_prefix("stand = ["))
+        .expect("the simulator writes the stand")
+        .trim_end_matches(']')
+        .split(',')
+        .map(|v| v.trim().parse().expect("number"))
+        .collect();
+    let mut heights = [Vec::new(), Vec::new(), Vec::new()];
+    for line in &lines[6..] {
+        let f: Vec<f64> = line.split('\t').map(number).collect();
+        if f[1] < stand[0] || f[1] > stand[1] {
+            continue;
+        }
+        // Markers: head 0, right_foot 11, left_foot 14; y is the second.
+        for (h, marker) in heights.iter_mut().zip([0, 11, 14]) {
+            let y = f[2 + 3 * marker + 1];
+            if y.is_finite() {
+                h.push(y);
+            }
+        }
+    }
+    let mean = |v: &Vec<f64>| v.iter().sum::<f64>() / v.len() as f64;
+    let (head, right, left) = (mean(&heights[0]), mean(&heights[1]), mean(&heights[2]));
+    assert!(((right + left) / 2.0).abs() < 0.5, "{right} {left} mm");
+    assert!(right.abs() < 25.0 && left.abs() < 25.0, "{right} {left} mm");
+    assert!(head > 1000.0, "y is up: head at {head} mm");
 }

@@ -38,7 +38,8 @@ fn sim_the_written_session_reads_back_with_its_manifest() {
         (e.plank, e.stand, e.stand_pose)
     );
     assert_eq!(c.stand_pose, Some(StandPose::Neutral));
-    assert!((c.plank_to_kinect.inverse() * e.plank_to_kinect).angle() < 1e-8);
+    let (read, written) = (c.plank_to_kinect.unwrap(), e.plank_to_kinect.unwrap());
+    assert!((read.inverse() * written).angle() < 1e-8);
     assert_eq!(session.imus.len(), 9);
     for ((name, segment), rec) in SENSORS.iter().zip(&session.imus) {
         assert_eq!((rec.name.as_str(), rec.segment), (*name, *segment));
@@ -109,7 +110,7 @@ fn sim_the_written_session_reads_back_with_its_manifest() {
     let stand = back.phases_session_s["stand"];
     let st = m.calibration.stand.unwrap();
     assert!(st.start_s > stand[0] && st.end_s < stand[1]);
-    let w = m.sync.window.unwrap();
+    let w = m.sync.window().unwrap();
     assert!(back.landings_session_s.iter().all(|&l| w.contains(l)));
     // The session's reference is the truth's.
     assert_eq!(

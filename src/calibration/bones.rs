@@ -1,5 +1,5 @@
 //! Each limb bone's direction in its sensor's frame, fitted over the whole
-//! session (issue 5; the paper's future work): wherever the camera sees the
+//! session (the paper's future work): wherever the camera sees the
 //! bone confidently, its direction d(t) (camera frame) and the sensor's
 //! orientation R(t) (sensor → camera) give one observation R(t)ᵀ·d(t) of the
 //! fixed direction b in the sensor frame. The Kinect's joint-centre errors

@@ -1,6 +1,6 @@
 //! Functional hinge axes of the knee and the elbow from two sensors' angular
 //! rates, and the sensor → segment mounting rotation they give with the
-//! bone direction (issue 5).
+//! bone direction.
 //!
 //! # Method
 //!

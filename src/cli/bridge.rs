@@ -3,7 +3,7 @@
 //! own port, as the x-IMU3 GUI sets them up), ASCII or binary.
 
 use std::io::{BufWriter, Write};
-use std::net::{TcpStream, UdpSocket};
+use std::net::UdpSocket;
 use std::sync::mpsc::{channel, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
@@ -39,6 +39,8 @@ struct Ximu3Args {
     /// Stop once no message has come for this long, s (after the first).
     #[arg(long, default_value_t = 10.0)]
     idle_s: f64,
+    #[command(flatten)]
+    auth: super::live::ClientAuth,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -79,8 +81,7 @@ fn ximu3(args: Ximu3Args) -> Result<()> {
         std::thread::spawn(move || receive(&socket, index, &tx));
     }
     drop(tx);
-    let stream =
-        TcpStream::connect(&args.to).with_context(|| format!("connecting to {}", args.to))?;
+    let stream = args.auth.connect(&args.to)?;
     let mut out = BufWriter::new(stream);
     let mut forwarded = vec![0usize; names.len()];
     let (mut other, mut bad) = (0usize, 0usize);

@@ -11,6 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use skelfuse::formats::asf_amc::{asf_amc_clip, parse_amc, parse_asf, Units, CMU_FRAME_TIME_S};
 use skelfuse::formats::atomic::write_atomically;
+use skelfuse::formats::output_set::{OutputSet, RunInfo};
 use skelfuse::formats::report::render_markdown;
 use skelfuse::pipeline::FuseOptions;
 use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
@@ -76,13 +77,21 @@ pub fn run(args: Args) -> Result<()> {
             c3d: true,
             bvh: true,
             opensim: true,
+            ..Exports::default()
         },
         &progress_bar(),
     )?
     .context("the simulated session has no reference.csv")?;
     let guide = guide(&args);
-    write_atomically(&args.out.join("README.txt"), |w| {
-        w.write_all(guide.as_bytes())
+    let mut set = OutputSet::begin(&args.out)?;
+    write_atomically(&set.file("README.txt"), |w| w.write_all(guide.as_bytes()))?;
+    set.finish(&RunInfo {
+        input: "assets/mocap/11.asf + 11_01.amc (bundled)".into(),
+        options: serde_json::json!({
+            "preset": args.preset.to_string(),
+            "seed": args.seed,
+            "duration_s": args.duration,
+        }),
     })?;
     let table = render_markdown(&report);
     // The tables, not the long notes: those are in report.md.
@@ -124,11 +133,14 @@ the Kinect alone, then the angular velocities in deg/s.
     velocities and joint positions at its instant), report.md, report.json,
     angles.png (the paper's Figure 2, events marked), bland_altman.png
     (each joint's error against its size, with the bias and the 95 %
-    limits of agreement), and for other tools
-    fused.c3d (joints, knee and elbow angles, events: Nexus, Mokka,
-    Visual3D, OpenSim), fused.bvh (the skeleton animated: Blender, BVH
-    viewers; centimetres), and for OpenSim fused.trc (joints as markers),
-    fused_angles.mot and fused_orientations.sto (OpenSense's IMU layout)
+    limits of agreement), and for other tools, in the lab frame (floor
+    at the feet at the stand): fused.c3d (joints, knee and elbow angles,
+    events: Nexus, Mokka, Visual3D, OpenSim), fused.bvh (the skeleton
+    animated: Blender, BVH viewers; centimetres), and for OpenSim
+    fused.trc (joints as markers), fused_angles.mot (knee_angle_r/l,
+    elbow_flex_r/l) and fused_orientations.sto (OpenSense's IMU layout);
+    manifest.json, written last, lists each file with its SHA-256 (a
+    folder without it holds a run that did not finish)
 
 Next: open {out}/fused/angles.png, read {out}/fused/report.md, watch it with
   skelfuse view {out}/fused
@@ -136,8 +148,8 @@ Next: open {out}/fused/angles.png, read {out}/fused/report.md, watch it with
   skelfuse fuse {out}/{SESSION} --out {out}/paper --method paper
 to see the paper's method as published on the same data. To see it live,
 as devices would stream it, in two terminals:
-  skelfuse live --manifest {out}/{SESSION}/session.toml --record {out}/live
-  skelfuse send {out}/{SESSION} --to 127.0.0.1:9000
+  skelfuse live --manifest {out}/{SESSION}/session.toml --record {out}/live --token-file {out}/live.token
+  skelfuse send {out}/{SESSION} --to 127.0.0.1:9000 --token-file {out}/live.token
 (open the viewer address the first prints; it calibrates after the jumps).
 ",
         preset = args.preset,

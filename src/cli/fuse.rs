@@ -16,16 +16,24 @@ use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
 use skelfuse::formats::bland_altman::{plot_bland_altman_png, Agreement, AgreementPanel};
-use skelfuse::formats::bvh_export::{fused_skeleton_bvh, write_bvh, FUSED_BVH_METRES_PER_UNIT};
-use skelfuse::formats::c3d_export::{fused_c3d, C3dEvent};
-use skelfuse::formats::events_csv::write_events_csv;
-use skelfuse::formats::opensim::{
-    opensense_imu_name, write_mot, write_orientations_sto, write_trc, SensorOrientations,
+use skelfuse::formats::bvh_export::{
+    fused_skeleton_bvh, held_runs, write_bvh, BvhAnimation, FUSED_BVH_METRES_PER_UNIT,
 };
+use skelfuse::formats::c3d_export::{
+    fused_c3d, imu_channels, C3dAnalogChannel, C3dContent, C3dEvent, MAX_EVENTS,
+};
+use skelfuse::formats::events_csv::write_events_csv;
+use skelfuse::formats::filled_csv::{write_filled_csv, FilledRun};
+use skelfuse::formats::lab_frame::{stand_gravity, ExportFrame, LabAxes, LabFrame, SensorAtStand};
+use skelfuse::formats::opensim::{
+    mot_coordinates, opensense_imu_name, write_mot, write_orientations_sto, write_trc,
+    MotCoordinates, SensorOrientations,
+};
+use skelfuse::formats::output_set::{OutputSet, RunInfo};
 use skelfuse::formats::plot::panel_title;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
 use skelfuse::formats::report::gait_report;
-use skelfuse::formats::report::{write_report, Report};
+use skelfuse::formats::report::{write_report_json, write_report_markdown, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::fusion::camera_aid::CameraAidPass;
 use skelfuse::pipeline::gait::{ball_contact_rows, gait_event_rows, session_gait};
@@ -36,9 +44,11 @@ use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
-/// skeleton.csv, orientations.csv and, with a reference.csv, report.md, report.json,
-/// angles.png and bland_altman.png; with --events also events.csv; with --c3d, --bvh and
-/// --opensim also fused.c3d, fused.bvh and the OpenSim files.
+/// skeleton.csv, orientations.csv (camera frame) and, with a reference.csv, report.md,
+/// report.json, angles.png and bland_altman.png; with --events also events.csv; with
+/// --c3d, --bvh and --opensim also fused.c3d, fused.bvh and the OpenSim files, in the
+/// lab frame unless --frame camera; manifest.json last (each file's SHA-256:
+/// its absence means the run did not finish).
 #[derive(ClapArgs)]
 pub struct Args {
     /// The session folder (session.toml, imu/, kinect.csv[, reference.csv]).
@@ -58,10 +68,12 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Method::Full)]
     method: Method,
     /// Drift correction of each limb sensor from the camera's view of its
-    /// bone: `smoothed` (forward–backward, offline), `causal` (what a live
-    /// view can do), or `off` (default: on a minute-long recording the
-    /// camera's errors outweigh the drift it would remove).
-    #[arg(long, value_enum, default_value_t = CameraAid::Off)]
+    /// bone: `auto` (forward–backward, applied to each sensor whose
+    /// correction exceeds the camera's own spread of a bone's direction, so
+    /// long recordings get it and a clean minute does not), `smoothed`
+    /// (forward–backward, always), `causal` (what a live view can do,
+    /// always), or `off`.
+    #[arg(long, value_enum, default_value_t = CameraAid::Auto)]
     camera_aid: CameraAid,
     /// Do not fit the knees' and elbows' hinge axes (the fitted bones are
     /// then not held perpendicular to them, and the knees' stand prior
@@ -123,6 +135,7 @@ enum Filter {
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum CameraAid {
+    Auto,
     Off,
     Causal,
     Smoothed,
@@ -144,7 +157,7 @@ impl Args {
             Method::Full => FuseOptions::default(),
         };
         let fit_bones = base.fit_bones && !self.no_bone_fit;
-        if self.camera_aid != CameraAid::Off && !fit_bones {
+        if !matches!(self.camera_aid, CameraAid::Off | CameraAid::Auto) && !fit_bones {
             anyhow::bail!(
                 "--camera-aid turns each sensor toward its bone as fitted over the session: it needs the bone fit (drop --no-bone-fit / --method paper)"
             );
@@ -164,9 +177,14 @@ impl Args {
             torso_fusion: base.torso_fusion && !self.no_torso_fusion,
             recover_dropouts: base.recover_dropouts && !self.no_dropout_recovery,
             camera_aid: match self.camera_aid {
+                CameraAid::Auto => base.camera_aid.filter(|_| fit_bones),
                 CameraAid::Off => None,
                 CameraAid::Causal => Some(CameraAidPass::Causal),
                 CameraAid::Smoothed => Some(CameraAidPass::Smoothed),
+            },
+            camera_aid_min_deg: match self.camera_aid {
+                CameraAid::Auto => base.camera_aid_min_deg,
+                _ => 0.0,
             },
             ..base
         })
@@ -200,26 +218,52 @@ pub fn run(args: Args) -> Result<()> {
 
 /// The files beyond fuse's own that other tools open (flags of `fuse` and
 /// `study`).
-#[derive(Debug, Clone, Copy, Default, ClapArgs)]
+#[derive(Debug, Clone, Copy, Default, ClapArgs, serde::Serialize)]
 pub struct Exports {
-    /// Also write fused.c3d (joint positions in mm, knee and elbow angles
-    /// as RKneeAngles... pseudo-points, with --events the events) for
-    /// Nexus, Mokka, Visual3D and OpenSim.
+    /// Also write fused.c3d (joint positions in mm, z up in the lab frame,
+    /// knee and elbow angles as RKneeAngles... pseudo-points, with --events
+    /// the events) for Nexus, Mokka, Visual3D and OpenSim.
     #[arg(long)]
     pub c3d: bool,
+    /// With --c3d: also every sensor's raw signals as analog channels
+    /// (RF_ACC_X ... m/s^2, RF_GYR_X ... rad/s, in the sensor's axes), one
+    /// sample a frame on the session clock, NaN where the sensor had none.
+    #[arg(long, requires = "c3d")]
+    pub c3d_imu: bool,
     /// Also write fused.bvh: the fused skeleton as a BVH animation
-    /// (centimetres, ZXY Euler angles, rest pose at the stand) for Blender,
-    /// MotionBuilder and BVH viewers.
+    /// (centimetres, y up, ZXY Euler angles, rest pose at the stand) for
+    /// Blender, MotionBuilder and BVH viewers, and fused_bvh_filled.csv (the
+    /// frames a joint was carried over: BVH has no gaps).
     #[arg(long)]
     pub bvh: bool,
-    /// Also write OpenSim's files: fused.trc (joints as markers, mm),
-    /// fused_angles.mot (knee and elbow angles) and fused_orientations.sto
-    /// (each sensor's orientation as OpenSense reads IMU data).
+    /// Also write OpenSim's files: fused.trc (joints as markers, mm, NaN
+    /// where unknown), fused_angles.mot (knee_angle_r/l, elbow_flex_r/l as
+    /// in the Rajagopal 2015 model: trimmed to known rows, gaps filled
+    /// linearly and listed in fused_angles_filled.csv) and
+    /// fused_orientations.sto (each sensor's orientation as OpenSense reads
+    /// IMU data).
     #[arg(long)]
     pub opensim: bool,
+    /// The exports' frame: `lab` (floor at the feet at the stand, vertical
+    /// from the sensors' gravity, x forward the subject's facing; z up in
+    /// C3D, y up in the OpenSim files and BVH) or `camera` (the camera's,
+    /// y up, as skeleton.csv). skeleton.csv and the CSVs stay in the camera
+    /// frame either way.
+    #[arg(long, value_enum, default_value_t = FrameChoice::Lab)]
+    pub frame: FrameChoice,
+}
+
+/// `--frame`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrameChoice {
+    #[default]
+    Lab,
+    Camera,
 }
 
 /// What `--events` asks for.
+#[derive(serde::Serialize)]
 pub struct EventRequest {
     /// Acceleration norm above which a spike is an impact, m/s².
     pub impact_threshold_m_s2: f64,
@@ -263,8 +307,9 @@ impl EventRequest {
     }
 }
 
-/// Fuses the session in `session_dir` and writes every output into `out`;
-/// with `events` also events.csv, and the `exports` asked for. Returns the
+/// Fuses the session in `session_dir` and writes every output into `out`
+/// as one set, sealed by its manifest.json (`formats::output_set`); with
+/// `events` also events.csv, and the `exports` asked for. Returns the
 /// report when the session has a reference. Used by `fuse`, `demo` and
 /// `study`; `bar` shows the stages (hidden when sessions run side by side).
 pub fn fuse_folder(
@@ -275,6 +320,14 @@ pub fn fuse_folder(
     exports: &Exports,
     bar: &ProgressBar,
 ) -> Result<Option<Report>> {
+    let run = RunInfo {
+        input: session_dir.to_path_buf(),
+        options: serde_json::json!({
+            "fuse": options,
+            "events": events,
+            "exports": exports,
+        }),
+    };
     bar.set_message(format!("reading {}", session_dir.display()));
     let session = read_session(session_dir)?;
     // A misspelt sensor is refused before the fusion's work.
@@ -285,7 +338,7 @@ pub fn fuse_folder(
     })
     .with_context(|| format!("fusing {}", session_dir.display()))?;
     // Everything that can fail on the data is done before anything is
-    // written, so a failed run leaves no partial result set.
+    // written, so a failed run leaves the earlier result set as it was.
     let report = match &session.reference {
         Some(reference) => {
             let reference = with_velocities(
@@ -303,7 +356,7 @@ pub fn fuse_folder(
             impact_sensors,
             ..EventSettings::default()
         };
-        // Gait (issue 6): foot contacts on the shanks beside the impacts.
+        // Gait: foot contacts on the shanks beside the impacts.
         let legs = session_gait(&session, &output, &ContactSettings::default());
         let mut rows = session_events(&session, &output, &settings);
         rows.extend(gait_event_rows(&session, &output, &legs));
@@ -317,58 +370,106 @@ pub fn fuse_folder(
         rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
         (rows, gait_report(&legs))
     });
-    // --c3d: built in memory first, so a trial the format cannot hold
-    // fails before any output is written.
+    // Every export is made in memory first, so a trial a format cannot
+    // hold fails before any output is written.
+    let any_export = exports.c3d || exports.bvh || exports.opensim;
+    let lab = match exports.frame {
+        FrameChoice::Lab if any_export => Some(lab_frame(&session, &output)?),
+        _ => None,
+    };
+    let frame_in = |axes| lab.map_or_else(ExportFrame::camera, |l| l.export_frame(axes));
     let c3d = exports
         .c3d
         .then(|| {
+            // A C3D EVENT group holds at most MAX_EVENTS: the first of a
+            // long session's, said in the report (events.csv has them all).
             let c3d_events: Option<Vec<C3dEvent>> = events.as_ref().map(|(rows, _)| {
                 let side = |name: &str| session.sensor(name).and_then(|r| r.segment.side());
                 rows.iter()
+                    .take(MAX_EVENTS)
                     .map(|r| C3dEvent::from_row(r, side(&r.event.sensor)))
                     .collect()
             });
+            let analog: Vec<C3dAnalogChannel<'_>> = match exports.c3d_imu {
+                true => session
+                    .imus
+                    .iter()
+                    .zip(&output.sensor_times_s)
+                    .flat_map(|(r, t)| imu_channels(&r.name, t, &r.series.samples))
+                    .collect(),
+                false => Vec::new(),
+            };
             fused_c3d(
                 &output.angles.time_s,
                 &output.skeleton,
                 &output.angles,
-                c3d_events.as_deref(),
+                &C3dContent {
+                    events: c3d_events.as_deref(),
+                    frame: frame_in(LabAxes::ZUp),
+                    analog: &analog,
+                },
             )
         })
         .transpose()?;
-    // --bvh: made before anything is written, like every step that can fail.
     let bvh = exports
         .bvh
         .then(|| {
-            fused_skeleton_bvh(
-                &output.angles.time_s,
-                &output.skeleton,
-                output.reference.time_s(),
-            )
+            let frame = frame_in(LabAxes::YUp);
+            let poses: Vec<_> = output.skeleton.iter().map(|p| frame.pose(p)).collect();
+            fused_skeleton_bvh(&output.angles.time_s, &poses, output.reference.time_s())
         })
         .transpose()?;
+    let mot = exports
+        .opensim
+        .then(|| mot_coordinates(&output.angles))
+        .transpose()?;
     bar.set_message("writing results");
-    write_outputs(out, &output)?;
+    let mut set = OutputSet::begin(out)?;
+    write_outputs(&mut set, &output)?;
     if let Some((rows, _)) = &events {
-        write_events_csv(&out.join("events.csv"), rows)?;
+        write_events_csv(&set.file("events.csv"), rows)?;
     }
     if let Some(file) = &c3d {
-        file.write(&out.join("fused.c3d"))?;
+        file.write(&set.file("fused.c3d"))?;
     }
     if let Some(bvh) = &bvh {
-        write_bvh(&out.join("fused.bvh"), bvh, FUSED_BVH_METRES_PER_UNIT)?;
+        write_bvh(&set.file("fused.bvh"), bvh, FUSED_BVH_METRES_PER_UNIT)?;
+        write_filled_csv(&set.file("fused_bvh_filled.csv"), &held_runs(bvh), |k| {
+            bvh.start_s + k as f64 * bvh.frame_time_s
+        })?;
     }
-    if exports.opensim {
-        write_opensim(out, &session, &output)?;
+    if let Some(mot) = &mot {
+        write_opensim(&mut set, &session, &output, mot, &frame_in(LabAxes::YUp))?;
     }
     let Some((reference, mut report)) = report else {
+        set.finish(&run)?;
         bar.finish_and_clear();
         return Ok(None);
     };
     if let Some((_, gait)) = &events {
         report.gait = gait.clone();
     }
-    write_report(out, &report)?;
+    report.input = session_dir.display().to_string();
+    if any_export {
+        report.add_note(
+            "Exports",
+            export_notes(
+                lab.as_ref(),
+                &frame_in,
+                c3d.is_some(),
+                bvh.as_ref(),
+                mot.as_ref(),
+            )
+            .into_iter()
+            .chain(c3d_events_note(
+                c3d.is_some(),
+                events.as_ref().map(|(rows, _)| rows.len()),
+            ))
+            .collect(),
+        );
+    }
+    write_report_markdown(&set.file("report.md"), &report)?;
+    write_report_json(&set.file("report.json"), &report)?;
     // Figure 2 shows the scored motion, where the comparison means something.
     let (from, to) = output.motion_s;
     let (fused, kinect, reference) = (
@@ -392,9 +493,9 @@ pub fn fuse_folder(
             .unwrap_or_default(),
         ..PlotOptions::default()
     };
-    plot_angles_png(&out.join("angles.png"), &flexion_panels(&sources), &plot)?;
+    plot_angles_png(&set.file("angles.png"), &flexion_panels(&sources), &plot)?;
     plot_bland_altman_png(
-        &out.join("bland_altman.png"),
+        &set.file("bland_altman.png"),
         &agreement_panels(&output, &reference, &report),
         &format!(
             "{}: agreement with the reference (Bland–Altman)",
@@ -402,6 +503,7 @@ pub fn fuse_folder(
         ),
         (1600, 1000),
     )?;
+    set.finish(&run)?;
     bar.finish_and_clear();
     Ok(Some(report))
 }
@@ -481,35 +583,150 @@ pub fn progress_bar() -> ProgressBar {
     bar
 }
 
-fn write_outputs(out: &Path, output: &FuseOutput) -> Result<()> {
-    write_angles_csv(&out.join("angles.csv"), &output.angles)?;
-    write_angles_csv(&out.join("kinect_angles.csv"), &output.kinect_angles)?;
-    write_angles_csv(&out.join("orientations.csv"), &output.orientations)?;
+fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<()> {
+    write_angles_csv(&set.file("angles.csv"), &output.angles)?;
+    write_angles_csv(&set.file("kinect_angles.csv"), &output.kinect_angles)?;
+    write_angles_csv(&set.file("orientations.csv"), &output.orientations)?;
     write_skeleton_csv(
-        &out.join("skeleton.csv"),
+        &set.file("skeleton.csv"),
         &output.angles.time_s,
         &output.skeleton,
     )?;
     Ok(())
 }
 
-/// OpenSim's files (`formats::opensim`): the joints as markers, the angles
-/// without their velocities (a .mot holds coordinates), the orientations
-/// under OpenSense's IMU names.
-fn write_opensim(out: &Path, session: &Session, output: &FuseOutput) -> Result<()> {
-    let time_s = &output.angles.time_s;
-    write_trc(&out.join("fused.trc"), time_s, &output.skeleton)?;
-    let angles = AngleSeries {
-        time_s: time_s.clone(),
-        columns: output
-            .angles
-            .columns
+/// The lab frame of the exports: gravity over the stand from every sensor
+/// (its specific force turned by its fused orientation), the floor and
+/// facing from the fused skeleton over the stand.
+fn lab_frame(session: &Session, output: &FuseOutput) -> Result<LabFrame> {
+    let stand = output.reference.interval_s;
+    let grid = &output.angles.time_s;
+    let sensors = session
+        .imus
+        .iter()
+        .zip(&output.sensor_times_s)
+        .filter_map(|(r, times)| {
+            let part = |p: &str| output.orientations.column(&format!("{}_{p}", r.name));
+            let (w, x, y, z) = (part("qw")?, part("qx")?, part("qy")?, part("qz")?);
+            let orientation_at = move |t: f64| {
+                let k = grid
+                    .partition_point(|&g| g < t)
+                    .min(grid.len().checked_sub(1)?);
+                let q = Quaternion::new(w[k], x[k], y[k], z[k]);
+                q.coords
+                    .iter()
+                    .all(|c| c.is_finite())
+                    .then(|| UnitQuaternion::from_quaternion(q))
+            };
+            Some(SensorAtStand {
+                time_s: times,
+                acc: r.series.samples.iter().map(|s| s.acc).collect(),
+                orientation_at: Box::new(orientation_at),
+            })
+        });
+    let gravity = stand_gravity(sensors, stand);
+    Ok(LabFrame::from_stand(
+        gravity,
+        grid,
+        &output.skeleton,
+        stand,
+    )?)
+}
+
+/// What the report says of the exports: their frame, and what each format
+/// could not hold as it is.
+/// The report's line when fused.c3d could not hold every event.
+fn c3d_events_note(c3d: bool, events: Option<usize>) -> Option<String> {
+    let total = events.filter(|&n| c3d && n > MAX_EVENTS)?;
+    Some(format!(
+        "fused.c3d holds the first {MAX_EVENTS} of the {total} events (a C3D EVENT group holds no more); events.csv lists them all"
+    ))
+}
+
+fn export_notes(
+    lab: Option<&LabFrame>,
+    frame_in: &dyn Fn(LabAxes) -> ExportFrame,
+    c3d: bool,
+    bvh: Option<&BvhAnimation>,
+    mot: Option<&MotCoordinates>,
+) -> Vec<String> {
+    let mut lines = Vec::new();
+    match lab {
+        Some(l) => lines.push(format!(
+            "Lab frame from the stand {:.3}..{:.3} s: floor at the feet, up from the sensors' gravity ({:.2} deg from the camera's y), x forward the subject's facing; skeleton.csv and the CSVs stay in the camera frame",
+            l.stand_s.0,
+            l.stand_s.1,
+            l.camera_tilt_deg()
+        )),
+        None => lines.push("Exports in the camera frame (--frame camera)".to_string()),
+    }
+    if c3d {
+        lines.push(format!(
+            "fused.c3d (z up): {}",
+            frame_in(LabAxes::ZUp).describe()
+        ));
+    }
+    if bvh.is_some() || mot.is_some() {
+        lines.push(format!(
+            "fused.bvh and the OpenSim files (y up): {}",
+            frame_in(LabAxes::YUp).describe()
+        ));
+    }
+    if let Some(b) = bvh {
+        let runs = held_runs(b);
+        let frames = b.held.iter().filter(|h| h.iter().any(|&x| x)).count();
+        lines.push(format!(
+            "fused.bvh cannot mark missing data: in {frames} of {} frames a joint's rotation (or the root's position) is carried over from the frame before, the rest pose before any ({} runs, listed in fused_bvh_filled.csv)",
+            b.frames(),
+            runs.len()
+        ));
+    }
+    if let Some(m) = mot {
+        let filled: Vec<String> = m
+            .filled
             .iter()
-            .filter(|(name, _)| !name.ends_with("_velocity_dps"))
-            .cloned()
-            .collect(),
-    };
-    write_mot(&out.join("fused_angles.mot"), &angles)?;
+            .map(|(name, runs)| {
+                let rows: usize = runs.iter().map(|(a, b)| b - a + 1).sum();
+                format!("{name} {rows} rows in {} gaps", runs.len())
+            })
+            .collect();
+        lines.push(format!(
+            "fused_angles.mot (OpenSim's Storage stops at a NaN): {} rows kept, {} rows before and {} after left out (a coordinate unknown there); filled linearly between known values: {} (listed in fused_angles_filled.csv)",
+            m.time_s.len(),
+            m.trimmed.0,
+            m.trimmed.1,
+            filled.join(", ")
+        ));
+    }
+    lines
+}
+
+/// OpenSim's files (`formats::opensim`): the joints as markers, the knee
+/// and elbow coordinates, the orientations under OpenSense's IMU names.
+fn write_opensim(
+    set: &mut OutputSet,
+    session: &Session,
+    output: &FuseOutput,
+    mot: &MotCoordinates,
+    frame: &ExportFrame,
+) -> Result<()> {
+    let time_s = &output.angles.time_s;
+    write_trc(&set.file("fused.trc"), time_s, &output.skeleton, frame)?;
+    write_mot(&set.file("fused_angles.mot"), mot, &frame.describe())?;
+    let runs: Vec<FilledRun> = mot
+        .filled
+        .iter()
+        .flat_map(|(name, runs)| {
+            runs.iter().map(move |&(first, last)| FilledRun {
+                name: name.clone(),
+                first,
+                last,
+            })
+        })
+        .collect();
+    write_filled_csv(&set.file("fused_angles_filled.csv"), &runs, |k| {
+        mot.time_s[k]
+    })?;
     let sensors: Vec<SensorOrientations<'_>> = session
         .imus
         .iter()
@@ -531,7 +748,7 @@ fn write_opensim(out: &Path, session: &Session, output: &FuseOutput) -> Result<(
             })
         })
         .collect();
-    write_orientations_sto(&out.join("fused_orientations.sto"), time_s, &sensors)?;
+    write_orientations_sto(&set.file("fused_orientations.sto"), time_s, &sensors, frame)?;
     Ok(())
 }
 
@@ -574,8 +791,8 @@ fn evaluate(output: &FuseOutput, reference: &AngleSeries, session: &Path) -> Res
     report.add_note(
         "Scored interval",
         vec![format!(
-            "{:.3}..{:.3} s (session clock): the motion after the last jump landing",
-            output.motion_s.0, output.motion_s.1
+            "{:.3}..{:.3} s (session clock): {}",
+            output.motion_s.0, output.motion_s.1, output.motion_after
         )],
     );
     for (heading, lines) in &output.notes {

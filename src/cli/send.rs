@@ -2,7 +2,6 @@
 //! devices would have delivered it: a device bridge for testing and demos.
 
 use std::io::{BufWriter, Write};
-use std::net::TcpStream;
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
@@ -29,6 +28,8 @@ pub struct Args {
     /// (default: 3 s after the manifest's jump window; none without one).
     #[arg(long)]
     calibrate_at: Option<f64>,
+    #[command(flatten)]
+    auth: super::live::ClientAuth,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -43,13 +44,12 @@ pub fn run(args: Args) -> Result<()> {
         .with_context(|| format!("finding {}'s clocks", args.session.display()))?;
     let mark_s = args
         .calibrate_at
-        .or_else(|| session.manifest.sync.window.map(|w| w.end_s + 3.0));
+        .or_else(|| session.manifest.sync.window().map(|w| w.end_s + 3.0));
     if mark_s.is_none() {
         eprintln!("no jump window in the manifest and no --calibrate-at: no calibrate mark sent");
     }
     let messages = recorded_messages(&session, &calibration, mark_s);
-    let stream =
-        TcpStream::connect(&args.to).with_context(|| format!("connecting to {}", args.to))?;
+    let stream = args.auth.connect(&args.to)?;
     let mut out = BufWriter::new(stream);
     let mut pace: Option<Pace> = None;
     let mut line = String::with_capacity(1024);

@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use skelfuse::eval::study::SessionScores;
+use skelfuse::formats::output_set::{OutputSet, RunInfo};
 use skelfuse::formats::report::Report;
 use skelfuse::formats::study_report::{write_study_csv, write_study_markdown, StudyOutcome};
 use skelfuse::pipeline::FuseOptions;
@@ -99,16 +100,23 @@ pub fn run(args: Args) -> Result<()> {
             Err(e) => failures.push((name, format!("{e:#}"))),
         }
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    write_study_csv(&args.out.join("study.csv"), &scored)?;
+    let mut set = OutputSet::begin(&args.out)?;
+    write_study_csv(&set.file("study.csv"), &scored)?;
     let title = format!("Study: {}", args.sessions.display());
     let outcome = StudyOutcome {
         scored: &scored,
         unscored: &unscored,
         failures: &failures,
     };
-    write_study_markdown(&args.out.join("study.md"), &title, &outcome)?;
+    write_study_markdown(&set.file("study.md"), &title, &outcome)?;
+    set.finish(&RunInfo {
+        input: args.sessions.clone(),
+        options: serde_json::json!({
+            "fuse": options,
+            "events": events,
+            "exports": args.exports,
+        }),
+    })?;
     println!(
         "{} of {} sessions scored -> {}",
         scored.len(),

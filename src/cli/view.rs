@@ -93,7 +93,7 @@ pub fn run(args: Args) -> Result<()> {
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
     let replay = Arc::new(Replay::new(layout, frames, args.rate_hz));
     let server = bind(args.port)?;
-    server.serve(replay, args.speed);
+    server.serve(replay, args.speed)?;
     Ok(())
 }
 
@@ -106,6 +106,15 @@ pub(super) fn bind(port: u16) -> Result<ViewServer> {
     Ok(server)
 }
 
+/// Serves `feed` on its own thread; a failure to serve is said there.
+pub(super) fn serve_live_in_background(server: ViewServer, feed: Arc<LiveFeed>) {
+    std::thread::spawn(move || {
+        if let Err(e) = server.serve_live(feed) {
+            eprintln!("viewer: {e}");
+        }
+    });
+}
+
 fn run_live(args: &Args) -> Result<()> {
     let session = read_session(&args.fused)?;
     let options = FuseOptions::default();
@@ -115,8 +124,7 @@ fn run_live(args: &Args) -> Result<()> {
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
     let feed = Arc::new(LiveFeed::new(layout));
     let server = bind(args.port)?;
-    let served = Arc::clone(&feed);
-    std::thread::spawn(move || server.serve_live(served));
+    serve_live_in_background(server, Arc::clone(&feed));
     loop {
         feed_in_real_time(&session, &calibration, &feed, args)?;
     }

@@ -473,6 +473,14 @@ impl<'a> AsfParser<'a> {
             "name" if toks.len() == 2 => self.draft_mut().name = Some(toks[1].to_string()),
             "direction" => {
                 let v = self.vector(line, toks)?;
+                // The bone's end lies along it: without one, no pose can
+                // place the bone.
+                if v.norm() < 1e-9 {
+                    return Err(self.err(
+                        line,
+                        format!("bone direction {} {} {} points nowhere", v.x, v.y, v.z),
+                    ));
+                }
                 self.draft_mut().direction = Some(v);
             }
             "length" if toks.len() == 2 => {
@@ -944,6 +952,13 @@ mod tests {
         )
         .unwrap();
         assert_eq!(s.joints[1].direction, Vector3::new(0.0, -1.0, 0.0));
+    }
+
+    #[test]
+    fn a_bone_without_a_direction_is_an_error_naming_its_line() {
+        let bad = ASF.replacen("direction 0 -1 0", "direction 0 0 0", 2);
+        let e = parse_asf(&bad, "t.asf").unwrap_err().to_string();
+        assert_eq!(e, "t.asf line 15: bone direction 0 0 0 points nowhere");
     }
 
     #[test]

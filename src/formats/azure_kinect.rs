@@ -58,6 +58,33 @@ pub enum AzureKinectError {
         time_usec: u64,
         previous_usec: u64,
     },
+    #[error("{path}: joint_names has {name} twice (at {first} and {second})")]
+    DuplicateJoint {
+        path: PathBuf,
+        name: String,
+        first: usize,
+        second: usize,
+    },
+    #[error("{path}: frames[{frame}]: body {body} appears twice in the frame")]
+    DuplicateBody {
+        path: PathBuf,
+        frame: usize,
+        body: u32,
+    },
+    #[error("{path}: frames[{frame}]: timestamp_usec {time_usec} is beyond any device clock (at most 2^53 µs, which seconds hold to the microsecond)")]
+    TimeRange {
+        path: PathBuf,
+        frame: usize,
+        time_usec: u64,
+    },
+    #[error("{path}: frames[{frame}] body {body}: joint {joint} at {value:e} mm is beyond any camera's reach (at most {MAX_POSITION_MM:e} mm)")]
+    JointRange {
+        path: PathBuf,
+        frame: usize,
+        body: u32,
+        joint: String,
+        value: f64,
+    },
     #[error("{path}: no frame tracks a body")]
     NoBody { path: PathBuf },
     #[error("{path}: no body {wanted}; the bodies tracked are {seen:?} (id: frames)")]
@@ -67,6 +94,14 @@ pub enum AzureKinectError {
         seen: BTreeMap<u32, usize>,
     },
 }
+
+/// Farthest joint coordinate a frame may hold, mm: twenty times the depth
+/// camera's 5 m reach, so that only a corrupt value is refused.
+const MAX_POSITION_MM: f64 = 1e5;
+
+/// Latest timestamp, µs: past 2^53 an f64 no longer holds every
+/// microsecond, and no device clock runs that long (285 years).
+const MAX_TIME_USEC: u64 = 1 << 53;
 
 #[derive(Deserialize)]
 struct File {
@@ -176,11 +211,64 @@ pub fn read_azure_kinect_json(
         path: path.to_path_buf(),
         source,
     })?;
-    let file: File = serde_json::from_str(&text).map_err(|source| AzureKinectError::Json {
+    parse_azure_kinect_json(&text, path, body)
+}
+
+/// Parses the offline processor's JSON text; `path` labels errors.
+pub fn parse_azure_kinect_json(
+    text: &str,
+    path: &Path,
+    body: Option<u32>,
+) -> Result<AzureKinectTrack, AzureKinectError> {
+    let file: File = serde_json::from_str(text).map_err(|source| AzureKinectError::Json {
         path: path.to_path_buf(),
         source,
     })?;
     parse(path, &file, body)
+}
+
+/// What a frame must be whatever body is read: a time a clock gives, each
+/// body once, joints where a camera sees.
+fn check_frame(
+    path: &Path,
+    k: usize,
+    frame: &Frame,
+    joint_names: &[String],
+) -> Result<(), AzureKinectError> {
+    if frame.timestamp_usec > MAX_TIME_USEC {
+        return Err(AzureKinectError::TimeRange {
+            path: path.to_path_buf(),
+            frame: k,
+            time_usec: frame.timestamp_usec,
+        });
+    }
+    for (i, b) in frame.bodies.iter().enumerate() {
+        if frame.bodies[..i].iter().any(|o| o.body_id == b.body_id) {
+            return Err(AzureKinectError::DuplicateBody {
+                path: path.to_path_buf(),
+                frame: k,
+                body: b.body_id,
+            });
+        }
+        let far = b.joint_positions.iter().enumerate().find_map(|(j, p)| {
+            p.iter()
+                .find(|v| !v.is_finite() || v.abs() > MAX_POSITION_MM)
+                .map(|&v| (j, v))
+        });
+        if let Some((j, value)) = far {
+            return Err(AzureKinectError::JointRange {
+                path: path.to_path_buf(),
+                frame: k,
+                body: b.body_id,
+                joint: joint_names
+                    .get(j)
+                    .cloned()
+                    .unwrap_or_else(|| format!("#{j}")),
+                value,
+            });
+        }
+    }
+    Ok(())
 }
 
 fn parse(
@@ -205,9 +293,20 @@ fn parse(
             Ok((index(a)?, b.map(index).transpose()?))
         })
         .collect::<Result<_, AzureKinectError>>()?;
+    for (second, name) in file.joint_names.iter().enumerate() {
+        if let Some(first) = file.joint_names[..second].iter().position(|n| n == name) {
+            return Err(AzureKinectError::DuplicateJoint {
+                path: path.to_path_buf(),
+                name: name.clone(),
+                first,
+                second,
+            });
+        }
+    }
     let mut bodies: BTreeMap<u32, usize> = BTreeMap::new();
     let mut previous: Option<u64> = None;
     for (k, frame) in file.frames.iter().enumerate() {
+        check_frame(path, k, frame, &file.joint_names)?;
         if let Some(previous_usec) = previous.filter(|&p| frame.timestamp_usec <= p) {
             return Err(AzureKinectError::NotIncreasing {
                 path: path.to_path_buf(),
@@ -417,5 +516,39 @@ mod tests {
         let renamed = json(&[(10, vec![body(1, 0.0)])]).replace("\"WRIST_RIGHT\"", "\"WRIST_R\"");
         let e = read(&renamed, None).expect_err("renamed joint");
         assert!(e.to_string().contains("WRIST_RIGHT"), "{e}");
+    }
+
+    #[test]
+    fn values_no_camera_gives_are_refused_with_their_frame() {
+        let good = body(1, 0.0);
+        let far = json(&[
+            (10, vec![good.clone()]),
+            (
+                20,
+                vec![good.replace("[14, 28, 1014]", "[14, 1e305, 1014]")],
+            ),
+        ]);
+        let e = read(&far, None).expect_err("1e305 mm").to_string();
+        assert!(
+            e.contains("frames[1] body 1: joint WRIST_RIGHT at 1e305 mm"),
+            "{e}"
+        );
+        let late = json(&[(10, vec![good.clone()]), (u64::MAX, vec![good.clone()])]);
+        let e = read(&late, None).expect_err("2^64-1 µs").to_string();
+        assert!(
+            e.contains("frames[1]: timestamp_usec 18446744073709551615"),
+            "{e}"
+        );
+        let twice = json(&[(10, vec![good.clone(), body(1, 5.0)])]);
+        let e = read(&twice, None).expect_err("body 1 twice").to_string();
+        assert!(e.contains("frames[0]: body 1 appears twice"), "{e}");
+        let named_twice = json(&[(10, vec![good])]).replace("\"NOSE\"", "\"HEAD\"");
+        let e = read(&named_twice, None)
+            .expect_err("HEAD twice")
+            .to_string();
+        assert!(
+            e.contains("joint_names has HEAD twice (at 26 and 27)"),
+            "{e}"
+        );
     }
 }

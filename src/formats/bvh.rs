@@ -224,7 +224,15 @@ impl<'a, 't> Hierarchy<'a, 't> {
     }
 
     fn open_joint(&mut self, parent: Option<usize>) -> Result<(), MocapError> {
-        let (_, name) = self.next("a joint name")?;
+        let (line, name) = self.next("a joint name")?;
+        // A frame's values and the clip's joints are found by name: a
+        // second joint of the same name would take the first one's place.
+        if self.joints.iter().any(|j| j.name == name) {
+            return Err(self.syntax(
+                line,
+                format!("joint name '{}' used twice", clip_token(name)),
+            ));
+        }
         self.expect("{")?;
         self.joints.push(Joint {
             name: name.to_string(),
@@ -528,6 +536,15 @@ Frame Time: 0.5
         .unwrap_err()
         .to_string();
         assert_eq!(e, "x.bvh: header says 3 frames, found 2");
+    }
+
+    #[test]
+    fn a_joint_name_used_twice_is_an_error_naming_its_line() {
+        let twice = CHAIN.replace("JOINT b", "JOINT a");
+        let e = parse_bvh(&twice, "x.bvh", Units::Detect)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "x.bvh line 6: joint name 'a' used twice");
     }
 
     #[test]

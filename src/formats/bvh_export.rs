@@ -31,7 +31,9 @@
 //!   a frame whose bones are longer or shorter is matched in direction.
 //! * BVH has no gaps: a joint whose rotation the frame does not give (it or
 //!   all its children unknown) keeps the previous frame's local rotation,
-//!   the identity before any; an unknown root keeps its previous position.
+//!   the identity (the rest pose) before any; an unknown root keeps its
+//!   previous position. [`BvhAnimation::held`] says which, and
+//!   [`held_runs`] lists them for the sidecar `fused_bvh_filled.csv`.
 //! * A leaf joint becomes an `End Site`, which carries no name in BVH (our
 //!   reader calls it `<parent>_end`).
 //! * One frame per sample on a uniform grid; a grid that is not uniform is
@@ -46,6 +48,7 @@ use std::path::Path;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::atomic::{write_atomically, WriteError};
+use super::filled_csv::FilledRun;
 use super::grid::{bracket, uniform_grid, GridError, UniformGrid};
 use crate::skeleton::{Joint, Pose, JOINT_TREE};
 
@@ -89,6 +92,9 @@ pub struct BvhAnimation {
     pub local: Vec<Vec<UnitQuaternion<f64>>>,
     /// The input grid was not uniform and was resampled.
     pub resampled: bool,
+    /// Per frame, per joint: the frame did not give the joint's rotation
+    /// (or the root's position), so it was carried over (see the module).
+    pub held: Vec<Vec<bool>>,
 }
 
 impl BvhAnimation {
@@ -218,8 +224,10 @@ pub fn animate(
     let mut root = rest[0];
     let mut root_m = Vec::with_capacity(frames.len());
     let mut locals = Vec::with_capacity(frames.len());
+    let mut held = Vec::with_capacity(frames.len());
     for frame in &frames {
         let mut global = vec![identity; names.len()];
+        let mut kept = vec![false; names.len()];
         // Parents come first, so a parent's rotation is final here.
         for j in 0..names.len() {
             let parent = parents[j].map_or(identity, |p| global[p]);
@@ -231,16 +239,20 @@ pub fn animate(
                     .collect(),
                 None => Vec::new(),
             };
-            if let Some(g) = joint_rotation(&parent, &pairs) {
-                local[j] = parent.inverse() * g;
+            match joint_rotation(&parent, &pairs) {
+                Some(g) => local[j] = parent.inverse() * g,
+                // A leaf has no rotation to give.
+                None => kept[j] = !children[j].is_empty(),
             }
             global[j] = parent * local[j];
         }
-        if let Some(p) = frame[0] {
-            root = p;
+        match frame[0] {
+            Some(p) => root = p,
+            None => kept[0] = true,
         }
         root_m.push(root);
         locals.push(local.clone());
+        held.push(kept);
     }
     Ok(BvhAnimation {
         names: names.to_vec(),
@@ -251,7 +263,33 @@ pub fn animate(
         root_m,
         local: locals,
         resampled,
+        held,
     })
+}
+
+/// The runs of frames in which a joint was carried over, frames counted
+/// from 0 as the MOTION lines.
+pub fn held_runs(animation: &BvhAnimation) -> Vec<FilledRun> {
+    let mut runs = Vec::new();
+    for (j, name) in animation.names.iter().enumerate() {
+        let mut start = None;
+        for k in 0..=animation.held.len() {
+            let held = animation.held.get(k).is_some_and(|h| h[j]);
+            match (held, start) {
+                (true, None) => start = Some(k),
+                (false, Some(a)) => {
+                    runs.push(FilledRun {
+                        name: name.clone(),
+                        first: a,
+                        last: k - 1,
+                    });
+                    start = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    runs
 }
 
 fn finite(p: &Vector3<f64>) -> bool {
@@ -544,6 +582,15 @@ mod tests {
         assert!(a.local[1][1].angle() > 1.0);
         assert_eq!(a.local[1][1], a.local[0][1]);
         assert_eq!(a.local[2][1], a.local[0][1]);
+        assert_eq!(a.held[1], [false, true, false]);
+        assert_eq!(
+            held_runs(&a),
+            [FilledRun {
+                name: "b".into(),
+                first: 1,
+                last: 1
+            }]
+        );
     }
 
     #[test]

@@ -126,15 +126,21 @@ pub fn parse_c3d(bytes: &[u8], source_name: &str) -> Result<C3dTrial, MocapError
     let mut patched = bytes.to_vec();
     if let Some(used) = parameters
         .iter()
-        .find(|p| p.group == "EVENT" && p.name == "USED" && p.kind == 2)
+        .find(|p| p.group == "EVENT" && p.name == "USED" && p.kind == 2 && p.data.len() >= 2)
     {
         patched[used.data.start..used.data.start + 2].fill(0);
     }
     let bytes = patched.as_slice();
     // A malformed file may still trip an index panic deep in the parser;
     // the caller gets an error naming the file instead of a crash.
-    let c3d = std::panic::catch_unwind(|| C3d::from_bytes(bytes).map_err(|e| parse_error(file, e)))
-        .map_err(|_| MocapError::structure(file, "the C3D parser failed on this file"))??;
+    let c3d =
+        crate::panics::catch_quietly(|| C3d::from_bytes(bytes).map_err(|e| parse_error(file, e)))
+            .map_err(|why| {
+                MocapError::structure(
+                    file,
+                    format!("not a C3D file the parser can read (it failed: {why})"),
+                )
+            })??;
     let point_rate_hz = f64::from(c3d.points.frame_rate);
     if !(point_rate_hz.is_finite() && point_rate_hz > 0.0) {
         return Err(MocapError::structure(
@@ -267,7 +273,8 @@ fn raw_parameters(bytes: &[u8]) -> Vec<RawParameter> {
         };
         let next = u16::from_le_bytes([a, b]) as usize;
         if id < 0 {
-            groups.insert(-id, name);
+            // -128 is a group id too: its negation overflows an i8.
+            groups.insert(id.unsigned_abs(), name);
         } else if let Some(p) = raw_parameter(bytes, here + 2, id, name, &groups) {
             found.push(p);
         }
@@ -284,7 +291,7 @@ fn raw_parameter(
     at: usize,
     group: i8,
     name: String,
-    groups: &std::collections::HashMap<i8, String>,
+    groups: &std::collections::HashMap<u8, String>,
 ) -> Option<RawParameter> {
     let kind = *bytes.get(at)? as i8;
     let count = usize::from(*bytes.get(at + 1)?);
@@ -293,15 +300,19 @@ fn raw_parameter(
         .iter()
         .map(|&d| usize::from(d))
         .collect();
-    let size = dims.iter().product::<usize>() * usize::from(kind.unsigned_abs());
+    // Up to 255 dimensions of up to 255: their product overflows.
+    let size = dims
+        .iter()
+        .try_fold(usize::from(kind.unsigned_abs()), |n, &d| n.checked_mul(d))?;
     let from = at + 2 + count;
-    bytes.get(from..from + size)?;
+    let data = from..from.checked_add(size)?;
+    bytes.get(data.clone())?;
     Some(RawParameter {
-        group: groups.get(&group)?.clone(),
+        group: groups.get(&group.unsigned_abs())?.clone(),
         name,
         kind,
         dims,
-        data: from..from + size,
+        data,
     })
 }
 
@@ -466,6 +477,43 @@ mod tests {
         header[1] = 0x50;
         let err = parse_c3d(&header, "short.c3d").unwrap_err();
         assert!(err.to_string().starts_with("short.c3d: "), "{err}");
+    }
+
+    /// A file whose parameter section (block 2, Intel) holds group EVENT
+    /// and one parameter of it: `kind`, `dims`, nothing after them.
+    fn with_event_parameter(name: &[u8], kind: u8, dims: &[u8]) -> Vec<u8> {
+        let mut bytes = vec![0u8; 512];
+        bytes[0] = 2;
+        bytes[1] = 0x50;
+        bytes.extend([1, 0x50, 1, 84]);
+        bytes.extend([5, 0xFF]);
+        bytes.extend(b"EVENT");
+        bytes.extend([3, 0, 0]);
+        bytes.extend([name.len() as u8, 1]);
+        bytes.extend(name);
+        bytes.extend([0, 0, kind, dims.len() as u8]);
+        bytes.extend(dims);
+        bytes
+    }
+
+    #[test]
+    fn parameters_no_file_can_hold_are_an_error_not_a_panic() {
+        // EVENT:USED with no data at the end of the file: its two bytes
+        // were zeroed past the end. Found by fuzzing (fuzz/, target c3d).
+        let e = parse_c3d(&with_event_parameter(b"USED", 2, &[0]), "used.c3d").unwrap_err();
+        assert!(e.to_string().starts_with("used.c3d: "), "{e}");
+        // 16 dimensions of 16: the size overflowed (a debug build panicked,
+        // a release one wrapped to 0 bytes).
+        let e = parse_c3d(&with_event_parameter(b"TIMES", 4, &[16; 16]), "big.c3d").unwrap_err();
+        assert!(e.to_string().starts_with("big.c3d: "), "{e}");
+        assert!(raw_parameters(&with_event_parameter(b"TIMES", 4, &[16; 16])).is_empty());
+        // A group numbered -128: its negation overflowed (a debug build
+        // panicked). Found by fuzzing too.
+        let mut bytes = with_event_parameter(b"USED", 2, &[1]);
+        bytes[512 + 5] = 0x80;
+        bytes.extend([0, 0]);
+        assert!(raw_parameters(&bytes).is_empty());
+        assert!(parse_c3d(&bytes, "group.c3d").is_err());
     }
 
     #[test]

@@ -4,11 +4,26 @@
 //!
 //! - POINT rate: the fused output's rate (the IMU grid), first frame 1.
 //! - The 15 fused joints as points labelled by their joint names
-//!   (`right_knee`, ...), in millimetres, in the camera frame as skelfuse
-//!   has it: **y is up** (x to the camera's left-right, z away from the
-//!   camera), which POINT:X_SCREEN `+X` / Y_SCREEN `+Y` tell the viewers. A
+//!   (`right_knee`, ...), in millimetres, in the [`ExportFrame`] asked for:
+//!   the lab frame (**z up**, x forward, floor at z = 0 under the feet at
+//!   the stand; [`super::lab_frame`]), POINT:X_SCREEN `+X` / Y_SCREEN `+Z`,
+//!   or the camera frame (y up, `+X` / `+Y`). The map from the camera frame
+//!   is in the SKELFUSE group (FRAME, ROTATION row by row, ORIGIN in mm). A
 //!   joint unknown in a frame is written invalid (0, 0, 0 with residual -1,
 //!   as Nexus writes a gap), never as a position.
+//! - Long trials (65 535 frames or more, 4.3 min at 256 Hz) as C3D.org's
+//!   reading rules and the readers take them: POINT:FRAMES the integer
+//!   65 535 (ezc3d refuses a float there), POINT:LONG_FRAMES the count as a
+//!   float, TRIAL:ACTUAL_START_FIELD / ACTUAL_END_FIELD the first and last
+//!   frame as two 16-bit words, low word first (a 32-bit number, as Mokka's
+//!   BTK and the `c3d` package read it; `c3dio` 0.8 weighs the high word
+//!   65 535 and so comes one short, then takes LONG_FRAMES as the larger),
+//!   and the header's last frame saturated at 65 535.
+//! - No analog data unless asked ([`C3dAnalogChannel`]): ANALOG:USED 0 and
+//!   ANALOG:RATE 0, as ezc3d and `c3d` write them (`c3d` refuses a rate
+//!   without channels). With channels (`fuse --c3d-imu`), one sample per
+//!   channel per frame (the analog rate equals the point rate, the raw
+//!   IMUs' own), labels, units and descriptions in the ANALOG group.
 //! - The knee and elbow angles as Plug-in-Gait-style pseudo-points
 //!   `RKneeAngles`, `LKneeAngles`, `RElbowAngles`, `LElbowAngles`, declared
 //!   in POINT:ANGLES, degrees: x is the flexion the report scores
@@ -42,8 +57,12 @@ use std::path::Path;
 
 use super::atomic::{write_atomically, WriteError};
 use super::grid::{bracket, uniform_grid, GridError, UniformGrid};
+use super::lab_frame::ExportFrame;
+use nalgebra::Vector3;
+
 use crate::eval::angles::AngleSeries;
 use crate::events::EventKind;
+use crate::imu::ImuSample;
 use crate::pipeline::EventRow;
 use crate::skeleton::{Joint, Pose, Side};
 
@@ -83,10 +102,17 @@ pub const ANGLE_POINTS: [(&str, [&str; 3]); 4] = [
     ),
 ];
 
-/// The C3D header holds frame numbers as 16-bit words.
-const MAX_FRAMES: usize = u16::MAX as usize;
+/// The C3D header holds frame numbers as 16-bit words: a count above it
+/// is a long trial.
+const MAX_HEADER_FRAMES: usize = u16::MAX as usize;
+/// POINT:FRAMES and LONG_FRAMES are float32s: whole frame counts are exact
+/// up to 2^24 (18 h at 256 Hz).
+const MAX_FRAMES: usize = 1 << 24;
 /// A parameter's dimensions are bytes: at most 255 labels or events.
 const MAX_DIMENSION: usize = u8::MAX as usize;
+/// The most events a file's EVENT group holds (its parameters' dimensions
+/// are bytes); a longer session's are in events.csv.
+pub const MAX_EVENTS: usize = MAX_DIMENSION;
 
 /// Why the fused result cannot become a C3D file.
 #[derive(Debug, thiserror::Error)]
@@ -175,6 +201,81 @@ impl C3dEvent {
     }
 }
 
+/// One analog channel: raw samples on their own times (session clock),
+/// resampled linearly onto the point frames; NaN where the recording has
+/// no sample within two frames (a radio drop-out).
+#[derive(Debug, Clone)]
+pub struct C3dAnalogChannel<'a> {
+    /// E.g. `RF_ACC_X`.
+    pub label: String,
+    /// E.g. `m/s^2`.
+    pub unit: String,
+    pub description: String,
+    pub time_s: &'a [f64],
+    pub values: Vec<f64>,
+}
+
+/// A sensor's raw signals as analog channels `<NAME>_ACC_X` ... (specific
+/// force, m/s^2), `<NAME>_GYR_X` ... (angular rate, rad/s) and, when every
+/// sample has one, `<NAME>_MAG_X` ... (uT), in the sensor's own axes;
+/// `time_s` is each sample's time on the session clock.
+pub fn imu_channels<'a>(
+    name: &str,
+    time_s: &'a [f64],
+    samples: &[ImuSample],
+) -> Vec<C3dAnalogChannel<'a>> {
+    let mut signals: Vec<(&str, &str, &str, Vec<Vector3<f64>>)> = vec![
+        (
+            "ACC",
+            "m/s^2",
+            "specific force",
+            samples.iter().map(|s| s.acc).collect(),
+        ),
+        (
+            "GYR",
+            "rad/s",
+            "angular rate",
+            samples.iter().map(|s| s.gyr).collect(),
+        ),
+    ];
+    if let Some(mag) = samples.iter().map(|s| s.mag).collect::<Option<Vec<_>>>() {
+        signals.push(("MAG", "uT", "magnetic field", mag));
+    }
+    let mut channels = Vec::new();
+    for (kind, unit, what, values) in signals {
+        for (axis, label) in ["X", "Y", "Z"].iter().enumerate() {
+            channels.push(C3dAnalogChannel {
+                label: format!("{name}_{kind}_{label}"),
+                unit: unit.to_string(),
+                description: format!("sensor {name} {what}, sensor {label} axis"),
+                time_s,
+                values: values.iter().map(|v| v[axis]).collect(),
+            });
+        }
+    }
+    channels
+}
+
+/// What goes into the file beside the joints and angles.
+#[derive(Debug, Clone)]
+pub struct C3dContent<'a> {
+    pub events: Option<&'a [C3dEvent]>,
+    /// The frame the points are written in.
+    pub frame: ExportFrame,
+    /// Analog channels (none: no analog data).
+    pub analog: &'a [C3dAnalogChannel<'a>],
+}
+
+impl Default for C3dContent<'_> {
+    fn default() -> Self {
+        C3dContent {
+            events: None,
+            frame: ExportFrame::camera(),
+            analog: &[],
+        }
+    }
+}
+
 /// A C3D file built in memory: everything that can fail on the data has
 /// failed before a byte reaches the disk.
 #[derive(Debug, Clone)]
@@ -199,8 +300,8 @@ impl C3dFile {
 }
 
 /// The fused result as a C3D file: joint positions at `time_s` (session
-/// clock, metres), the angle columns of `angles` on the same grid, and,
-/// with `events`, the EVENT group.
+/// clock, metres, camera frame) in `content.frame`, the angle columns of
+/// `angles` on the same grid, and, with events, the EVENT group.
 ///
 /// The grid is expected uniform (the fusion's is). If it is not, every
 /// series is resampled linearly to the median step from the first instant
@@ -210,8 +311,9 @@ pub fn fused_c3d(
     time_s: &[f64],
     skeleton: &[Pose],
     angles: &AngleSeries,
-    events: Option<&[C3dEvent]>,
+    content: &C3dContent<'_>,
 ) -> Result<C3dFile, C3dExportError> {
+    let frame = &content.frame;
     if skeleton.len() != time_s.len() || angles.time_s.len() != time_s.len() {
         return Err(data_error(format!(
             "{} times, {} poses and {} angle rows do not match",
@@ -232,7 +334,7 @@ pub fn fused_c3d(
     let frames = grid.len();
     if frames > MAX_FRAMES {
         return Err(data_error(format!(
-            "{frames} frames: a C3D header counts at most {MAX_FRAMES}"
+            "{frames} frames: a C3D file's frame count (a float32) is exact up to {MAX_FRAMES}"
         )));
     }
     // The rate from the whole span, not one step, so the last frame's time
@@ -246,7 +348,10 @@ pub fn fused_c3d(
             .map(|pose| {
                 pose.position(joint)
                     .filter(|p| p.iter().all(|c| c.is_finite()))
-                    .map(|p| [p.x * 1000.0, p.y * 1000.0, p.z * 1000.0])
+                    .map(|p| {
+                        let p = frame.point(&p) * 1000.0;
+                        [p.x, p.y, p.z]
+                    })
             })
             .collect();
         columns.push(if uniform {
@@ -284,7 +389,7 @@ pub fn fused_c3d(
     }
     let mut labels: Vec<String> = Joint::ALL.iter().map(|j| j.as_str().to_string()).collect();
     labels.extend(ANGLE_POINTS.iter().map(|(l, _)| l.to_string()));
-    let events: Option<Vec<C3dEvent>> = events.map(|e| {
+    let events: Option<Vec<C3dEvent>> = content.events.map(|e| {
         e.iter()
             .map(|e| C3dEvent {
                 time_s: e.time_s - t0,
@@ -292,7 +397,26 @@ pub fn fused_c3d(
             })
             .collect()
     });
-    let bytes = layout(rate_hz, &labels, &columns, events.as_deref())?;
+    let analog: Vec<AnalogColumn> = content
+        .analog
+        .iter()
+        .map(|c| AnalogColumn {
+            label: c.label.clone(),
+            unit: c.unit.clone(),
+            description: c.description.clone(),
+            values: resample_analog(c.time_s, &c.values, &grid, step),
+        })
+        .collect();
+    let bytes = layout(
+        rate_hz,
+        &labels,
+        &columns,
+        &Extras {
+            events: events.as_deref(),
+            frame,
+            analog: &analog,
+        },
+    )?;
     Ok(C3dFile {
         bytes,
         rate_hz,
@@ -307,6 +431,19 @@ fn resample_values(time_s: &[f64], values: &[f64], at: &[f64], step: f64) -> Vec
         .map(|&x| match bracket(time_s, x, step) {
             Some((a, b, f)) => values[a] + (values[b] - values[a]) * f,
             None => f64::NAN,
+        })
+        .collect()
+}
+
+/// Linear interpolation of a raw signal onto the frames; NaN where the
+/// neighbours are more than two frames apart or outside the recording.
+fn resample_analog(time_s: &[f64], values: &[f64], at: &[f64], step: f64) -> Vec<f64> {
+    at.iter()
+        .map(|&x| match bracket(time_s, x, step) {
+            Some((a, b, f)) if time_s[b] - time_s[a] <= 2.0 * step => {
+                values[a] + (values[b] - values[a]) * f
+            }
+            _ => f64::NAN,
         })
         .collect()
 }
@@ -408,61 +545,140 @@ const MANUFACTURER: i8 = 4;
 const EVENT_CONTEXT: i8 = 5;
 const EVENT: i8 = 6;
 
+const SKELFUSE: i8 = 7;
+
+/// An analog channel on the point frames.
+struct AnalogColumn {
+    label: String,
+    unit: String,
+    description: String,
+    values: Vec<f64>,
+}
+
+/// What [`layout`] writes beside the points.
+struct Extras<'a> {
+    events: Option<&'a [C3dEvent]>,
+    frame: &'a ExportFrame,
+    analog: &'a [AnalogColumn],
+}
+
+/// A frame number or count as TRIAL's two 16-bit words, low word first.
+fn field_words(n: usize) -> Vec<i16> {
+    vec![
+        (n & 0xFFFF) as u16 as i16,
+        ((n >> 16) & 0xFFFF) as u16 as i16,
+    ]
+}
+
 /// The whole file: header, parameter blocks, frames.
 fn layout(
     rate_hz: f64,
     labels: &[String],
     columns: &[Vec<Option<[f64; 3]>>],
-    events: Option<&[C3dEvent]>,
+    extras: &Extras<'_>,
 ) -> Result<Vec<u8>, C3dExportError> {
     let frames = columns.first().map_or(0, Vec::len);
-    // Frame counts above i16::MAX are stored as the same 16 bits, which
-    // readers take as unsigned (as `c3dio` and Nexus do).
-    let frames_word = frames as u16 as i16;
+    let long = frames >= MAX_HEADER_FRAMES;
     let rate = rate_hz as f32;
+    let analog = extras.analog;
+    let frame = extras.frame;
     let angle_labels: Vec<&str> = ANGLE_POINTS.iter().map(|(l, _)| *l).collect();
     let mut groups: Vec<(i8, &str, &str)> = vec![
         (POINT, "POINT", "3-D point parameters"),
         (ANALOG, "ANALOG", "Analog data parameters"),
         (TRIAL, "TRIAL", "Trial information"),
         (MANUFACTURER, "MANUFACTURER", "Software that wrote the file"),
+        (
+            SKELFUSE,
+            "SKELFUSE",
+            "p = ROTATION*(p_camera - ORIGIN): the points' frame from skelfuse's camera frame",
+        ),
     ];
+    // A long trial's POINT:FRAMES is 65 535 (0xFFFF), the integer ezc3d
+    // writes and requires (it refuses a float), which C3D.org's reading
+    // rules take as "see LONG_FRAMES and TRIAL" for the count.
+    let point_frames = int(POINT, "FRAMES", frames.min(MAX_HEADER_FRAMES) as u16 as i16);
+    let (x_screen, y_screen) = match frame.up_axis {
+        2 => ("+X", "+Z"),
+        _ => ("+X", "+Y"),
+    };
+    let space = match frame.up_axis {
+        2 => "z up",
+        _ => "y up",
+    };
     let mut params = vec![
         int(POINT, "USED", labels.len() as i16),
-        int(POINT, "FRAMES", frames_word),
+        point_frames,
         // DATA_START is filled in once the parameter blocks are counted.
         int(POINT, "DATA_START", 0),
         float(POINT, "SCALE", POINT_SCALE),
         float(POINT, "RATE", rate),
         text(POINT, "UNITS", "mm"),
         text(POINT, "ANGLE_UNITS", "deg"),
-        // The camera frame has y up: viewers put +X right and +Y up.
-        text(POINT, "X_SCREEN", "+X"),
-        text(POINT, "Y_SCREEN", "+Y"),
+        text(POINT, "X_SCREEN", x_screen),
+        text(POINT, "Y_SCREEN", y_screen),
         texts(POINT, "LABELS", labels, 0),
-        texts(POINT, "DESCRIPTIONS", &descriptions(labels), 0),
+        texts(
+            POINT,
+            "DESCRIPTIONS",
+            &descriptions(labels, frame.name, space),
+            0,
+        ),
         texts(POINT, "ANGLES", &angle_labels, 0),
-        int(ANALOG, "USED", 0),
-        float(ANALOG, "RATE", rate),
-        float(ANALOG, "GEN_SCALE", 1.0),
+    ];
+    if long {
+        params.push(float(POINT, "LONG_FRAMES", frames as f32));
+    }
+    params.extend(analog_params(analog, rate));
+    params.extend([
         Param {
             group: TRIAL,
             name: "ACTUAL_START_FIELD",
             dims: vec![2],
-            data: Data::Ints(vec![1, 0]),
+            data: Data::Ints(field_words(1)),
         },
         Param {
             group: TRIAL,
             name: "ACTUAL_END_FIELD",
             dims: vec![2],
-            data: Data::Ints(vec![frames_word, 0]),
+            data: Data::Ints(field_words(frames)),
         },
         float(TRIAL, "CAMERA_RATE", rate),
         text(MANUFACTURER, "COMPANY", "skelfuse"),
         text(MANUFACTURER, "SOFTWARE", "skelfuse"),
         text(MANUFACTURER, "VERSION_LABEL", env!("CARGO_PKG_VERSION")),
-    ];
-    if let Some(events) = events {
+        text(SKELFUSE, "FRAME", frame.name),
+        Param {
+            group: SKELFUSE,
+            name: "ROTATION",
+            // Row by row: ROTATION[j][i] in C3D's first-index-fastest order
+            // is the matrix's row i, column j.
+            dims: vec![3, 3],
+            data: Data::Floats(
+                frame
+                    .rotation
+                    .matrix()
+                    .transpose()
+                    .iter()
+                    .map(|&v| v as f32)
+                    .collect(),
+            ),
+        },
+        Param {
+            group: SKELFUSE,
+            name: "ORIGIN",
+            dims: vec![3],
+            data: Data::Floats(
+                frame
+                    .origin_m
+                    .iter()
+                    .map(|&v| (v * 1000.0) as f32)
+                    .collect(),
+            ),
+        },
+        text(SKELFUSE, "ORIGIN_UNITS", "mm"),
+    ]);
+    if let Some(events) = extras.events {
         groups.push((EVENT_CONTEXT, "EVENT_CONTEXT", "Event context parameters"));
         groups.push((EVENT, "EVENT", "Event parameters"));
         params.extend(event_params(events)?);
@@ -485,9 +701,9 @@ fn layout(
     section[2] = blocks as u8;
     section.resize(blocks * BLOCK, 0);
 
-    let mut bytes = header(labels.len(), frames, rate, data_start);
+    let mut bytes = header(labels.len(), analog.len(), frames, rate, data_start);
     bytes.extend(section);
-    bytes.reserve(frames * columns.len() * 16);
+    bytes.reserve(frames * (columns.len() * 16 + analog.len() * 4));
     for k in 0..frames {
         for column in columns {
             let (p, residual) = match column[k] {
@@ -498,18 +714,60 @@ fn layout(
                 bytes.extend(v.to_le_bytes());
             }
         }
+        for channel in analog {
+            bytes.extend((channel.values[k] as f32).to_le_bytes());
+        }
     }
     let padded = bytes.len().div_ceil(BLOCK) * BLOCK;
     bytes.resize(padded, 0);
     Ok(bytes)
 }
 
-fn descriptions(labels: &[String]) -> Vec<String> {
+/// The ANALOG group: empty with rate 0 when there are no channels (a rate
+/// without channels is "inconsistent" to the `c3d` package); otherwise one
+/// sample per frame, unscaled floats.
+fn analog_params(analog: &[AnalogColumn], point_rate: f32) -> Vec<Param> {
+    let mut params = vec![
+        int(ANALOG, "USED", analog.len() as i16),
+        float(
+            ANALOG,
+            "RATE",
+            if analog.is_empty() { 0.0 } else { point_rate },
+        ),
+        float(ANALOG, "GEN_SCALE", 1.0),
+    ];
+    if analog.is_empty() {
+        return params;
+    }
+    let n = analog.len();
+    let strings = |f: fn(&AnalogColumn) -> &str| analog.iter().map(f).collect::<Vec<_>>();
+    params.extend([
+        texts(ANALOG, "LABELS", &strings(|c| &c.label), 0),
+        texts(ANALOG, "DESCRIPTIONS", &strings(|c| &c.description), 0),
+        texts(ANALOG, "UNITS", &strings(|c| &c.unit), 0),
+        Param {
+            group: ANALOG,
+            name: "SCALE",
+            dims: vec![n],
+            data: Data::Floats(vec![1.0; n]),
+        },
+        Param {
+            group: ANALOG,
+            name: "OFFSET",
+            dims: vec![n],
+            data: Data::Ints(vec![0; n]),
+        },
+        text(ANALOG, "FORMAT", "SIGNED"),
+    ]);
+    params
+}
+
+fn descriptions(labels: &[String], frame: &str, space: &str) -> Vec<String> {
     labels
         .iter()
         .map(|l| match ANGLE_POINTS.iter().find(|(a, _)| a == l) {
             Some(_) => "flexion, abduction, rotation (deg)".to_string(),
-            None => "fused joint position (camera frame, y up)".to_string(),
+            None => format!("fused joint position ({frame} frame, {space})"),
         })
         .collect()
 }
@@ -635,21 +893,22 @@ fn parameter_section(groups: &[(i8, &str, &str)], params: &[Param], data_start: 
     section
 }
 
-/// The 512-byte header: float data, no analog, no header events (Nexus
-/// too keeps its events in the parameters; the 12345 key says the header
-/// could hold labelled ones).
-fn header(points: usize, frames: usize, rate: f32, data_start: usize) -> Vec<u8> {
+/// The 512-byte header: float data, one analog sample per channel and
+/// frame, no header events (Nexus too keeps its events in the parameters;
+/// the 12345 key says the header could hold labelled ones). The last frame
+/// saturates at 65 535: a long trial's count is in the parameters.
+fn header(points: usize, channels: usize, frames: usize, rate: f32, data_start: usize) -> Vec<u8> {
     let mut h = vec![0u8; BLOCK];
     let mut word =
         |index: usize, v: u16| h[2 * index..2 * index + 2].copy_from_slice(&v.to_le_bytes());
     word(0, 0x5002);
     word(1, points as u16);
-    word(2, 0);
+    word(2, channels as u16);
     word(3, 1);
-    word(4, frames as u16);
+    word(4, frames.min(MAX_HEADER_FRAMES) as u16);
     word(5, 0);
     word(8, data_start as u16);
-    word(9, 0);
+    word(9, u16::from(channels > 0));
     word(149, 12345);
     word(150, 0);
     h[12..16].copy_from_slice(&POINT_SCALE.to_le_bytes());

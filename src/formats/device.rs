@@ -10,6 +10,15 @@ use crate::formats::quaternion_csv::{write_quaternion_csv, QuaternionSeries};
 use crate::formats::session_writer::write_imu_csv;
 use crate::session::ImuSeries;
 
+/// Largest rate of turn, °/s, a device's row may hold: fifty times the
+/// ±2000 °/s of the fastest wearable gyros, so that only a corrupt value
+/// (a bit flip, a misparsed export) is refused, never a real motion.
+pub const MAX_GYRO_DPS: f64 = 1e5;
+
+/// Largest acceleration, g, a device's row may hold: far beyond the ±400 g
+/// of high-g impact sensors, for the same reason.
+pub const MAX_ACC_G: f64 = 1e4;
+
 /// The earth frame of a device's own orientation (sensor → earth).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum DeviceEarth {

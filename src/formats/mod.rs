@@ -1,4 +1,5 @@
-//! File formats at the edge of the crate: results written atomically, the
+//! File formats at the edge of the crate: results written atomically and
+//! sealed as one set by a manifest, the
 //! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
 //! C3D motion-capture readers, the Bland–Altman figure, the fused result as
 //! C3D and as BVH, the
@@ -17,9 +18,12 @@ pub mod c3d;
 pub mod c3d_export;
 pub mod device;
 pub mod events_csv;
+pub mod filled_csv;
 pub mod grid;
+pub mod lab_frame;
 pub mod mocap_error;
 pub mod opensim;
+pub mod output_set;
 pub mod plot;
 pub mod quaternion_csv;
 pub mod report;

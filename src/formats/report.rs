@@ -7,7 +7,15 @@
 //! rejected frames, inputs) follow as sections.
 //!
 //! In the JSON an undefined metric (NaN) is `null`; in the Markdown it is
-//! `n/a`.
+//! `n/a`. The JSON carries `schema_version` ([`REPORT_SCHEMA_VERSION`]),
+//! the `skelfuse_version` that wrote it and the `input` session folder.
+//! Angle scores are in degrees (`rmse_deg`, `mean_offset_deg`, ...);
+//! velocity scores in deg/s under their own names (`rmse_dps`,
+//! `mean_offset_dps`, `rmse_after_offset_dps`, `limits_of_agreement_dps`).
+//!
+//! Schema versions: 2 added `schema_version`, `skelfuse_version`, `input`
+//! and named the velocity scores `*_dps`; version 1 (no `schema_version`
+//! key) had them under the angles' `*_deg` names.
 
 use std::io;
 use std::path::{Path, PathBuf};
@@ -19,13 +27,21 @@ use crate::eval::angles::ColumnScore;
 use crate::events::gait::GaitKind;
 use crate::pipeline::gait::LegGait;
 
+/// The layout of report.json (see the module's notes).
+pub const REPORT_SCHEMA_VERSION: u32 = 2;
+
 /// An evaluation report.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Report {
+    pub schema_version: u32,
+    pub skelfuse_version: String,
+    /// The session folder as given.
+    pub input: String,
     pub title: String,
     /// One entry per method compared with the reference, in table order.
     pub methods: Vec<MethodScores>,
     /// The same for the angles' time derivatives (deg/s), when scored.
+    #[serde(serialize_with = "velocity_scores")]
     pub velocities: Vec<MethodScores>,
     pub notes: Vec<Note>,
     /// Gait per leg (`fuse --events`), when steps were found.
@@ -75,9 +91,57 @@ pub struct Note {
     pub lines: Vec<String>,
 }
 
+/// A velocity score as report.json names it: deg/s.
+#[derive(Serialize)]
+struct VelocityScore<'a> {
+    column: &'a str,
+    samples: usize,
+    rmse_dps: f64,
+    pearson_c: f64,
+    mean_offset_dps: f64,
+    rmse_after_offset_dps: f64,
+    limits_of_agreement_dps: (f64, f64),
+    lag_s: f64,
+}
+
+#[derive(Serialize)]
+struct VelocityMethod<'a> {
+    name: &'a str,
+    scores: Vec<VelocityScore<'a>>,
+}
+
+fn velocity_scores<S: serde::Serializer>(
+    methods: &[MethodScores],
+    serializer: S,
+) -> Result<S::Ok, S::Error> {
+    let methods: Vec<VelocityMethod<'_>> = methods
+        .iter()
+        .map(|m| VelocityMethod {
+            name: &m.name,
+            scores: m
+                .scores
+                .iter()
+                .map(|s| VelocityScore {
+                    column: &s.column,
+                    samples: s.samples,
+                    rmse_dps: s.rmse_deg,
+                    pearson_c: s.pearson_c,
+                    mean_offset_dps: s.mean_offset_deg,
+                    rmse_after_offset_dps: s.rmse_after_offset_deg,
+                    limits_of_agreement_dps: s.limits_of_agreement_deg,
+                    lag_s: s.lag_s,
+                })
+                .collect(),
+        })
+        .collect();
+    serializer.collect_seq(methods)
+}
+
 impl Report {
     pub fn new(title: impl Into<String>) -> Self {
         Report {
+            schema_version: REPORT_SCHEMA_VERSION,
+            skelfuse_version: env!("CARGO_PKG_VERSION").to_string(),
             title: title.into(),
             ..Default::default()
         }
@@ -394,6 +458,10 @@ mod tests {
             ],
         );
         r.add_method("Kinect", vec![s("right_knee_flexion_deg", 9.0, 0.9)]);
+        r.add_velocity_method(
+            "fused",
+            vec![s("right_knee_flexion_velocity_dps", 30.5, 0.9)],
+        );
         r.add_note("Sync", vec!["RA residual 3.1 ms".into(), "a|b".into()]);
         r
     }
@@ -441,6 +509,13 @@ mod tests {
         assert_eq!(fused["scores"][0]["rmse_deg"], 4.321);
         assert!(fused["scores"][1]["pearson_c"].is_null());
         assert_eq!(v["notes"][0]["lines"][0], "RA residual 3.1 ms");
+        assert_eq!(v["schema_version"], REPORT_SCHEMA_VERSION);
+        assert_eq!(v["skelfuse_version"], env!("CARGO_PKG_VERSION"));
+        let velocity = &v["velocities"][0]["scores"][0];
+        assert_eq!(velocity["rmse_dps"], 30.5);
+        assert_eq!(velocity["mean_offset_dps"], -1.25);
+        assert!(velocity.get("rmse_deg").is_none(), "{velocity}");
+        assert_eq!(fused["scores"][0]["mean_offset_deg"], -1.25);
     }
 
     #[test]

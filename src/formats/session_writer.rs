@@ -24,8 +24,9 @@ use super::skeleton_csv::{self, push_joint_fields};
 use crate::eval::angles::AngleSeries;
 use crate::imu::ImuSample;
 use crate::session::{
-    kinect_columns, Manifest, Session, StandPose, SyncMethod, FORMAT, IMU_COLUMNS, KINECT_FILE,
-    MAG_COLUMNS, MANIFEST_FILE, REFERENCE_FILE,
+    kinect_columns, Manifest, Session, StandPose, SyncMethod, DEFAULT_ACC_RANGE_G,
+    DEFAULT_GYR_RANGE_DPS, FORMAT, IMU_COLUMNS, KINECT_FILE, MAG_COLUMNS, MANIFEST_FILE,
+    REFERENCE_FILE,
 };
 use crate::sim::truth::{Truth, TruthInfo};
 use crate::sim::Simulated;
@@ -154,6 +155,14 @@ pub fn manifest_toml(manifest: &Manifest, comments: &[String]) -> String {
             "segment = {}\n",
             toml_string(cfg.segment.as_str())
         ));
+        // The defaults are left out: a manifest states a range only when
+        // the device's differs.
+        if cfg.acc_range_g != DEFAULT_ACC_RANGE_G {
+            s.push_str(&format!("acc_range_g = {:?}\n", cfg.acc_range_g));
+        }
+        if cfg.gyr_range_dps != DEFAULT_GYR_RANGE_DPS {
+            s.push_str(&format!("gyr_range_dps = {:?}\n", cfg.gyr_range_dps));
+        }
     }
     let interval = |i: &crate::session::Interval| format!("[{:.6}, {:.6}]", i.start_s, i.end_s);
     let c = &manifest.calibration;
@@ -161,24 +170,35 @@ pub fn manifest_toml(manifest: &Manifest, comments: &[String]) -> String {
     if let Some(p) = &c.plank {
         s.push_str(&format!("plank = {}\n", interval(p)));
     }
-    let q = c.plank_to_kinect;
-    s.push_str(&format!(
-        "plank_to_kinect = [{:.9}, {:.9}, {:.9}, {:.9}]\n",
-        q.w, q.i, q.j, q.k
-    ));
+    if let Some(q) = c.plank_to_kinect {
+        s.push_str(&format!(
+            "plank_to_kinect = [{:.9}, {:.9}, {:.9}, {:.9}]\n",
+            q.w, q.i, q.j, q.k
+        ));
+    }
     if let Some(st) = &c.stand {
         s.push_str(&format!("stand = {}\n", interval(st)));
     }
-    if let Some(StandPose::Neutral) = c.stand_pose {
-        s.push_str("stand_pose = \"neutral\"\n");
+    match c.stand_pose {
+        Some(StandPose::Neutral) => s.push_str("stand_pose = \"neutral\"\n"),
+        Some(StandPose::NPose) => s.push_str("stand_pose = \"n-pose\"\n"),
+        None => {}
     }
     s.push_str("\n[sync]\n");
     match manifest.sync.method {
-        SyncMethod::Jumps => s.push_str("method = \"jumps\"\n"),
+        SyncMethod::Jumps => {
+            s.push_str("method = \"jumps\"\n");
+            s.push_str(&format!("jumps = {}\n", manifest.sync.jumps));
+        }
+        SyncMethod::Motion => s.push_str("method = \"motion\"\n"),
     }
-    s.push_str(&format!("jumps = {}\n", manifest.sync.jumps));
-    if let Some(w) = &manifest.sync.window {
-        s.push_str(&format!("window = {}\n", interval(w)));
+    match manifest.sync.windows.as_slice() {
+        [] => {}
+        [w] => s.push_str(&format!("window = {}\n", interval(w))),
+        windows => {
+            let list: Vec<String> = windows.iter().map(interval).collect();
+            s.push_str(&format!("windows = [{}]\n", list.join(", ")));
+        }
     }
     s
 }

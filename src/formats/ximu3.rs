@@ -9,11 +9,12 @@
 //! units at its own lower rate, and the fusion does not use it.
 
 use std::fs::File;
+use std::io::Read;
 use std::path::Path;
 
 use nalgebra::{Quaternion, UnitQuaternion};
 
-use super::device::{file_stem, DeviceEarth, DeviceRecording};
+use super::device::{file_stem, DeviceEarth, DeviceRecording, MAX_ACC_G, MAX_GYRO_DPS};
 use super::quaternion_csv::QuaternionSeries;
 use crate::imu::ImuSample;
 use crate::session::csv_table::{expect_header, CsvTable};
@@ -96,33 +97,54 @@ fn device_name(folder: &str) -> &str {
     }
 }
 
-fn open(path: &Path, columns: &[&str]) -> Result<CsvTable<File>, SessionError> {
-    let file = File::open(path).map_err(|source| SessionError::Io {
+fn open_file(path: &Path) -> Result<File, SessionError> {
+    File::open(path).map_err(|source| SessionError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    let table = CsvTable::open(file, path)?;
+    })
+}
+
+fn open<R: Read>(source: R, path: &Path, columns: &[&str]) -> Result<CsvTable<R>, SessionError> {
+    let table = CsvTable::open(source, path)?;
     let expected: Vec<String> = columns.iter().map(|c| c.to_string()).collect();
     expect_header(path, table.header(), &expected)?;
     Ok(table)
 }
 
 fn read_inertial(path: &Path) -> Result<ImuSeries, SessionError> {
-    let mut table = open(path, &INERTIAL_COLUMNS)?;
+    read_inertial_from_reader(open_file(path)?, path)
+}
+
+/// An `Inertial.csv` from any reader; `path` labels errors.
+pub fn read_inertial_from_reader<R: Read>(
+    source: R,
+    path: &Path,
+) -> Result<ImuSeries, SessionError> {
+    let mut table = open(source, path, &INERTIAL_COLUMNS)?;
     let mut samples = Vec::new();
     let mut previous = None;
     while table.next_row()? {
         let us = table.time_after(0, previous)?;
         previous = Some(us);
-        let gyr = table.vector_or_gap([1, 2, 3])?.map(f64::to_radians);
-        let acc = table.vector_or_gap([4, 5, 6])? * STANDARD_GRAVITY;
+        let gyr = table
+            .vector_within([1, 2, 3], MAX_GYRO_DPS, "°/s")?
+            .map(f64::to_radians);
+        let acc = table.vector_within([4, 5, 6], MAX_ACC_G, "g")? * STANDARD_GRAVITY;
         samples.push(ImuSample::new(us * 1e-6, acc, gyr));
     }
     ImuSeries::new(path, samples, false)
 }
 
 fn read_quaternions(path: &Path) -> Result<QuaternionSeries, SessionError> {
-    let mut table = open(path, &QUATERNION_COLUMNS)?;
+    read_quaternions_from_reader(open_file(path)?, path)
+}
+
+/// A `Quaternion.csv` from any reader; `path` labels errors.
+pub fn read_quaternions_from_reader<R: Read>(
+    source: R,
+    path: &Path,
+) -> Result<QuaternionSeries, SessionError> {
+    let mut table = open(source, path, &QUATERNION_COLUMNS)?;
     let mut series = QuaternionSeries::default();
     let mut previous = None;
     while table.next_row()? {
@@ -211,6 +233,30 @@ mod tests {
         let e = read_ximu3_device(&folder).unwrap_err().to_string();
         assert!(e.contains("Inertial.csv"), "{e}");
         assert!(read_ximu3_log(&tmp.path().join("Left Foot 64F0EBCE (UDP)")).is_err());
+    }
+
+    #[test]
+    fn values_beyond_any_device_range_are_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        for (row, column) in [
+            ("1000000,0,1e23,0,0,0,1", "Gyroscope Y (deg/s)"),
+            ("1000000,0,0,0,0,0,-2e4", "Accelerometer Z (g)"),
+        ] {
+            let folder = device(tmp.path(), &format!("{HEAD}\n{row}\n"), None);
+            let e = read_ximu3_device(&folder).unwrap_err().to_string();
+            assert!(
+                e.contains("Inertial.csv line 2, column ") && e.contains(column),
+                "{e}"
+            );
+            assert!(e.contains("beyond any sensor's range"), "{e}");
+        }
+        // The fastest real gyro's range reads.
+        let folder = device(
+            tmp.path(),
+            &format!("{HEAD}\n1000000,4000,0,0,0,0,400\n"),
+            None,
+        );
+        assert!(read_ximu3_device(&folder).is_ok());
     }
 
     #[test]

@@ -18,6 +18,7 @@
 
 use nalgebra::Vector3;
 
+use super::device::{MAX_ACC_G, MAX_GYRO_DPS};
 use crate::imu::ImuSample;
 use crate::sync::STANDARD_GRAVITY;
 
@@ -38,6 +39,12 @@ pub enum MessageError {
     BinaryLength { len: usize },
     #[error("x-IMU3 binary message: an escape byte not followed by 0xDC or 0xDD")]
     BadEscape,
+    #[error("x-IMU3 inertial message: {field} {value:e} {problem}")]
+    Value {
+        field: &'static str,
+        value: f64,
+        problem: &'static str,
+    },
     #[error("empty message")]
     Empty,
 }
@@ -106,7 +113,7 @@ fn decode_ascii(message: &[u8]) -> Result<DataMessage, MessageError> {
             .parse()
             .map_err(|_| fail(format!("value {} {field:?} is not a number", k + 1)))?;
     }
-    Ok(inertial(timestamp_us, v))
+    inertial(timestamp_us, v)
 }
 
 fn decode_binary(letter: u8, stuffed: &[u8]) -> Result<DataMessage, MessageError> {
@@ -126,7 +133,7 @@ fn decode_binary(letter: u8, stuffed: &[u8]) -> Result<DataMessage, MessageError
         let at = 8 + 4 * k;
         f32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]) as f64
     });
-    Ok(inertial(timestamp_us, v))
+    inertial(timestamp_us, v)
 }
 
 /// Undoes the byte stuffing (SLIP with END = LF).
@@ -146,11 +153,42 @@ fn unstuff(bytes: &[u8]) -> Result<Vec<u8>, MessageError> {
     Ok(out)
 }
 
-/// Gyroscope °/s and accelerometer g, in the order of the message.
-fn inertial(timestamp_us: u64, v: [f64; 6]) -> DataMessage {
+/// The inertial message's values, in order.
+const FIELDS: [&str; 6] = [
+    "gyroscope x (°/s)",
+    "gyroscope y (°/s)",
+    "gyroscope z (°/s)",
+    "accelerometer x (g)",
+    "accelerometer y (g)",
+    "accelerometer z (g)",
+];
+
+/// Gyroscope °/s and accelerometer g, in the order of the message. The
+/// device sends no gaps: a value that is not finite, or beyond any
+/// sensor's range, is a corrupt message.
+fn inertial(timestamp_us: u64, v: [f64; 6]) -> Result<DataMessage, MessageError> {
+    for (k, &value) in v.iter().enumerate() {
+        let limit = if k < 3 { MAX_GYRO_DPS } else { MAX_ACC_G };
+        let problem = if !value.is_finite() {
+            "is not a number the device sends"
+        } else if value.abs() > limit {
+            "is beyond any sensor's range"
+        } else {
+            continue;
+        };
+        return Err(MessageError::Value {
+            field: FIELDS[k],
+            value,
+            problem,
+        });
+    }
     let gyr = Vector3::new(v[0], v[1], v[2]).map(f64::to_radians);
     let acc = Vector3::new(v[3], v[4], v[5]) * STANDARD_GRAVITY;
-    DataMessage::Inertial(ImuSample::new(timestamp_us as f64 * 1e-6, acc, gyr))
+    Ok(DataMessage::Inertial(ImuSample::new(
+        timestamp_us as f64 * 1e-6,
+        acc,
+        gyr,
+    )))
 }
 
 /// The ASCII inertial message of a sample (four decimals, as the device
@@ -248,5 +286,21 @@ mod tests {
         assert!(err(b"I,1,0,x,0,0,0,1").contains("value 2 \"x\" is not a number"));
         assert!(err(&[0xC9, 1, 2, 3]).contains("4 bytes after unstuffing, expected 33"));
         assert!(err(&[0xC9, ESC, 7]).contains("escape byte"));
+    }
+
+    #[test]
+    fn values_no_device_sends_are_refused() {
+        let err = |b: &[u8]| decode(b).expect_err("refused").to_string();
+        let e = err(b"I,1,0,1e23,0,0,0,1");
+        assert!(
+            e.contains("gyroscope y (°/s) 1e23 is beyond any sensor's range"),
+            "{e}"
+        );
+        assert!(err(b"I,1,0,0,0,0,0,inf").contains("accelerometer z (g) inf is not a number"));
+        assert!(err(b"I,1,NaN,0,0,0,0,1").contains("gyroscope x (°/s) NaN"));
+        let sample = ImuSample::new(1.0, Vector3::new(0.0, 0.0, 1e6), Vector3::zeros());
+        let bytes = binary_inertial(&sample);
+        let (messages, _) = split_messages(&bytes);
+        assert!(err(messages[0]).contains("accelerometer z (g)"));
     }
 }

@@ -12,15 +12,17 @@
 //! filter can run on it.
 
 use std::fs::File;
+use std::io::Read;
 use std::path::Path;
 
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion};
 
-use super::device::{file_stem, DeviceEarth, DeviceRecording};
+use super::device::{file_stem, DeviceEarth, DeviceRecording, MAX_ACC_G, MAX_GYRO_DPS};
 use super::quaternion_csv::QuaternionSeries;
 use crate::imu::ImuSample;
 use crate::session::csv_table::{CsvTable, Dialect};
 use crate::session::{ImuSeries, SessionError};
+use crate::sync::STANDARD_GRAVITY;
 
 const DIALECT: Dialect = Dialect {
     separator: b'\t',
@@ -40,7 +42,16 @@ pub fn read_xsens_txt(path: &Path) -> Result<DeviceRecording, SessionError> {
         path: path.to_path_buf(),
         source,
     })?;
-    let mut table = CsvTable::open_with(file, path, DIALECT)?;
+    read_xsens_from_reader(file, path)
+}
+
+/// Reads an MT Manager export from any reader; `path` names the device
+/// (its stem) and labels errors.
+pub fn read_xsens_from_reader<R: Read>(
+    source: R,
+    path: &Path,
+) -> Result<DeviceRecording, SessionError> {
+    let mut table = CsvTable::open_with(source, path, DIALECT)?;
     let header_line = table.line();
     let columns = Columns::find(path, header_line, table.header())?;
     let rate_hz = update_rate_hz(table.preamble());
@@ -49,8 +60,12 @@ pub fn read_xsens_txt(path: &Path) -> Result<DeviceRecording, SessionError> {
     let mut orientation = QuaternionSeries::default();
     while table.next_row()? {
         let time_s = match (columns.fine, rate_hz) {
-            (Some(i), _) if table.number(i)?.is_some() => clock.fine_seconds(table.finite(i)?),
-            (_, Some(rate)) => clock.packet_seconds(table.finite(columns.counter)?, rate),
+            (Some(i), _) if table.number(i)?.is_some() => clock
+                .fine_seconds(table.finite(i)?)
+                .map_err(|why| table.implausible(i, why))?,
+            (_, Some(rate)) => clock
+                .packet_seconds(table.finite(columns.counter)?, rate)
+                .map_err(|why| table.implausible(columns.counter, why))?,
             (_, None) => {
                 return Err(SessionError::DeviceColumns {
                     path: path.to_path_buf(),
@@ -75,8 +90,8 @@ pub fn read_xsens_txt(path: &Path) -> Result<DeviceRecording, SessionError> {
         }
         samples.push(ImuSample::new(
             time_s,
-            table.vector_or_gap(columns.acc)?,
-            table.vector_or_gap(columns.gyr)?,
+            table.vector_within(columns.acc, MAX_ACC_G * STANDARD_GRAVITY, "m/s²")?,
+            table.vector_within(columns.gyr, MAX_GYRO_DPS.to_radians(), "rad/s")?,
         ));
         if let Some(source) = &columns.orientation {
             orientation.time_s.push(time_s);
@@ -113,7 +128,10 @@ enum OrientationColumns {
 }
 
 impl OrientationColumns {
-    fn read(&self, table: &CsvTable<File>) -> Result<Option<UnitQuaternion<f64>>, SessionError> {
+    fn read<R: Read>(
+        &self,
+        table: &CsvTable<R>,
+    ) -> Result<Option<UnitQuaternion<f64>>, SessionError> {
         let rotation = match self {
             OrientationColumns::Quaternion(c) => {
                 let q = Quaternion::new(
@@ -205,24 +223,46 @@ struct Clock {
 }
 
 impl Clock {
-    fn unwrap(&mut self, count: f64, modulus: f64) -> f64 {
+    /// `count` on a counter that wraps at `modulus`, as a count since zero
+    /// that does not wrap. A wrap goes from near the top to near zero, the
+    /// samples lost across it skipped; a step of more than half the range,
+    /// back or forth, is no wrap anyone can tell: rows out of order or a
+    /// corrupt count, refused rather than read as minutes of lost samples.
+    fn unwrap(&mut self, count: f64, modulus: f64) -> Result<f64, String> {
+        if !(0.0..modulus).contains(&count) {
+            return Err(format!(
+                "{count} is not a count of this counter (0 to {})",
+                modulus - 1.0
+            ));
+        }
         if let Some(p) = self.previous {
-            // A count below the previous one has wrapped (a sample lost
-            // across the wrap is still counted right).
-            if count < p {
+            let wrapped = count < p;
+            let step = if wrapped {
+                count + modulus - p
+            } else {
+                count - p
+            };
+            if step > modulus / 2.0 {
+                return Err(format!(
+                    "the count goes from {p} to {count}: rows out of order or a corrupt count \
+                     (the counter wraps from near {} to near 0)",
+                    modulus - 1.0
+                ));
+            }
+            if wrapped {
                 self.wraps += 1.0;
             }
         }
         self.previous = Some(count);
-        count + self.wraps * modulus
+        Ok(count + self.wraps * modulus)
     }
 
-    fn fine_seconds(&mut self, ticks: f64) -> f64 {
-        self.unwrap(ticks, 4_294_967_296.0) / FINE_TICKS_PER_S
+    fn fine_seconds(&mut self, ticks: f64) -> Result<f64, String> {
+        Ok(self.unwrap(ticks, 4_294_967_296.0)? / FINE_TICKS_PER_S)
     }
 
-    fn packet_seconds(&mut self, counter: f64, rate_hz: f64) -> f64 {
-        self.unwrap(counter, 65_536.0) / rate_hz
+    fn packet_seconds(&mut self, counter: f64, rate_hz: f64) -> Result<f64, String> {
+        Ok(self.unwrap(counter, 65_536.0)? / rate_hz)
     }
 }
 
@@ -316,5 +356,47 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("r.txt line 6"), "{e}");
+    }
+
+    #[test]
+    fn rows_out_of_order_are_not_a_counter_wrap() {
+        let tmp = tempfile::tempdir().unwrap();
+        let header = "PacketCounter\tAcc_X\tAcc_Y\tAcc_Z\tGyr_X\tGyr_Y\tGyr_Z";
+        let row = |n: u32| format!("{n}\t0\t0\t9.8\t0\t0\t0\n");
+        // Packets 4578, 4580, 4579: the last is no wrap (that would put it
+        // 655 s later), it is a row out of place.
+        let swapped = format!("{NOTES}{header}\n{}{}{}", row(4578), row(4580), row(4579));
+        let e = read_xsens_txt(&write(tmp.path(), "s.txt", &swapped))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.txt line 7, column PacketCounter") && e.contains("from 4580 to 4579"),
+            "{e}"
+        );
+        // A real wrap across lost packets still reads.
+        let wrap = format!("{NOTES}{header}\n{}{}", row(65530), row(3));
+        let d = read_xsens_txt(&write(tmp.path(), "w.txt", &wrap)).unwrap();
+        let dt = d.series.samples[1].time_s - d.series.samples[0].time_s;
+        assert!((dt - 0.09).abs() < 1e-9, "{dt}");
+        // A count the 16-bit counter cannot hold.
+        let big = format!("{NOTES}{header}\n{}", row(70000));
+        let e = read_xsens_txt(&write(tmp.path(), "b.txt", &big))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("b.txt line 5, column PacketCounter"), "{e}");
+    }
+
+    #[test]
+    fn a_rate_of_turn_no_gyro_measures_is_refused() {
+        let tmp = tempfile::tempdir().unwrap();
+        let header = "PacketCounter\tAcc_X\tAcc_Y\tAcc_Z\tGyr_X\tGyr_Y\tGyr_Z";
+        let text = format!("{NOTES}{header}\n1\t0\t0\t9.8\t0\t1e23\t0\n");
+        let e = read_xsens_txt(&write(tmp.path(), "g.txt", &text))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("g.txt line 5, column Gyr_Y") && e.contains("1e23"),
+            "{e}"
+        );
     }
 }

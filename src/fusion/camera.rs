@@ -15,6 +15,9 @@ use crate::skeleton::{Joint, KinectFrame, Segment};
 pub struct CameraJoints {
     tracks: Vec<PositionTrack>,
     max_gap_s: f64,
+    /// The torso's rotation is bridged across longer losses: see
+    /// [`CameraJoints::with_torso_max_gap`].
+    torso_max_gap_s: f64,
 }
 
 impl CameraJoints {
@@ -30,7 +33,22 @@ impl CameraJoints {
                 smooth_track(&raw, SMOOTHING_HALF_WINDOW_S, OUTLIER_DISTANCE_M)
             })
             .collect();
-        Self { tracks, max_gap_s }
+        Self {
+            tracks,
+            max_gap_s,
+            torso_max_gap_s: max_gap_s,
+        }
+    }
+
+    /// Bridges the torso's rotation across camera losses up to `max_gap_s`
+    /// (for a torso without a working sensor, where no other source has
+    /// it). A trunk turns slowly next to the limbs (its rotation's power
+    /// lies below 2 Hz in walking and most sport), so a second or two of
+    /// interpolation stays close, and without it the whole skeleton, which
+    /// hangs from the torso, would be unknown.
+    pub fn with_torso_max_gap(mut self, max_gap_s: f64) -> Self {
+        self.torso_max_gap_s = max_gap_s.max(self.max_gap_s);
+        self
     }
 
     pub fn position(&self, joint: Joint, t: f64) -> Option<Vector3<f64>> {
@@ -45,7 +63,12 @@ impl CameraJoints {
         t: f64,
         reference: &[Vector3<f64>; Joint::COUNT],
     ) -> SegmentMotion {
-        motion_from(|joint| self.position(joint, t), segment, reference)
+        let max_gap_s = match segment {
+            Segment::Torso => self.torso_max_gap_s,
+            _ => self.max_gap_s,
+        };
+        let position = |joint: Joint| self.tracks[joint.index()].at(t, max_gap_s);
+        motion_from(position, segment, reference)
     }
 }
 
@@ -96,7 +119,7 @@ fn torso_rotation(
 
 /// The rotation R maximising tr(Rᵀ H) for H = Σ now·refᵀ, a proper rotation
 /// (determinant +1) even when the points are noisy or nearly planar.
-fn kabsch(covariance: &Matrix3<f64>) -> Option<UnitQuaternion<f64>> {
+pub(crate) fn kabsch(covariance: &Matrix3<f64>) -> Option<UnitQuaternion<f64>> {
     let svd = covariance.svd(true, true);
     let (u, v_t) = (svd.u?, svd.v_t?);
     let d = (u * v_t).determinant().signum();

@@ -1,4 +1,4 @@
-//! Drift correction from the camera (issue 5): the Kinect sees each limb
+//! Drift correction from the camera: the Kinect sees each limb
 //! bone's direction, absolutely but noisily; the sensor's orientation is
 //! smooth but drifts (gyro bias left after the plank, scale errors, the
 //! accelerometer's tilt pull during fast motion, heading unobserved by a
@@ -6,8 +6,11 @@
 //! camera-frame rotation δ(t) that takes the sensor's orientation onto what
 //! the camera shows, `R'(t) = exp(δ(t))·R(t)`:
 //!
-//! - state δ (rotation vector, camera frame), a random walk whose rate is
-//!   the drift the filter may follow;
+//! - state δ (rotation vector, camera frame) and its rate: δ follows its
+//!   rate and walks a little on its own, the rate walks as a gyro's bias
+//!   does (an integrated random walk), so a heading that drifts by hundreds
+//!   of degrees over an hour is followed without following the camera's
+//!   noise on a minute;
 //! - each confident camera frame observes the bone direction u; the
 //!   prediction is exp(δ)·R·b (b the bone in the sensor frame), so the
 //!   innovation, in the plane across the bone, is linear in δ with
@@ -22,11 +25,14 @@
 //! the frames after it as well: no lag, and a drift is taken out evenly
 //! instead of in a saw-tooth behind each frame.
 //!
-//! Written here rather than taken from a crate: the filter is 3 states with
+//! Written here rather than taken from a crate: the filter is 6 states with
 //! a rank-2 measurement, a few dozen lines on nalgebra; the Kalman crates
 //! offer generic dense filters without the smoother or the gating we need.
 
-use nalgebra::{Matrix2, Matrix2x3, Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{
+    Matrix2, Matrix2x3, Matrix2x6, Matrix3, Matrix6, Rotation3, UnitQuaternion, Vector2, Vector3,
+    Vector6,
+};
 
 use super::track::RotationTrack;
 
@@ -37,6 +43,16 @@ pub struct CameraAidSettings {
     /// degrees per √s. 0.3°/√s lets 10 s of drift grow about 1°, what the
     /// filters here drift in fast motion after the plank's bias is removed.
     pub drift_deg_per_sqrt_s: f64,
+    /// How fast the orientation error's *rate* may wander: the gyro bias's
+    /// random walk, degrees per second per √s. A bias that wanders
+    /// integrates into a heading error growing as t^1.5 (hundreds of degrees
+    /// in an hour at 0.002-0.005 °/s/√s, consumer MEMS gyros), which a
+    /// random walk of the error alone cannot follow without following the
+    /// camera's noise too; the error's rate is a second state.
+    pub rate_drift_deg_per_s_sqrt_s: f64,
+    /// The rate's spread at the start, degrees per second: what is left of
+    /// the gyro bias after the plank or stand measured it.
+    pub initial_rate_sd_deg_s: f64,
     /// Spread of one camera frame's bone direction, degrees (joint-centre
     /// noise of 2–4 cm on a 20–45 cm bone, and correlated over several
     /// frames, hence more than one frame's white noise).
@@ -60,6 +76,8 @@ impl Default for CameraAidSettings {
     fn default() -> Self {
         Self {
             drift_deg_per_sqrt_s: 0.3,
+            rate_drift_deg_per_s_sqrt_s: 0.005,
+            initial_rate_sd_deg_s: 0.05,
             sighting_sd_deg: 6.0,
             gate_sigmas: 3.0,
             length_tolerance: 0.2,
@@ -70,7 +88,7 @@ impl Default for CameraAidSettings {
 }
 
 /// Causal (live) or forward–backward (offline) correction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum CameraAidPass {
     /// Each instant from the frames up to it.
     Causal,
@@ -133,6 +151,17 @@ impl Correction {
         }
     }
 
+    /// RMS of the correction over the filter's instants, degrees: how far
+    /// the sensor's orientation is from the camera's view of its bone,
+    /// drift and constant error alike.
+    pub fn rms_deg(&self) -> f64 {
+        if self.delta.is_empty() {
+            return 0.0;
+        }
+        let sum: f64 = self.delta.iter().map(|d| d.norm_squared()).sum();
+        (sum / self.delta.len() as f64).sqrt().to_degrees()
+    }
+
     /// Largest correction, degrees.
     pub fn max_deg(&self) -> f64 {
         self.delta
@@ -145,9 +174,30 @@ impl Correction {
 /// Filter state after one frame, kept for the backward pass.
 struct Step {
     time_s: f64,
-    /// Prediction before the frame, and the estimate after it.
-    prior: (Vector3<f64>, Matrix3<f64>),
-    posterior: (Vector3<f64>, Matrix3<f64>),
+    /// Time since the step before, s (the prediction's transition).
+    dt: f64,
+    /// Prediction before the frame, and the estimate after it: the error
+    /// δ and its rate.
+    prior: (Vector6<f64>, Matrix6<f64>),
+    posterior: (Vector6<f64>, Matrix6<f64>),
+}
+
+/// The transition of δ and its rate over `dt`: δ += rate·dt.
+fn transition(dt: f64) -> Matrix6<f64> {
+    let mut f = Matrix6::identity();
+    f.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(Matrix3::identity() * dt));
+    f
+}
+
+/// The two blocks `[[a, b], [b, c]]` of a 6×6 matrix, each times `shape`.
+fn blocks(shape: &Matrix3<f64>, a: f64, b: f64, c: f64) -> Matrix6<f64> {
+    let mut m = Matrix6::zeros();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&(shape * a));
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(shape * b));
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(shape * b));
+    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(shape * c));
+    m
 }
 
 /// Estimates the correction of `track` (sensor → camera) from the camera's
@@ -167,9 +217,10 @@ pub fn estimate_correction(
         return correction;
     }
     let q = settings.drift_deg_per_sqrt_s.to_radians().powi(2);
+    let q_rate = settings.rate_drift_deg_per_s_sqrt_s.to_radians().powi(2);
     let r = settings.sighting_sd_deg.to_radians().powi(2);
     let gate = settings.gate_sigmas.powi(2);
-    let mut delta = Vector3::zeros();
+    let mut state = Vector6::zeros();
     // The axes the correction may turn about: a covariance confined to the
     // vertical (plus a trace, so the smoother can invert it) keeps every
     // update on it.
@@ -177,7 +228,12 @@ pub fn estimate_correction(
         Some(up) => up * up.transpose() + Matrix3::identity() * 1e-9,
         None => Matrix3::identity(),
     };
-    let mut cov = shape * settings.initial_sd_deg.to_radians().powi(2);
+    let mut cov = blocks(
+        &shape,
+        settings.initial_sd_deg.to_radians().powi(2),
+        0.0,
+        settings.initial_rate_sd_deg_s.to_radians().powi(2),
+    );
     let mut last_time: Option<f64> = None;
     let mut steps: Vec<Step> = Vec::new();
     for sighting in sightings {
@@ -192,15 +248,28 @@ pub fn estimate_correction(
             continue;
         }
         let dt = last_time.map_or(0.0, |t| (sighting.time_s - t).max(0.0));
-        let prior = (delta, cov + shape * (q * dt));
-        let predicted = Rotation3::from_scaled_axis(prior.0) * (rotation * bone_in_sensor);
+        // δ walks (q) and follows its rate, which walks too (q_rate): the
+        // integrated random walk's covariance over dt.
+        let f = transition(dt);
+        let noise = blocks(
+            &shape,
+            q * dt + q_rate * dt.powi(3) / 3.0,
+            q_rate * dt.powi(2) / 2.0,
+            q_rate * dt,
+        );
+        let prior = (f * state, f * cov * f.transpose() + noise);
+        let delta: Vector3<f64> = prior.0.fixed_rows::<3>(0).into();
+        let predicted = Rotation3::from_scaled_axis(delta) * (rotation * bone_in_sensor);
         let p = predicted.normalize();
         let u = sighting.bone_m / seen_length;
         let (e1, e2) = across(&p);
         let basis = Matrix2x3::from_rows(&[e1.transpose(), e2.transpose()]);
         let innovation: Vector2<f64> = basis * (u - p);
-        // exp(δ + ε)·x ≈ x + ε × x near the prediction: ∂p/∂ε = −[p]×.
-        let h = basis * (-p.cross_matrix());
+        // exp(δ + ε)·x ≈ x + ε × x near the prediction: ∂p/∂ε = −[p]×; the
+        // rate is not seen directly.
+        let mut h = Matrix2x6::zeros();
+        h.fixed_view_mut::<2, 3>(0, 0)
+            .copy_from(&(basis * (-p.cross_matrix())));
         let s = h * prior.1 * h.transpose() + Matrix2::identity() * r;
         let Some(s_inv) = s.try_inverse() else {
             correction.rejected += 1;
@@ -211,21 +280,25 @@ pub fn estimate_correction(
             continue;
         }
         let gain = prior.1 * h.transpose() * s_inv;
-        delta = prior.0 + gain * innovation;
+        state = prior.0 + gain * innovation;
         // Joseph form: the covariance stays symmetric and positive.
-        let keep = Matrix3::identity() - gain * h;
+        let keep = Matrix6::identity() - gain * h;
         cov =
             keep * prior.1 * keep.transpose() + gain * (Matrix2::identity() * r) * gain.transpose();
         last_time = Some(sighting.time_s);
         correction.used += 1;
         steps.push(Step {
             time_s: sighting.time_s,
+            dt,
             prior,
-            posterior: (delta, cov),
+            posterior: (state, cov),
         });
     }
     let estimates = match pass {
-        CameraAidPass::Causal => steps.iter().map(|s| s.posterior.0).collect(),
+        CameraAidPass::Causal => steps
+            .iter()
+            .map(|s| s.posterior.0.fixed_rows::<3>(0).into())
+            .collect(),
         CameraAidPass::Smoothed => smooth(&steps),
     };
     correction.time_s = steps.iter().map(|s| s.time_s).collect();
@@ -239,18 +312,22 @@ fn smooth(steps: &[Step]) -> Vec<Vector3<f64>> {
     let Some(last) = steps.last() else {
         return Vec::new();
     };
-    let mut smoothed = vec![Vector3::zeros(); steps.len()];
     let n = steps.len();
+    let mut smoothed = vec![Vector6::zeros(); n];
     smoothed[n - 1] = last.posterior.0;
     for k in (0..n - 1).rev() {
         let (x, p) = steps[k].posterior;
-        let (x_next_prior, p_next_prior) = steps[k + 1].prior;
-        let gain = p_next_prior
-            .try_inverse()
-            .map_or(Matrix3::zeros(), |inv| p * inv);
+        let next = &steps[k + 1];
+        let (x_next_prior, p_next_prior) = next.prior;
+        let gain = p_next_prior.try_inverse().map_or(Matrix6::zeros(), |inv| {
+            p * transition(next.dt).transpose() * inv
+        });
         smoothed[k] = x + gain * (smoothed[k + 1] - x_next_prior);
     }
     smoothed
+        .iter()
+        .map(|x| x.fixed_rows::<3>(0).into())
+        .collect()
 }
 
 /// Two unit vectors across `p` (which is unit), right-handed with it.

@@ -1,4 +1,4 @@
-//! The torso joint's path (issue 5): the camera gives it absolutely but at
+//! The torso joint's path: the camera gives it absolutely but at
 //! 30 Hz with centimetre noise, outliers and drop-outs; the torso sensor's
 //! accelerometer, turned into the camera frame and relieved of gravity,
 //! gives its second derivative at 256 Hz. A Kalman filter per axis with

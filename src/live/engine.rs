@@ -40,6 +40,7 @@ use crate::fusion::step::{FusionStep, InstantAngles};
 use crate::fusion::track::RotationTrack;
 use crate::fusion::SegmentMotion;
 use crate::imu::ImuSample;
+use crate::orientation::bridge::HoleBridge;
 use crate::orientation::OrientationFilter;
 use crate::pipeline::Calibration;
 use crate::session::Session;
@@ -93,6 +94,8 @@ pub struct FusedFrame {
 
 struct SensorState {
     filter: Box<dyn OrientationFilter + Send>,
+    /// Short holes bridged as offline fusion bridges them.
+    bridge: HoleBridge,
     /// Aligned orientations (sensor → camera), session clock, from the one
     /// at or before the next instant on.
     track: RotationTrack,
@@ -135,6 +138,7 @@ impl Engine {
             .iter()
             .map(|sensor| SensorState {
                 filter: calibration.filter.build(),
+                bridge: HoleBridge::new(1.0 / calibration.rate_hz, drop_out_s),
                 track: RotationTrack::default(),
                 reanchor: Some(LiveReanchor::new(
                     sensor.segment,
@@ -215,6 +219,11 @@ impl Engine {
             gyr: sample.gyr - calibration.gyro_bias,
             ..*sample
         };
+        if let Some((_, synthetic)) = state.bridge.before(&corrected) {
+            for s in &synthetic {
+                state.filter.update(s);
+            }
+        }
         state.filter.update(&corrected);
         let mut rotation = calibration.earth_to_camera * state.filter.quaternion();
         if let Some(reanchor) = &mut state.reanchor {

@@ -20,6 +20,11 @@ use crate::session::{ImuSeries, KinectFrame, Manifest, SensorRecording, Session}
 
 use super::engine::{Arrival, Engine, EngineError, FusedFrame};
 use super::protocol::{Mark, Message};
+use super::recorder::Recorder;
+
+fn recording(e: crate::formats::atomic::WriteError) -> IngestError {
+    IngestError::Recording(e.to_string())
+}
 
 /// Why a message was not taken; the session is unchanged by it (but for
 /// [`IngestError::Engine`]).
@@ -39,6 +44,9 @@ pub enum IngestError {
     /// samples in order: kept so that a refusal is said, not swallowed).
     #[error("engine: {0}")]
     Engine(#[from] EngineError),
+    /// The recording could not be written (the sample is taken in memory).
+    #[error("recording: {0}")]
+    Recording(String),
 }
 
 /// What pushing a message did, beyond recording it.
@@ -67,6 +75,9 @@ pub struct LiveSession {
     calibrate_at_s: Option<f64>,
     clock_sensor: usize,
     frames: Vec<FusedFrame>,
+    recorder: Option<Recorder>,
+    /// Once calibrated, hold only each stream's latest input.
+    forget_fused: bool,
 }
 
 impl LiveSession {
@@ -85,6 +96,7 @@ impl LiveSession {
                     samples: Vec::new(),
                     has_mag: false,
                 },
+                set_aside: Vec::new(),
             })
             .collect();
         // The session order (read_session's), which the calibration and
@@ -108,7 +120,39 @@ impl LiveSession {
             calibrate_at_s: None,
             clock_sensor,
             frames: Vec::new(),
+            recorder: None,
+            forget_fused: false,
         }
+    }
+
+    /// Writes every sample and frame it takes to `recorder` as it comes.
+    pub fn record_to(mut self, recorder: Recorder) -> Self {
+        self.recorder = Some(recorder);
+        self
+    }
+
+    /// Once calibrated, holds only each stream's latest input in memory
+    /// (what the engine and the order checks need), so that a long session
+    /// takes no more memory than its prefix: [`Self::recording`] is then
+    /// the prefix up to the calibration and the latest since (the whole is
+    /// the [`Recorder`]'s).
+    pub fn forgetting_fused(mut self) -> Self {
+        self.forget_fused = true;
+        self
+    }
+
+    /// Hands the recording's waiting rows to the system if a second has
+    /// passed (for when nothing comes).
+    pub fn flush_if_due(&mut self) -> Result<(), IngestError> {
+        match &mut self.recorder {
+            Some(r) => r.flush_if_due().map_err(recording),
+            None => Ok(()),
+        }
+    }
+
+    /// Takes the recorder back (to finish it or remove it).
+    pub fn take_recorder(&mut self) -> Option<Recorder> {
+        self.recorder.take()
     }
 
     /// Calibrate when the clock sensor's time reaches `at_s` (its own
@@ -155,6 +199,9 @@ impl LiveSession {
                 series.samples.push(sample);
                 series.has_mag |= has_mag;
                 let position = series.samples.len() - 1;
+                if let Some(recorder) = &mut self.recorder {
+                    recorder.imu(index, &sample, has_mag).map_err(recording)?;
+                }
                 self.fuse_or_keep(Arrival::Imu {
                     sensor: index,
                     sample: position,
@@ -175,6 +222,9 @@ impl LiveSession {
                     frame.time_s,
                     self.recording.kinect.last().map(|f: &KinectFrame| f.time_s),
                 )?;
+                if let Some(recorder) = &mut self.recorder {
+                    recorder.kinect(&frame).map_err(recording)?;
+                }
                 self.recording.kinect.push(*frame);
                 self.fuse_or_keep(Arrival::Kinect {
                     frame: self.recording.kinect.len() - 1,
@@ -207,12 +257,31 @@ impl LiveSession {
     fn fuse_or_keep(&mut self, arrival: Arrival) -> Result<(), IngestError> {
         match &mut self.engine {
             Some(engine) => {
-                engine.push_recorded(&self.recording, arrival)?;
+                let pushed = engine.push_recorded(&self.recording, arrival);
                 self.frames.extend(engine.take_frames());
+                self.forget();
+                pushed?;
             }
             None => self.arrivals.push(arrival),
         }
         Ok(())
+    }
+
+    /// In [`Self::forgetting_fused`], once fusing: drops all but each
+    /// stream's latest input.
+    fn forget(&mut self) {
+        if !(self.forget_fused && self.engine.is_some()) {
+            return;
+        }
+        fn keep_last<T>(v: &mut Vec<T>) {
+            if v.len() > 1 {
+                v.drain(..v.len() - 1);
+            }
+        }
+        for imu in &mut self.recording.imus {
+            keep_last(&mut imu.series.samples);
+        }
+        keep_last(&mut self.recording.kinect);
     }
 
     /// Calibrates on the recording so far and fuses it; the event says
@@ -247,6 +316,7 @@ impl LiveSession {
         self.arrivals = Vec::new();
         self.frames.extend(engine.take_frames());
         self.engine = Some(engine);
+        self.forget();
         let at_s = self.clock_time_s().unwrap_or(f64::NAN);
         Ok(Event::Calibrated {
             at_s,

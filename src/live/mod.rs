@@ -12,7 +12,9 @@
 
 pub mod engine;
 pub mod ingest;
+pub mod link;
 pub mod protocol;
+pub mod recorder;
 pub mod server;
 
 use serde::Serialize;
@@ -144,11 +146,20 @@ impl Pace {
         }
     }
 
+    /// When `time_s` is due.
+    pub fn due(&self, time_s: f64) -> std::time::Instant {
+        let after = ((time_s - self.first_s) / self.speed).max(0.0);
+        // Beyond any recording's length: a far-off instant rather than a
+        // panic on an overflowing duration.
+        self.start + std::time::Duration::from_secs_f64(after.min(1e9))
+    }
+
     /// Sleeps until `time_s` is due (not at all when it already is).
     pub fn wait_for(&self, time_s: f64) {
-        let due =
-            std::time::Duration::from_secs_f64(((time_s - self.first_s) / self.speed).max(0.0));
-        if let Some(wait) = due.checked_sub(self.start.elapsed()) {
+        if let Some(wait) = self
+            .due(time_s)
+            .checked_duration_since(std::time::Instant::now())
+        {
             std::thread::sleep(wait);
         }
     }

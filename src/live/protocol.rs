@@ -1,6 +1,7 @@
 //! The live stream's line protocol: what a device bridge sends `skelfuse
 //! live`, one message a line (UTF-8, `\n` or `\r\n`), over one TCP
-//! connection:
+//! connection, after its `hello,TOKEN` line (`super::link`: the run's
+//! token, answered `ok`):
 //!
 //! - `imu,NAME,<a row of the sensor's session CSV>`: `time_s` on the
 //!   sensor's own clock, `acc_x..z` (m/s²), `gyr_x..z` (rad/s), optionally

@@ -7,6 +7,7 @@
 //! axis that points up). With a magnetometer, x points to magnetic north and
 //! y west: North-West-Up (NWU). Without one, the heading is arbitrary.
 
+pub mod bridge;
 pub mod madgwick;
 pub mod vqf;
 

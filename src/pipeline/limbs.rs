@@ -1,4 +1,4 @@
-//! The limbs' calibration over the whole session (issue 5): each limb
+//! The limbs' calibration over the whole session: each limb
 //! bone fitted in its sensor's frame from the confident camera frames, the
 //! knees' and elbows' hinge axes from their sensors' rates (bones held
 //! perpendicular to them, the mounting reported), and the optional heading
@@ -203,7 +203,7 @@ pub(super) fn fit_hinges(
     options: &FuseOptions,
 ) -> Vec<JointHinge> {
     let settings = HingeSettings {
-        window_s: Some((motion_start_s(sync, options), f64::INFINITY)),
+        window_s: Some((motion_start_s(session, sync, options).0, f64::INFINITY)),
         ..HingeSettings::default()
     };
     let sensor_of = |segment| session.imus.iter().position(|r| r.segment == segment);
@@ -302,12 +302,12 @@ pub(super) fn flexion_axes(
     at_reference: &[UnitQuaternion<f64>],
 ) -> [Option<Vector3<f64>>; 4] {
     HINGE_JOINTS.map(|joint| {
-        // Elbows too (since session 5): turned in the plane of its two bones,
+        // Elbows too: turned in the plane of its two bones,
         // a forearm left the hinge plane it had just been put on (a 10° stand
         // bend is partly the carrying angle, out of that plane), which the
         // camera-only bones hid. With the arms' mounting prior, over 22
         // simulated and the two shared sessions the elbows' mean RMSE went
-        // 2.78° → 2.08° and the worst 7.7° → 4.5° (README).
+        // 2.78° → 2.08° and the worst 7.7° → 4.5° (docs/accuracy.md).
         let hinge = hinges.iter().find(|h| h.joint == joint && h.trusted())?;
         // A medial axis points to the other side on the left limbs, and the
         // elbow flexes the other way about it than the knee.
@@ -341,17 +341,27 @@ fn on_hinge_plane(direction: &Vector3<f64>, axis: &Vector3<f64>) -> Vector3<f64>
     }
 }
 
+/// The camera aid of one run: the pass, and the RMS a sensor's correction
+/// must exceed to be applied (`FuseOptions::camera_aid_min_deg`).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct CameraAid {
+    pub pass: CameraAidPass,
+    pub min_deg: f64,
+}
+
 /// Each limb sensor's orientation corrected toward what the camera shows of
-/// its bone ([`estimate_correction`]); returns a line per sensor.
+/// its bone ([`estimate_correction`]) where the correction is larger than
+/// the camera errs; returns a line per sensor, and whether any was applied.
 pub(super) fn correct_drift(
     session: &Session,
     plank: (f64, f64),
     tracks: &mut [SensorTrack],
     fits: &[LimbFit],
     kinect: &[KinectFrame],
-    pass: CameraAidPass,
-) -> Vec<String> {
+    aid: CameraAid,
+) -> (Vec<String>, bool) {
     let mut lines = Vec::new();
+    let mut applied = false;
     for LimbFit {
         segment,
         sensor,
@@ -366,7 +376,7 @@ pub(super) fn correct_drift(
             })
             .collect();
         // Heading only: correcting the tilt too made every joint worse on
-        // the measured sessions (README), the accelerometer holds it better.
+        // the measured sessions (docs/accuracy.md), the accelerometer holds it better.
         let heading_only = felt_on_plank(session, &tracks[*sensor], *sensor, plank)
             .and_then(|g| g.try_normalize(1e-9));
         let track = &mut tracks[*sensor];
@@ -375,19 +385,33 @@ pub(super) fn correct_drift(
             &(fit.direction * fit.length_m),
             &sightings,
             MAX_GAP_FOR_FIT_S,
-            pass,
+            aid.pass,
             &CameraAidSettings {
                 heading_only,
                 ..CameraAidSettings::default()
             },
         );
-        track.track = correction.apply(&track.track);
+        let (rms, take) = (correction.rms_deg(), correction.rms_deg() > aid.min_deg);
+        let verdict = match take {
+            true => "applied".to_owned(),
+            false => format!(
+                "within the camera's own spread ({:.0}°), not applied",
+                aid.min_deg
+            ),
+        };
+        if take {
+            track.track = correction.apply(&track.track);
+            applied = true;
+        }
         lines.push(format!(
-            "{} ({segment}): {} camera frames used, {} left out by the gates, largest correction {:.1}°",
-            track.name, correction.used, correction.rejected, correction.max_deg()
+            "{} ({segment}): {} camera frames used, {} left out by the gates, correction RMS {rms:.1}°, largest {:.1}°: {verdict}",
+            track.name,
+            correction.used,
+            correction.rejected,
+            correction.max_deg()
         ));
     }
-    lines
+    (lines, applied)
 }
 
 /// An observation is used only where the sensor's orientation is sampled

@@ -10,13 +10,14 @@ mod limbs;
 
 use limbs::{
     correct_drift, describe_hinges, fit_hinges, fit_limb_bones, flexion_axes, place_fitted_bones,
-    JointHinge,
+    CameraAid, JointHinge,
 };
 
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::angles::velocity::{derivative, VelocitySettings};
 use crate::angles::{FlexionAngles, FLEXION_COLUMNS};
+use crate::calibration::camera_tie::{tie_to_camera, TieError, TieInput, TieSettings};
 use crate::calibration::mounting_prior::MountingPrior;
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
@@ -28,24 +29,30 @@ use crate::calibration::stand_prior::{apply_stand_prior, StandPrior};
 use crate::eval::angles::{resample_linear, AngleSeries};
 use crate::events::{detect_events, Event, EventSettings, SensorSeries};
 use crate::fusion::camera::CameraJoints;
-use crate::fusion::camera_aid::CameraAidPass;
+use crate::fusion::camera_aid::{CameraAidPass, CameraAidSettings};
 use crate::fusion::dropouts::{
-    reanchor_headings, reanchor_on_hinge, retilt_after_gaps, Reanchor, ReanchorSettings,
+    reanchor_headings, reanchor_on_hinge, retilt_after_gaps, Breaks, Reanchor, ReanchorSettings,
 };
 use crate::fusion::step::{angle_column_names, FusionStep, InstantAngles};
 use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSighting};
 use crate::fusion::track::{PositionTrack, RotationTrack};
 use crate::imu::ImuSample;
+use crate::orientation::bridge::{bridge_holes, Bridged, Hole};
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf, FilterSettings};
-use crate::session::{Session, StandPose};
+use crate::session::{Session, StandPose, SyncMethod};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
+use crate::sync::motion::{
+    motion_drifts, synchronise_by_motion, CoarseSettings, MotionClocks, MotionDevice, MotionDrift,
+    MotionRequest, MotionSettings, MAX_DRIFT_STD_ERROR,
+};
 use crate::sync::{
-    synchronise, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
+    synchronise, ClockFit, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
 };
 
-/// Choices of the run, with their units.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Choices of the run, with their units (serialised into an output
+/// folder's manifest).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct FuseOptions {
     /// Which orientation filter runs on each sensor.
     pub filter: FilterChoice,
@@ -64,13 +71,20 @@ pub struct FuseOptions {
     /// Start of the scored motion after the last jump landing, seconds.
     pub motion_after_landing_s: f64,
     /// Fit each limb bone's direction in its sensor frame over the whole
-    /// session instead of taking it from the stand alone (issue 5).
+    /// session instead of taking it from the stand alone.
     pub fit_bones: bool,
-    /// Remove each gyroscope's bias, measured on the plank (issue 5).
+    /// Remove each gyroscope's bias, measured on the plank.
     pub plank_gyro_bias: bool,
     /// Correct each limb sensor's drift from the camera's view of its bone
     /// (needs `fit_bones`): `None` off, else causal or forward–backward.
     pub camera_aid: Option<CameraAidPass>,
+    /// A sensor's correction is applied only when its RMS over the session
+    /// exceeds this, degrees (0: always). The camera's own view of a bone
+    /// strays by a few degrees (joint centres 2-4 cm off on 20-45 cm
+    /// bones); a correction within that cannot be told from the camera's
+    /// errors, and beyond it the sensor has drifted further than the
+    /// camera errs. So the data decide, whatever the session's length.
+    pub camera_aid_min_deg: f64,
     /// Fit the knees' and elbows' hinge axes from their sensors' rates and
     /// keep each fitted bone perpendicular to its hinge (needs `fit_bones`).
     pub hinge_axes: bool,
@@ -79,7 +93,7 @@ pub struct FuseOptions {
     /// camera's joint alone.
     pub torso_fusion: bool,
     /// With `stand_pose = "neutral"`, pull the reference knees and elbows
-    /// toward how people stand (issue 5).
+    /// toward how people stand.
     pub stand_prior: bool,
     /// Weigh each arm bone's camera fit against the protocol's mounting
     /// (sensor x along the bone; `calibration::mounting_prior`; needs
@@ -99,7 +113,7 @@ impl Default for FuseOptions {
             // VQF's tilt correction suits fast limbs better: over the two
             // shared and eight simulated sessions, mean flexion RMSE 1.95°
             // against Madgwick's 1.97°, median 1.48° against 1.67°
-            // (README). Madgwick stays the paper's method.
+            // (docs/accuracy.md). Madgwick stays the paper's method.
             filter: FilterChoice::Vqf,
             beta: 0.033,
             sensor_max_gap_s: 0.1,
@@ -111,10 +125,13 @@ impl Default for FuseOptions {
             plank_gyro_bias: true,
             stand_prior: true,
             mounting_prior: true,
-            // Measured on the shared and simulated sessions, the camera's
-            // pose-dependent errors outweigh the filters' drift over a
-            // minute: the correction is for longer recordings (README).
-            camera_aid: None,
+            // Computed for every sensor, applied where the drift it finds is
+            // beyond the camera's own spread of a bone's direction (its
+            // per-frame spread in the correction's model): on the shared
+            // one-minute sessions no correction reaches it (RMS 0.1-3.5°),
+            // on a 20-minute one every limb's does (10-72°) (docs/recordings.md).
+            camera_aid: Some(CameraAidPass::Smoothed),
+            camera_aid_min_deg: CameraAidSettings::default().sighting_sd_deg,
             hinge_axes: true,
             torso_fusion: true,
             recover_dropouts: true,
@@ -141,7 +158,7 @@ impl FuseOptions {
 }
 
 /// The orientation filter of each sensor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum FilterChoice {
     /// Madgwick's gradient descent, 6-axis (the paper's filter).
     Madgwick,
@@ -166,6 +183,8 @@ pub enum FuseError {
     },
     #[error("the manifest gives no plank interval, and no stretch was found in which all sensors lie still with one orientation")]
     NoPlankInterval,
+    #[error("tying the sensors to the camera without a plank: {0}")]
+    Tie(#[from] TieError),
     #[error("sensor {sensor}: no orientation at the reference time {time_s:.3} s (session clock)")]
     NoReferenceOrientation { sensor: String, time_s: f64 },
 }
@@ -194,6 +213,8 @@ pub struct FuseOutput {
     pub reference: ReferencePose,
     /// The motion after the jumps, session clock: what the report scores.
     pub motion_s: (f64, f64),
+    /// What the scored motion follows, in words for the report.
+    pub motion_after: &'static str,
     pub notes: Notes,
     /// What the fusion over time started from: the live engine, built
     /// from it, fuses the same instants sample by sample.
@@ -288,7 +309,8 @@ struct Calibrated {
     gyro_bias: Vec<Vector3<f64>>,
     tracks: Vec<SensorTrack>,
     to_camera: Vec<UnitQuaternion<f64>>,
-    plank: (f64, f64),
+    /// The plank, or without one the stand: where the sensors were still.
+    rest: (f64, f64),
     kinect: Vec<KinectFrame>,
     reference: ReferencePose,
     at_reference: Vec<UnitQuaternion<f64>>,
@@ -339,7 +361,7 @@ pub fn fuse(
         sync,
         sensor_times_s,
         tracks,
-        plank,
+        rest,
         kinect,
         reference,
         at_reference,
@@ -348,7 +370,7 @@ pub fn fuse(
         ..
     } = calibrated;
     let torso_path = match options.torso_fusion {
-        true => fused_torso_path(session, &tracks, &kinect, plank),
+        true => fused_torso_path(session, &tracks, &kinect, rest),
         false => None,
     };
     if let Some((_, lines)) = &torso_path {
@@ -368,10 +390,7 @@ pub fn fuse(
     let angles = with_velocities(angles, &VelocitySettings::default());
     let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
     let orientations = sample_orientations(&times, &tracks, options);
-    let motion_s = (
-        motion_start_s(&sync, options),
-        times.last().copied().unwrap_or(0.0),
-    );
+    let (motion_s, motion_after) = motion_interval_s(session, &sync, &times, options);
     Ok(FuseOutput {
         angles,
         kinect_angles,
@@ -381,6 +400,7 @@ pub fn fuse(
         sensor_times_s,
         reference,
         motion_s,
+        motion_after,
         notes,
         calibration,
     })
@@ -397,30 +417,23 @@ fn calibrate_session(
     progress("synchronising clocks by the jumps");
     let sync = synchronise_session(session)?;
     notes.push(("Synchronisation".into(), describe_sync(&sync)));
+    if let Some(motion) = &sync.motion {
+        notes.push((
+            "Clocks over the whole recording".into(),
+            describe_motion(motion, &sync.clock),
+        ));
+    }
+    notes.extend(set_aside_note(session));
     let sensor_times_s = session_times(session, &sync);
     let times = &sensor_times_s;
-    let plank = plank_interval(session, times)?;
+    let plank_to_kinect = session.manifest.calibration.plank_to_kinect;
+    let plank = plank_to_kinect
+        .map(|_| plank_interval(session, times))
+        .transpose()?;
     let hinges = match options.fit_bones && options.hinge_axes {
         true => fit_hinges(session, times, &sync, options),
         false => Vec::new(),
     };
-    let gyro_bias = match options.plank_gyro_bias {
-        true => plank_gyro_bias(session, times, plank.0),
-        false => vec![Vector3::zeros(); session.imus.len()],
-    };
-    progress("orienting the sensors");
-    let earth_tracks = orient_sensors(session, times.clone(), &gyro_bias, options);
-    progress("aligning to the plank and the camera");
-    let Aligned {
-        tracks,
-        to_camera,
-        plank,
-        notes: mut plank_notes,
-    } = align_to_camera(session, earth_tracks, plank)?;
-    if options.plank_gyro_bias {
-        plank_notes.extend(describe_gyro_bias(&tracks, &gyro_bias));
-    }
-    notes.push(("Plank frame".into(), plank_notes));
     progress("taking the reference skeleton");
     let kinect = kinect_on_session_clock(session, &sync);
     let first_landing = sync
@@ -428,19 +441,62 @@ fn calibrate_session(
         .first()
         .copied()
         .unwrap_or(f64::INFINITY);
-    let before_jumps = (plank.1, first_landing - options.stand_before_landing_s);
-    let reference = choose_reference(session, &kinect, &tracks, before_jumps, options)?;
+    let after_plank = plank.map_or(f64::NEG_INFINITY, |((_, end), _)| end);
+    let before_jumps = (after_plank, first_landing - options.stand_before_landing_s);
+    let reference = choose_reference(session, &kinect, times, before_jumps, options)?;
+    // The still interval the calibration measures rest on: the plank, or
+    // without one the stand (the subject's sway averages out of a gyro bias).
+    let rest = plank.map_or(reference.interval_s, |(p, _)| p);
+    let gyro_bias = match options.plank_gyro_bias {
+        true => plank_gyro_bias(session, times, rest),
+        false => vec![Vector3::zeros(); session.imus.len()],
+    };
+    progress("orienting the sensors");
+    let (earth_tracks, holes) = orient_sensors(session, times.clone(), &gyro_bias, options);
+    if holes.iter().any(|h| !h.is_empty()) {
+        notes.push((
+            "Short holes bridged".into(),
+            describe_holes(session, &sync, &holes),
+        ));
+    }
+    progress("aligning to the plank and the camera");
+    let (
+        heading,
+        Aligned {
+            tracks,
+            to_camera,
+            notes: mut plank_notes,
+        },
+    ) = match (plank_to_kinect, plank) {
+        (Some(q), Some(plank)) => ("Plank frame", align_to_camera(earth_tracks, q, plank)?),
+        _ => (
+            "Sensors tied to the camera (no plank)",
+            tie_without_plank(earth_tracks, &kinect, reference.interval_s.0)?,
+        ),
+    };
+    if options.plank_gyro_bias {
+        if plank.is_none() {
+            plank_notes.push(format!(
+                "gyro biases measured over the stand {:.3}..{:.3} s",
+                rest.0, rest.1
+            ));
+        }
+        plank_notes.extend(describe_gyro_bias(&tracks, &gyro_bias));
+    }
+    notes.push((heading.into(), plank_notes));
     notes.push(("Reference skeleton".into(), describe_reference(&reference)));
     notes.extend(missing_segments_note(&tracks, options.sensor_max_gap_s));
     let mut tracks = tracks;
     if options.recover_dropouts {
         let drop_out_s = filter_settings(options, session.manifest.imu.rate_hz).max_gap_s();
+        let hole_ends = uncertain_hole_ends(times, &holes);
         let lines = recover_headings(
             &mut tracks,
             &kinect,
             &hinges,
             reference.time_s(),
             drop_out_s,
+            &hole_ends,
         );
         if !lines.is_empty() {
             notes.push(("Recovery after radio drop-outs".into(), lines));
@@ -453,10 +509,17 @@ fn calibrate_session(
         fitted_bones = fit_limb_bones(&tracks, &kinect);
         if let Some(pass) = options.camera_aid {
             progress("correcting drift from the camera");
-            let lines = correct_drift(session, plank, &mut tracks, &fitted_bones, &kinect, pass);
+            let aid = CameraAid {
+                pass,
+                min_deg: options.camera_aid_min_deg,
+            };
+            let (lines, applied) =
+                correct_drift(session, rest, &mut tracks, &fitted_bones, &kinect, aid);
             notes.push(("Drift correction from the camera".into(), lines));
-            // The bones again, now seen through the corrected orientations.
-            fitted_bones = fit_limb_bones(&tracks, &kinect);
+            if applied {
+                // The bones again, now seen through the corrected orientations.
+                fitted_bones = fit_limb_bones(&tracks, &kinect);
+            }
         }
     }
     if !hinges.is_empty() {
@@ -476,7 +539,12 @@ fn calibrate_session(
         reference_positions = fitted;
         notes.push(("Bone calibration".into(), lines));
     }
-    if options.stand_prior && session.manifest.calibration.stand_pose == Some(StandPose::Neutral) {
+    let upright = session
+        .manifest
+        .calibration
+        .stand_pose
+        .is_some_and(StandPose::is_upright_extended);
+    if options.stand_prior && upright {
         let axes = flexion_axes(&hinges, &at_reference);
         let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
         notes.push(("Neutral-stand prior".into(), lines));
@@ -487,7 +555,7 @@ fn calibrate_session(
         gyro_bias,
         tracks,
         to_camera,
-        plank,
+        rest,
         kinect,
         reference,
         at_reference,
@@ -497,12 +565,54 @@ fn calibrate_session(
     })
 }
 
-/// Where the scored motion starts, session clock: a while after the last
-/// jump landing (minus infinity without landings).
-fn motion_start_s(sync: &SyncResult, options: &FuseOptions) -> f64 {
-    sync.landings_session_s
-        .last()
-        .map_or(f64::NEG_INFINITY, |l| l + options.motion_after_landing_s)
+/// Where the motion starts, session clock: a while after the first jump
+/// window's last landing; without jumps (`method = "motion"`) a while
+/// after the manifest's stand; minus infinity without either. With what
+/// it follows, for the report.
+fn motion_start_s(
+    session: &Session,
+    sync: &SyncResult,
+    options: &FuseOptions,
+) -> (f64, &'static str) {
+    let landing = match sync.windows.first() {
+        Some(w) if !w.is_empty() => sync.landings_session_s.get(w.end - 1).copied(),
+        _ => sync.landings_session_s.last().copied(),
+    };
+    let stand = session.manifest.calibration.stand.map(|s| s.end_s);
+    match (landing, stand) {
+        (Some(l), _) => (
+            l + options.motion_after_landing_s,
+            "the motion after the last jump landing",
+        ),
+        (None, Some(end)) => (
+            end + options.motion_after_landing_s,
+            "the motion after the stand (no jumps)",
+        ),
+        (None, None) => (
+            f64::NEG_INFINITY,
+            "the whole recording (no jumps, no stand given)",
+        ),
+    }
+}
+
+/// The scored motion, session clock: from a while after the first jump
+/// window's last landing (minus infinity without landings) to the end, or
+/// to a while before the next window's jumps.
+fn motion_interval_s(
+    session: &Session,
+    sync: &SyncResult,
+    times: &[f64],
+    options: &FuseOptions,
+) -> ((f64, f64), &'static str) {
+    let landing = |i: usize| sync.landings_session_s.get(i).copied();
+    let (start, after) = motion_start_s(session, sync, options);
+    let last = times.last().copied().unwrap_or(0.0);
+    let end = sync
+        .windows
+        .get(1)
+        .and_then(|w| landing(w.start))
+        .map_or(last, |l| last.min(l - options.stand_before_landing_s));
+    ((start, end), after)
 }
 
 /// The key events of the session (landings on every sensor, impacts on the
@@ -631,7 +741,7 @@ pub fn sync_request(session: &Session) -> SyncRequest<'_> {
         clock: &session.manifest.imu.clock,
         kinect: Some(&session.kinect),
         jumps: sync.jumps,
-        window: sync.window.map(|w| (w.start_s, w.end_s)),
+        windows: sync.windows.iter().map(|w| (w.start_s, w.end_s)).collect(),
     }
 }
 
@@ -651,6 +761,40 @@ fn describe_gyro_bias(tracks: &[SensorTrack], bias: &[Vector3<f64>]) -> Vec<Stri
             )
         })
         .collect()
+}
+
+/// At most this many set-aside readings are listed per sensor; the rest are
+/// counted.
+const SET_ASIDE_LISTED: usize = 10;
+
+/// The report's note on the readings past a device's full scale, which the
+/// reader made gaps: each by file, line and column.
+fn set_aside_note(session: &Session) -> Option<(String, Vec<String>)> {
+    let mut lines = Vec::new();
+    for sensor in session.imus.iter().filter(|s| !s.set_aside.is_empty()) {
+        let file = sensor.series.path.display();
+        for s in sensor.set_aside.iter().take(SET_ASIDE_LISTED) {
+            let (what, unit) = match s.column.starts_with("acc") {
+                true => ("accelerometer", "m/s²"),
+                false => ("gyroscope", "rad/s"),
+            };
+            let value = match s.value.abs() < 1e6 {
+                true => format!("{}", s.value),
+                false => format!("{:e}", s.value),
+            };
+            lines.push(format!(
+                "{file} line {}, column {}: {value} {unit} is past the sensor's full scale: the sample's {what} taken as a gap",
+                s.line, s.column,
+            ));
+        }
+        if sensor.set_aside.len() > SET_ASIDE_LISTED {
+            lines.push(format!(
+                "{file}: {} more readings past the full scale",
+                sensor.set_aside.len() - SET_ASIDE_LISTED
+            ));
+        }
+    }
+    (!lines.is_empty()).then(|| ("Impossible readings set aside".to_string(), lines))
 }
 
 /// The report's note on the segments that follow the camera alone.
@@ -715,7 +859,110 @@ fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(Stri
 /// The session's clocks synchronised by its jumps, with the default
 /// settings: what `fuse` does first.
 pub fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
-    synchronise(&sync_request(session), &SyncSettings::default())
+    if session.manifest.sync.method == SyncMethod::Motion {
+        // The middle of the clock sensor's recording: the lag lines are
+        // best known there.
+        let anchor_s = session
+            .imus
+            .iter()
+            .find(|r| r.name == session.manifest.imu.clock)
+            .and_then(|r| {
+                Some(0.5 * (r.series.samples.first()?.time_s + r.series.samples.last()?.time_s))
+            })
+            .unwrap_or(0.0);
+        let request = motion_request(
+            session,
+            |_| (ClockMap::IDENTITY, f64::INFINITY),
+            (ClockMap::IDENTITY, f64::INFINITY),
+            anchor_s,
+        );
+        return synchronise_by_motion(
+            &request,
+            &MotionSettings::default(),
+            &CoarseSettings::default(),
+        );
+    }
+    let mut sync = synchronise(&sync_request(session), &SyncSettings::default())?;
+    refine_clocks_by_motion(session, &mut sync);
+    Ok(sync)
+}
+
+/// What the motion's clocks need from a session, each device with its
+/// current map and that map's rate standard error.
+fn motion_request<'a>(
+    session: &'a Session,
+    map_of: impl Fn(&str) -> (ClockMap, f64),
+    (kinect_map, kinect_rate_std_error): (ClockMap, f64),
+    anchor_s: f64,
+) -> MotionRequest<'a> {
+    let sensors = session
+        .imus
+        .iter()
+        .map(|r| {
+            let bone = r.segment.bone();
+            let parent = bone
+                .parent
+                .and_then(|p| session.sensor_for(p))
+                .map(|p| p.name.as_str());
+            let (map, rate_std_error) = map_of(&r.name);
+            MotionDevice {
+                name: &r.name,
+                samples: &r.series.samples,
+                map,
+                rate_std_error,
+                bone: (bone.proximal, bone.distal),
+                parent,
+            }
+        })
+        .collect();
+    MotionRequest {
+        sensors,
+        clock: &session.manifest.imu.clock,
+        kinect: &session.kinect,
+        kinect_map,
+        kinect_rate_std_error,
+        anchor_s,
+        fit_offsets: false,
+    }
+}
+
+/// Each clock's drift over the whole recording from the bones' motion
+/// (`sync::motion`), anchored at the first jumps; the maps take it where
+/// it is more precise than the jumps'.
+fn refine_clocks_by_motion(session: &Session, sync: &mut SyncResult) {
+    let (Some(kinect), Some(window)) = (&sync.kinect, sync.windows.first()) else {
+        return;
+    };
+    let landings = &sync.landings_session_s[window.clone()];
+    if landings.is_empty() {
+        return;
+    }
+    let anchor_s = landings.iter().sum::<f64>() / landings.len() as f64;
+    let rate_std_error = |fit: &ClockFit| match fit.rate_fitted {
+        true => fit.rate_std_error,
+        false => f64::INFINITY,
+    };
+    let map_of = |name: &str| {
+        sync.sensor(name).map_or((ClockMap::IDENTITY, 0.0), |d| {
+            (d.map, rate_std_error(&d.fit))
+        })
+    };
+    let request = motion_request(
+        session,
+        map_of,
+        (kinect.map, rate_std_error(&kinect.fit)),
+        anchor_s,
+    );
+    let motion = motion_drifts(&request, &MotionSettings::default());
+    for drift in &motion.sensors {
+        if let Some(device) = sync.sensors.iter_mut().find(|d| d.name == drift.name) {
+            device.map = drift.map;
+        }
+    }
+    if let Some(k) = sync.kinect.as_mut() {
+        k.map = motion.kinect.map;
+    }
+    sync.motion = Some(motion);
 }
 
 /// One line per device: its map, its residuals, what it noticed.
@@ -730,6 +977,13 @@ fn describe_sync(sync: &SyncResult) -> Vec<String> {
             .collect::<Vec<_>>()
             .join(", ")
     )];
+    let found = sync.landings_session_s.len();
+    if found < sync.jumps_announced {
+        lines.push(format!(
+            "the manifest announces {} jumps; the clock sensor shows {found}: the others are matched to these, a jump missed or not made is left out",
+            sync.jumps_announced
+        ));
+    }
     let describe = |name: &str, map: &ClockMap, rms_s: f64| {
         format!(
             "{name}: session = {:.6} s + {:.9} × own (drift {:.1} ppm), RMS residual {:.2} ms",
@@ -754,6 +1008,73 @@ fn describe_sync(sync: &SyncResult) -> Vec<String> {
             .into_iter()
             .map(|(device, w)| format!("{device}: {w}")),
     );
+    lines
+}
+
+/// One line per device: the drift the motion showed, its standard error,
+/// the windows behind it, and whether the map took it.
+fn describe_motion(motion: &MotionClocks, clock: &str) -> Vec<String> {
+    let s = &motion.settings;
+    let anchor = match motion.offsets_fitted {
+        true => "offsets and drifts fitted about the middle of the recording",
+        false => "anchored at the jumps",
+    };
+    let mut lines = vec![format!(
+        "each sensor's bone speed (gyro) against the camera's view of the bone, and its accelerometer norm against the clock sensor's and its parent segment's, in {:.0} s windows every {:.0} s; {anchor} at {:.3} s",
+        s.window_s, s.step_s, motion.anchor_s
+    )];
+    if motion.offsets_fitted {
+        lines.push("no jumps: the offsets rest on the motion alone, and carry the few milliseconds by which one body part's signal leads another's".to_owned());
+    }
+    if !motion.camera_pinned {
+        lines.push(format!(
+            "the evidence does not pin the camera's drift against the clock sensor (standard error over {:.0} ppm or too few windows): no rate was changed",
+            MAX_DRIFT_STD_ERROR * 1e6
+        ));
+    }
+    let describe = |label: &str, d: &MotionDrift| {
+        let evidence = d.line.map_or_else(
+            || format!("{} windows against the camera", d.windows),
+            |l| {
+                format!(
+                    "{} of {} windows against the camera over {:.0} s, residual {:.1} ms",
+                    l.used,
+                    d.windows,
+                    l.span_s,
+                    l.rms_residual_s * 1e3
+                )
+            },
+        );
+        let offset = match motion.offsets_fitted {
+            true => format!(
+                ", offset {:+.1} ± {:.1} ms",
+                -d.offset_error_s * 1e3,
+                d.offset_std_error_s * 1e3
+            ),
+            false => String::new(),
+        };
+        let verdict = match (d.applied, d.slope_std_error.is_finite()) {
+            (true, _) => "applied".to_owned(),
+            (false, true) if d.slope_std_error > MAX_DRIFT_STD_ERROR => format!(
+                "not applied: the evidence is thin (standard error over {:.0} ppm)",
+                MAX_DRIFT_STD_ERROR * 1e6
+            ),
+            (false, true) => "not applied: the jumps pin it better".to_owned(),
+            (false, false) => "not observable".to_owned(),
+        };
+        format!(
+            "{label}: drift {:+.2} ± {:.2} ppm{offset} ({evidence}): {verdict}",
+            -d.slope * 1e6,
+            d.slope_std_error * 1e6,
+        )
+    };
+    for d in &motion.sensors {
+        lines.push(match d.name == clock {
+            true => format!("sensor {}: the session clock", d.name),
+            false => describe(&format!("sensor {}", d.name), d),
+        });
+    }
+    lines.push(describe("Kinect", &motion.kinect));
     lines
 }
 
@@ -812,14 +1133,15 @@ fn plank_gyro_bias(session: &Session, times: &[Vec<f64>], plank: (f64, f64)) -> 
 }
 
 /// Every sensor through Madgwick on its own clock (the filter needs only
-/// time differences), its gyro bias removed first; the orientations then
-/// carry the session-clock times.
+/// time differences), its gyro bias removed first and its short holes
+/// bridged; the orientations then carry the session-clock times. Also the
+/// holes bridged, per sensor, on its own clock.
 fn orient_sensors(
     session: &Session,
     times: Vec<Vec<f64>>,
     gyro_bias: &[Vector3<f64>],
     options: &FuseOptions,
-) -> Vec<SensorTrack> {
+) -> (Vec<SensorTrack>, Vec<Vec<Hole>>) {
     let corrected: Vec<Vec<ImuSample>> = session
         .imus
         .iter()
@@ -836,29 +1158,49 @@ fn orient_sensors(
         })
         .collect();
     let filter = filter_settings(options, session.manifest.imu.rate_hz);
+    let step_s = 1.0 / session.manifest.imu.rate_hz;
+    let bridged: Vec<Option<Bridged>> = corrected
+        .iter()
+        .map(|samples| bridge_holes(samples, step_s, filter.max_gap_s()))
+        .collect();
+    let filtered: Vec<&[ImuSample]> = corrected
+        .iter()
+        .zip(&bridged)
+        .map(|(real, b)| b.as_ref().map_or(&real[..], |b| &b.samples[..]))
+        .collect();
     let mut orientations = match filter {
-        FilterSettings::Madgwick(settings) => {
-            let recordings: Vec<&[ImuSample]> = corrected.iter().map(|r| &r[..]).collect();
-            orient_session(settings, &recordings)
-        }
+        FilterSettings::Madgwick(settings) => orient_session(settings, &filtered),
         FilterSettings::Vqf(settings) => {
             use rayon::prelude::*;
-            corrected
+            filtered
                 .par_iter()
                 .map(|samples| orient_all(&mut vqf::Vqf::new(settings), samples))
                 .collect()
         }
     };
+    let mut holes = Vec::new();
+    for (rotation, b) in orientations.iter_mut().zip(&bridged) {
+        if let Some(b) = b {
+            *rotation = b.real.iter().map(|&j| rotation[j]).collect();
+        }
+        holes.push(b.as_ref().map_or_else(Vec::new, |b| b.holes.clone()));
+    }
     if options.recover_dropouts {
         use rayon::prelude::*;
         orientations
             .par_iter_mut()
             .zip(corrected.par_iter())
-            .for_each(|(rotation, samples)| {
-                retilt_after_gaps(samples, rotation, &filter);
+            .zip(holes.par_iter())
+            .for_each(|((rotation, samples), holes)| {
+                let ends: Vec<f64> = uncertain(holes).map(|h| h.end_s).collect();
+                let breaks = Breaks {
+                    drop_out_s: filter.max_gap_s(),
+                    uncertain_hole_ends_s: &ends,
+                };
+                retilt_after_gaps(samples, rotation, &filter, &breaks);
             });
     }
-    session
+    let tracks = session
         .imus
         .iter()
         .zip(orientations)
@@ -867,6 +1209,66 @@ fn orient_sensors(
             name: recording.name.clone(),
             segment: recording.segment,
             track: RotationTrack { time_s, rotation },
+        })
+        .collect();
+    (tracks, holes)
+}
+
+/// A bridged hole whose turn may be wrong by more than this (its
+/// [`Hole::uncertainty_rad`]) breaks the heading like a drop-out: the
+/// recovery re-anchors the stretch after it. Degrees.
+const UNCERTAIN_HOLE_DEG: f64 = 2.0;
+
+/// The holes whose bridge may be off by more than [`UNCERTAIN_HOLE_DEG`].
+fn uncertain(holes: &[Hole]) -> impl Iterator<Item = &Hole> {
+    holes
+        .iter()
+        .filter(|h| h.uncertainty_rad.to_degrees() > UNCERTAIN_HOLE_DEG)
+}
+
+/// Per sensor, the session times of the samples after its uncertain holes.
+fn uncertain_hole_ends(times: &[Vec<f64>], holes: &[Vec<Hole>]) -> Vec<Vec<f64>> {
+    times
+        .iter()
+        .zip(holes)
+        .map(|(t, list)| uncertain(list).map(|h| t[h.after]).collect())
+        .collect()
+}
+
+/// The report's lines on the holes bridged, with their session times.
+fn describe_holes(session: &Session, sync: &SyncResult, holes: &[Vec<Hole>]) -> Vec<String> {
+    session
+        .imus
+        .iter()
+        .zip(holes)
+        .filter(|(_, list)| !list.is_empty())
+        .map(|(recording, list)| {
+            let name = &recording.name;
+            let clock = sensor_clock(sync, name);
+            let shown: Vec<String> = list
+                .iter()
+                .take(SET_ASIDE_LISTED)
+                .map(|h| {
+                    format!(
+                        "{:.3} s ({:.0} ms, ±{:.1}°)",
+                        clock.to_session(h.start_s),
+                        (h.end_s - h.start_s) * 1000.0,
+                        h.uncertainty_rad.to_degrees()
+                    )
+                })
+                .collect();
+            let more = list.len().saturating_sub(SET_ASIDE_LISTED);
+            let tail = if more > 0 {
+                format!(" and {more} more")
+            } else {
+                String::new()
+            };
+            format!(
+                "{name}: {} hole{} bridged by the rate interpolated through it: {}{tail}",
+                list.len(),
+                if list.len() == 1 { "" } else { "s" },
+                shown.join(", ")
+            )
         })
         .collect()
 }
@@ -880,26 +1282,30 @@ fn recover_headings(
     hinges: &[JointHinge],
     trusted_from_s: f64,
     drop_out_s: f64,
+    uncertain_hole_ends_s: &[Vec<f64>],
 ) -> Vec<String> {
     let settings = ReanchorSettings::default();
+    let breaks = |k: usize| Breaks {
+        drop_out_s,
+        uncertain_hole_ends_s: &uncertain_hole_ends_s[k],
+    };
     let mut lines = Vec::new();
-    for sensor in tracks.iter_mut() {
+    for (k, sensor) in tracks.iter_mut().enumerate() {
         let done = reanchor_headings(
             &mut sensor.track,
             sensor.segment,
             kinect,
             trusted_from_s,
-            drop_out_s,
+            &breaks(k),
             &settings,
         );
         for r in done {
             let by = format!("{} camera sightings", r.sightings);
-            lines.push(reanchor_line(
-                sensor,
-                &r,
-                "tilt re-run both ways, heading",
-                &by,
-            ));
+            let what = format!(
+                "after {}: tilt re-run both ways, heading",
+                break_cause(&uncertain_hole_ends_s[k], &r)
+            );
+            lines.push(reanchor_line(sensor, &r, &what, &by));
         }
     }
     // Then each sensor of a knee or an elbow onto its partner's heading
@@ -921,7 +1327,7 @@ fn recover_headings(
                 axis,
                 &partner.track,
                 other_axis,
-                drop_out_s,
+                &breaks(this),
                 &settings,
             );
             for r in done {
@@ -929,7 +1335,11 @@ fn recover_headings(
                     "{} samples of {}'s hinge axis",
                     r.sightings, tracks[other].name
                 );
-                lines.push(reanchor_line(&tracks[this], &r, "then heading", &by));
+                let what = format!(
+                    "after {}: then heading",
+                    break_cause(&uncertain_hole_ends_s[this], &r)
+                );
+                lines.push(reanchor_line(&tracks[this], &r, &what, &by));
             }
         }
     }
@@ -952,6 +1362,14 @@ fn track_and_partner(
     }
 }
 
+/// What broke the heading before a re-anchored stretch.
+fn break_cause(uncertain_hole_ends_s: &[f64], r: &Reanchor) -> &'static str {
+    match uncertain_hole_ends_s.contains(&r.start_s) {
+        true => "a bridged hole",
+        false => "a drop-out",
+    }
+}
+
 /// One report line of the drop-out recovery.
 fn reanchor_line(sensor: &SensorTrack, r: &Reanchor, what: &str, by: &str) -> String {
     let result = match r.turn_deg {
@@ -959,7 +1377,7 @@ fn reanchor_line(sensor: &SensorTrack, r: &Reanchor, what: &str, by: &str) -> St
         None => format!("left as it was ({by}: too few or too vertical to tell)"),
     };
     format!(
-        "{} ({}): {:.2}–{:.2} s after a drop-out: {what} {result}",
+        "{} ({}): {:.2}–{:.2} s {what} {result}",
         sensor.name,
         sensor.segment.as_str(),
         r.start_s,
@@ -967,23 +1385,21 @@ fn reanchor_line(sensor: &SensorTrack, r: &Reanchor, what: &str, by: &str) -> St
     )
 }
 
-/// The sensors in the camera frame, and the plank interval that tied them.
+/// The sensors in the camera frame.
 struct Aligned {
     tracks: Vec<SensorTrack>,
     /// Each sensor's filter earth frame → camera.
     to_camera: Vec<UnitQuaternion<f64>>,
-    plank: (f64, f64),
     notes: Vec<String>,
 }
 
 /// Paper 2.3: each filter's earth frame tied to the camera through the
 /// plank, where every sensor had the plank's orientation.
 fn align_to_camera(
-    session: &Session,
     tracks: Vec<SensorTrack>,
+    plank_to_kinect: UnitQuaternion<f64>,
     (plank, how): ((f64, f64), &str),
 ) -> Result<Aligned, FuseError> {
-    let calibration = &session.manifest.calibration;
     // The filter's tilt settles during the first part of the plank; its
     // second half is the steadiest estimate of the plank orientation.
     let (start_s, end_s) = (0.5 * (plank.0 + plank.1), plank.1);
@@ -1007,10 +1423,8 @@ fn align_to_camera(
                 start_s,
                 end_s,
             })?;
-            let to_camera = earth_to_camera(calibration.plank_to_kinect, at_plank);
-            for q in &mut sensor.track.rotation {
-                *q = to_camera * *q;
-            }
+            let to_camera = earth_to_camera(plank_to_kinect, at_plank);
+            turn_track(&mut sensor, to_camera);
             Ok((sensor, to_camera))
         })
         .collect::<Result<Vec<_>, FuseError>>()?;
@@ -1023,7 +1437,52 @@ fn align_to_camera(
     Ok(Aligned {
         tracks: aligned,
         to_camera,
-        plank,
+        notes,
+    })
+}
+
+/// A sensor's track carried from its filter's earth frame by `to_camera`.
+fn turn_track(sensor: &mut SensorTrack, to_camera: UnitQuaternion<f64>) {
+    for q in &mut sensor.track.rotation {
+        *q = to_camera * *q;
+    }
+}
+
+/// A session without a plank step: each filter's earth frame tied to the
+/// camera by what the camera shows of its segment from `from_s` (the stand)
+/// on ([`tie_to_camera`]).
+fn tie_without_plank(
+    mut tracks: Vec<SensorTrack>,
+    kinect: &[KinectFrame],
+    from_s: f64,
+) -> Result<Aligned, FuseError> {
+    let inputs: Vec<TieInput<'_>> = tracks
+        .iter()
+        .map(|t| TieInput {
+            segment: t.segment,
+            track: &t.track,
+        })
+        .collect();
+    let settings = TieSettings {
+        from_s,
+        heading: ReanchorSettings::default(),
+    };
+    let ties = tie_to_camera(&inputs, kinect, &settings)?;
+    let mut notes = vec![format!(
+        "no plank step: each sensor's frame tied to the camera from the camera's view of its segment from {from_s:.3} s on (the spec's mounting convention, the vertical shared by all)"
+    )];
+    let mut to_camera = Vec::with_capacity(tracks.len());
+    for (sensor, tie) in tracks.iter_mut().zip(&ties) {
+        notes.push(format!(
+            "{} ({}): {} sightings, residual {:.1}° RMS (strap misalignment and camera noise)",
+            sensor.name, sensor.segment, tie.sightings, tie.residual_deg
+        ));
+        turn_track(sensor, tie.earth_to_camera);
+        to_camera.push(tie.earth_to_camera);
+    }
+    Ok(Aligned {
+        tracks,
+        to_camera,
         notes,
     })
 }
@@ -1054,17 +1513,17 @@ fn kinect_on_session_clock(session: &Session, sync: &SyncResult) -> Vec<KinectFr
 fn choose_reference(
     session: &Session,
     kinect: &[KinectFrame],
-    tracks: &[SensorTrack],
+    times: &[Vec<f64>],
     between: (f64, f64),
     options: &FuseOptions,
 ) -> Result<ReferencePose, FuseError> {
     let interval = match session.manifest.calibration.stand {
         Some(stand) => (stand.start_s, stand.end_s),
         None => {
-            let sensors: Vec<(&[f64], &[ImuSample])> = tracks
+            let sensors: Vec<(&[f64], &[ImuSample])> = times
                 .iter()
                 .zip(&session.imus)
-                .map(|(t, r)| (&t.track.time_s[..], &r.series.samples[..]))
+                .map(|(t, r)| (&t[..], &r.series.samples[..]))
                 .collect();
             let detection = PlankDetection::default();
             most_stable_window(kinect, options.stand_window_s, |w| {
@@ -1118,10 +1577,23 @@ fn orientations_at(
 /// sensor's recording.
 fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
     let clock = clock_track(session, tracks).map(|k| &tracks[k]);
-    let Some((&first, &last)) =
+    let Some((&first, &clock_last)) =
         clock.and_then(|c| c.track.time_s.first().zip(c.track.time_s.last()))
     else {
         return Vec::new();
+    };
+    // The output does not stop because the clock's sensor did: when it
+    // stopped early (it died), the instants go on as long as most sensors
+    // record, on the same grid.
+    let mut ends: Vec<f64> = tracks
+        .iter()
+        .filter_map(|t| t.track.time_s.last().copied())
+        .collect();
+    ends.sort_by(f64::total_cmp);
+    let most_end = ends.get(ends.len() / 2).copied().unwrap_or(clock_last);
+    let last = match most_end - clock_last > EARLY_STOP_NOTE_S {
+        true => most_end,
+        false => clock_last,
     };
     let step = 1.0 / session.manifest.imu.rate_hz;
     let count = ((last - first) / step).floor() as usize + 1;
@@ -1137,6 +1609,10 @@ fn clock_track(session: &Session, tracks: &[SensorTrack]) -> Option<usize> {
         .or((!tracks.is_empty()).then_some(0))
 }
 
+/// The camera's torso rotation is bridged across losses this long, s, for a
+/// torso whose sensor is absent or dead ([`CameraJoints::with_torso_max_gap`]).
+const TORSO_ROTATION_MAX_GAP_S: f64 = 2.0;
+
 /// Equations 5-6 at every output instant, and the angles of the result.
 fn fuse_over_time(
     times: &[f64],
@@ -1147,7 +1623,8 @@ fn fuse_over_time(
     torso_path: Option<&PositionTrack>,
     options: &FuseOptions,
 ) -> Result<(Vec<Pose>, AngleSeries), FuseError> {
-    let camera = CameraJoints::new(kinect, options.torso_max_gap_s);
+    let camera = CameraJoints::new(kinect, options.torso_max_gap_s)
+        .with_torso_max_gap(TORSO_ROTATION_MAX_GAP_S);
     // The fused path has a sample at every torso-sensor sample; a gap
     // there means no position.
     let torso_at = |t: f64| match torso_path {

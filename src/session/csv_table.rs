@@ -262,6 +262,38 @@ impl<R: Read> CsvTable<R> {
             .unwrap_or_else(|| format!("#{}", i + 1))
     }
 
+    /// Fields `columns` read by [`CsvTable::vector_or_gap`], each at most
+    /// `limit` (in `unit`) away from zero: beyond it no sensor measures, so
+    /// the row is corrupt, not a fast motion.
+    pub(crate) fn vector_within(
+        &self,
+        columns: [usize; 3],
+        limit: f64,
+        unit: &str,
+    ) -> Result<nalgebra::Vector3<f64>, SessionError> {
+        let v = self.vector_or_gap(columns)?;
+        match (0..3).find(|&k| v[k].abs() > limit) {
+            Some(k) => Err(self.implausible(
+                columns[k],
+                format!(
+                    "'{}' {unit} is beyond any sensor's range (at most {limit:.0} {unit})",
+                    self.quoted(columns[k])
+                ),
+            )),
+            None => Ok(v),
+        }
+    }
+
+    /// An error about field `i` of the current row.
+    pub(crate) fn implausible(&self, i: usize, message: String) -> SessionError {
+        SessionError::Implausible {
+            path: self.path.clone(),
+            line: self.line,
+            column: self.column(i),
+            message,
+        }
+    }
+
     /// A time that must be finite and strictly after `previous`.
     pub(crate) fn time_after(&self, i: usize, previous: Option<f64>) -> Result<f64, SessionError> {
         let t = self.finite(i)?;

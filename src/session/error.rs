@@ -220,6 +220,17 @@ pub enum SessionError {
         value: String,
     },
 
+    /// A number no device or recording can hold (a gyro beyond any
+    /// sensor's range, a counter running backwards): a corrupt row, refused
+    /// rather than fused.
+    #[error("{} line {line}, column {column}: {message}", .path.display())]
+    Implausible {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        message: String,
+    },
+
     /// `time_s` does not strictly increase.
     #[error(
         "{} line {line}, column time_s: {found} does not come after the previous row's {previous} (times must strictly increase)",
@@ -298,6 +309,7 @@ impl SessionError {
             | SessionError::EmptyField { path, .. }
             | SessionError::NotANumber { path, .. }
             | SessionError::NonFinite { path, .. }
+            | SessionError::Implausible { path, .. }
             | SessionError::NonIncreasingTime { path, .. }
             | SessionError::BadConfidence { path, .. }
             | SessionError::MissingPosition { path, .. }
@@ -317,6 +329,7 @@ impl SessionError {
             | SessionError::EmptyField { line, .. }
             | SessionError::NotANumber { line, .. }
             | SessionError::NonFinite { line, .. }
+            | SessionError::Implausible { line, .. }
             | SessionError::NonIncreasingTime { line, .. }
             | SessionError::BadConfidence { line, .. }
             | SessionError::MissingPosition { line, .. }

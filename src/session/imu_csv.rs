@@ -13,6 +13,13 @@
 //! (`abc`), an infinite value (no sensor reports one; it means a broken
 //! conversion), and any `time_s` that is empty, non-finite or not strictly
 //! after the previous row's.
+//!
+//! Impossible values: a device cannot report beyond its full scale, so a
+//! reading past it (a corrupted byte, a unit slip, a logger's sentinel like
+//! 1e308) is not a measurement. Read with a [`FullScale`], such a sample's
+//! accelerometer (or gyroscope) vector becomes a gap like an empty field,
+//! and the reader lists it ([`SetAside`]: line, column, value) for the
+//! report.
 
 use std::fs::File;
 use std::io::Read;
@@ -21,6 +28,7 @@ use std::path::{Path, PathBuf};
 use super::csv_table::{expect_header, CsvTable};
 use super::error::SessionError;
 use crate::imu::ImuSample;
+use nalgebra::Vector3;
 
 /// The required columns, in order.
 pub const IMU_COLUMNS: [&str; 7] = [
@@ -29,6 +37,47 @@ pub const IMU_COLUMNS: [&str; 7] = [
 
 /// The optional magnetometer columns, which follow [`IMU_COLUMNS`].
 pub const MAG_COLUMNS: [&str; 3] = ["mag_x", "mag_y", "mag_z"];
+
+/// A device's full scale, in the file's units; a reading whose magnitude
+/// exceeds it by more than [`FULL_SCALE_HEADROOM`] is set aside.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FullScale {
+    pub acc_m_s2: f64,
+    pub gyr_rad_s: f64,
+}
+
+impl FullScale {
+    /// No limit: files whose device is unknown.
+    pub const NONE: FullScale = FullScale {
+        acc_m_s2: f64::INFINITY,
+        gyr_rad_s: f64::INFINITY,
+    };
+
+    /// From the manifest's units (g, °/s).
+    pub fn from_manifest(acc_range_g: f64, gyr_range_dps: f64) -> Self {
+        Self {
+            acc_m_s2: acc_range_g * crate::sync::STANDARD_GRAVITY,
+            gyr_rad_s: gyr_range_dps.to_radians(),
+        }
+    }
+}
+
+/// How far past its nominal full scale a reading may lie and still be one:
+/// a saturated 16-bit reading is within half a count of the scale, and
+/// vendors' true scales differ from the nominal by a fraction of a percent.
+pub const FULL_SCALE_HEADROOM: f64 = 0.01;
+
+/// A sample's reading set aside as impossible: where it was and what it read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetAside {
+    /// 1-based line of the file.
+    pub line: u64,
+    /// The first column past the full scale (`acc_x`, ..., `gyr_z`).
+    pub column: &'static str,
+    pub value: f64,
+    /// The sample's time on the sensor's clock, s.
+    pub time_s: f64,
+}
 
 /// One sensor's recording.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,23 +129,61 @@ pub fn read_imu_csv(path: &Path) -> Result<ImuSeries, SessionError> {
     read_imu_csv_from_reader(file, path)
 }
 
+/// Reads an IMU CSV file of a device with full scale `scale`: readings
+/// past it are gaps, listed in the second value.
+pub fn read_imu_csv_within(
+    path: &Path,
+    scale: &FullScale,
+) -> Result<(ImuSeries, Vec<SetAside>), SessionError> {
+    let file = File::open(path).map_err(|source| SessionError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    read_imu_csv_with(file, path, scale)
+}
+
 /// Reads IMU CSV text from any reader; `display_name` is the path that
 /// errors and [`ImuSeries::path`] report.
 pub fn read_imu_csv_from_reader<R: Read>(
     reader: R,
     display_name: impl AsRef<Path>,
 ) -> Result<ImuSeries, SessionError> {
+    read_imu_csv_with(reader, display_name, &FullScale::NONE).map(|(series, _)| series)
+}
+
+/// The reader itself, with the device's full scale.
+fn read_imu_csv_with<R: Read>(
+    reader: R,
+    display_name: impl AsRef<Path>,
+    scale: &FullScale,
+) -> Result<(ImuSeries, Vec<SetAside>), SessionError> {
     let path = display_name.as_ref();
     let mut table = CsvTable::open(reader, path)?;
     let has_mag = check_header(path, table.header())?;
 
     let mut samples = Vec::new();
+    let mut set_aside = Vec::new();
     let mut previous = None;
     while table.next_row()? {
         let t = table.time_after(0, previous)?;
         previous = Some(t);
-        let acc = table.vector_or_gap([1, 2, 3])?;
-        let gyr = table.vector_or_gap([4, 5, 6])?;
+        let mut acc = table.vector_or_gap([1, 2, 3])?;
+        let mut gyr = table.vector_or_gap([4, 5, 6])?;
+        for (vector, limit, first_column) in [
+            (&mut acc, scale.acc_m_s2, 1),
+            (&mut gyr, scale.gyr_rad_s, 4),
+        ] {
+            let bound = limit * (1.0 + FULL_SCALE_HEADROOM);
+            if let Some(k) = vector.iter().position(|v| v.abs() > bound) {
+                set_aside.push(SetAside {
+                    line: table.line(),
+                    column: IMU_COLUMNS[first_column + k],
+                    value: vector[k],
+                    time_s: t,
+                });
+                *vector = Vector3::repeat(f64::NAN);
+            }
+        }
         let mut sample = ImuSample::new(t, acc, gyr);
         if has_mag {
             let mag = table.vector_or_gap([7, 8, 9])?;
@@ -106,7 +193,7 @@ pub fn read_imu_csv_from_reader<R: Read>(
         }
         samples.push(sample);
     }
-    ImuSeries::new(path, samples, has_mag)
+    Ok((ImuSeries::new(path, samples, has_mag)?, set_aside))
 }
 
 /// Accepts exactly the 7 required columns, or those plus the 3 `mag_*`;
@@ -207,6 +294,33 @@ mod tests {
             msg,
             "imu/RA.csv line 3, column gyr_y: 'abc' is not a number"
         );
+    }
+
+    #[test]
+    fn readings_past_the_full_scale_are_gaps_named_by_line() {
+        let text = format!(
+            "{HEAD}\n0,0,0,9.8,0,0,0\n\n1,3000,0,9.8,0.1,0,0\n2,0,0,9.8,0,40,1e308\n3,-158,0,0,0,0,34.9\n"
+        );
+        let scale = FullScale::from_manifest(16.0, 2000.0);
+        let (series, set_aside) = read_imu_csv_with(text.as_bytes(), "imu/RA.csv", &scale).unwrap();
+        assert_eq!(series.samples.len(), 4);
+        // Line 4 (a blank line before it): the accelerometer only.
+        assert!(series.samples[1].acc.iter().all(|v| v.is_nan()));
+        assert_eq!(series.samples[1].gyr, Vector3::new(0.1, 0.0, 0.0));
+        // Line 5: the gyroscope's first component past 2000 °/s is named.
+        assert!(series.samples[2].gyr.iter().all(|v| v.is_nan()));
+        assert_eq!(series.samples[2].acc, Vector3::new(0.0, 0.0, 9.8));
+        // 158 m/s² and 34.9 rad/s lie within 1 % of 16 g and 2000 °/s:
+        // a saturated reading is still one.
+        assert!(series.samples[3].acc.iter().all(|v| v.is_finite()));
+        let found: Vec<(u64, &str, f64)> = set_aside
+            .iter()
+            .map(|s| (s.line, s.column, s.value))
+            .collect();
+        assert_eq!(found, vec![(4, "acc_x", 3000.0), (5, "gyr_y", 40.0)]);
+        // Without a full scale, every value is a measurement.
+        let series = read_imu_csv_from_reader(text.as_bytes(), "imu/RA.csv").unwrap();
+        assert_eq!(series.samples[1].acc.x, 3000.0);
     }
 
     #[test]

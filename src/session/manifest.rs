@@ -3,10 +3,14 @@
 //!
 //! Which parts are optional follows the spec literally: the spec marks
 //! `calibration.plank`, `calibration.stand`, `calibration.stand_pose` and
-//! `sync.window` optional (the steps detect or do without them); everything
-//! else it shows (`format`, all three tables, `imu.rate_hz`, `imu.clock`, at
-//! least the clock's sensor, `calibration.plank_to_kinect`, `sync.method`,
-//! `sync.jumps`) is required, because nothing could stand in for it.
+//! `sync.window` optional (the steps detect or do without them), and its
+//! version-1 extensions add `sync.windows` (jumps in several places),
+//! `sync.method = "motion"` (no jumps: `sync.jumps` then absent), the
+//! sensors' `acc_range_g` / `gyr_range_dps`, `stand_pose = "n-pose"`, and a
+//! session without a plank step (no `plank`, no `plank_to_kinect`).
+//! Everything else it shows (`format`, all three tables, `imu.rate_hz`,
+//! `imu.clock`, at least the clock's sensor, `sync.method`, `sync.jumps` with
+//! jumps) is required, because nothing could stand in for it.
 //!
 //! Parsing goes in three passes so that each fault gets the right message:
 //! TOML syntax first, then the format version (a future version's new keys
@@ -34,6 +38,10 @@ pub const FORMAT: &str = "session/1";
 /// rounding but a wrong value, and normalising it would hide the mistake.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 
+/// Highest `imu.rate_hz` taken: ten times the fastest wearable IMUs' few
+/// kHz, so that only a slip of the pen (1e300) is refused.
+pub const MAX_RATE_HZ: f64 = 100_000.0;
+
 /// A time interval in seconds on the session clock, `start_s < end_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Interval {
@@ -58,6 +66,17 @@ pub enum StandPose {
     /// Upright, facing the camera, arms hanging at the sides, elbows and
     /// knees nearly straight.
     Neutral,
+    /// As neutral, but elbows and knees held fully straight on purpose (the
+    /// N-pose of commercial inertial suits).
+    NPose,
+}
+
+impl StandPose {
+    /// Whether the subject stood upright, arms down, limbs (nearly) straight:
+    /// what the stand priors assume.
+    pub fn is_upright_extended(self) -> bool {
+        matches!(self, Self::Neutral | Self::NPose)
+    }
 }
 
 /// `sync.method`.
@@ -65,7 +84,16 @@ pub enum StandPose {
 pub enum SyncMethod {
     /// Landings of vertical jumps are the sync events.
     Jumps,
+    /// No jumps: the clocks are found from the motion itself.
+    Motion,
 }
+
+/// Full scale assumed for a sensor whose manifest entry gives none: the
+/// common range of today's wearable IMUs (e.g. the MPU-9250's and BMI160's
+/// largest settings, the Xsens DOT's 16 g / 2000 °/s).
+pub const DEFAULT_ACC_RANGE_G: f64 = 16.0;
+/// See [`DEFAULT_ACC_RANGE_G`].
+pub const DEFAULT_GYR_RANGE_DPS: f64 = 2000.0;
 
 /// One `[imu.sensors.NAME]` entry.
 #[derive(Debug, Clone, PartialEq)]
@@ -73,6 +101,10 @@ pub struct SensorConfig {
     /// Relative to the session folder; never absolute, never with `..`.
     pub file: PathBuf,
     pub segment: Segment,
+    /// The accelerometer's full scale, g (`acc_range_g`, default 16).
+    pub acc_range_g: f64,
+    /// The gyroscope's full scale, °/s (`gyr_range_dps`, default 2000).
+    pub gyr_range_dps: f64,
 }
 
 /// `[imu]`.
@@ -89,11 +121,13 @@ pub struct ImuConfig {
 /// `[calibration]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrationConfig {
-    /// All sensors still on one plank; `None`: detect it.
+    /// All sensors still on one plank; `None`: detect it (when
+    /// `plank_to_kinect` is given) or there is no plank step.
     pub plank: Option<Interval>,
     /// Rotates plank-frame vectors into the Kinect frame (read as
-    /// `[w, x, y, z]`, normalised).
-    pub plank_to_kinect: UnitQuaternion<f64>,
+    /// `[w, x, y, z]`, normalised); `None`: the session has no plank step,
+    /// each sensor is tied to the camera from the recording itself.
+    pub plank_to_kinect: Option<UnitQuaternion<f64>>,
     /// The subject stands still facing the camera; `None`: detect it.
     pub stand: Option<Interval>,
     /// `None`: an unspecified still pose, nothing may be assumed about it.
@@ -104,10 +138,19 @@ pub struct CalibrationConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SyncConfig {
     pub method: SyncMethod,
-    /// Number of vertical jumps performed (at least 1).
+    /// Number of vertical jumps performed in each window (at least 1); 0
+    /// with [`SyncMethod::Motion`].
     pub jumps: usize,
-    /// Interval containing the jumps; `None`: search the whole recording.
-    pub window: Option<Interval>,
+    /// Intervals containing the jumps, in time order, not overlapping
+    /// (`window`, or `windows`); empty: search the whole recording.
+    pub windows: Vec<Interval>,
+}
+
+impl SyncConfig {
+    /// The first jump window, where the session's clocks are first tied.
+    pub fn window(&self) -> Option<Interval> {
+        self.windows.first().copied()
+    }
 }
 
 /// A validated `session.toml`.
@@ -222,6 +265,8 @@ struct RawImu {
 struct RawSensor {
     file: Option<Spanned<String>>,
     segment: Option<Spanned<String>>,
+    acc_range_g: Option<Spanned<f64>>,
+    gyr_range_dps: Option<Spanned<f64>>,
 }
 
 // Arrays are read as Vec, not [f64; N]: toml silently drops the extra
@@ -241,6 +286,7 @@ struct RawSync {
     method: Option<Spanned<String>>,
     jumps: Option<Spanned<i64>>,
     window: Option<Spanned<Vec<f64>>>,
+    windows: Option<Spanned<Vec<Vec<f64>>>>,
 }
 
 /// The text being parsed, for turning spans into lines.
@@ -346,6 +392,15 @@ impl Ctx<'_> {
                 format!("{rate_hz} is not a positive rate in Hz"),
             ));
         }
+        // Every interval and filter step is made from it: a rate no sensor
+        // has would fail far downstream, under another name.
+        if rate_hz > MAX_RATE_HZ {
+            return Err(self.invalid(
+                "imu.rate_hz",
+                rate.span().start,
+                format!("{rate_hz} Hz is beyond any IMU's rate (at most {MAX_RATE_HZ} Hz)"),
+            ));
+        }
 
         let raw_sensors = raw
             .sensors
@@ -401,7 +456,17 @@ impl Ctx<'_> {
                     second: name,
                 });
             }
-            sensors.insert(name, SensorConfig { file, segment: seg });
+            let acc_range_g = self.full_scale(&key("acc_range_g"), entry.acc_range_g)?;
+            let gyr_range_dps = self.full_scale(&key("gyr_range_dps"), entry.gyr_range_dps)?;
+            sensors.insert(
+                name,
+                SensorConfig {
+                    file,
+                    segment: seg,
+                    acc_range_g: acc_range_g.unwrap_or(DEFAULT_ACC_RANGE_G),
+                    gyr_range_dps: gyr_range_dps.unwrap_or(DEFAULT_GYR_RANGE_DPS),
+                },
+            );
         }
 
         let clock = raw
@@ -438,21 +503,27 @@ impl Ctx<'_> {
         let at = raw.span().start;
         let raw = raw.into_inner();
 
-        let q = raw
-            .plank_to_kinect
-            .ok_or_else(|| self.missing("calibration.plank_to_kinect", Some(at)))?;
-        let plank_to_kinect = unit_quaternion(q.get_ref())
-            .map_err(|m| self.invalid("calibration.plank_to_kinect", q.span().start, m))?;
+        // A plank interval without the rotation that ties it to the camera
+        // would be a plank step that cannot be used: a forgotten key.
+        let plank_to_kinect = match (&raw.plank_to_kinect, &raw.plank) {
+            (None, Some(_)) => return Err(self.missing("calibration.plank_to_kinect", Some(at))),
+            (None, None) => None,
+            (Some(q), _) => Some(
+                unit_quaternion(q.get_ref())
+                    .map_err(|m| self.invalid("calibration.plank_to_kinect", q.span().start, m))?,
+            ),
+        };
 
         let stand_pose = match raw.stand_pose {
             None => None,
             Some(p) if p.get_ref() == "neutral" => Some(StandPose::Neutral),
+            Some(p) if p.get_ref() == "n-pose" => Some(StandPose::NPose),
             Some(p) => {
                 return Err(self.invalid(
                     "calibration.stand_pose",
                     p.span().start,
                     format!(
-                        "'{}' is not a stand pose (the only one is 'neutral')",
+                        "'{}' is not a stand pose (they are 'neutral' and 'n-pose')",
                         p.get_ref()
                     ),
                 ))
@@ -474,15 +545,40 @@ impl Ctx<'_> {
         let method = raw
             .method
             .ok_or_else(|| self.missing("sync.method", Some(at)))?;
-        if method.get_ref() != "jumps" {
-            return Err(self.invalid(
-                "sync.method",
-                method.span().start,
-                format!(
-                    "'{}' is not a sync method (the only one is 'jumps')",
-                    method.get_ref()
-                ),
-            ));
+        let method_at = method.span().start;
+        let method = match method.get_ref().as_str() {
+            "jumps" => SyncMethod::Jumps,
+            "motion" => SyncMethod::Motion,
+            other => {
+                return Err(self.invalid(
+                    "sync.method",
+                    method_at,
+                    format!("'{other}' is not a sync method (they are 'jumps' and 'motion')"),
+                ))
+            }
+        };
+        if method == SyncMethod::Motion {
+            // Jump keys under motion sync say the manifest is confused about
+            // what the recording holds: refuse rather than ignore them.
+            if let Some(offset) = raw
+                .jumps
+                .as_ref()
+                .map(|j| j.span().start)
+                .or(raw.window.as_ref().map(|w| w.span().start))
+                .or(raw.windows.as_ref().map(|w| w.span().start))
+            {
+                return Err(self.invalid(
+                    "sync.method",
+                    offset,
+                    "method 'motion' is for a recording without jumps: remove jumps and window(s)"
+                        .into(),
+                ));
+            }
+            return Ok(SyncConfig {
+                method,
+                jumps: 0,
+                windows: Vec::new(),
+            });
         }
         let jumps = raw
             .jumps
@@ -495,11 +591,66 @@ impl Ctx<'_> {
                 format!("{n} is not a number of jumps (at least 1)"),
             )
         })?;
+        let windows = match (raw.window, raw.windows) {
+            (Some(_), Some(w)) => {
+                return Err(self.invalid(
+                    "sync.windows",
+                    w.span().start,
+                    "give either window or windows, not both".into(),
+                ))
+            }
+            (window, None) => self.interval("sync.window", window)?.into_iter().collect(),
+            (None, Some(w)) => self.windows(w)?,
+        };
         Ok(SyncConfig {
-            method: SyncMethod::Jumps,
+            method,
             jumps: jumps_n,
-            window: self.interval("sync.window", raw.window)?,
+            windows,
         })
+    }
+
+    /// `sync.windows`: at least one interval, in time order, disjoint.
+    fn windows(&self, raw: Spanned<Vec<Vec<f64>>>) -> Result<Vec<Interval>, SessionError> {
+        let at = raw.span().start;
+        let windows = raw
+            .get_ref()
+            .iter()
+            .map(|w| self.interval("sync.windows", Some(Spanned::new(raw.span(), w.clone()))))
+            .collect::<Result<Vec<_>, _>>()?;
+        let windows: Vec<Interval> = windows.into_iter().flatten().collect();
+        if windows.is_empty() {
+            return Err(self.invalid("sync.windows", at, "no window given".into()));
+        }
+        if let Some(pair) = windows.windows(2).find(|p| p[1].start_s <= p[0].end_s) {
+            return Err(self.invalid(
+                "sync.windows",
+                at,
+                format!(
+                    "the windows must be in time order and not overlap: [{}, {}] then [{}, {}]",
+                    pair[0].start_s, pair[0].end_s, pair[1].start_s, pair[1].end_s
+                ),
+            ));
+        }
+        Ok(windows)
+    }
+
+    /// A sensor's full scale: finite and positive when given.
+    fn full_scale(
+        &self,
+        key: &str,
+        raw: Option<Spanned<f64>>,
+    ) -> Result<Option<f64>, SessionError> {
+        let Some(raw) = raw else { return Ok(None) };
+        let v = *raw.get_ref();
+        if v.is_finite() && v > 0.0 {
+            Ok(Some(v))
+        } else {
+            Err(self.invalid(
+                key,
+                raw.span().start,
+                format!("{v} is not a sensor's full scale (a positive number)"),
+            ))
+        }
     }
 
     fn interval(
@@ -683,12 +834,18 @@ jumps = 3
                 end_s: 4.5
             })
         );
-        assert_eq!(m.calibration.plank_to_kinect, UnitQuaternion::identity());
+        assert_eq!(
+            m.calibration.plank_to_kinect,
+            Some(UnitQuaternion::identity())
+        );
         assert_eq!(m.calibration.stand.map(|i| i.duration_s()), Some(3.0));
         assert_eq!(m.calibration.stand_pose, Some(StandPose::Neutral));
         assert_eq!(m.sync.method, SyncMethod::Jumps);
         assert_eq!(m.sync.jumps, 5);
-        assert!(m.sync.window.is_some_and(|w| w.contains(30.0)));
+        assert!(m.sync.window().is_some_and(|w| w.contains(30.0)));
+        assert_eq!(m.sync.windows.len(), 1);
+        assert_eq!(m.imu.sensors["RA"].acc_range_g, DEFAULT_ACC_RANGE_G);
+        assert_eq!(m.imu.sensors["RA"].gyr_range_dps, DEFAULT_GYR_RANGE_DPS);
     }
 
     #[test]
@@ -700,13 +857,118 @@ jumps = 3
         assert_eq!(m.calibration.plank, None);
         assert_eq!(m.calibration.stand, None);
         assert_eq!(m.calibration.stand_pose, None);
-        assert_eq!(m.sync.window, None);
+        assert_eq!(m.sync.window(), None);
+    }
+
+    #[test]
+    fn several_jump_windows_are_read_in_order() {
+        let text = MINIMAL.replace(
+            "jumps = 3\n",
+            "jumps = 3\nwindows = [[23.0, 33.0], [1810, 1820.5]]\n",
+        );
+        let m = parse(&text).unwrap();
+        let w: Vec<(f64, f64)> = m
+            .sync
+            .windows
+            .iter()
+            .map(|w| (w.start_s, w.end_s))
+            .collect();
+        assert_eq!(w, vec![(23.0, 33.0), (1810.0, 1820.5)]);
+        assert_eq!(m.sync.window().map(|w| w.start_s), Some(23.0));
+    }
+
+    #[test]
+    fn jump_windows_must_be_ordered_disjoint_and_not_doubled() {
+        let with = |w: &str| MINIMAL.replace("jumps = 3\n", &format!("jumps = 3\n{w}\n"));
+        let text = with("windows = [[23.0, 33.0], [30.0, 40.0]]");
+        let msg = err(&text);
+        assert!(
+            msg.starts_with(&format!(
+                "session.toml line {}, key sync.windows: the windows must be in time order and not overlap",
+                line_of(&text, "windows")
+            )),
+            "{msg}"
+        );
+        let msg = err(&with("windows = []"));
+        assert!(msg.contains("key sync.windows: no window given"), "{msg}");
+        let msg = err(&with("windows = [[5.0, 1.0]]"));
+        assert!(
+            msg.contains("key sync.windows: expected [start, end]"),
+            "{msg}"
+        );
+        let msg = err(&with("window = [1.0, 2.0]\nwindows = [[5.0, 6.0]]"));
+        assert!(msg.contains("either window or windows, not both"), "{msg}");
+    }
+
+    #[test]
+    fn motion_sync_takes_no_jumps() {
+        let text = MINIMAL.replace("method = \"jumps\"\njumps = 3\n", "method = \"motion\"\n");
+        let m = parse(&text).unwrap();
+        assert_eq!(m.sync.method, SyncMethod::Motion);
+        assert!(m.sync.windows.is_empty());
+        let text = MINIMAL.replace("method = \"jumps\"", "method = \"motion\"");
+        let msg = err(&text);
+        assert!(
+            msg.starts_with(&format!(
+                "session.toml line {}, key sync.method: method 'motion' is for a recording without jumps",
+                line_of(&text, "jumps = 3")
+            )),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn sensor_ranges_are_read_and_checked() {
+        let text = MINIMAL.replace(
+            "segment = \"torso\"\n",
+            "segment = \"torso\"\nacc_range_g = 8\ngyr_range_dps = 500.0\n",
+        );
+        let m = parse(&text).unwrap();
+        assert_eq!(m.imu.sensors["T"].acc_range_g, 8.0);
+        assert_eq!(m.imu.sensors["T"].gyr_range_dps, 500.0);
+        let text = MINIMAL.replace(
+            "segment = \"torso\"\n",
+            "segment = \"torso\"\nacc_range_g = -1\n",
+        );
+        let msg = err(&text);
+        assert!(
+            msg.starts_with(&format!(
+                "session.toml line {}, key imu.sensors.T.acc_range_g: -1 is not a sensor's full scale",
+                line_of(&text, "acc_range_g")
+            )),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn a_session_may_have_no_plank_step_but_not_half_of_one() {
+        let none = MINIMAL.replace("plank_to_kinect = [1, 0, 0, 0]\n", "");
+        let m = parse(&none).unwrap();
+        assert_eq!(m.calibration.plank_to_kinect, None);
+        assert_eq!(m.calibration.plank, None);
+        let half = none.replace("[calibration]\n", "[calibration]\nplank = [0.5, 4.5]\n");
+        let msg = err(&half);
+        assert!(
+            msg.contains("missing required key 'calibration.plank_to_kinect'"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn the_n_pose_is_a_stand_pose() {
+        let text = MINIMAL.replace(
+            "[calibration]\n",
+            "[calibration]\nstand_pose = \"n-pose\"\n",
+        );
+        let pose = parse(&text).unwrap().calibration.stand_pose;
+        assert_eq!(pose, Some(StandPose::NPose));
+        assert!(pose.is_some_and(StandPose::is_upright_extended));
     }
 
     #[test]
     fn quaternion_is_read_w_first_and_normalised() {
         let text = MINIMAL.replace("[1, 0, 0, 0]", "[0.7071068, 0.0, 0.0, 0.7071068]");
-        let q = parse(&text).unwrap().calibration.plank_to_kinect;
+        let q = parse(&text).unwrap().calibration.plank_to_kinect.unwrap();
         assert_relative_eq!(q.quaternion().norm(), 1.0, epsilon = 1e-15);
         // 90 degrees about z: x goes to y.
         assert_relative_eq!(q * Vector3::x(), Vector3::y(), epsilon = 1e-6);
@@ -746,7 +1008,7 @@ jumps = 3
         assert_eq!(
             err(&text),
             format!(
-                "session.toml line {}, column 1: unknown key 'jumsp' in [sync] (allowed here: method, jumps, window)",
+                "session.toml line {}, column 1: unknown key 'jumsp' in [sync] (allowed here: method, jumps, window, windows)",
                 line_of(&text, "jumsp")
             )
         );
@@ -785,11 +1047,6 @@ jumps = 3
                 "session.toml line {}: missing required key 'imu.sensors.T.segment'",
                 line_of(&text, "[imu.sensors.T]")
             )
-        );
-        let msg = err(&MINIMAL.replace("plank_to_kinect = [1, 0, 0, 0]\n", ""));
-        assert!(
-            msg.contains("missing required key 'calibration.plank_to_kinect'"),
-            "{msg}"
         );
         let text = MINIMAL.replace("[sync]\nmethod = \"jumps\"\njumps = 3\n", "");
         assert_eq!(err(&text), "session.toml: missing required key 'sync'");
@@ -875,7 +1132,7 @@ jumps = 3
 
     #[test]
     fn rate_must_be_positive_and_finite() {
-        for bad in ["0", "-256.0", "nan", "inf"] {
+        for bad in ["0", "-256.0", "nan", "inf", "1e300", "100001"] {
             let msg = err(&MINIMAL.replace("rate_hz = 100", &format!("rate_hz = {bad}")));
             assert!(
                 msg.starts_with("session.toml line 3, key imu.rate_hz: "),

@@ -26,13 +26,17 @@ pub mod reference_csv;
 use std::path::{Path, PathBuf};
 
 pub use error::SessionError;
-pub use imu_csv::{read_imu_csv, read_imu_csv_from_reader, ImuSeries, IMU_COLUMNS, MAG_COLUMNS};
+pub use imu_csv::{
+    read_imu_csv, read_imu_csv_from_reader, read_imu_csv_within, FullScale, ImuSeries, SetAside,
+    FULL_SCALE_HEADROOM, IMU_COLUMNS, MAG_COLUMNS,
+};
 pub use kinect_csv::{
     kinect_columns, read_kinect_csv, read_kinect_csv_from_reader, Joint, KinectFrame, KinectJoint,
 };
 pub use manifest::{
     parse_manifest, read_manifest, CalibrationConfig, ImuConfig, Interval, Manifest, Segment,
-    SensorConfig, StandPose, SyncConfig, SyncMethod, FORMAT, QUATERNION_NORM_TOLERANCE,
+    SensorConfig, StandPose, SyncConfig, SyncMethod, DEFAULT_ACC_RANGE_G, DEFAULT_GYR_RANGE_DPS,
+    FORMAT, QUATERNION_NORM_TOLERANCE,
 };
 pub use reference_csv::{
     read_reference_csv, read_reference_csv_from_reader, ReferenceAngles, REFERENCE_COLUMNS,
@@ -52,6 +56,9 @@ pub struct SensorRecording {
     pub name: String,
     pub segment: Segment,
     pub series: ImuSeries,
+    /// Readings past the device's full scale (the manifest's
+    /// `acc_range_g` / `gyr_range_dps`), made gaps in `series`.
+    pub set_aside: Vec<SetAside>,
 }
 
 /// A whole session, read and checked.
@@ -107,7 +114,8 @@ pub fn read_session(dir: &Path) -> Result<Session, SessionError> {
             .iter()
             .map(|(_, cfg)| {
                 let path = dir.join(&cfg.file);
-                scope.spawn(move || read_imu_csv(&path))
+                let scale = FullScale::from_manifest(cfg.acc_range_g, cfg.gyr_range_dps);
+                scope.spawn(move || read_imu_csv_within(&path, &scale))
             })
             .collect();
         let kinect = scope.spawn(|| read_kinect_csv(&dir.join(KINECT_FILE)));
@@ -117,11 +125,13 @@ pub fn read_session(dir: &Path) -> Result<Session, SessionError> {
     });
 
     let mut imus = Vec::with_capacity(sensors.len());
-    for ((name, cfg), series) in sensors.iter().zip(imu_results) {
+    for ((name, cfg), read) in sensors.iter().zip(imu_results) {
+        let (series, set_aside) = read?;
         imus.push(SensorRecording {
             name: (*name).clone(),
             segment: cfg.segment,
-            series: series?,
+            series,
+            set_aside,
         });
     }
     imus.sort_by_key(|s| s.segment);

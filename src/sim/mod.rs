@@ -54,7 +54,8 @@ use crate::formats::atomic::WriteError;
 use crate::formats::session_writer;
 use crate::session::{
     CalibrationConfig, ImuConfig, ImuSeries, Interval, Manifest, ReferenceAngles, SensorConfig,
-    SensorRecording, Session, StandPose, SyncConfig, SyncMethod,
+    SensorRecording, Session, StandPose, SyncConfig, SyncMethod, DEFAULT_ACC_RANGE_G,
+    DEFAULT_GYR_RANGE_DPS,
 };
 use crate::skeleton::Segment;
 
@@ -320,6 +321,8 @@ impl Simulator {
                     SensorConfig {
                         file: PathBuf::from(format!("imu/{name}.csv")),
                         segment: *segment,
+                        acc_range_g: DEFAULT_ACC_RANGE_G,
+                        gyr_range_dps: DEFAULT_GYR_RANGE_DPS,
                     },
                 )
             })
@@ -333,14 +336,14 @@ impl Simulator {
             },
             calibration: CalibrationConfig {
                 plank: Some(self.session_interval(plank)),
-                plank_to_kinect: self.scenario.plank_to_kinect,
+                plank_to_kinect: Some(self.scenario.plank_to_kinect),
                 stand: Some(self.session_interval(stand)),
                 stand_pose: Some(StandPose::Neutral),
             },
             sync: SyncConfig {
                 method: SyncMethod::Jumps,
                 jumps: self.scenario.jumps.len(),
-                window: Some(self.session_interval(window)),
+                windows: vec![self.session_interval(window)],
             },
         }
     }
@@ -444,7 +447,7 @@ impl Simulator {
         let manifest = [
             ("plank", iv(m.calibration.plank)),
             ("stand", iv(m.calibration.stand)),
-            ("window", iv(m.sync.window)),
+            ("window", iv(m.sync.window())),
         ]
         .into_iter()
         .map(|(n, v)| (n.to_string(), v))
@@ -632,6 +635,8 @@ pub fn simulate(clip: &MotionClip, settings: &SimSettings) -> Result<Simulated, 
                 samples,
                 has_mag: false,
             },
+            // The device model saturates at its full scale: nothing lies past it.
+            set_aside: Vec::new(),
         })
         .collect();
     let reference = truth::reference_series(&rows);

@@ -15,33 +15,7 @@ pub fn gaussian_sigma_for_cutoff(cutoff_hz: f64) -> f64 {
         / cutoff_hz
 }
 
-/// Zero-phase Gaussian smoothing of a uniformly sampled signal (`step`
-/// seconds between samples, `sigma_s` the kernel's standard deviation). The
-/// kernel is truncated at 4 sigma and renormalised near the ends.
-pub fn gaussian_smooth(values: &[f64], step: f64, sigma_s: f64) -> Vec<f64> {
-    let n = values.len();
-    if n == 0 || sigma_s <= 0.0 {
-        return values.to_vec();
-    }
-    let sigma = sigma_s / step;
-    let half = (4.0 * sigma).ceil() as isize;
-    let weights: Vec<f64> = (-half..=half)
-        .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
-        .collect();
-    (0..n as isize)
-        .map(|i| {
-            let (mut sum, mut wsum) = (0.0, 0.0);
-            for (j, w) in weights.iter().enumerate() {
-                let k = i + j as isize - half;
-                if k >= 0 && (k as usize) < n {
-                    sum += w * values[k as usize];
-                    wsum += w;
-                }
-            }
-            sum / wsum
-        })
-        .collect()
-}
+pub use crate::signal::gaussian_smooth;
 
 /// A natural cubic spline through values on a uniform grid `t0 + i * step`.
 /// Outside the grid it is held at its end values (constant extrapolation,

@@ -115,6 +115,15 @@ pub struct KinectFrame {
 }
 
 impl KinectFrame {
+    /// The unit direction from `from` to `to`, when the tracker is confident
+    /// of both joints.
+    pub fn confident_direction(&self, (from, to): (Joint, Joint)) -> Option<Vector3<f64>> {
+        if self.joint(from).confidence < 1.0 || self.joint(to).confidence < 1.0 {
+            return None;
+        }
+        (self.position(to)? - self.position(from)?).try_normalize(1e-6)
+    }
+
     pub fn joint(&self, joint: Joint) -> &KinectJoint {
         &self.joints[joint.index()]
     }

@@ -11,6 +11,8 @@
 //!   ballistic apex (a parabola of known curvature g);
 //! - [`pattern`]: picking the jumps out of the candidates (a regular run) and
 //!   matching one device's events to the clock sensor's;
+//! - [`motion`]: each clock's drift over the whole recording, from the
+//!   bones' angular speed felt by the gyros and seen by the camera;
 //! - [`clock`]: the clock map `session = offset + rate * own` and its fit;
 //! - `line`: the least-squares straight line the fits share;
 //! - [`session_sync`]: [`synchronise`], which does all of it for a session
@@ -23,6 +25,7 @@ pub mod clock;
 pub mod imu_landing;
 pub mod kinect_jump;
 mod line;
+pub mod motion;
 pub mod pattern;
 pub mod session_sync;
 

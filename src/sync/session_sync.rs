@@ -21,6 +21,8 @@
 //! known latency can be given ([`SyncSettings::kinect_latency_s`]) to get
 //! the camera's clock itself instead.
 
+use std::ops::Range;
+
 use crate::imu::ImuSample;
 use crate::skeleton::KinectFrame;
 
@@ -29,6 +31,11 @@ use super::imu_landing::{detect_landings_with, landing_candidates, Landing, Land
 use super::kinect_jump::{kinect_jump_candidates, KinectJump, KinectJumpSettings};
 use super::pattern::{match_reference, Event, JumpEvent, PatternMatch};
 use super::{check_jumps, check_search, SyncError, SyncWarning};
+
+/// The largest clock drift a device may have, as a rate: crystal oscillators
+/// are specified at ±20-50 ppm, and temperature adds tens more; 500 ppm is
+/// beyond any working device.
+const MAX_DRIFT: f64 = 500e-6;
 
 /// Fewer flight frames than this are worth a warning: a full flight has
 /// 10-12 at 30 Hz.
@@ -51,10 +58,13 @@ pub struct SyncRequest<'a> {
     /// The sensor whose clock is the session clock.
     pub clock: &'a str,
     pub kinect: Option<&'a [KinectFrame]>,
-    /// How many jumps the subject made.
+    /// How many jumps the subject made (in each window).
     pub jumps: usize,
-    /// Session-clock interval containing the jumps, if known.
-    pub window: Option<(f64, f64)>,
+    /// Session-clock intervals containing the jumps, in time order; empty:
+    /// one series of jumps, searched for in the whole recording. Jumps in
+    /// several places (start and end of a long recording) pin each clock's
+    /// drift.
+    pub windows: Vec<(f64, f64)>,
 }
 
 /// Tuning of the whole step.
@@ -72,8 +82,12 @@ pub struct SyncSettings {
     /// A landing whose residual exceeds this is left out, s.
     pub imu_outlier_s: f64,
     pub kinect_outlier_s: f64,
-    /// Jumps a device may miss before it is an error.
-    pub allow_missing: usize,
+    /// A device must show at least this many of the jumps (or all of them,
+    /// when fewer were made): a jump one stream missed (a radio drop-out,
+    /// the camera losing the body) or that nobody made is a normal
+    /// condition, and three matched jumps still pin an offset without
+    /// ambiguity (two intervals of a person's jump rhythm).
+    pub min_matched: usize,
     /// A known tracker latency, s: subtracted so that the Kinect map is the
     /// camera clock's own (0: the map aligns the poses, see the module doc).
     pub kinect_latency_s: f64,
@@ -92,7 +106,7 @@ impl Default for SyncSettings {
             match_tolerance_s: 0.1,
             imu_outlier_s: 0.006,
             kinect_outlier_s: 0.02,
-            allow_missing: 0,
+            min_matched: 3,
             kinect_latency_s: 0.0,
         }
     }
@@ -118,7 +132,8 @@ pub struct LandingMatch {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeviceSync<E> {
     pub name: String,
-    /// Own time to session time (`fit.map`).
+    /// Own time to session time: `fit.map`, or the motion's refinement of
+    /// it ([`SyncResult::motion`]).
     pub map: ClockMap,
     pub fit: ClockFit,
     /// Per reference jump, the device's event when it has one.
@@ -131,6 +146,11 @@ pub struct DeviceSync<E> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SyncResult {
     pub clock: String,
+    /// How many jumps the manifest announced (in each window).
+    pub jumps_announced: usize,
+    /// The reference jumps of each window: index ranges into
+    /// `landings_session_s`, in time order.
+    pub windows: Vec<std::ops::Range<usize>>,
     /// The reference jumps' landings, session clock, s.
     pub landings_session_s: Vec<f64>,
     /// Their flight midpoints, session clock, s.
@@ -138,6 +158,10 @@ pub struct SyncResult {
     /// In the request's order, the clock sensor included (identity map).
     pub sensors: Vec<DeviceSync<Landing>>,
     pub kinect: Option<DeviceSync<KinectJump>>,
+    /// The drifts the whole recording's motion showed, when they were
+    /// looked for ([`super::motion`]); the maps above then hold them
+    /// where they were applied.
+    pub motion: Option<super::motion::MotionClocks>,
 }
 
 impl SyncResult {
@@ -165,8 +189,18 @@ pub fn synchronise(
     settings: &SyncSettings,
 ) -> Result<SyncResult, SyncError> {
     let clock = validate(req)?;
-    let reference = detect_landings_with(clock.samples, req.jumps, req.window, &settings.landing)
-        .map_err(|e| e.for_device(&sensor_label(clock.name)))?;
+    let searches: Vec<Option<(f64, f64)>> = match req.windows.is_empty() {
+        true => vec![None],
+        false => req.windows.iter().copied().map(Some).collect(),
+    };
+    let mut reference = Vec::new();
+    let mut windows = Vec::new();
+    for search in searches {
+        let found = reference_landings(&clock, req.jumps, search, settings)
+            .map_err(|e| e.for_device(&sensor_label(clock.name)))?;
+        windows.push(reference.len()..reference.len() + found.len());
+        reference.extend(found);
+    }
     let landings: Vec<f64> = reference.iter().map(|l| l.time_s).collect();
     let mids: Vec<f64> = reference.iter().map(Landing::mid_flight_s).collect();
     let sensors = req
@@ -176,26 +210,31 @@ pub fn synchronise(
             if s.name == clock.name {
                 Ok(clock_sensor_sync(s.name, &reference))
             } else {
-                sync_sensor(s, &landings, req.jumps, settings)
+                sync_sensor(s, &landings, &windows, req.jumps, settings)
             }
         })
         .collect::<Result<Vec<_>, _>>()?;
     let kinect = req
         .kinect
-        .map(|frames| sync_kinect(frames, &mids, req.jumps, settings))
+        .map(|frames| sync_kinect(frames, &mids, &windows, req.jumps, settings))
         .transpose()?;
     Ok(SyncResult {
         clock: clock.name.to_owned(),
+        jumps_announced: req.jumps,
+        windows,
         landings_session_s: landings,
         mid_flights_session_s: mids,
         sensors,
         kinect,
+        motion: None,
     })
 }
 
 fn validate<'a>(req: &SyncRequest<'a>) -> Result<SensorData<'a>, SyncError> {
     check_jumps(req.jumps)?;
-    check_search(req.window)?;
+    for &window in &req.windows {
+        check_search(Some(window))?;
+    }
     for (i, s) in req.sensors.iter().enumerate() {
         if req.sensors[..i].iter().any(|o| o.name == s.name) {
             return Err(SyncError::BadRequest(format!(
@@ -216,6 +255,24 @@ fn validate<'a>(req: &SyncRequest<'a>) -> Result<SensorData<'a>, SyncError> {
                 names.join(", ")
             ))
         })
+}
+
+/// The clock sensor's jumps in the window: the announced number, or as many
+/// as it shows when it missed some (at least [`SyncSettings::min_matched`]).
+fn reference_landings(
+    clock: &SensorData<'_>,
+    jumps: usize,
+    search: Option<(f64, f64)>,
+    settings: &SyncSettings,
+) -> Result<Vec<Landing>, SyncError> {
+    match detect_landings_with(clock.samples, jumps, search, &settings.landing) {
+        Err(SyncError::NotEnoughLandings { found, .. })
+            if found >= settings.min_matched.min(jumps) && found > 0 =>
+        {
+            detect_landings_with(clock.samples, found, search, &settings.landing)
+        }
+        other => other,
+    }
 }
 
 fn sensor_label(name: &str) -> String {
@@ -264,6 +321,7 @@ struct DeviceRules<'a> {
 fn sync_sensor(
     sensor: &SensorData<'_>,
     reference: &[f64],
+    windows: &[Range<usize>],
     jumps: usize,
     settings: &SyncSettings,
 ) -> Result<DeviceSync<Landing>, SyncError> {
@@ -280,7 +338,7 @@ fn sync_sensor(
     sync_device(
         &rules,
         &candidates,
-        reference,
+        (reference, windows),
         jumps,
         settings,
         |landing| landing,
@@ -291,6 +349,7 @@ fn sync_sensor(
 fn sync_kinect(
     frames: &[KinectFrame],
     mids: &[f64],
+    windows: &[Range<usize>],
     jumps: usize,
     settings: &SyncSettings,
 ) -> Result<DeviceSync<KinectJump>, SyncError> {
@@ -306,7 +365,7 @@ fn sync_kinect(
     sync_device(
         &rules,
         &candidates,
-        mids,
+        (mids, windows),
         jumps,
         settings,
         |mid| mid + settings.kinect_latency_s,
@@ -320,14 +379,14 @@ fn sync_kinect(
 fn sync_device<E: JumpEvent>(
     rules: &DeviceRules<'_>,
     candidates: &[E],
-    reference: &[f64],
+    (reference, windows): (&[f64], &[Range<usize>]),
     jumps: usize,
     settings: &SyncSettings,
     session_s: impl Fn(f64) -> f64,
     event_warnings: impl Fn(&[Option<E>]) -> Vec<SyncWarning>,
 ) -> Result<DeviceSync<E>, SyncError> {
     let events: Vec<Event> = candidates.iter().map(E::event).collect();
-    let matched = matched_events(reference, &events, jumps, rules.label, settings)?;
+    let matched = matched_events(reference, windows, &events, jumps, rules.label, settings)?;
     let per_jump: Vec<Option<E>> = matched
         .pairs
         .iter()
@@ -348,17 +407,82 @@ fn sync_device<E: JumpEvent>(
 }
 
 /// The pattern match, or the error saying how many jumps the device showed.
+/// Each window's jumps are matched on their own: over a long recording the
+/// clocks drift apart by more than the match's tolerance, so one shift
+/// cannot hold for all. A later window's shift must stay within the drift
+/// a clock can have ([`MAX_DRIFT`]) of the first's.
 fn matched_events(
     reference: &[f64],
+    windows: &[Range<usize>],
     events: &[Event],
     jumps: usize,
     label: &str,
     settings: &SyncSettings,
 ) -> Result<PatternMatch, SyncError> {
-    let matched = match_reference(reference, events, settings.match_tolerance_s);
+    // With jumps in several windows, first the shift that lays the whole
+    // pattern on the device's events, with a tolerance as wide as the drift
+    // a clock can have over the recording: a window's rhythm alone may match
+    // another window's jumps as well.
+    let span = reference.last().copied().unwrap_or(0.0) - reference.first().copied().unwrap_or(0.0);
+    let coarse = match windows.len() > 1 {
+        true => match_reference(
+            reference,
+            events,
+            settings.match_tolerance_s + MAX_DRIFT * span,
+        )
+        .map(|m| m.shift_s),
+        false => None,
+    };
+    let mut matched: Option<PatternMatch> = None;
+    for window in windows {
+        let group = &reference[window.clone()];
+        // Only the events the coarse shift puts near this window's jumps.
+        let nearby: Vec<(usize, Event)> = match coarse {
+            None => events.iter().copied().enumerate().collect(),
+            Some(shift) => {
+                let reach = MAX_DRIFT * span + settings.match_tolerance_s;
+                events
+                    .iter()
+                    .copied()
+                    .enumerate()
+                    .filter(|(_, e)| group.iter().any(|r| (e.time_s + shift - r).abs() <= reach))
+                    .collect()
+            }
+        };
+        let candidates: Vec<Event> = nearby.iter().map(|(_, e)| *e).collect();
+        let Some(mut part) = match_reference(group, &candidates, settings.match_tolerance_s) else {
+            continue;
+        };
+        for pair in part.pairs.iter_mut() {
+            *pair = pair.map(|j| nearby[j].0);
+        }
+        matched = Some(match matched {
+            None => {
+                let mut pairs = vec![None; window.start];
+                pairs.extend(part.pairs);
+                PatternMatch { pairs, ..part }
+            }
+            Some(mut so_far) => {
+                let elapsed = reference[window.start] - reference[0];
+                let plausible = (part.shift_s - so_far.shift_s).abs()
+                    <= MAX_DRIFT * elapsed + settings.match_tolerance_s;
+                so_far.pairs.resize(window.start, None);
+                match plausible {
+                    true => so_far.pairs.extend(part.pairs),
+                    false => so_far.pairs.extend(vec![None; window.len()]),
+                }
+                so_far.ambiguous_shift_s = so_far.ambiguous_shift_s.or(part.ambiguous_shift_s);
+                so_far
+            }
+        });
+    }
+    if let Some(m) = matched.as_mut() {
+        m.pairs.resize(reference.len(), None);
+    }
     let found = matched.as_ref().map_or(0, PatternMatch::matched);
+    let needed = settings.min_matched.min(reference.len()).max(1);
     match matched {
-        Some(m) if found + settings.allow_missing >= jumps && found > 0 => Ok(m),
+        Some(m) if found >= needed => Ok(m),
         _ => Err(SyncError::NotEnoughLandings {
             device: label.to_owned(),
             found,
@@ -624,13 +748,79 @@ mod tests {
                 clock: "T",
                 kinect: Some(&self.frames),
                 jumps: 5,
-                window: Some(window),
+                windows: vec![window],
             }
         }
 
         /// Estimated minus true session time of a device's own time.
         fn error_s(&self, map: &ClockMap, clock: &Clock, own: f64) -> f64 {
             map.to_session(own) - self.t_clock.own(clock.true_time(own))
+        }
+    }
+
+    /// Jumps at the start and twenty minutes later: each window matched on
+    /// its own, and the two pin every clock's drift (here ±55 ppm, 66 ms
+    /// apart over the recording) to a fraction of a sample everywhere.
+    #[test]
+    fn jumps_in_two_windows_pin_the_drift() {
+        let (start, later) = (JumpPlan::regular(5, 20.0), JumpPlan::regular(5, 1220.0));
+        let plan = JumpPlan {
+            takeoffs: [start.takeoffs.clone(), later.takeoffs.clone()].concat(),
+            landings: [start.landings.clone(), later.landings.clone()].concat(),
+        };
+        let t_clock = Clock {
+            offset_s: 36.2444,
+            rate: 1.0 - 27e-6,
+        };
+        let ra_clock = Clock {
+            offset_s: 23.53,
+            rate: 1.0 + 55e-6,
+        };
+        let kinect_clock = Clock {
+            offset_s: 31.62,
+            rate: 1.0 + 7e-6,
+        };
+        let model = |c: Clock| ImuModel::smooth_onset().noisy(0.05).on_clock(c);
+        let t = model(t_clock).samples(&plan, 0.2, 1240.0, 1);
+        let ra = model(ra_clock).samples(&plan, 0.2, 1240.0, 2);
+        let frames = KinectModel::realistic()
+            .on_clock(kinect_clock)
+            .frames(&plan, 11.0, 1240.0, 3);
+        let window = |a: f64, b: f64| (t_clock.own(a), t_clock.own(b));
+        let req = SyncRequest {
+            sensors: vec![
+                SensorData {
+                    name: "T",
+                    samples: &t,
+                },
+                SensorData {
+                    name: "RA",
+                    samples: &ra,
+                },
+            ],
+            clock: "T",
+            kinect: Some(&frames),
+            jumps: 5,
+            windows: vec![window(17.5, 33.0), window(1217.5, 1233.0)],
+        };
+        let result = synchronise(&req, &SyncSettings::default()).unwrap();
+        assert_eq!(result.windows, vec![0..5, 5..10]);
+        let sync = result.sensor("RA").unwrap();
+        assert!(sync.fit.rate_fitted, "{:?}", sync.warnings);
+        let true_rate = t_clock.rate / ra_clock.rate;
+        let ppm = (sync.map.rate - true_rate) * 1e6;
+        assert!(ppm.abs() < 1.0, "rate off by {ppm} ppm");
+        let error_s = |map: &ClockMap, clock: &Clock, own: f64| {
+            map.to_session(own) - t_clock.own(clock.true_time(own))
+        };
+        for &l in &plan.landings {
+            let e = error_s(&sync.map, &ra_clock, ra_clock.own(l));
+            assert!(e.abs() < 0.2 * STEP, "RA at {l}: {e}");
+        }
+        let kinect = result.kinect.as_ref().unwrap();
+        for &m in &plan.mid_flights() {
+            let e = error_s(&kinect.map, &kinect_clock, kinect_clock.own(m));
+            assert!(e.abs() < 0.1 * FRAME, "kinect at {m}: {e}");
         }
     }
 
@@ -705,16 +895,17 @@ mod tests {
             .filter(|s| s.time_s < scene.clocks[1].1.own(scene.plan.takeoffs[3]))
             .collect();
         req.sensors[1].samples = &short;
-        let err = synchronise(&req, &SyncSettings::default()).unwrap_err();
+        let strict = SyncSettings {
+            min_matched: 5,
+            ..SyncSettings::default()
+        };
+        let err = synchronise(&req, &strict).unwrap_err();
         assert_eq!(
             err.to_string(),
             "sensor RA: found 3 landings, expected 5 in its recording"
         );
-        let lenient = SyncSettings {
-            allow_missing: 2,
-            ..SyncSettings::default()
-        };
-        let ok = synchronise(&req, &lenient).unwrap();
+        // By default three jumps of five are enough, the others said missing.
+        let ok = synchronise(&req, &SyncSettings::default()).unwrap();
         let ra = ok.sensor("RA").unwrap();
         assert_eq!(
             ra.warnings
@@ -731,7 +922,7 @@ mod tests {
             Err(SyncError::BadRequest(_))
         ));
         let mut req = scene.request();
-        req.window = Some((0.0, 1.0));
+        req.windows = vec![(0.0, 1.0)];
         let err = synchronise(&req, &SyncSettings::default()).unwrap_err();
         assert!(
             err.to_string()

@@ -40,8 +40,13 @@ pub fn scores(report: &Value, method: &str) -> Vec<(String, f64, f64)> {
     scores_in(report, "methods", method)
 }
 
-/// (column, RMSE, C) of one method in one table (`methods`, `velocities`).
+/// (column, RMSE, C) of one method in one table (`methods` in degrees,
+/// `velocities` in deg/s, each under its unit's key).
 pub fn scores_in(report: &Value, table: &str, method: &str) -> Vec<(String, f64, f64)> {
+    let rmse = match table {
+        "velocities" => "rmse_dps",
+        _ => "rmse_deg",
+    };
     report[table]
         .as_array()
         .expect("a table of methods")
@@ -54,9 +59,21 @@ pub fn scores_in(report: &Value, table: &str, method: &str) -> Vec<(String, f64,
         .map(|s| {
             (
                 s["column"].as_str().unwrap_or_default().to_string(),
-                s["rmse_deg"].as_f64().unwrap_or(f64::NAN),
+                s[rmse].as_f64().unwrap_or(f64::NAN),
                 s["pearson_c"].as_f64().unwrap_or(f64::NAN),
             )
         })
         .collect()
+}
+
+/// A writable copy of a shared session, for tests that alter it.
+pub fn copy_session(from: &Path, to: &Path) {
+    fs::create_dir_all(to.join("imu")).unwrap();
+    for entry in ["session.toml", "kinect.csv", "reference.csv"] {
+        fs::copy(from.join(entry), to.join(entry)).unwrap();
+    }
+    for entry in fs::read_dir(from.join("imu")).unwrap() {
+        let entry = entry.unwrap();
+        fs::copy(entry.path(), to.join("imu").join(entry.file_name())).unwrap();
+    }
 }

@@ -60,8 +60,36 @@ use crate::skeleton::{Joint, KinectFrame, Segment};
 /// longer than `max_gap_s` up to (not including) the next such step's first
 /// sample, or to the end.
 pub fn stretches_after_gaps(time_s: &[f64], max_gap_s: f64) -> Vec<Range<usize>> {
+    stretches_after(time_s, &Breaks::drop_outs(max_gap_s))
+}
+
+/// Where a sensor's orientation lost its thread: every step longer than a
+/// drop-out, and the ends of the shorter holes that were bridged with too
+/// little certainty (`orientation::bridge`) to trust the heading after them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Breaks<'a> {
+    pub drop_out_s: f64,
+    /// The first sample's time after each such hole, on the track's clock.
+    pub uncertain_hole_ends_s: &'a [f64],
+}
+
+impl Breaks<'static> {
+    /// Drop-outs only.
+    pub fn drop_outs(drop_out_s: f64) -> Self {
+        Self {
+            drop_out_s,
+            uncertain_hole_ends_s: &[],
+        }
+    }
+}
+
+/// The stretches after each break, as [`stretches_after_gaps`].
+pub fn stretches_after(time_s: &[f64], breaks: &Breaks<'_>) -> Vec<Range<usize>> {
     let starts: Vec<usize> = (1..time_s.len())
-        .filter(|&i| time_s[i] - time_s[i - 1] > max_gap_s)
+        .filter(|&i| {
+            time_s[i] - time_s[i - 1] > breaks.drop_out_s
+                || breaks.uncertain_hole_ends_s.contains(&time_s[i])
+        })
         .collect();
     starts
         .iter()
@@ -85,10 +113,11 @@ pub fn retilt_after_gaps(
     samples: &[ImuSample],
     forward: &mut [UnitQuaternion<f64>],
     filter: &FilterSettings,
+    breaks: &Breaks<'_>,
 ) -> Vec<Range<usize>> {
     let n = samples.len().min(forward.len());
     let times: Vec<f64> = samples[..n].iter().map(|s| s.time_s).collect();
-    let stretches = stretches_after_gaps(&times, filter.max_gap_s());
+    let stretches = stretches_after(&times, breaks);
     for stretch in &stretches {
         let part = &samples[stretch.clone()];
         let weights = forward_weights(&times[stretch.clone()]);
@@ -207,11 +236,8 @@ fn seen_directions(segment: Segment) -> Vec<(Joint, Joint)> {
 
 /// A camera frame's unit direction from `from` to `to`, when it tracks both
 /// confidently.
-fn seen(frame: &KinectFrame, (from, to): (Joint, Joint)) -> Option<Vector3<f64>> {
-    if frame.joint(from).confidence < 1.0 || frame.joint(to).confidence < 1.0 {
-        return None;
-    }
-    (frame.position(to)? - frame.position(from)?).try_normalize(1e-6)
+fn seen(frame: &KinectFrame, joints: (Joint, Joint)) -> Option<Vector3<f64>> {
+    frame.confident_direction(joints)
 }
 
 /// What [`reanchor_headings`] did to one stretch of one sensor.
@@ -266,10 +292,10 @@ pub fn reanchor_headings(
     segment: Segment,
     kinect: &[KinectFrame],
     trusted_from_s: f64,
-    drop_out_s: f64,
+    breaks: &Breaks<'_>,
     settings: &ReanchorSettings,
 ) -> Vec<Reanchor> {
-    let stretches = stretches_after_gaps(&track.time_s, drop_out_s);
+    let stretches = stretches_after(&track.time_s, breaks);
     let Some(first) = stretches.first() else {
         return Vec::new();
     };
@@ -345,12 +371,12 @@ pub fn reanchor_on_hinge(
     axis: Vector3<f64>,
     partner: &RotationTrack,
     partner_axis: Vector3<f64>,
-    drop_out_s: f64,
+    breaks: &Breaks<'_>,
     settings: &ReanchorSettings,
 ) -> Vec<Reanchor> {
     // 64 pairs a second at 256 Hz: far more than the fit needs.
     const SAMPLE_STEP: usize = 4;
-    stretches_after_gaps(&track.time_s, drop_out_s)
+    stretches_after(&track.time_s, breaks)
         .into_iter()
         .map(|stretch| {
             let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = stretch
@@ -387,7 +413,10 @@ fn direction_in_sensor(
 /// The rotation about the vertical (y) taking the carried directions onto
 /// the observed ones, least squares on their horizontal parts, with
 /// outliers left out; `None` without enough horizontal extent.
-fn heading_fit(pairs: &[(Vector3<f64>, Vector3<f64>)], settings: &ReanchorSettings) -> Option<f64> {
+pub(crate) fn heading_fit(
+    pairs: &[(Vector3<f64>, Vector3<f64>)],
+    settings: &ReanchorSettings,
+) -> Option<f64> {
     let horizontal = |v: &Vector3<f64>| (v.z, v.x);
     // (angle from carried to observed, weight) per sighting.
     let each: Vec<(f64, f64)> = pairs
@@ -470,7 +499,12 @@ mod tests {
         };
         let resumed = tilt_error(&estimate[800], &truth[800]);
         assert!(resumed > 20.0, "the drop-out left {resumed:.1}°");
-        let mended = retilt_after_gaps(&samples, &mut estimate, &filter);
+        let mended = retilt_after_gaps(
+            &samples,
+            &mut estimate,
+            &filter,
+            &Breaks::drop_outs(filter.max_gap_s()),
+        );
         assert_eq!(mended, vec![800..1900]);
         let worst = (800..1900)
             .map(|i| tilt_error(&estimate[i], &truth[i]))
@@ -515,7 +549,7 @@ mod tests {
             shank_axis,
             &thigh,
             thigh_axis,
-            0.25,
+            &Breaks::drop_outs(0.25),
             &ReanchorSettings::default(),
         );
         assert_eq!(done.len(), 1);

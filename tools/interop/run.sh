@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Opens skelfuse's exports with the real readers (ezc3d, c3d, OpenSim,
+# bvhio): both shared sessions and a simulated 5-minute session (more than
+# 65 535 frames at 256 Hz), through tools/interop/check.py.
+#
+# The Python packages live in a venv cached outside the checkout
+# (SKELFUSE_INTEROP_CACHE, default ~/.cache/skelfuse-interop); the first run
+# installs them. Needs ../shared (the shared sessions, the CMU clip and the
+# Rajagopal model): without it, says so and exits 0.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+shared=../shared/data
+if [ ! -d "$shared/sessions" ]; then
+    echo "interop: ../shared not found: skipped" >&2
+    exit 0
+fi
+cache="${SKELFUSE_INTEROP_CACHE:-$HOME/.cache/skelfuse-interop}"
+venv="$cache/venv"
+# The versions checked against; a new release is a deliberate bump here.
+packages=(numpy ezc3d==1.7.2 c3d==0.6.0 bvhio==1.5.4)
+opensim=opensim==4.6
+if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import ezc3d, c3d, bvhio" 2>/dev/null; then
+    echo "interop: installing ${packages[*]} $opensim into $venv"
+    mkdir -p "$cache"
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install -q "${packages[@]}"
+fi
+if ! "$venv/bin/python" -c "import opensim" 2>/dev/null; then
+    # OpenSim's wheels exist for some platforms only: without it the
+    # OpenSim checks say they were skipped.
+    "$venv/bin/pip" install -q "$opensim" || echo "interop: $opensim does not install here: the OpenSim checks will be skipped" >&2
+fi
+
+cargo build --release --quiet
+bin=target/release/skelfuse
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+exports=(--c3d --bvh --opensim)
+"$bin" fuse "$shared/sessions/walk_cmu131_01" --out "$work/walk" --events "${exports[@]}" --c3d-imu
+"$bin" fuse "$shared/sessions/kick_cmu11_01" --out "$work/kick" --events --kick "${exports[@]}"
+"$bin" simulate --motion "$shared/mocap/cmu/131_01.bvh" --out "$work/sim5" --duration 300 --seed 0 >/dev/null
+"$bin" fuse "$work/sim5" --out "$work/sim5_out" "${exports[@]}"
+# OpenSim's model-loading chatter goes to stderr; the checks print on stdout.
+"$venv/bin/python" tools/interop/check.py --model "$shared/opensim/Rajagopal2015_opensense.osim" \
+    "$work/walk" "$work/kick" "$work/sim5_out" 2> "$work/readers.log" || {
+    status=$?
+    grep -v -e '^\[info\]' -e "^\[warning\] Couldn't find file" "$work/readers.log" >&2 || true
+    exit $status
+}
