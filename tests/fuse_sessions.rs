@@ -13,7 +13,9 @@ use std::process::{Command, Output};
 
 use report_support::{copy_session, read_report as report, scores, scores_in};
 use skelfuse::formats::angles_csv::read_angles_csv;
-use skelfuse::session::REFERENCE_COLUMNS;
+use skelfuse::formats::skeleton_csv::read_skeleton_csv;
+use skelfuse::session::{read_session, REFERENCE_COLUMNS};
+use skelfuse::skeleton::Joint;
 use truth_support::shared_session;
 
 const SESSIONS: [&str; 2] = ["kick_cmu11_01", "walk_cmu131_01"];
@@ -61,9 +63,12 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
             "report.json",
             "angles.png",
             "bland_altman.png",
+            "skeletons.png",
+            "kinect_skeleton.csv",
         ] {
             assert!(out.path().join(file).exists(), "{name}: no {file}");
         }
+        kinect_skeleton_is_the_camera_s_on_the_session_clock(&session, out.path());
         // angles.csv has the reference's columns, at the IMU rate.
         let angles = read_angles_csv(&out.path().join("angles.csv")).unwrap();
         let steps: Vec<f64> = angles.time_s.windows(2).map(|w| w[1] - w[0]).collect();
@@ -100,6 +105,33 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
             assert!(rmse * 5.0 < *kinect_rmse, "{name} {joint}");
         }
     }
+}
+
+/// kinect_skeleton.csv holds kinect.csv's joints as they are, one row per
+/// camera frame, the camera's times moved onto the session clock by one
+/// affine map (offset and a rate within 100 ppm of 1).
+fn kinect_skeleton_is_the_camera_s_on_the_session_clock(session: &Path, out: &Path) {
+    let raw = read_session(session).unwrap().kinect;
+    let (times, poses) = read_skeleton_csv(&out.join("kinect_skeleton.csv")).unwrap();
+    assert_eq!(times.len(), raw.len());
+    let rate = (times[times.len() - 1] - times[0]) / (raw[raw.len() - 1].time_s - raw[0].time_s);
+    assert!((rate - 1.0).abs() < 1e-4, "{rate}");
+    for ((t, pose), frame) in times.iter().zip(&poses).zip(&raw) {
+        let mapped = times[0] + rate * (frame.time_s - raw[0].time_s);
+        assert!((t - mapped).abs() < 1e-6, "{t} vs {mapped}");
+        for joint in Joint::ALL {
+            match (pose.position(joint), frame.position(joint)) {
+                (Some(a), Some(b)) => assert!((a - b).amax() <= 5e-7, "{joint} at {t}"),
+                (a, b) => assert_eq!(a.is_some(), b.is_some(), "{joint} at {t}"),
+            }
+        }
+    }
+    // The scored interval in report.json lies inside the recording, after
+    // the camera's first frame.
+    let report = report(out);
+    let motion = report["motion_s"].as_array().expect("motion_s");
+    let (from, to) = (motion[0].as_f64().unwrap(), motion[1].as_f64().unwrap());
+    assert!(times[0] < from && from < to && to <= times[times.len() - 1] + 1.0);
 }
 
 #[test]

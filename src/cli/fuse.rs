@@ -10,7 +10,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use nalgebra::{Quaternion, UnitQuaternion};
 use skelfuse::angles::velocity::VelocitySettings;
-use skelfuse::eval::angles::{agreement_pairs, score, AngleSeries, ScoreOptions};
+use skelfuse::eval::angles::{agreement_pairs, resample_linear, score, AngleSeries, ScoreOptions};
+use skelfuse::eval::instants::{figure_instants, nearest, InstantReason};
 use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
@@ -35,6 +36,7 @@ use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptio
 use skelfuse::formats::report::gait_report;
 use skelfuse::formats::report::{write_report_json, write_report_markdown, Report};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
+use skelfuse::formats::skeleton_figure::{plot_skeletons_png, InstantAngle, SkeletonPanel};
 use skelfuse::fusion::camera_aid::CameraAidPass;
 use skelfuse::pipeline::gait::{ball_contact_rows, gait_event_rows, session_gait};
 use skelfuse::pipeline::{
@@ -441,6 +443,16 @@ pub fn fuse_folder(
     if let Some(mot) = &mot {
         write_opensim(&mut set, &session, &output, mot, &frame_in(LabAxes::YUp))?;
     }
+    let comparison = report.as_ref().map(|(reference, _)| reference);
+    plot_skeletons_png(
+        &set.file("skeletons.png"),
+        &skeleton_panels(&output, comparison),
+        &format!(
+            "{}: fused and Kinect skeletons at chosen instants",
+            session_name(session_dir)
+        ),
+        (1800, 1250),
+    )?;
     let Some((reference, mut report)) = report else {
         set.finish(&run)?;
         bar.finish_and_clear();
@@ -506,6 +518,68 @@ pub fn fuse_folder(
     set.finish(&run)?;
     bar.finish_and_clear();
     Ok(Some(report))
+}
+
+/// The paper's Figure 3: for each flexion angle, the camera frame where
+/// the Kinect departs most from the reference (from the fused angles
+/// without one), then instants over the motion's phases: six in all.
+fn skeleton_panels(output: &FuseOutput, reference: Option<&AngleSeries>) -> Vec<SkeletonPanel> {
+    let comparison = reference.unwrap_or(&output.angles);
+    let against = match reference {
+        Some(_) => "the reference",
+        None => "the fused angles",
+    };
+    let instants = figure_instants(
+        &output.kinect_angles,
+        comparison,
+        &REFERENCE_COLUMNS,
+        output.motion_s,
+        6,
+        0.5,
+    );
+    let at = |series: &AngleSeries, column: &str, t: f64| {
+        series
+            .column(column)
+            .map_or(f64::NAN, |v| resample_linear(&series.time_s, v, &[t])[0])
+    };
+    instants
+        .iter()
+        .filter_map(|instant| {
+            let t = instant.time_s;
+            let fused_row = nearest(&output.angles.time_s, t)?;
+            let why: Vec<String> = instant
+                .reasons
+                .iter()
+                .map(|reason| match reason {
+                    InstantReason::KinectWorst { column, error_deg } => format!(
+                        "Kinect's worst {} ({error_deg:+.1}° from {against})",
+                        panel_title(column)
+                    ),
+                    InstantReason::Phase { index, count } => {
+                        format!("motion, phase {} of {count}", index + 1)
+                    }
+                })
+                .collect();
+            let why = why.join("; ");
+            Some(SkeletonPanel {
+                title: format!("t = {t:.2} s: {why}"),
+                fused: output.skeleton[fused_row].clone(),
+                kinect: output.kinect[instant.kinect_row].pose(),
+                angles: REFERENCE_COLUMNS
+                    .iter()
+                    .map(|&column| InstantAngle {
+                        label: panel_title(column),
+                        reference_deg: reference.map(|r| at(r, column, t)),
+                        fused_deg: at(&output.angles, column, t),
+                        kinect_deg: output
+                            .kinect_angles
+                            .column(column)
+                            .map_or(f64::NAN, |v| v[instant.kinect_row]),
+                    })
+                    .collect(),
+            })
+        })
+        .collect()
 }
 
 /// The Bland–Altman panels: per flexion angle, fused and Kinect against the
@@ -591,6 +665,13 @@ fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<()> {
         &set.file("skeleton.csv"),
         &output.angles.time_s,
         &output.skeleton,
+    )?;
+    let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) =
+        output.kinect.iter().map(|f| (f.time_s, f.pose())).unzip();
+    write_skeleton_csv(
+        &set.file("kinect_skeleton.csv"),
+        &kinect_times,
+        &kinect_poses,
     )?;
     Ok(())
 }
@@ -763,6 +844,7 @@ fn evaluate(output: &FuseOutput, reference: &AngleSeries, session: &Path) -> Res
         "{}: joint angles against the reference",
         session_name(session)
     ));
+    report.motion_s = Some(output.motion_s);
     report.add_method(
         "fused",
         score(&output.angles, reference, &REFERENCE_COLUMNS, &options)?,

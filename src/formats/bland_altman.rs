@@ -11,9 +11,8 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::atomic::write_atomically;
 use super::plot::{
-    check_pixels, draw_error, draw_legend, encode_png, panel_chart, register_font, PlotError, FONT,
+    check_pixels, draw_error, draw_legend, panel_chart, register_font, write_png, PlotError, FONT,
     PALETTE,
 };
 
@@ -80,9 +79,7 @@ pub fn plot_bland_altman_png(
     size: (u32, u32),
 ) -> Result<(), PlotError> {
     let rgb = render_rgb(panels, title, size)?;
-    let png = encode_png(path, &rgb, size)?;
-    write_atomically(path, |out| out.write_all(&png))?;
-    Ok(())
+    write_png(path, &rgb, size)
 }
 
 fn draw_panel<DB: DrawingBackend>(

@@ -1,7 +1,8 @@
 //! File formats at the edge of the crate: results written atomically and
 //! sealed as one set by a manifest, the
 //! quaternion CSV of `orient`, the BROAD ground truth, the BVH, ASF/AMC and
-//! C3D motion-capture readers, the Bland–Altman figure, the fused result as
+//! C3D motion-capture readers, the figures (joint angles over time,
+//! Bland–Altman, whole skeletons at chosen instants), the HTML report, the fused result as
 //! C3D and as BVH, the
 //! fused result for OpenSim (TRC, MOT, OpenSense orientations), the x-IMU3
 //! and Xsens device adapters, Azure Kinect body tracking; (planned) more
@@ -29,6 +30,7 @@ pub mod quaternion_csv;
 pub mod report;
 pub mod session_writer;
 pub mod skeleton_csv;
+pub mod skeleton_figure;
 pub mod study_report;
 pub mod ximu3;
 pub mod ximu3_stream;

@@ -163,7 +163,13 @@ pub fn plot_angles_png(
     options: &PlotOptions,
 ) -> Result<(), PlotError> {
     let rgb = render_rgb(panels, options)?;
-    let png = encode_png(path, &rgb, (options.width, options.height))?;
+    write_png(path, &rgb, (options.width, options.height))
+}
+
+/// Encodes an RGB buffer (`3 × width × height` bytes) as `path`'s PNG,
+/// written atomically: every figure's last step.
+pub(super) fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), PlotError> {
+    let png = encode_png(path, rgb, size)?;
     write_atomically(path, |out| out.write_all(&png))?;
     Ok(())
 }

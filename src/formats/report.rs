@@ -13,6 +13,9 @@
 //! velocity scores in deg/s under their own names (`rmse_dps`,
 //! `mean_offset_dps`, `rmse_after_offset_dps`, `limits_of_agreement_dps`).
 //!
+//! `motion_s` is the scored interval `[from, to]` (s, session clock); a
+//! reader should take it as optional.
+//!
 //! Schema versions: 2 added `schema_version`, `skelfuse_version`, `input`
 //! and named the velocity scores `*_dps`; version 1 (no `schema_version`
 //! key) had them under the angles' `*_deg` names.
@@ -38,6 +41,9 @@ pub struct Report {
     /// The session folder as given.
     pub input: String,
     pub title: String,
+    /// The scored interval, session clock (s): the motion after the jumps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motion_s: Option<(f64, f64)>,
     /// One entry per method compared with the reference, in table order.
     pub methods: Vec<MethodScores>,
     /// The same for the angles' time derivatives (deg/s), when scored.

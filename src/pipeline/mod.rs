@@ -203,6 +203,9 @@ pub struct FuseOutput {
     pub kinect_angles: AngleSeries,
     /// Fused joint positions at the times of `angles`.
     pub skeleton: Vec<Pose>,
+    /// The camera's own skeleton, its frames' times mapped onto the
+    /// session clock: what the fused one is drawn and scored against.
+    pub kinect: Vec<KinectFrame>,
     /// Every sensor's orientation, sensor → camera, at the times of
     /// `angles`: columns `<NAME>_qw, _qx, _qy, _qz`, NaN in gaps.
     pub orientations: AngleSeries,
@@ -395,6 +398,7 @@ pub fn fuse(
         angles,
         kinect_angles,
         skeleton,
+        kinect,
         orientations,
         sync,
         sensor_times_s,

@@ -132,6 +132,15 @@ impl KinectFrame {
     pub fn position(&self, joint: Joint) -> Option<Vector3<f64>> {
         self.joint(joint).position
     }
+
+    /// The frame's skeleton: every joint the tracker placed, inferred
+    /// ones (confidence 0.5) among them, as the camera's own software
+    /// draws them.
+    pub fn pose(&self) -> Pose {
+        Pose {
+            joints: self.joints.map(|j| j.position),
+        }
+    }
 }
 
 /// The body segments a sensor can be strapped to.
