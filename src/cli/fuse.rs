@@ -563,7 +563,7 @@ fn skeleton_panels(output: &FuseOutput, reference: Option<&AngleSeries>) -> Vec<
             let why = why.join("; ");
             Some(SkeletonPanel {
                 title: format!("t = {t:.2} s: {why}"),
-                fused: output.skeleton[fused_row].clone(),
+                fused: output.skeleton[fused_row],
                 kinect: output.kinect[instant.kinect_row].pose(),
                 angles: REFERENCE_COLUMNS
                     .iter()
