@@ -213,6 +213,8 @@ fn demo_runs_the_whole_method_on_the_bundled_clip() {
         "fused/events.csv",
         "fused/angles.png",
         "fused/bland_altman.png",
+        "fused/skeletons.png",
+        "fused/report.html",
         "README.txt",
     ] {
         assert!(out.join(file).exists(), "no {file}");

@@ -65,9 +65,23 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
             "bland_altman.png",
             "skeletons.png",
             "kinect_skeleton.csv",
+            "report.html",
         ] {
             assert!(out.path().join(file).exists(), "{name}: no {file}");
         }
+        // report.html carries report.json's Table 1 and its three figures.
+        let html = fs::read_to_string(out.path().join("report.html")).unwrap();
+        for method in ["fused", "Kinect"] {
+            for (joint, rmse, c) in scores(&report(out.path()), method) {
+                let cells = [format!(">{rmse:.2}</td>"), format!(">{c:.3}</td>")];
+                assert!(
+                    html.lines()
+                        .any(|row| row.starts_with("<tr>") && cells.iter().all(|c| row.contains(c))),
+                    "{name} {method} {joint}: no row with {cells:?}"
+                );
+            }
+        }
+        assert_eq!(html.matches("<img src=\"data:image/png;base64,").count(), 3);
         kinect_skeleton_is_the_camera_s_on_the_session_clock(&session, out.path());
         // angles.csv has the reference's columns, at the IMU rate.
         let angles = read_angles_csv(&out.path().join("angles.csv")).unwrap();

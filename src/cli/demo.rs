@@ -128,7 +128,10 @@ the Kinect alone, then the angular velocities in deg/s.
     what really happened, for checking (fuse never reads it)
 {out}/fused/
     skelfuse fuse's results: angles.csv, kinect_angles.csv, skeleton.csv,
-    orientations.csv, events.csv (jump landings, impacts, foot contacts,
+    kinect_skeleton.csv (the camera's own joints), orientations.csv,
+    report.html (the report with its figures, for the browser and print),
+    skeletons.png (the paper's Figure 3: fused and Kinect skeletons at the
+    Kinect's worst instants), events.csv (jump landings, impacts, foot contacts,
     toe-offs and the kicks' ball contacts, each with the angles, angular
     velocities and joint positions at its instant), report.md, report.json,
     angles.png (the paper's Figure 2, events marked), bland_altman.png
@@ -142,7 +145,7 @@ the Kinect alone, then the angular velocities in deg/s.
     manifest.json, written last, lists each file with its SHA-256 (a
     folder without it holds a run that did not finish)
 
-Next: open {out}/fused/angles.png, read {out}/fused/report.md, watch it with
+Next: open {out}/fused/report.html in a browser (the tables and figures), watch it with
   skelfuse view {out}/fused
 (then open the address it prints), or run
   skelfuse fuse {out}/{SESSION} --out {out}/paper --method paper

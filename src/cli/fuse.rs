@@ -35,6 +35,7 @@ use skelfuse::formats::plot::panel_title;
 use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
 use skelfuse::formats::report::gait_report;
 use skelfuse::formats::report::{write_report_json, write_report_markdown, Report};
+use skelfuse::formats::report_html::{write_report_html, Figure};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::formats::skeleton_figure::{plot_skeletons_png, InstantAngle, SkeletonPanel};
 use skelfuse::fusion::camera_aid::CameraAidPass;
@@ -46,8 +47,9 @@ use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Segment;
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
-/// skeleton.csv, orientations.csv (camera frame) and, with a reference.csv, report.md,
-/// report.json, angles.png and bland_altman.png; with --events also events.csv; with
+/// skeleton.csv, kinect_skeleton.csv, orientations.csv (camera frame), skeletons.png
+/// (Figure 3) and, with a reference.csv, report.md, report.json, report.html,
+/// angles.png and bland_altman.png; with --events also events.csv; with
 /// --c3d, --bvh and --opensim also fused.c3d, fused.bvh and the OpenSim files, in the
 /// lab frame unless --frame camera; manifest.json last (each file's SHA-256:
 /// its absence means the run did not finish).
@@ -515,9 +517,33 @@ pub fn fuse_folder(
         ),
         (1600, 1000),
     )?;
+    write_html_report(&mut set, &report)?;
     set.finish(&run)?;
     bar.finish_and_clear();
     Ok(Some(report))
+}
+
+/// report.html, with the figures just written embedded in it.
+fn write_html_report(set: &mut OutputSet, report: &Report) -> Result<()> {
+    let figures = [
+        ("angles.png", "Figure 2: fused, Kinect and reference joint angles over the scored motion"),
+        ("bland_altman.png", "Agreement with the reference (Bland–Altman): difference against mean, bias and 95 % limits"),
+        ("skeletons.png", "Figure 3: fused and Kinect skeletons at each angle's worst Kinect instant and over the motion"),
+    ];
+    let pngs = figures
+        .iter()
+        .map(|(name, _)| {
+            let path = set.file(name);
+            std::fs::read(&path).with_context(|| format!("reading back {}", path.display()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let embedded: Vec<Figure<'_>> = figures
+        .iter()
+        .zip(&pngs)
+        .map(|((_, caption), png)| Figure { caption, png })
+        .collect();
+    write_report_html(&set.file("report.html"), report, &embedded)?;
+    Ok(())
 }
 
 /// The paper's Figure 3: for each flexion angle, the camera frame where

@@ -28,6 +28,7 @@ pub mod output_set;
 pub mod plot;
 pub mod quaternion_csv;
 pub mod report;
+pub mod report_html;
 pub mod session_writer;
 pub mod skeleton_csv;
 pub mod skeleton_figure;

@@ -210,7 +210,22 @@ pub fn write_report_json(path: &Path, report: &Report) -> Result<(), WriteError>
 
 /// The Markdown text of a report.
 pub fn render_markdown(report: &Report) -> String {
-    let mut md = format!("# {}\n\n", one_line(&report.title));
+    format!(
+        "{}{}{}",
+        markdown_title(report),
+        markdown_tables(report),
+        markdown_notes(report)
+    )
+}
+
+/// The title line.
+pub fn markdown_title(report: &Report) -> String {
+    format!("# {}\n\n", one_line(&report.title))
+}
+
+/// Table 1 and the tables after it (agreement, velocities, gait).
+pub fn markdown_tables(report: &Report) -> String {
+    let mut md = String::new();
     if !report.methods.is_empty() {
         md.push_str(&table_1(
             "Joint angles against the reference",
@@ -229,6 +244,12 @@ pub fn render_markdown(report: &Report) -> String {
     if !report.gait.is_empty() {
         md.push_str(&gait_table(&report.gait));
     }
+    md
+}
+
+/// The steps' notes, a section each.
+pub fn markdown_notes(report: &Report) -> String {
+    let mut md = String::new();
     for note in &report.notes {
         md.push_str(&format!("## {}\n\n", one_line(&note.heading)));
         for line in &note.lines {
