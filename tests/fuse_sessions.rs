@@ -191,6 +191,60 @@ fn fuse_successfully(session: &Path, out: &Path) -> String {
     fs::read_to_string(out.join("report.md")).unwrap()
 }
 
+/// The four limb bones' lengths in skeleton.csv's first row, right then
+/// left: upper arm, forearm, thigh, shank.
+fn limb_lengths(out: &Path) -> [(f64, f64); 4] {
+    let (_, poses) = read_skeleton_csv(&out.join("skeleton.csv")).unwrap();
+    let pose = poses
+        .iter()
+        .find(|p| p.joints.iter().all(|j| j.is_some()))
+        .unwrap();
+    let length =
+        |a: Joint, b: Joint| (pose.position(a).unwrap() - pose.position(b).unwrap()).norm();
+    use Joint::*;
+    [
+        (
+            length(RightShoulder, RightElbow),
+            length(LeftShoulder, LeftElbow),
+        ),
+        (length(RightElbow, RightHand), length(LeftElbow, LeftHand)),
+        (length(RightHip, RightKnee), length(LeftHip, LeftKnee)),
+        (length(RightKnee, RightFoot), length(LeftKnee, LeftFoot)),
+    ]
+}
+
+/// By default a bone and its other side's one have one length, the mean
+/// of the two sides' fits; `--asymmetric-bones` keeps each side's (on the
+/// walk more than 1 cm apart where the simulated subject's sides differ by
+/// under 5 mm: the camera's error).
+#[test]
+fn mirrored_bones_share_the_mean_length_unless_asked_otherwise() {
+    let Some(session) = shared_session("walk_cmu131_01") else {
+        return;
+    };
+    let (both, own) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    fuse_successfully(&session, both.path());
+    let run = skelfuse(&[
+        Path::new("fuse"),
+        &session,
+        Path::new("--out"),
+        own.path(),
+        Path::new("--asymmetric-bones"),
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let (both, own) = (limb_lengths(both.path()), limb_lengths(own.path()));
+    for ((right, left), (own_right, own_left)) in both.iter().zip(&own) {
+        assert!((right - left).abs() < 1e-5, "{right} vs {left}");
+        assert!((right - 0.5 * (own_right + own_left)).abs() < 1e-5);
+    }
+    let widest = own.iter().map(|(r, l)| (r - l).abs()).fold(0.0, f64::max);
+    assert!(widest > 0.01, "the sides' own fits differ by {widest} m");
+}
+
 #[test]
 fn a_missing_sensor_falls_back_to_the_kinect() {
     let Some(session) = shared_session("kick_cmu11_01") else {

@@ -125,6 +125,11 @@ pub struct Args {
     /// joint partner.
     #[arg(long)]
     no_dropout_recovery: bool,
+    /// Keep each side's own fitted bone lengths instead of giving a bone
+    /// and its other side's one the mean of the two (for a subject whose
+    /// sides truly differ, e.g. a leg-length inequality).
+    #[arg(long)]
+    asymmetric_bones: bool,
     #[command(flatten)]
     exports: Exports,
 }
@@ -180,6 +185,7 @@ impl Args {
             hinge_axes: base.hinge_axes && !self.no_hinge,
             torso_fusion: base.torso_fusion && !self.no_torso_fusion,
             recover_dropouts: base.recover_dropouts && !self.no_dropout_recovery,
+            symmetric_bones: base.symmetric_bones && !self.asymmetric_bones,
             camera_aid: match self.camera_aid {
                 CameraAid::Auto => base.camera_aid.filter(|_| fit_bones),
                 CameraAid::Off => None,

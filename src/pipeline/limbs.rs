@@ -90,7 +90,9 @@ fn straight_kinect_knee(f: &KinectFrame, segment: Segment) -> bool {
 
 /// The limb bones of the reference skeleton re-made from their fitted
 /// directions in the sensor frames, hung from the stand's torso joints in
-/// hierarchical order. Limbs without a fit keep the stand's bone.
+/// hierarchical order. Limbs without a fit keep the stand's bone. With
+/// `symmetric`, a bone fitted on both sides takes the mean of the two
+/// lengths (`FuseOptions::symmetric_bones`).
 pub(super) fn place_fitted_bones(
     fits: &[LimbFit],
     hinges: &[JointHinge],
@@ -98,9 +100,20 @@ pub(super) fn place_fitted_bones(
     at_reference: &[UnitQuaternion<f64>],
     stand: &[Vector3<f64>; Joint::COUNT],
     mounting_prior: Option<&MountingPrior>,
+    symmetric: bool,
 ) -> ([Vector3<f64>; Joint::COUNT], Vec<String>) {
     let mut positions = *stand;
     let mut lines = Vec::new();
+    let fitted_length = |segment: Segment| {
+        fits.iter()
+            .find(|f| f.segment == segment)
+            .and_then(|f| f.fit.as_ref())
+            .map(|f| f.length_m)
+    };
+    let length_of = |segment: Segment, own: f64| match segment.mirror().and_then(fitted_length) {
+        Some(other) if symmetric => 0.5 * (own + other),
+        _ => own,
+    };
     for LimbFit {
         segment,
         sensor,
@@ -139,7 +152,15 @@ pub(super) fn place_fitted_bones(
                         axis.is_some(),
                     ));
                 }
-                at_reference[*sensor] * direction * fit.length_m
+                let length = length_of(*segment, fit.length_m);
+                if length != fit.length_m {
+                    lines.push(format!(
+                        "  {}: length {length:.3} m, the mean with the other side's ({:+.0} mm)",
+                        tracks[*sensor].name,
+                        (length - fit.length_m) * 1000.0
+                    ));
+                }
+                at_reference[*sensor] * direction * length
             }
             None => {
                 lines.push(format!(

@@ -105,6 +105,14 @@ pub struct FuseOptions {
     /// After a sensor's radio drop-out, re-run its tilt backward and turn
     /// its heading onto the camera's view (`fusion::dropouts`).
     pub recover_dropouts: bool,
+    /// Give a limb bone and its other side's one length, the mean of the
+    /// two fits (needs `fit_bones`): the camera's joint centres put a
+    /// bone's length centimetres off, differently on each side (Wang et
+    /// al. 2015, Kinect 1 and 2 against motion capture), while healthy
+    /// people's legs differ by about 5 mm (Knutson 2005, mean anatomic
+    /// leg-length inequality 5.2 mm): one side's camera length is mostly
+    /// the camera's error. Off for a subject whose sides truly differ.
+    pub symmetric_bones: bool,
 }
 
 impl Default for FuseOptions {
@@ -135,6 +143,7 @@ impl Default for FuseOptions {
             hinge_axes: true,
             torso_fusion: true,
             recover_dropouts: true,
+            symmetric_bones: true,
         }
     }
 }
@@ -151,6 +160,7 @@ impl FuseOptions {
             hinge_axes: false,
             torso_fusion: false,
             recover_dropouts: false,
+            symmetric_bones: false,
             filter: FilterChoice::Madgwick,
             ..Self::default()
         }
@@ -539,6 +549,7 @@ fn calibrate_session(
             &at_reference,
             &reference_positions,
             options.mounting_prior.then(MountingPrior::default).as_ref(),
+            options.symmetric_bones,
         );
         reference_positions = fitted;
         notes.push(("Bone calibration".into(), lines));

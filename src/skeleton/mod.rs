@@ -408,6 +408,21 @@ impl Segment {
             .filter(move |s| s.parent() == Some(self))
     }
 
+    /// The same segment on the other side; `None` for the torso.
+    pub const fn mirror(self) -> Option<Segment> {
+        Some(match self {
+            Segment::Torso => return None,
+            Segment::RightUpperArm => Segment::LeftUpperArm,
+            Segment::LeftUpperArm => Segment::RightUpperArm,
+            Segment::RightForearm => Segment::LeftForearm,
+            Segment::LeftForearm => Segment::RightForearm,
+            Segment::RightThigh => Segment::LeftThigh,
+            Segment::LeftThigh => Segment::RightThigh,
+            Segment::RightShank => Segment::LeftShank,
+            Segment::LeftShank => Segment::RightShank,
+        })
+    }
+
     /// The side of a limb segment; `None` for the torso.
     pub const fn side(self) -> Option<Side> {
         match self {
