@@ -877,6 +877,7 @@ fn evaluate(output: &FuseOutput, reference: &AngleSeries, session: &Path) -> Res
         session_name(session)
     ));
     report.motion_s = Some(output.motion_s);
+    report.stand_s = Some(output.reference.interval_s);
     report.add_method(
         "fused",
         score(&output.angles, reference, &REFERENCE_COLUMNS, &options)?,

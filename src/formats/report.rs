@@ -13,8 +13,9 @@
 //! velocity scores in deg/s under their own names (`rmse_dps`,
 //! `mean_offset_dps`, `rmse_after_offset_dps`, `limits_of_agreement_dps`).
 //!
-//! `motion_s` is the scored interval `[from, to]` (s, session clock); a
-//! reader should take it as optional.
+//! `motion_s` is the scored interval `[from, to]` and `stand_s` the stand
+//! the reference skeleton came from (s, session clock); a reader should
+//! take both as optional.
 //!
 //! Schema versions: 2 added `schema_version`, `skelfuse_version`, `input`
 //! and named the velocity scores `*_dps`; version 1 (no `schema_version`
@@ -44,6 +45,10 @@ pub struct Report {
     /// The scored interval, session clock (s): the motion after the jumps.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub motion_s: Option<(f64, f64)>,
+    /// The stand the reference skeleton was taken from, session clock (s):
+    /// the calibration pose for OpenSense's IMU placer.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stand_s: Option<(f64, f64)>,
     /// One entry per method compared with the reference, in table order.
     pub methods: Vec<MethodScores>,
     /// The same for the angles' time derivatives (deg/s), when scored.
