@@ -132,10 +132,28 @@ fn vqf_orients_the_excerpt() {
         "--heading-align",
     ]);
     assert!(eval.status.success(), "{}", stderr(&eval));
-    // VQF 6D on the whole trial 07 scores 1.55° total (data README); the
-    // excerpt starts with only 2 s of rest, so allow more, but not Madgwick's.
+    // VQF 6D on the whole trial 07 scores 1.55° total (data README); on the
+    // excerpt, with only 2 s of rest first, 1.66°, and Madgwick 2.35°: the
+    // bound lies between, so a --filter that is not honoured fails.
     let total = total_rmse(&stdout(&eval));
-    assert!(total < 4.0, "{}", stdout(&eval));
+    assert!(total < 2.0, "{}", stdout(&eval));
+    let madgwick = dir.path().join("madgwick.csv");
+    let out = skelfuse(&[
+        "orient",
+        excerpt("imu.csv").to_str().unwrap(),
+        "--out",
+        madgwick.to_str().unwrap(),
+        "--filter",
+        "madgwick",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let eval = skelfuse(&[
+        "eval-orientation",
+        madgwick.to_str().unwrap(),
+        truth.to_str().unwrap(),
+        "--heading-align",
+    ]);
+    assert!(total_rmse(&stdout(&eval)) > total + 0.3, "{}", stdout(&eval));
 }
 
 #[test]

@@ -2,8 +2,8 @@
 //! simulated sessions over several seeds (each its own mounting
 //! misalignments and camera joint-centre biases) fused with and without
 //! it, elbow flexion RMSE against the reference. On the synthetic clip
-//! always; on CMU 131_01 (walk) and 11_01 (kick) when the shared data is
-//! there.
+//! always; on CMU 131_01 (walk) and 11_01 (kick) as a study run with
+//! `--ignored` (it needs the shared data).
 
 mod report_support;
 mod sim_support;
@@ -98,7 +98,10 @@ fn the_prior_brings_the_synthetic_elbows_closer() {
     );
 }
 
+/// A study of 24 fusions (docs/accuracy.md quotes it), run on demand:
+/// `cargo test --release --test mounting_prior -- --ignored`.
 #[test]
+#[ignore = "a study: 24 fusions of the shared motion, figures in docs/accuracy.md"]
 fn the_prior_brings_the_walking_and_kicking_elbows_closer() {
     let Some(mocap) = shared_mocap() else {
         return;

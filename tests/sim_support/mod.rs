@@ -222,6 +222,11 @@ pub fn files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 
 /// The shared mocap folder, when present.
 pub fn shared_mocap() -> Option<PathBuf> {
-    let dir = skelfuse::session::shared_data_dir()?.join("data/mocap/cmu");
-    dir.is_dir().then_some(dir)
+    let found = skelfuse::session::shared_data_dir()
+        .map(|d| d.join("data/mocap/cmu"))
+        .filter(|d| d.is_dir());
+    if found.is_none() {
+        skelfuse::session::skip_without_shared("../shared/data/mocap/cmu not found");
+    }
+    found
 }
