@@ -1,7 +1,7 @@
-//! `skelfuse view`: a fused session's skeleton and flexion angles replayed
-//! in the browser at the recorded pace; with `--live`, a raw session's
-//! samples fed in real time through the live engine, its frames streamed
-//! as they are fused.
+//! `skelfuse view`: a fused session's skeleton and flexion angles in the
+//! browser, in 3D, the whole session served at once so the page plays and
+//! seeks it at will; with `--live`, a raw session's samples fed in real
+//! time through the live engine, its frames streamed as they are fused.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -9,16 +9,18 @@ use std::sync::Arc;
 use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 
-use skelfuse::formats::angles_csv::read_angles_csv;
-use skelfuse::formats::skeleton_csv::read_skeleton_csv;
 use skelfuse::live::engine::{recorded_arrivals, Engine};
+use skelfuse::live::recording::{FusedOutput, RecordingOptions};
 use skelfuse::live::server::{LiveFeed, ViewServer};
 use skelfuse::live::{Pace, RateLimit, Replay, ViewFrame, ViewLayout};
 use skelfuse::pipeline::{calibrate, FuseOptions};
 use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 
-/// Replay `fuse`'s output (skeleton.csv, angles.csv) in a browser: open the
-/// address it prints. Runs until stopped (Ctrl-C).
+/// Replay `fuse`'s output in a browser, in 3D, seeking anywhere: open the
+/// address it prints. Reads skeleton.csv and angles.csv, and when there
+/// kinect_skeleton.csv (the camera's skeleton, shown beside), events.csv
+/// (marked on the time line) and report.json (its `motion_s`: where the
+/// page starts). Runs until stopped (Ctrl-C).
 #[derive(ClapArgs)]
 pub struct Args {
     /// A folder `skelfuse fuse` wrote (with `--live`: a session folder).
@@ -34,7 +36,7 @@ pub struct Args {
     /// Replay speed: 1 is the recorded pace, 0.25 a quarter of it.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
-    /// Frames sent per second of the recording, at most.
+    /// Frames kept per second of the recording, at most.
     #[arg(long, default_value_t = 50.0)]
     rate_hz: f64,
     /// Replay from this session time, s (e.g. the motion after the jumps:
@@ -55,45 +57,20 @@ pub fn run(args: Args) -> Result<()> {
     if args.live {
         return run_live(&args);
     }
-    let (times, poses) = read_skeleton_csv(&args.fused.join("skeleton.csv"))?;
-    let angles = read_angles_csv(&args.fused.join("angles.csv"))?;
-    let columns: Vec<&[f64]> = REFERENCE_COLUMNS
-        .iter()
-        .filter_map(|c| angles.column(c))
-        .collect();
-    if angles.time_s.len() != times.len() {
-        bail!(
-            "{}: {} rows, but skeleton.csv has {}: not one fuse run's output",
-            args.fused.join("angles.csv").display(),
-            angles.time_s.len(),
-            times.len()
-        );
-    }
-    let (from, to) = (
-        args.from.unwrap_or(f64::NEG_INFINITY),
-        args.to.unwrap_or(f64::INFINITY),
-    );
-    let frames: Vec<ViewFrame> = times
-        .iter()
-        .zip(&poses)
-        .enumerate()
-        .filter(|(_, (t, _))| (from..=to).contains(*t))
-        .map(|(k, (t, pose))| {
-            let at: Vec<f64> = columns.iter().map(|c| c[k]).collect();
-            ViewFrame::new(*t, pose, &at)
-        })
-        .collect();
-    if frames.is_empty() {
-        bail!(
-            "no frame between --from {from} and --to {to} s (the recording spans {:.2}..{:.2} s)",
-            times.first().copied().unwrap_or(f64::NAN),
-            times.last().copied().unwrap_or(f64::NAN)
-        );
-    }
+    let options = RecordingOptions {
+        from_s: args.from.unwrap_or(f64::NEG_INFINITY),
+        to_s: args.to.unwrap_or(f64::INFINITY),
+        rate_hz: args.rate_hz,
+    };
+    let output = FusedOutput::read(&args.fused, &options)?;
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
-    let replay = Arc::new(Replay::new(layout, frames, args.rate_hz));
+    let session = serde_json::to_vec(&output.recording(layout.clone(), args.speed, args.rate_hz))
+        .context("shaping the session for the viewer")?;
+    let replay = Arc::new(Replay::new(layout, output.frames(), args.rate_hz));
+    // The full-rate tables are gone; what is served stays.
+    drop(output);
     let server = bind(args.port)?;
-    server.serve(replay, args.speed)?;
+    server.serve(replay, session.into(), args.speed)?;
     Ok(())
 }
 

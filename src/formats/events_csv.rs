@@ -10,6 +10,8 @@ use super::atomic::{write_atomically, WriteError};
 use super::skeleton_csv::{joint_columns, push_joint_fields};
 use crate::angles::FLEXION_COLUMNS;
 use crate::pipeline::EventRow;
+use crate::session::csv_table::{expect_header, CsvTable};
+use crate::session::SessionError;
 
 pub fn header() -> String {
     let mut columns: Vec<String> = ["time_s", "kind", "sensor", "peak_acc_m_s2"]
@@ -62,6 +64,41 @@ fn write_rows(out: &mut dyn Write, rows: &[EventRow]) -> io::Result<()> {
     Ok(())
 }
 
+/// One row of an events.csv as a viewer marks it: when, what and on which
+/// sensor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventMark {
+    pub time_s: f64,
+    pub kind: String,
+    pub sensor: String,
+}
+
+/// Reads the time, kind and sensor of each row of an events.csv, in file
+/// order (rows go event by event and sensor by sensor, so times may repeat
+/// and need not increase).
+pub fn read_event_marks(path: &Path) -> Result<Vec<EventMark>, SessionError> {
+    let file = std::fs::File::open(path).map_err(|source| SessionError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut table = CsvTable::open(file, path)?;
+    let expected: Vec<String> = header().split(',').map(String::from).collect();
+    // Only the leading columns are read: a file with more angle or joint
+    // columns than this build writes still marks its events.
+    let found = &table.header()[..table.header().len().min(3)];
+    expect_header(path, found, &expected[..3])?;
+    let mut marks = Vec::new();
+    while table.next_row()? {
+        let text = |i: usize| String::from_utf8_lossy(table.raw(i)).into_owned();
+        marks.push(EventMark {
+            time_s: table.finite(0)?,
+            kind: text(1),
+            sensor: text(2),
+        });
+    }
+    Ok(marks)
+}
+
 /// An empty field for an unknown value, as in the other outputs.
 fn number(v: f64, decimals: usize) -> String {
     if v.is_finite() {
@@ -101,5 +138,28 @@ mod tests {
         assert_eq!(fields.len(), header().split(',').count());
         let error = write_rows(&mut Vec::new(), &[row("R,S", 30.0)]).unwrap_err();
         assert!(error.to_string().contains("'R,S'"), "{error}");
+    }
+
+    #[test]
+    fn marks_read_back_what_was_written_and_a_bad_time_names_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("events.csv");
+        write_events_csv(&path, &[row("RS", 30.0), row("LS", f64::NAN)]).unwrap();
+        let marks = read_event_marks(&path).unwrap();
+        assert_eq!(marks.len(), 2);
+        assert_eq!(
+            marks[1],
+            EventMark {
+                time_s: 1.5,
+                kind: "landing".into(),
+                sensor: "LS".into()
+            }
+        );
+        std::fs::write(&path, format!("{}\nsoon,landing,RS\n", header())).unwrap();
+        let error = read_event_marks(&path).unwrap_err().to_string();
+        assert!(error.contains("events.csv line 2"), "{error}");
+        std::fs::write(&path, "when,kind,sensor\n").unwrap();
+        let error = read_event_marks(&path).unwrap_err().to_string();
+        assert!(error.contains("'when'"), "{error}");
     }
 }

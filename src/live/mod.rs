@@ -15,16 +15,27 @@ pub mod ingest;
 pub mod link;
 pub mod protocol;
 pub mod recorder;
+pub mod recording;
 pub mod server;
 
 use serde::Serialize;
 
 use crate::skeleton::{Joint, Pose, JOINT_TREE};
 
-/// The viewer page: a front and a side view of the skeleton, the four
-/// flexion angles and their recent history. Self-contained (no scripts from
-/// the network), so it works on a lab machine without internet.
+/// The viewer page: the skeleton in 3D (three.js), the four flexions and
+/// their angular velocities over time, play, pause and a time slider; a
+/// replay seeks in the whole session (`/session.json`), a live page
+/// follows `/frames`. Self-contained with [`THREE_JS`] and
+/// [`ORBIT_CONTROLS_JS`] (no script from the network), so it works on a
+/// lab machine without internet.
 pub const VIEWER_HTML: &str = include_str!("viewer.html");
+
+/// three.js 0.170.0's ES module build (assets/three, MIT).
+pub const THREE_JS: &str = include_str!("../../assets/three/three.module.min.js");
+
+/// three.js 0.170.0's orbit, pan and zoom controls (assets/three, MIT); it
+/// imports `three`, which the page's import map resolves to [`THREE_JS`].
+pub const ORBIT_CONTROLS_JS: &str = include_str!("../../assets/three/OrbitControls.js");
 
 /// One instant as the viewer gets it: joints in [`Joint::ALL`] order
 /// (metres, camera frame, y up; `null` when unknown) and the named angles

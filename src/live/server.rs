@@ -1,8 +1,13 @@
 //! The viewer's HTTP server (hyper on a single-threaded tokio runtime):
-//! `GET /` is the page, `GET /frames` the Server-Sent Events stream: one
-//! `layout` event, then one `frame` event per frame at the recorded pace
-//! (times `speed`), over and over (`?once` for a single pass, which ends
-//! the stream). A client that goes away ends only its stream. Live
+//! `GET /` is the page, `GET /three.module.min.js` and `GET
+//! /OrbitControls.js` the three.js it draws with, `GET /session.json` what
+//! it shows: for a replay the whole session at once (a
+//! [`super::recording::Recording`]), so the page seeks anywhere; live,
+//! `{"mode":"live","layout":...}`, telling it to follow `/frames`.
+//! `GET /frames` is the Server-Sent Events stream: one `layout` event,
+//! then one `frame` event per frame at the recorded pace (times `speed`),
+//! over and over (`?once` for a single pass, which ends the stream). A
+//! client that goes away ends only its stream. Live
 //! ([`ViewServer::serve_live`]), `/frames` is the same `layout` event, the
 //! latest `status` event (a JSON string: what the session is doing), then
 //! every frame and status a [`LiveFeed`] publishes from when the client
@@ -36,7 +41,8 @@ use hyper_util::rt::{TokioIo, TokioTimer};
 use tokio::sync::{broadcast, Semaphore};
 
 use super::protocol::Mark;
-use super::{Pace, Replay, ViewLayout, VIEWER_HTML};
+use super::recording::LiveDescription;
+use super::{Pace, Replay, ViewLayout, ORBIT_CONTROLS_JS, THREE_JS, VIEWER_HTML};
 
 /// Why the viewer could not start or serve.
 #[derive(Debug, thiserror::Error)]
@@ -87,8 +93,15 @@ pub struct ViewServer {
 
 /// What the server serves.
 enum Site {
-    Replay { replay: Arc<Replay>, speed: f64 },
-    Live(Arc<LiveFeed>),
+    Replay {
+        replay: Arc<Replay>,
+        speed: f64,
+        session: Bytes,
+    },
+    Live {
+        feed: Arc<LiveFeed>,
+        session: Bytes,
+    },
 }
 
 type Body = BoxBody<Bytes, Infallible>;
@@ -120,14 +133,30 @@ impl ViewServer {
         Some(self.addr)
     }
 
-    /// Serves `replay` at `speed` until the process ends.
-    pub fn serve(self, replay: Arc<Replay>, speed: f64) -> Result<(), ServeError> {
-        self.run(Site::Replay { replay, speed })
+    /// Serves `replay` at `speed` (`/frames`) and `session_json`, the
+    /// whole session for the page (`/session.json`: a serialised
+    /// [`super::recording::Recording`]), until the process ends.
+    pub fn serve(
+        self,
+        replay: Arc<Replay>,
+        session_json: Bytes,
+        speed: f64,
+    ) -> Result<(), ServeError> {
+        self.run(Site::Replay {
+            replay,
+            speed,
+            session: session_json,
+        })
     }
 
     /// Serves the page, `feed` and the page's marks until the process ends.
     pub fn serve_live(self, feed: Arc<LiveFeed>) -> Result<(), ServeError> {
-        self.run(Site::Live(feed))
+        // Names and indices: it always serialises.
+        let session = serde_json::to_vec(&LiveDescription::new(&feed.layout)).unwrap_or_default();
+        self.run(Site::Live {
+            feed,
+            session: Bytes::from(session),
+        })
     }
 
     fn run(self, site: Site) -> Result<(), ServeError> {
@@ -198,7 +227,7 @@ fn respond(site: &Site, request: &Request<Incoming>, addr: SocketAddr) -> Respon
     let path = request.uri().path();
     let query = request.uri().query().unwrap_or("");
     match (request.method(), path, site) {
-        (&Method::POST, _, Site::Live(feed)) if path.starts_with("/mark/") => {
+        (&Method::POST, _, Site::Live { feed, .. }) if path.starts_with("/mark/") => {
             match feed.mark(&path["/mark/".len()..]) {
                 Some(true) => empty(StatusCode::NO_CONTENT),
                 Some(false) => text(
@@ -209,16 +238,28 @@ fn respond(site: &Site, request: &Request<Incoming>, addr: SocketAddr) -> Respon
             }
         }
         (&Method::GET, "/" | "/index.html", _) => {
-            let mut page =
-                Response::new(Full::new(Bytes::from_static(VIEWER_HTML.as_bytes())).boxed());
-            page.headers_mut().insert(
-                CONTENT_TYPE,
-                HeaderValue::from_static("text/html; charset=utf-8"),
-            );
-            page
+            content(VIEWER_HTML.as_bytes(), "text/html; charset=utf-8")
         }
-        (&Method::GET, "/frames", Site::Live(feed)) => event_stream(live_events(feed)),
-        (&Method::GET, "/frames", Site::Replay { replay, speed }) => {
+        (&Method::GET, "/three.module.min.js", _) => {
+            content(THREE_JS.as_bytes(), "text/javascript; charset=utf-8")
+        }
+        (&Method::GET, "/OrbitControls.js", _) => content(
+            ORBIT_CONTROLS_JS.as_bytes(),
+            "text/javascript; charset=utf-8",
+        ),
+        (
+            &Method::GET,
+            "/session.json",
+            Site::Replay { session, .. } | Site::Live { session, .. },
+        ) => {
+            let mut response = Response::new(Full::new(session.clone()).boxed());
+            response
+                .headers_mut()
+                .insert(CONTENT_TYPE, HeaderValue::from_static("application/json"));
+            response
+        }
+        (&Method::GET, "/frames", Site::Live { feed, .. }) => event_stream(live_events(feed)),
+        (&Method::GET, "/frames", Site::Replay { replay, speed, .. }) => {
             let once = query.split('&').any(|p| p == "once");
             event_stream(replay_events(Arc::clone(replay), *speed, once))
         }
@@ -287,6 +328,15 @@ fn is_local_authority(authority: &str, addr: SocketAddr, port_required: bool) ->
         || host == "[::1]"
         || host == bound;
     port_ok && host_ok
+}
+
+/// A 200 with a body compiled into the binary.
+fn content(body: &'static [u8], content_type: &'static str) -> Response<Body> {
+    let mut response = Response::new(Full::new(Bytes::from_static(body)).boxed());
+    response
+        .headers_mut()
+        .insert(CONTENT_TYPE, HeaderValue::from_static(content_type));
+    response
 }
 
 fn empty(status: StatusCode) -> Response<Body> {
@@ -577,11 +627,13 @@ mod tests {
         let server = ViewServer::bind("127.0.0.1:0").unwrap();
         let addr = server.local_addr().unwrap();
         let served = Arc::clone(&replay);
-        std::thread::spawn(move || server.serve(served, 10.0));
+        std::thread::spawn(move || server.serve(served, Bytes::from_static(b"{}"), 10.0));
 
         let page = get(addr, "/");
         assert!(page.starts_with("HTTP/1.1 200"), "{page}");
-        assert!(page.contains("<canvas id=\"front\""));
+        for id in ["play", "scrub", "time", "show-kinect"] {
+            assert!(page.contains(&format!("id=\"{id}\"")), "#{id}");
+        }
         assert!(get(addr, "/nothing").starts_with("HTTP/1.1 404"));
 
         let start = Instant::now();
@@ -829,5 +881,117 @@ mod tests {
         assert!(frames < sent, "{frames} of {sent}: none skipped");
         assert!(frames >= VIEWER_BACKLOG, "{frames}");
         assert_eq!(statuses.len(), sent.div_ceil(1000), "{statuses:?}");
+    }
+
+    /// The head of a response and its body.
+    fn split(response: &str) -> (&str, &str) {
+        response.split_once("\r\n\r\n").unwrap_or((response, ""))
+    }
+
+    #[test]
+    fn three_js_is_served_from_here_as_javascript() {
+        let feed = Arc::new(LiveFeed::new(ViewLayout::new(vec![])));
+        let server = ViewServer::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        std::thread::spawn(move || server.serve_live(feed));
+        for (path, body) in [
+            ("/three.module.min.js", THREE_JS),
+            ("/OrbitControls.js", ORBIT_CONTROLS_JS),
+        ] {
+            let response = get(addr, path);
+            let (head, served) = split(&response);
+            assert!(head.starts_with("HTTP/1.1 200"), "{path}: {head}");
+            assert!(
+                head.contains("Content-Type: text/javascript"),
+                "{path}: {head}"
+            );
+            assert_eq!(served.len(), body.len(), "{path}");
+        }
+        assert!(THREE_JS.contains("const t=\"170\""), "three.js 0.170");
+        // The page asks for nothing elsewhere: three through the import
+        // map, every other URL its own.
+        let page = get(addr, "/");
+        assert!(
+            page.contains(r#""three": "./three.module.min.js""#),
+            "{page}"
+        );
+        for outside in ["http://", "https://", "//cdn", "unpkg", "jsdelivr"] {
+            assert!(!VIEWER_HTML.contains(outside), "{outside}");
+        }
+        let response = get(addr, "/session.json");
+        let (head, body) = split(&response);
+        assert!(head.contains("Content-Type: application/json"), "{head}");
+        let live: serde_json::Value = serde_json::from_str(body).unwrap();
+        assert_eq!(live["mode"], "live");
+        assert_eq!(live["layout"]["joints"].as_array().map(Vec::len), Some(15));
+    }
+
+    #[test]
+    fn a_replay_serves_the_whole_session_once() {
+        use crate::live::recording::{FusedOutput, RecordingOptions};
+        let dir = tempfile::tempdir().unwrap();
+        // 4 s at 100 Hz, the fuse output files.
+        let times: Vec<f64> = (0..400).map(|k| 20.0 + k as f64 / 100.0).collect();
+        let pose = Pose::from_positions([Vector3::new(0.1, 1.0, 2.0); Joint::COUNT]);
+        crate::formats::skeleton_csv::write_skeleton_csv(
+            &dir.path().join("skeleton.csv"),
+            &times,
+            &vec![pose; times.len()],
+        )
+        .unwrap();
+        let columns = crate::session::REFERENCE_COLUMNS
+            .iter()
+            .flat_map(|c| {
+                [
+                    (c.to_string(), vec![12.34; times.len()]),
+                    (c.replace("_deg", "_velocity_dps"), vec![-5.0; times.len()]),
+                ]
+            })
+            .collect();
+        let series = crate::eval::angles::AngleSeries {
+            time_s: times.clone(),
+            columns,
+        };
+        crate::formats::angles_csv::write_angles_csv(&dir.path().join("angles.csv"), &series)
+            .unwrap();
+        std::fs::write(dir.path().join("report.json"), r#"{"motion_s":[21.5,24]}"#).unwrap();
+        let options = RecordingOptions {
+            from_s: 21.0,
+            ..RecordingOptions::default()
+        };
+        let output = FusedOutput::read(dir.path(), &options).unwrap();
+        let layout = ViewLayout::new(vec!["knee".into()]);
+        let json = serde_json::to_vec(&output.recording(layout.clone(), 0.5, 50.0)).unwrap();
+        let replay = Arc::new(Replay::new(layout, output.frames(), 50.0));
+        let server = ViewServer::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        std::thread::spawn(move || server.serve(replay, json.into(), 1.0));
+
+        let response = get(addr, "/session.json");
+        let (head, body) = split(&response);
+        assert!(head.starts_with("HTTP/1.1 200"), "{head}");
+        assert!(head.contains("Content-Type: application/json"), "{head}");
+        let session: serde_json::Value = serde_json::from_str(body).unwrap();
+        let frames = 150; // 21..24 s at 50 Hz
+        let length = |v: &serde_json::Value| v.as_array().map_or(0, Vec::len);
+        assert_eq!(session["mode"], "replay");
+        assert_eq!(session["speed"], 0.5);
+        assert_eq!(session["start_s"], 21.5, "report.json's motion");
+        assert_eq!(length(&session["fused"]["time_s"]), frames);
+        assert_eq!(session["fused"]["time_s"][1], 21.02);
+        assert_eq!(length(&session["fused"]["joints_mm"]), frames * 45);
+        assert_eq!(session["fused"]["joints_mm"][0], 100);
+        for k in 0..4 {
+            assert_eq!(length(&session["angles"]["deg"][k]), frames);
+            assert_eq!(session["angles"]["deg"][k][0], 12.3);
+            assert_eq!(length(&session["angles"]["velocity_dps"][k]), frames);
+        }
+        assert!(session["kinect"].is_null());
+        assert_eq!(
+            session["kinect_note"],
+            "the fuse output has no kinect_skeleton.csv"
+        );
+        assert_eq!(length(&session["events"]), 0);
+        assert_eq!(length(&session["layout"]["links"]), 14);
     }
 }
