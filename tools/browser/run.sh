@@ -9,7 +9,7 @@
 #
 # With --screenshots DIR (e.g. docs/images) it also writes viewer.png and
 # viewer_live.png there; every screenshot goes to SKELFUSE_BROWSER_SHOTS
-# (default: the run's temp folder, removed at the end).
+# (default: a new temp folder, kept; its name is printed).
 #
 # Installs what it needs: Debian's chromium when /usr/bin/chromium is
 # missing, and playwright-core from npm into a cache outside the checkout
@@ -59,7 +59,7 @@ cleanup() {
     rm -rf "$work"
 }
 trap cleanup EXIT
-export SKELFUSE_BROWSER_SHOTS="${SKELFUSE_BROWSER_SHOTS:-$work/shots}"
+export SKELFUSE_BROWSER_SHOTS="${SKELFUSE_BROWSER_SHOTS:-$(mktemp -d -t skelfuse-browser-shots.XXXXXX)}"
 
 "$bin" fuse "$session" --out "$work/kick" --events >/dev/null
 # One output with the camera's skeleton and one without: fuse writes
@@ -77,7 +77,8 @@ node tools/browser/long_session.mjs "$work/long" 60
 # Starts `skelfuse view ARGS` on a free port; sets $url to the address it
 # prints.
 serve() {
-    local log="$work/view$(( ${#pids[@]} )).log"
+    local log="$work/view${#pids[@]}.log"
+    : >"$log"
     "$bin" view "$@" --port 0 >"$log" 2>&1 &
     pids+=("$!")
     local pid=$!
