@@ -67,7 +67,8 @@ pub fn run(args: Args) -> Result<()> {
     let session = serde_json::to_vec(&output.recording(layout.clone(), args.speed, args.rate_hz))
         .context("shaping the session for the viewer")?;
     let replay = Arc::new(Replay::new(layout, output.frames(), args.rate_hz));
-    // The full-rate tables are gone; what is served stays.
+    // Served from here on as the JSON and the frames: the parsed copy
+    // would only hold memory (an hour is 180 000 poses).
     drop(output);
     let server = bind(args.port)?;
     server.serve(replay, session.into(), args.speed)?;

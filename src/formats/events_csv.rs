@@ -68,8 +68,11 @@ fn write_rows(out: &mut dyn Write, rows: &[EventRow]) -> io::Result<()> {
 /// sensor.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EventMark {
+    /// Session clock, s.
     pub time_s: f64,
+    /// `landing`, `impact`, ... as written.
     pub kind: String,
+    /// The manifest's name of the sensor that felt it.
     pub sensor: String,
 }
 

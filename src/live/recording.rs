@@ -25,10 +25,14 @@ use crate::skeleton::{Joint, Pose};
 /// Why a fuse output folder cannot be viewed.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
+    /// A file that cannot be read as its format says.
     #[error(transparent)]
     File(#[from] SessionError),
+    /// A file that reads but does not fit the others, or a report.json
+    /// whose `motion_s` is not `[from, to]`.
     #[error("{}: {message}", .path.display())]
     Invalid { path: PathBuf, message: String },
+    /// Nothing between `--from` and `--to`.
     #[error(
         "no frame between --from {from} and --to {to} s (the recording spans {first:.2}..{last:.2} s)"
     )]
@@ -43,8 +47,9 @@ pub enum RecordingError {
 /// What to take from a fuse output folder.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecordingOptions {
-    /// Session times kept, s (inclusive).
+    /// The first session time kept, s.
     pub from_s: f64,
+    /// The last session time kept, s.
     pub to_s: f64,
     /// Frames per second of the recording kept, at most.
     pub rate_hz: f64,
@@ -65,7 +70,9 @@ impl Default for RecordingOptions {
 /// frame, millimetres; `null` for an unknown joint's three).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct JointTrack {
+    /// Session clock, s, to the millisecond.
     pub time_s: Vec<f64>,
+    /// 45 per frame.
     pub joints_mm: Vec<Option<i32>>,
 }
 
@@ -117,8 +124,11 @@ pub struct AngleTracks {
 /// One event as the page marks it on the time slider.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EventTick {
+    /// Session clock, s, to the millisecond.
     pub time_s: f64,
+    /// events.csv's `kind` (`landing`, `impact`, ...).
     pub kind: String,
+    /// The sensor that felt it.
     pub sensor: String,
 }
 
@@ -139,33 +149,42 @@ pub struct Recording {
     pub mode: &'static str,
     /// The fuse output folder's name.
     pub name: String,
+    /// The joints, bones and angle names.
     pub layout: ViewLayout,
     /// The play speed the page starts with.
     pub speed: f64,
+    /// Frames per second of the recording, at most.
     pub rate_hz: f64,
-    /// The instant the page shows first, and why there.
+    /// The instant the page shows first.
     pub start_s: f64,
+    /// Why there, as the page says it.
     pub start_reason: String,
     /// The scored motion from report.json, when it says.
     pub motion_s: Option<[f64; 2]>,
+    /// The fused joints.
     pub fused: JointTrack,
+    /// Per fused frame.
     pub angles: AngleTracks,
     /// The camera's own skeleton (session clock), when the fuse output
     /// has one.
     pub kinect: Option<JointTrack>,
     /// Why there is no Kinect skeleton, when there is none.
     pub kinect_note: Option<String>,
+    /// events.csv's rows within the times kept; none without the file.
     pub events: Vec<EventTick>,
 }
 
 /// What a live page is told at `GET /session.json`: follow `/frames`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LiveDescription<'a> {
+    /// `"live"`.
     pub mode: &'static str,
+    /// The stream's layout, as its `layout` event says it.
     pub layout: &'a ViewLayout,
 }
 
 impl<'a> LiveDescription<'a> {
+    /// What a page following `layout`'s stream is told.
     pub fn new(layout: &'a ViewLayout) -> Self {
         Self {
             mode: "live",
@@ -178,13 +197,20 @@ impl<'a> LiveDescription<'a> {
 pub struct FusedOutput {
     /// The folder's name.
     pub name: String,
+    /// The fused frames kept: their session times, s.
     pub times: Vec<f64>,
+    /// One pose per time.
     pub poses: Vec<Pose>,
-    /// Per [`REFERENCE_COLUMNS`] angle, per frame.
+    /// Per [`REFERENCE_COLUMNS`] angle, per frame (degrees).
     pub angles: Vec<Vec<f64>>,
+    /// Per angle, its angular velocity per frame (°/s), when angles.csv
+    /// has the column.
     pub velocities: Vec<Option<Vec<f64>>>,
+    /// kinect_skeleton.csv's frames kept, when there is one.
     pub kinect: Option<(Vec<f64>, Vec<Pose>)>,
+    /// events.csv's rows within the times kept.
     pub events: Vec<EventMark>,
+    /// report.json's scored motion, when it names one.
     pub motion_s: Option<[f64; 2]>,
 }
 
