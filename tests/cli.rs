@@ -153,7 +153,11 @@ fn vqf_orients_the_excerpt() {
         truth.to_str().unwrap(),
         "--heading-align",
     ]);
-    assert!(total_rmse(&stdout(&eval)) > total + 0.3, "{}", stdout(&eval));
+    assert!(
+        total_rmse(&stdout(&eval)) > total + 0.3,
+        "{}",
+        stdout(&eval)
+    );
 }
 
 #[test]

@@ -4,8 +4,9 @@
 // failed" and exits non-zero on any failure. tools/browser/run.sh starts
 // the servers and passes their addresses:
 //
-//   node check.mjs --replay URL --replay-no-kinect URL --long URL --live URL
+//   node check.mjs --replay URL --replay-no-kinect URL --long URL --live URL [--report FILE]
 //
+// With --report, also report.html opened from disk (FILE: its absolute path).
 // Screenshots go to SKELFUSE_BROWSER_SHOTS (default: the system's temp
 // folder); with --screenshots DIR also viewer.png (the replay during the
 // motion, Kinect shown) and viewer_live.png into DIR.
@@ -243,7 +244,36 @@ async function live(url) {
   await page.close();
 }
 
+// report.html opened from disk, as a clinician double-clicks it: every
+// figure shows, nothing is fetched (its own file and data: URLs only), no
+// console error (a blocked request would be one), and it prints on A4.
+async function report(path) {
+  const page = await browser.newPage({ viewport: { width: 1100, height: 900 } });
+  const problems = [];
+  const self = `file://${path}`;
+  page.on("console", (m) => { if (m.type() === "error") problems.push(`console error: ${m.text()}`); });
+  page.on("pageerror", (e) => problems.push(`page error: ${e.message}`));
+  page.on("requestfailed", (r) => problems.push(`request failed: ${r.url()}`));
+  page.on("request", (r) => {
+    const u = r.url();
+    if (u !== self && !u.startsWith("data:")) problems.push(`request: ${u}`);
+  });
+  await page.goto(self);
+  const figures = await page.$$eval("figure img", (imgs) => imgs.map((i) => [i.complete, i.naturalWidth]));
+  check("report.html: every figure decoded", figures.length === 3 && figures.every(([done, w]) => done && w > 0),
+    JSON.stringify(figures));
+  const tables = await page.$$eval("table", (t) => t.length);
+  check("report.html: its tables are tables", tables >= 3, `${tables} tables`);
+  const pdf = await page.pdf({ format: "A4", preferCSSPageSize: true, printBackground: true });
+  const pages = (pdf.toString("latin1").match(/\/Type\s*\/Page[^s]/g) || []).length;
+  check("report.html prints on A4", pages >= 2 && pages <= 12, `${pages} pages, ${(pdf.length / 1e6).toFixed(1)} MB`);
+  await page.screenshot({ path: join(shots, "report.png") });
+  check("report.html: nothing fetched, no console error", problems.length === 0, problems.join("; "));
+  await page.close();
+}
+
 try {
+  if (args.report) await report(args.report);
   const session = await (await fetch(`${args.replay.replace(/\/$/, "")}/session.json`)).json();
   await replay(args.replay, session);
   await replayWithoutKinect(args["replay-no-kinect"]);
@@ -256,7 +286,7 @@ try {
 }
 if (args.screenshots) {
   mkdirSync(args.screenshots, { recursive: true });
-  for (const name of ["viewer.png", "viewer_live.png"]) {
+  for (const name of ["viewer.png", "viewer_live.png", "report.png"]) {
     if (existsSync(join(shots, name))) copyFileSync(join(shots, name), join(args.screenshots, name));
   }
   console.log(`screenshots: ${join(args.screenshots, "viewer.png")}, viewer_live.png`);

@@ -2,8 +2,9 @@
 # The viewer page in a real browser: fuses the shared kick session, serves
 # it with `skelfuse view` (with and without the Kinect skeleton), a made-up
 # 60-minute fuse output, and the raw session with `skelfuse view --live`,
-# and runs tools/browser/check.mjs against them in headless Chromium (WebGL
-# by SwiftShader, no GPU).
+# and runs tools/browser/check.mjs against them and against the fused
+# report.html opened from disk, in headless Chromium (WebGL by SwiftShader,
+# no GPU).
 #
 #   bash tools/browser/run.sh [--screenshots DIR]
 #
@@ -62,15 +63,10 @@ trap cleanup EXIT
 export SKELFUSE_BROWSER_SHOTS="${SKELFUSE_BROWSER_SHOTS:-$(mktemp -d -t skelfuse-browser-shots.XXXXXX)}"
 
 "$bin" fuse "$session" --out "$work/kick" --events >/dev/null
-# One output with the camera's skeleton and one without: fuse writes
-# kinect_skeleton.csv from the camera's frames; a fuse that does not yet is
-# given one made from kinect.csv at kinect_angles.csv's session times.
+# One output with the camera's skeleton (fuse writes kinect_skeleton.csv)
+# and one without, as an older fuse output is.
 cp -r "$work/kick" "$work/kick_no_kinect"
 rm -f "$work/kick_no_kinect/kinect_skeleton.csv"
-if [ ! -f "$work/kick/kinect_skeleton.csv" ]; then
-    echo "browser: the fuse output has no kinect_skeleton.csv: made from kinect.csv for the Kinect checks"
-    node tools/browser/kinect_fixture.mjs "$session" "$work/kick"
-fi
 
 node tools/browser/long_session.mjs "$work/long" 60
 
@@ -101,5 +97,6 @@ serve "$work/long"; long="$url"
 serve "$session" --live; live="$url"
 
 node tools/browser/check.mjs --replay "$replay" --replay-no-kinect "$replay_no_kinect" --long "$long" --live "$live" \
+    --report "$work/kick/report.html" \
     ${screenshots:+--screenshots "$screenshots"}
 echo "browser: run.sh took ${SECONDS} s"
