@@ -12,8 +12,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::plot::{
-    check_pixels, draw_error, draw_legend, panel_chart, register_font, write_png, PlotError, FONT,
-    PALETTE,
+    draw_error, draw_legend, panel_chart, render_panel_grid, write_png, PlotError, PALETTE,
 };
 
 /// One method's agreement on one angle.
@@ -52,23 +51,11 @@ pub fn points(pairs: &[(f64, f64)]) -> Vec<(f64, f64)> {
 pub fn render_rgb(
     panels: &[AgreementPanel],
     title: &str,
-    (width, height): (u32, u32),
+    size: (u32, u32),
 ) -> Result<Vec<u8>, PlotError> {
-    check_pixels(width, height)?;
-    register_font()?;
-    let mut buffer = vec![255u8; 3 * width as usize * height as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buffer, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw_error)?;
-        let area = root.titled(title, (FONT, 28)).map_err(draw_error)?;
-        let cols = panels.len().clamp(1, 2);
-        let rows = panels.len().div_ceil(cols).max(1);
-        for (panel, cell) in panels.iter().zip(area.split_evenly((rows, cols))) {
-            draw_panel(&cell, panel)?;
-        }
-        root.present().map_err(draw_error)?;
-    }
-    Ok(buffer)
+    render_panel_grid(title, size, panels, 2, |cell, panel| {
+        draw_panel(cell, panel)
+    })
 }
 
 /// Writes the figure as a PNG.

@@ -80,10 +80,7 @@ pub struct EventMark {
 /// order (rows go event by event and sensor by sensor, so times may repeat
 /// and need not increase).
 pub fn read_event_marks(path: &Path) -> Result<Vec<EventMark>, SessionError> {
-    let file = std::fs::File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = crate::session::open_file(path)?;
     let mut table = CsvTable::open(file, path)?;
     let expected: Vec<String> = header().split(',').map(String::from).collect();
     // Only the leading columns are read: a file with more angle or joint

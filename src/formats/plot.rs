@@ -156,6 +156,34 @@ pub fn render_rgb(panels: &[Panel], options: &PlotOptions) -> Result<Vec<u8>, Pl
     Ok(buffer)
 }
 
+/// Renders a figure of panels into an RGB buffer (`3 × width × height`
+/// bytes, rows top to bottom): white, `title` on top, the rest split into
+/// a grid of up to `max_cols` columns, `draw` called once per panel and
+/// its cell.
+pub(super) fn render_panel_grid<P>(
+    title: &str,
+    (width, height): (u32, u32),
+    panels: &[P],
+    max_cols: usize,
+    mut draw: impl FnMut(&DrawingArea<BitMapBackend<'_>, Shift>, &P) -> Result<(), PlotError>,
+) -> Result<Vec<u8>, PlotError> {
+    check_pixels(width, height)?;
+    register_font()?;
+    let mut buffer = vec![255u8; 3 * width as usize * height as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(draw_error)?;
+        let area = root.titled(title, (FONT, 28)).map_err(draw_error)?;
+        let cols = panels.len().clamp(1, max_cols);
+        let rows = panels.len().div_ceil(cols).max(1);
+        for (panel, cell) in panels.iter().zip(area.split_evenly((rows, cols))) {
+            draw(&cell, panel)?;
+        }
+        root.present().map_err(draw_error)?;
+    }
+    Ok(buffer)
+}
+
 /// Writes the figure as a PNG.
 pub fn plot_angles_png(
     path: &Path,

@@ -5,7 +5,6 @@
 //! Values are written with Rust's shortest round-trip formatting, so reading
 //! a file back gives the very same numbers.
 
-use std::fs::File;
 use std::io::{self, Read, Write};
 use std::path::Path;
 
@@ -50,10 +49,7 @@ fn write_rows(
 
 /// Reads an orientation file, with or without a trailing `movement` column.
 pub fn read_quaternion_csv(path: &Path) -> Result<QuaternionSeries, SessionError> {
-    let file = File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = crate::session::open_file(path)?;
     read_quaternion_csv_from(io::BufReader::new(file), path)
 }
 

@@ -83,10 +83,7 @@ fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result
 /// Reads a skeleton.csv back: the times and a pose per row. A joint with
 /// any empty coordinate is unknown.
 pub fn read_skeleton_csv(path: &Path) -> Result<(Vec<f64>, Vec<Pose>), SessionError> {
-    let file = std::fs::File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = crate::session::open_file(path)?;
     let mut table = CsvTable::open(file, path)?;
     let expected: Vec<String> = header().split(',').map(String::from).collect();
     expect_header(path, table.header(), &expected)?;

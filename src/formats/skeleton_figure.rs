@@ -13,7 +13,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::plot::{check_pixels, draw_error, register_font, write_png, PlotError, FONT, PALETTE};
+use super::plot::{draw_error, render_panel_grid, write_png, PlotError, FONT, PALETTE};
 use crate::skeleton::{Joint, Pose, JOINT_TREE};
 
 /// How far the drawing's viewpoint is turned from the camera's, degrees.
@@ -55,24 +55,12 @@ const KINECT: RGBColor = PALETTE[1];
 pub fn render_rgb(
     panels: &[SkeletonPanel],
     title: &str,
-    (width, height): (u32, u32),
+    size: (u32, u32),
 ) -> Result<Vec<u8>, PlotError> {
-    check_pixels(width, height)?;
-    register_font()?;
-    let mut buffer = vec![255u8; 3 * width as usize * height as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buffer, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(draw_error)?;
-        let area = root.titled(title, (FONT, 28)).map_err(draw_error)?;
-        let cols = panels.len().clamp(1, 3);
-        let rows = panels.len().div_ceil(cols).max(1);
-        let scale = common_scale(panels);
-        for (panel, cell) in panels.iter().zip(area.split_evenly((rows, cols))) {
-            draw_panel(&cell, panel, scale)?;
-        }
-        root.present().map_err(draw_error)?;
-    }
-    Ok(buffer)
+    let scale = common_scale(panels);
+    render_panel_grid(title, size, panels, 3, |cell, panel| {
+        draw_panel(cell, panel, scale)
+    })
 }
 
 /// Writes the figure as a PNG.

@@ -8,7 +8,6 @@
 //! The magnetometer (`Magnetometer.csv`) is left out: it is in arbitrary
 //! units at its own lower rate, and the fusion does not use it.
 
-use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 
@@ -18,6 +17,7 @@ use super::device::{file_stem, DeviceEarth, DeviceRecording, MAX_ACC_G, MAX_GYRO
 use super::quaternion_csv::QuaternionSeries;
 use crate::imu::ImuSample;
 use crate::session::csv_table::{expect_header, CsvTable};
+use crate::session::open_file;
 use crate::session::{ImuSeries, SessionError};
 use crate::sync::STANDARD_GRAVITY;
 
@@ -95,13 +95,6 @@ fn device_name(folder: &str) -> &str {
         }
         _ => without_interface,
     }
-}
-
-fn open_file(path: &Path) -> Result<File, SessionError> {
-    File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
 }
 
 fn open<R: Read>(source: R, path: &Path, columns: &[&str]) -> Result<CsvTable<R>, SessionError> {

@@ -11,7 +11,6 @@
 //! field); an export without the rate gyro's columns is refused, since no
 //! filter can run on it.
 
-use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 
@@ -38,10 +37,7 @@ const QUAT: [&str; 4] = ["Quat_q0", "Quat_q1", "Quat_q2", "Quat_q3"];
 
 /// Reads one MT Manager export; the device's name is the file's stem.
 pub fn read_xsens_txt(path: &Path) -> Result<DeviceRecording, SessionError> {
-    let file = File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = crate::session::open_file(path)?;
     read_xsens_from_reader(file, path)
 }
 

@@ -2,8 +2,9 @@
 //! and where the fault has a place, its 1-based line and its column (CSV) or
 //! key (TOML), so that a user can open the file and fix it without guessing.
 
+use std::fs::File;
 use std::io;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Why a session folder, or one of its files, could not be read.
 ///
@@ -380,4 +381,12 @@ mod tests {
         assert!(std::error::Error::source(&e).is_some());
         assert_eq!(e.line(), None);
     }
+}
+
+/// Opens `path` for reading; the error names it.
+pub fn open_file(path: &Path) -> Result<File, SessionError> {
+    File::open(path).map_err(|source| SessionError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }

@@ -21,7 +21,6 @@
 //! and the reader lists it ([`SetAside`]: line, column, value) for the
 //! report.
 
-use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -122,10 +121,7 @@ impl ImuSeries {
 
 /// Reads an IMU CSV file; see the module doc for what is accepted.
 pub fn read_imu_csv(path: &Path) -> Result<ImuSeries, SessionError> {
-    let file = File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = super::open_file(path)?;
     read_imu_csv_from_reader(file, path)
 }
 
@@ -135,10 +131,7 @@ pub fn read_imu_csv_within(
     path: &Path,
     scale: &FullScale,
 ) -> Result<(ImuSeries, Vec<SetAside>), SessionError> {
-    let file = File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = super::open_file(path)?;
     read_imu_csv_with(file, path, scale)
 }
 

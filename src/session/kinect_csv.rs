@@ -7,7 +7,6 @@
 //! is not a number is still an error: that is a broken file, not a tracking
 //! loss). Confidence 0.5 or 1 requires three finite numbers.
 
-use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 
@@ -32,10 +31,7 @@ pub fn kinect_columns() -> Vec<String> {
 
 /// Reads a kinect.csv file.
 pub fn read_kinect_csv(path: &Path) -> Result<Vec<KinectFrame>, SessionError> {
-    let file = File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = super::open_file(path)?;
     read_kinect_csv_from_reader(file, path)
 }
 

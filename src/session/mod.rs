@@ -25,7 +25,7 @@ pub mod reference_csv;
 
 use std::path::{Path, PathBuf};
 
-pub use error::SessionError;
+pub use error::{open_file, SessionError};
 pub use imu_csv::{
     read_imu_csv, read_imu_csv_from_reader, read_imu_csv_within, FullScale, ImuSeries, SetAside,
     FULL_SCALE_HEADROOM, IMU_COLUMNS, MAG_COLUMNS,

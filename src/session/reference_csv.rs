@@ -9,7 +9,6 @@
 //! `time_s` must be finite and strictly increasing.
 
 use std::collections::BTreeSet;
-use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -59,10 +58,7 @@ impl ReferenceAngles {
 
 /// Reads a reference.csv file.
 pub fn read_reference_csv(path: &Path) -> Result<ReferenceAngles, SessionError> {
-    let file = File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = super::open_file(path)?;
     read_reference_csv_from_reader(file, path)
 }
 
