@@ -5,19 +5,29 @@ and checks them against skelfuse's own CSV outputs.
 Usage: check.py [--model RAJAGOPAL.osim] OUT_DIR [OUT_DIR ...]
 
 Each OUT_DIR is a `skelfuse fuse ... --c3d --bvh --opensim` output folder
-(with report.json, so a session with a reference). Readers:
+(with report.json, so a session with a reference; its session folder, as
+report.json names it, is read for the sensors' segments). Readers:
 
 - ezc3d and the `c3d` package: fused.c3d (frame count, rate, labels, units,
   the SKELFUSE frame parameters, every point and angle against skeleton.csv
   and angles.csv, the analog channels when present);
+- kineticstoolkit (`ktk.read_c3d`, through ezc3d): fused.c3d (labels,
+  units, frame count, the time vector against skeleton.csv's times, every
+  point and angle as above, the events against events.csv, the analogs);
 - OpenSim (the PyPI `opensim` package): fused.trc through TRCFileAdapter,
   fused_angles.mot through Storage (what the GUI's Load Motion and the
   AnalyzeTool use), fused_orientations.sto through TimeSeriesTableQuaternion
   (what OpenSense reads), and with --model the MOT's signs on the model;
-- bvhio: fused.bvh (frame count, frame time, joints, positions).
+- bvhio: fused.bvh (frame count, frame time, joints, positions);
+- Blender (`blender` on PATH; its own BVH importer, run through
+  blender_check.py, one Blender run per file): fused.bvh (frame range,
+  scene rate, armature, world-space joint positions, its z-up world against
+  the C3D's lab frame).
 
 The lab frame: the feet at the stand within 2 cm of the floor in the C3D
 (z) and the TRC (y). Prints what each reader said; exits 1 on a failure.
+A reader that does not import (OpenSim, kineticstoolkit) or is not
+installed (Blender) is said skipped.
 """
 
 import argparse
@@ -25,7 +35,10 @@ import csv
 import json
 import math
 import re
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -52,6 +65,25 @@ COORDINATES = {
     "elbow_flex_r": "right_elbow_flexion_deg",
     "elbow_flex_l": "left_elbow_flexion_deg",
 }
+# skelfuse's skeleton (JOINT_TREE): joint -> parent. Its leaves are the
+# BVH's End Sites, which Blender makes its parent bone's tail.
+PARENT = {
+    "neck": "torso", "head": "neck",
+    "right_shoulder": "neck", "right_elbow": "right_shoulder", "right_hand": "right_elbow",
+    "left_shoulder": "neck", "left_elbow": "left_shoulder", "left_hand": "left_elbow",
+    "right_hip": "torso", "right_knee": "right_hip", "right_foot": "right_knee",
+    "left_hip": "torso", "left_knee": "left_hip", "left_foot": "left_knee",
+}
+LEAVES = [j for j in JOINTS if j not in PARENT.values()]
+# Blender's BVH import with its default axes (Forward -Z, Up Y): the file's
+# (x, y, z) is Blender's (x, -z, y), y up turned into z up.
+BLENDER_AXES = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])
+# The C3D event labels of events.csv's kinds (Nexus's); other kinds keep
+# their name, and a C3D EVENT group holds events.csv's first 255.
+C3D_EVENT_LABELS = {"initial_contact": "Foot Strike", "toe_off": "Foot Off"}
+C3D_MAX_EVENTS = 255
+# EVENT:TIMES are float32: half an ulp is 3.1e-5 s below 512 s.
+EVENT_TIME_TOLERANCE_S = 5e-5
 FLOOR_TOLERANCE_MM = 20.0
 MIDPOINT_TOLERANCE_MM = 1.0
 
@@ -109,6 +141,12 @@ class Outputs:
         self.stand_rows = (
             (self.time >= self.stand[0]) & (self.time <= self.stand[1]) if self.stand else None
         )
+        # The BVH frames that are skeleton.csv's pose: every joint known and
+        # nothing carried over from the frame before (fused_bvh_filled.csv).
+        self.bvh_exact = ~np.isnan(self.joints).any(axis=(1, 2))
+        for runs in filled_runs(out / "fused_bvh_filled.csv").values():
+            for a, b in runs:
+                self.bvh_exact[a : b + 1] = False
 
     def in_frame(self, R, o, scale):
         return np.einsum("ij,fkj->fki", R, self.joints - o) * scale
@@ -140,6 +178,34 @@ def feet_at_floor(what, feet_up_mm):
           f"{what}: the feet at the stand {mid:+.2f} mm from the floor (right {right:+.1f} mm, left {left:+.1f} mm; within {FLOOR_TOLERANCE_MM:.0f} mm: {'yes' if max(abs(right), abs(left)) <= FLOOR_TOLERANCE_MM else 'NO'})")
 
 
+def c3d_frame(skelfuse):
+    """FRAME, R (camera -> file) and the origin (m) from the SKELFUSE group's
+    values (parameter name -> value) as ezc3d reads them."""
+    # ezc3d gives a 3x3 parameter first-index-first: ROTATION[j][i] = R[i][j].
+    R = np.asarray(skelfuse["ROTATION"]).T
+    return skelfuse["FRAME"][0], R, np.asarray(skelfuse["ORIGIN"]) / 1000.0
+
+
+def check_c3d_labels(who, labels):
+    check(labels == JOINTS + list(ANGLE_POINTS), f"{who}: point labels {len(labels)} ({labels[0]} .. {labels[-1]})")
+
+
+def check_c3d_points(who, o, R, origin, joints, angle_points):
+    """joints (frames, 15, 3) in mm and angle_points (label -> (frames, 3))
+    in degrees, as a reader gave them, against skeleton.csv in the file's
+    frame and angles.csv; the feet on the floor in the lab frame."""
+    expected = o.in_frame(R, origin, 1000.0)
+    # skeleton.csv's 1 µm rounding, float32 millimetres and the float32 R.
+    compare(f"{who}: joints vs skeleton.csv (mm)", joints, expected, 5e-3)
+    for label, columns in ANGLE_POINTS.items():
+        want = np.stack([o.angles[c] for c in columns], axis=1)
+        want[np.isnan(want).any(axis=1)] = np.nan
+        compare(f"{who}: {label} vs angles.csv (deg)", angle_points[label], want, 1e-4)
+    if o.lab:
+        feet = joints[o.stand_rows][:, [JOINTS.index("right_foot"), JOINTS.index("left_foot")], 2]
+        feet_at_floor(f"{who}: C3D z", feet)
+
+
 def check_ezc3d(o):
     import ezc3d
 
@@ -147,28 +213,16 @@ def check_ezc3d(o):
     p = c["parameters"]
     pts = c["data"]["points"]
     n = len(o.time)
-    labels = p["POINT"]["LABELS"]["value"]
     check(pts.shape[2] == n, f"ezc3d: {pts.shape[2]} frames (skeleton.csv {n})")
     rate = p["POINT"]["RATE"]["value"][0]
     check(abs(rate - o.rate) < 1e-3, f"ezc3d: POINT:RATE {rate} Hz")
-    check(labels == JOINTS + list(ANGLE_POINTS), f"ezc3d: labels {len(labels)}")
+    check_c3d_labels("ezc3d", p["POINT"]["LABELS"]["value"])
     check(p["POINT"]["UNITS"]["value"] == ["mm"], f"ezc3d: POINT:UNITS {p['POINT']['UNITS']['value']}")
-    frame = p["SKELFUSE"]["FRAME"]["value"][0]
-    # ezc3d gives a 3x3 parameter first-index-first: ROTATION[j][i] = R[i][j].
-    R = np.asarray(p["SKELFUSE"]["ROTATION"]["value"]).T
-    origin = np.asarray(p["SKELFUSE"]["ORIGIN"]["value"]) / 1000.0
+    frame, R, origin = c3d_frame({k: v["value"] for k, v in p["SKELFUSE"].items() if k != "__METADATA__"})
     check(frame == ("lab" if o.lab else "camera") and abs(np.linalg.det(R) - 1) < 1e-5, f"ezc3d: SKELFUSE:FRAME {frame}, det R {np.linalg.det(R):.6f}")
-    expected = o.in_frame(R, origin, 1000.0)
-    got = np.transpose(pts[:3, :15, :], (2, 1, 0))
-    # skeleton.csv's 1 µm rounding, float32 millimetres and the float32 R.
-    compare("ezc3d: joints vs skeleton.csv (mm)", got, expected, 5e-3)
-    for k, (label, columns) in enumerate(ANGLE_POINTS.items()):
-        want = np.stack([o.angles[c] for c in columns], axis=1)
-        want[np.isnan(want).any(axis=1)] = np.nan
-        compare(f"ezc3d: {label} vs angles.csv (deg)", pts[:3, 15 + k, :].T, want, 1e-4)
-    if o.lab:
-        feet = got[o.stand_rows][:, [JOINTS.index("right_foot"), JOINTS.index("left_foot")], 2]
-        feet_at_floor("ezc3d: C3D z", feet)
+    joints = np.transpose(pts[:3, :15, :], (2, 1, 0))
+    angle_points = {label: pts[:3, 15 + k, :].T for k, label in enumerate(ANGLE_POINTS)}
+    check_c3d_points("ezc3d", o, R, origin, joints, angle_points)
     used = p["ANALOG"]["USED"]["value"][0]
     arate = p["ANALOG"]["RATE"]["value"][0]
     if used == 0:
@@ -183,7 +237,7 @@ def check_ezc3d(o):
         acc = analogs[0, :3, :]
         g = np.nanmedian(np.linalg.norm(acc, axis=0))
         check(8.5 < g < 11.0, f"ezc3d: {alabels[0][:-6]} specific force median |a| {g:.2f} m/s²")
-    return R, origin
+    return R, origin, used
 
 
 def check_c3d_package(o, expected):
@@ -197,8 +251,7 @@ def check_c3d_package(o, expected):
         n = len(o.time)
         check(r.frame_count == n, f"c3d: frame_count {r.frame_count} (first {r.first_frame}, last {r.last_frame})")
         check(abs(r.point_rate - o.rate) < 1e-3, f"c3d: point_rate {r.point_rate}")
-        labels = [l.strip() for l in r.point_labels]
-        check(labels == JOINTS + list(ANGLE_POINTS), f"c3d: point labels {len(labels)}")
+        check_c3d_labels("c3d", [l.strip() for l in r.point_labels])
         got = np.full((n, 15, 3), np.nan)
         frames = 0
         for k, (_, points, _) in enumerate(r.read_frames(copy=False)):
@@ -208,6 +261,72 @@ def check_c3d_package(o, expected):
             frames += 1
         check(frames == n, f"c3d: read {frames} frames")
         compare("c3d: joints vs skeleton.csv (mm; residual -1 as a gap)", got, expected, 5e-3)
+
+
+def c3d_events(o):
+    """The events fused.c3d holds, as (seconds from its first frame,
+    "Context:Label"), from events.csv and the session's sensor segments."""
+    path = o.out / "events.csv"
+    if not path.exists():
+        return []
+    import tomllib
+
+    session = tomllib.loads((Path(o.report["input"]) / "session.toml").read_text())
+    side = {name: s["segment"].split("_")[0] for name, s in session["imu"]["sensors"].items()}
+    events = []
+    with open(path, newline="") as f:
+        for r in list(csv.DictReader(f))[:C3D_MAX_EVENTS]:
+            label = C3D_EVENT_LABELS.get(r["kind"])
+            context = side[r["sensor"]].capitalize() if label and side[r["sensor"]] in ("left", "right") else "General"
+            events.append((float(r["time_s"]) - o.time[0], f"{context}:{label or r['kind']}"))
+    return events
+
+
+def check_kineticstoolkit(o, analog_channels):
+    # Its import asks the project's website whether this version has a
+    # warning; no such host is reachable from CI, and the question would
+    # wait on the network. Without requests_cache the import skips it.
+    sys.modules.setdefault("requests_cache", None)
+    try:
+        import kineticstoolkit as ktk
+    except ImportError as e:
+        print(f"  skip kineticstoolkit: the package does not import ({e})")
+        return
+    # convert_point_unit=False, as ktk's documentation advises for a file
+    # with angle points (True would scale the degrees by 0.001 too).
+    d = ktk.read_c3d(str(o.out / "fused.c3d"), convert_point_unit=False, include_event_context=True)
+    who = "kineticstoolkit"
+    points = d["Points"]
+    n = len(o.time)
+    labels = list(points.data)
+    check_c3d_labels(who, labels)
+    units = sorted({points.info[l]["Unit"] for l in labels})
+    check(len(points.time) == n and units == ["mm"], f"{who}: {len(points.time)} frames (skeleton.csv {n}), units {units}")
+    # C3D's clock: frame 1 at 0 s, so skeleton.csv's times less the first.
+    rate = 1.0 / np.median(np.diff(points.time))
+    worst = float(np.abs(points.time - (o.time - o.time[0])).max()) if len(points.time) == n else math.inf
+    check(abs(rate - o.rate) < 1e-3 and worst < 1e-6, f"{who}: time {points.time[0]:.6f}..{points.time[-1]:.6f} s, {rate:.6f} Hz; vs skeleton.csv's times less {o.time[0]:.6f} s, worst {worst:.1e} s")
+    frame, R, origin = c3d_frame(d["C3DParameters"]["SKELFUSE"])
+    check(frame == ("lab" if o.lab else "camera"), f"{who}: C3DParameters SKELFUSE:FRAME {frame}")
+    joints = np.stack([points.data[j][:, :3] for j in JOINTS], axis=1)
+    angle_points = {label: points.data[label][:, :3] for label in ANGLE_POINTS}
+    check_c3d_points(who, o, R, origin, joints, angle_points)
+
+    # In the file's order, which is events.csv's (by time).
+    want = c3d_events(o)
+    got = [(float(e.time), e.name) for e in points.events]
+    names_equal = [w[1] for w in want] == [g[1] for g in got]
+    worst = max((abs(w[0] - g[0]) for w, g in zip(want, got)), default=0.0)
+    kinds = sorted({g[1] for g in got})
+    check(len(got) == len(want) and names_equal and worst <= EVENT_TIME_TOLERANCE_S,
+          f"{who}: {len(got)} events (events.csv: {len(want)}), names {'same' if names_equal else 'DIFFER'} ({', '.join(kinds) or 'none'}), times worst {worst:.1e} s (tolerance {EVENT_TIME_TOLERANCE_S:.0e})")
+    analogs = d.get("Analogs")
+    if analog_channels == 0:
+        check(analogs is None, f"{who}: no Analogs (ANALOG:USED 0)")
+    else:
+        same_time = analogs is not None and np.array_equal(analogs.time, points.time)
+        count = len(analogs.data) if analogs is not None else 0
+        check(count == analog_channels and same_time, f"{who}: Analogs {count} channels (ANALOG:USED {analog_channels}), time vector {'equal to' if same_time else 'NOT'} the points'")
 
 
 def check_opensim(o, model):
@@ -362,16 +481,11 @@ def check_bvh(o, R, origin, every):
     root = bvhio.convertBvhToHierarchy(bvh.Root)
     names = [j.Name for j, _, _ in root.layout()]
     check(set(names) <= set(JOINTS) and names[0] == "torso", f"bvhio: joints {names}")
-    held = filled_runs(o.out / "fused_bvh_filled.csv")
-    held_frames = set()
-    for runs in held.values():
-        for a, b in runs:
-            held_frames.update(range(a, b + 1))
     expected = o.in_frame(R, origin, 100.0)
     worst = 0.0
     compared = 0
     for i, f in enumerate(range(0, n, every)):
-        if f in held_frames or np.isnan(o.joints[f]).any():
+        if not o.bvh_exact[f]:
             continue
         root.loadPose(i)
         for j, _, _ in root.layout():
@@ -381,10 +495,70 @@ def check_bvh(o, R, origin, every):
     check(compared > 0 and worst < 0.01, f"bvhio: joint positions of {compared} frames vs skeleton.csv, worst {worst * 10:.4f} mm")
 
 
+def check_blender(o, R, origin, every, c3d_R, c3d_origin):
+    """fused.bvh through Blender's own importer (blender_check.py, one
+    Blender run): the frame range, the scene rate, the armature, and the
+    world-space joints against skeleton.csv turned into the BVH frame (R,
+    origin) and through the importer's axes."""
+    blender = shutil.which("blender")
+    if not blender:
+        print("  skip Blender: no blender on PATH")
+        return
+    start = time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        result = Path(tmp) / "blender.json"
+        run = subprocess.run(
+            [blender, "--background", "--factory-startup", "--python-exit-code", "1",
+             "--python", str(Path(__file__).with_name("blender_check.py")), "--",
+             str(o.out / "fused.bvh"), str(result), str(every)],
+            capture_output=True, text=True, timeout=1200,
+        )
+        if run.returncode != 0 or not result.exists():
+            tail = " | ".join((run.stdout + run.stderr).strip().splitlines()[-4:])
+            check(False, f"Blender: exit {run.returncode}: {tail}")
+            return
+        b = json.loads(result.read_text())
+    seconds = time.time() - start
+    who = f"Blender {b['blender']}"
+    if b["stock_import_error"]:
+        print(f"  note {who} (Python {b['python']}): its BVH importer fails as shipped ({b['stock_import_error']}); imported with 'rU' read as 'r', as Python 3.10 reads it")
+    n = len(o.time)
+    first, last = b["action_frames"]
+    keys = b["keyframes_per_curve"]
+    check(last - first + 1 == n and keys == [n, n],
+          f"{who}: action frames {first}..{last}, {keys[0]}..{keys[1]} keys on each of {b['curves']} curves (skeleton.csv {n} frames); scene frames {b['scene_frames'][0]}..{b['scene_frames'][1]}")
+    fps = b["fps"] / b["fps_base"]
+    check(abs(fps - o.rate) < 1e-3, f"{who}: scene {b['fps']} fps / fps_base {b['fps_base']} = {fps:.6f} Hz (skeleton.csv {o.rate:.6f} Hz)")
+    bones = [j for j in JOINTS if j not in LEAVES]
+    want = {j: PARENT.get(j) for j in bones}
+    check(b["bones"] == want, f"{who}: {len(b['bones'])} bones {'parented as' if b['bones'] == want else 'NOT as'} skelfuse's joints ({', '.join(b['bones'])})")
+    if b["bones"] != want:
+        return
+    expected = o.in_frame(BLENDER_AXES @ R, origin, 1.0)
+    tails = {PARENT[leaf]: leaf for leaf in LEAVES}
+    worst = 0.0
+    compared = 0
+    for k, at in b["samples"].items():
+        f = int(k)
+        if not o.bvh_exact[f]:
+            continue
+        for bone, (head, tail) in at.items():
+            worst = max(worst, float(np.abs(np.array(head) - expected[f, JOINTS.index(bone)]).max()))
+            if bone in tails:
+                worst = max(worst, float(np.abs(np.array(tail) - expected[f, JOINTS.index(tails[bone])]).max()))
+        compared += 1
+    check(compared > 0 and worst < 1e-3,
+          f"{who}: world-space heads of {len(bones)} bones and tails of {len(tails)} (the End Sites: {', '.join(LEAVES)}) at {compared} frames vs skeleton.csv, worst {worst * 1000:.4f} mm (import {b['seconds']['import']:.1f} s, Blender run {seconds:.1f} s)")
+    if o.lab:
+        dR = float(np.abs(BLENDER_AXES @ R - c3d_R).max())
+        do = float(np.abs(origin - c3d_origin).max()) * 1000
+        check(dR < 1e-5 and do < 1e-3, f"{who}: its z-up world is the C3D's lab frame: R differs by {dR:.1e}, origin by {do:.1e} mm")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--model", type=Path, help="Rajagopal2015_opensense.osim, for the MOT's signs")
-    ap.add_argument("--bvh-every", type=int, default=50, help="compare every N-th BVH frame")
+    ap.add_argument("--bvh-every", type=int, default=50, help="compare every N-th BVH frame (bvhio and Blender)")
     ap.add_argument("outs", nargs="+", type=Path)
     args = ap.parse_args()
     for out in args.outs:
@@ -392,13 +566,15 @@ def main():
         print(f"{out}:")
         o = Outputs(out)
         check_report(o)
-        R, origin = check_ezc3d(o)
+        R, origin, analog_channels = check_ezc3d(o)
         check_c3d_package(o, o.in_frame(R, origin, 1000.0))
+        check_kineticstoolkit(o, analog_channels)
         check_opensim(o, args.model)
         lines = next(n for n in o.report["notes"] if n["heading"] == "Exports")["lines"]
         y_up = next(l for l in lines if l.startswith("fused.bvh and the OpenSim files"))
         bvh_R, bvh_o = parse_frame(y_up)
         check_bvh(o, bvh_R, bvh_o, args.bvh_every)
+        check_blender(o, bvh_R, bvh_o, args.bvh_every, R, origin)
         print(f"  ({time.time() - start:.1f} s)")
     if FAILURES:
         print(f"{len(FAILURES)} check(s) failed:")

@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# Opens skelfuse's exports with the real readers (ezc3d, c3d, OpenSim,
-# bvhio): both shared sessions and a simulated 5-minute session (more than
-# 65 535 frames at 256 Hz), through tools/interop/check.py.
+# Opens skelfuse's exports with the real readers (ezc3d, c3d,
+# kineticstoolkit, OpenSim, bvhio, Blender): both shared sessions and a
+# simulated 5-minute session (more than 65 535 frames at 256 Hz), through
+# tools/interop/check.py (Blender through tools/interop/blender_check.py).
 #
 # The Python packages live in a venv cached outside the checkout
 # (SKELFUSE_INTEROP_CACHE, default ~/.cache/skelfuse-interop); the first run
-# installs them. Needs ../shared (the shared sessions, the CMU clip and the
-# Rajagopal model): without it, says so and exits 0.
+# installs them. Blender is Debian's package (3.4.1 on bookworm), installed
+# with apt-get when `blender` is missing and this runs as root. A reader that
+# cannot be installed is said so, and its checks are skipped. Needs
+# ../shared (the shared sessions, the CMU clip and the Rajagopal model):
+# without it, says so and exits 0. Honours CARGO_TARGET_DIR.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -20,9 +24,10 @@ venv="$cache/venv"
 # The versions checked against; a new release is a deliberate bump here.
 packages=(numpy ezc3d==1.7.2 c3d==0.6.0 bvhio==1.5.4)
 opensim=opensim==4.6
+ktk=kineticstoolkit==0.17.0
+mkdir -p "$cache"
 if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import ezc3d, c3d, bvhio" 2>/dev/null; then
-    echo "interop: installing ${packages[*]} $opensim into $venv"
-    mkdir -p "$cache"
+    echo "interop: installing ${packages[*]} $opensim $ktk into $venv"
     python3 -m venv "$venv"
     "$venv/bin/pip" install -q "${packages[@]}"
 fi
@@ -32,8 +37,28 @@ if ! "$venv/bin/python" -c "import opensim" 2>/dev/null; then
     "$venv/bin/pip" install -q "$opensim" || echo "interop: $opensim does not install here: the OpenSim checks will be skipped" >&2
 fi
 
+# By version, not by import: importing kineticstoolkit asks its website for
+# warnings (check.py imports it without that).
+if ! "$venv/bin/python" -c "import importlib.metadata as m, sys; sys.exit(m.version('kineticstoolkit') != '${ktk#*==}')" 2>/dev/null; then
+    "$venv/bin/pip" install -q "$ktk" || echo "interop: $ktk does not install here: the kineticstoolkit checks will be skipped" >&2
+fi
+if ! command -v blender >/dev/null; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        echo "interop: installing Debian's blender"
+        started=$SECONDS
+        # The package lists of a new machine may be empty or old.
+        if { apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends blender; } > "$cache/apt.log" 2>&1; then
+            echo "interop: blender $(dpkg-query -W -f '${Version}' blender) installed in $((SECONDS - started)) s"
+        else
+            echo "interop: blender does not install here (see $cache/apt.log): the Blender checks will be skipped" >&2
+        fi
+    else
+        echo "interop: no blender, and apt-get needs root: the Blender checks will be skipped" >&2
+    fi
+fi
+
 cargo build --release --quiet
-bin=target/release/skelfuse
+bin="${CARGO_TARGET_DIR:-target}/release/skelfuse"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 exports=(--c3d --bvh --opensim)
