@@ -170,12 +170,13 @@ def check_report(o):
 
 def feet_at_floor(what, feet_up_mm):
     """The floor is the feet's midpoint at the stand: that at 0 (within
-    MIDPOINT_TOLERANCE_MM); each foot's mean height is printed beside, and
-    may lie further when the skeleton's feet differ in height."""
+    MIDPOINT_TOLERANCE_MM), and each foot's mean height within
+    FLOOR_TOLERANCE_MM of it (the fused legs' lengths decide how far apart
+    the two feet stand)."""
     right, left = np.nanmean(feet_up_mm, axis=0)
     mid = 0.5 * (right + left)
-    check(abs(mid) <= MIDPOINT_TOLERANCE_MM,
-          f"{what}: the feet at the stand {mid:+.2f} mm from the floor (right {right:+.1f} mm, left {left:+.1f} mm; within {FLOOR_TOLERANCE_MM:.0f} mm: {'yes' if max(abs(right), abs(left)) <= FLOOR_TOLERANCE_MM else 'NO'})")
+    check(abs(mid) <= MIDPOINT_TOLERANCE_MM and max(abs(right), abs(left)) <= FLOOR_TOLERANCE_MM,
+          f"{what}: the feet at the stand {mid:+.2f} mm from the floor, right {right:+.1f} mm, left {left:+.1f} mm (each within {FLOOR_TOLERANCE_MM:.0f} mm)")
 
 
 def c3d_frame(skelfuse):

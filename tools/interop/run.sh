@@ -2,7 +2,8 @@
 # Opens skelfuse's exports with the real readers (ezc3d, c3d,
 # kineticstoolkit, OpenSim, bvhio, Blender): both shared sessions and a
 # simulated 5-minute session (more than 65 535 frames at 256 Hz), through
-# tools/interop/check.py (Blender through tools/interop/blender_check.py).
+# tools/interop/check.py (Blender through tools/interop/blender_check.py),
+# then OpenSense IMU inverse kinematics on the walk (tools/opensense).
 #
 # The Python packages live in a venv cached outside the checkout
 # (SKELFUSE_INTEROP_CACHE, default ~/.cache/skelfuse-interop); the first run
@@ -73,3 +74,16 @@ exports=(--c3d --bvh --opensim)
     grep -v -e '^\[info\]' -e "^\[warning\] Couldn't find file" "$work/readers.log" >&2 || true
     exit $status
 }
+# OpenSense IMU inverse kinematics (OpenSim's IMUPlacer and
+# IMUInverseKinematicsTool) on the walk's orientations, against its MOT.
+if "$venv/bin/python" -c "import opensim" 2>/dev/null; then
+    echo "OpenSense IK on $work/walk"
+    "$venv/bin/python" tools/opensense/run_opensense.py "$work/walk" \
+        --model "$shared/opensim/Rajagopal2015_opensense.osim" --seconds 4 --check 2> "$work/opensense.log" || {
+        status=$?
+        grep -v -e '^\[info\]' -e "^\[warning\] Couldn't find file" "$work/opensense.log" >&2 || true
+        exit $status
+    }
+else
+    echo "interop: no opensim module: the OpenSense IK check is skipped" >&2
+fi
