@@ -351,6 +351,14 @@ impl SessionError {
     }
 }
 
+/// Opens `path` for reading; the error names it.
+pub fn open_file(path: &Path) -> Result<File, SessionError> {
+    File::open(path).map_err(|source| SessionError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -381,12 +389,4 @@ mod tests {
         assert!(std::error::Error::source(&e).is_some());
         assert_eq!(e.line(), None);
     }
-}
-
-/// Opens `path` for reading; the error names it.
-pub fn open_file(path: &Path) -> Result<File, SessionError> {
-    File::open(path).map_err(|source| SessionError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
 }
