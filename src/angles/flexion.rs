@@ -69,9 +69,13 @@ pub fn axis_flexion_deg(q_proximal: &UnitQuaternion<f64>, q_distal: &UnitQuatern
 /// joint is unknown.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlexionAngles {
+    /// Right knee flexion, degrees (0 straight); NaN when unknown.
     pub right_knee: f64,
+    /// Left knee flexion, degrees (0 straight); NaN when unknown.
     pub left_knee: f64,
+    /// Right elbow flexion, degrees (0 straight); NaN when unknown.
     pub right_elbow: f64,
+    /// Left elbow flexion, degrees (0 straight); NaN when unknown.
     pub left_elbow: f64,
 }
 

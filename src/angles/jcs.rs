@@ -90,6 +90,7 @@ pub struct JointAngles3 {
 }
 
 impl JointAngles3 {
+    /// The three angles, degrees, with the signs of the fields.
     pub const fn new(flexion_deg: f64, abduction_deg: f64, rotation_deg: f64) -> Self {
         JointAngles3 {
             flexion_deg,

@@ -58,8 +58,9 @@ pub struct BoneFit {
     pub direction: Vector3<f64>,
     /// Median of the observed lengths, metres.
     pub length_m: f64,
-    /// Observations in the final pass, and all offered.
+    /// Observations in the final pass.
     pub used: usize,
+    /// Observations offered to the fit.
     pub offered: usize,
     /// RMS angle of the used observations from the fit, degrees.
     pub spread_deg: f64,

@@ -34,6 +34,7 @@ use crate::skeleton::{Joint, KinectFrame, Segment};
 /// One sensor to tie: its earth-frame track and its segment.
 #[derive(Debug, Clone, Copy)]
 pub struct TieInput<'a> {
+    /// The body segment the sensor is strapped to.
     pub segment: Segment,
     /// Sensor → filter earth frame, session clock.
     pub track: &'a RotationTrack,
@@ -54,10 +55,12 @@ pub struct SensorTie {
 /// Why a sensor could not be tied.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TieError {
+    /// The camera saw no segment whose sensor was moving, so no vertical could be tied to the sensors.
     #[error(
         "the camera saw no segment with its sensor in motion: no vertical to tie the sensors to"
     )]
     NoVertical,
+    /// The camera showed too little of this sensor's segment away from the vertical to find its heading (`sightings`: how many it had).
     #[error("sensor on the {segment}: the camera showed too little of its segment away from the vertical ({sightings} sightings) to find its heading")]
     NoHeading { segment: Segment, sightings: usize },
 }

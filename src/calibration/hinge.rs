@@ -54,16 +54,21 @@ use crate::imu::ImuSample;
 /// Why no hinge fit (or mounting) could be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum HingeError {
+    /// A slice of samples and its slice of times differ in length.
     #[error("sample and time slices differ in length: {samples} samples, {times} times")]
     LengthMismatch { samples: usize, times: usize },
+    /// Too few usable sample pairs (moving, finite, time-aligned) for a fit.
     #[error("{usable} usable sample pairs (moving, finite, time-aligned), need at least {needed}")]
     TooFewSamples { usable: usize, needed: usize },
+    /// The fit's normal matrix is singular or not finite: the motion does not excite the axes.
     #[error(
         "the fit's normal matrix is singular or not finite: the motion does not excite the axes"
     )]
     Unobservable,
+    /// The bone direction or the hinge axis given to [`mounting_rotation`] is zero or not finite.
     #[error("{what} is zero or not finite")]
     BadVector { what: &'static str },
+    /// The hinge axis lies within about 6° of the bone (`angle_deg`, degrees), so it gives no twist about the bone.
     #[error("the hinge axis is within {angle_deg:.1}° of the bone: no segment frame from them")]
     AxisAlongBone { angle_deg: f64 },
 }
@@ -131,6 +136,7 @@ pub struct Observability {
     /// correlated in time (they are, at 256 Hz): a floor, not a confidence
     /// interval.
     pub proximal_axis_sd_deg: f64,
+    /// 1-σ angular uncertainty of the distal axis, degrees (as `proximal_axis_sd_deg`).
     pub distal_axis_sd_deg: f64,
 }
 
@@ -143,13 +149,15 @@ pub struct HingeFit {
     pub distal_axis: Vector3<f64>,
     /// RMS of `e_i` over the used samples (unweighted), rad/s.
     pub residual_rms_rad_s: f64,
-    /// Sample pairs in the fit, and usable pairs before thinning.
+    /// Sample pairs in the fit, after thinning.
     pub used: usize,
+    /// Usable sample pairs (moving, finite, time-aligned) before thinning.
     pub usable: usize,
     /// Sample pairs offered (the proximal sensor's samples).
     pub offered: usize,
     /// Share of the used samples down-weighted as outliers (Huber weight < 1).
     pub outlier_fraction: f64,
+    /// How well the data determined the axes.
     pub observability: Observability,
 }
 

@@ -12,16 +12,22 @@ use crate::skeleton::{Joint, KinectFrame};
 /// Why no reference skeleton could be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ReferenceError {
+    /// No camera frame lies in the interval given (`start_s`, `end_s`: s, session clock).
     #[error("no camera frame between {start_s:.3} s and {end_s:.3} s (session clock)")]
     NoFrames { start_s: f64, end_s: f64 },
+    /// A joint is never tracked within the interval.
     #[error(
         "joint {joint} is never tracked between {start_s:.3} s and {end_s:.3} s (session clock)"
     )]
     JointNeverTracked {
+        /// The joint.
         joint: Joint,
+        /// Start of the interval, s, session clock.
         start_s: f64,
+        /// End of the interval, s, session clock.
         end_s: f64,
     },
+    /// No window of `window_s` seconds has every joint tracked, so no stand can be chosen automatically.
     #[error("no window of {window_s} s in which every joint is tracked: cannot choose a reference stand")]
     NoStableWindow { window_s: f64 },
 }
@@ -41,12 +47,14 @@ pub struct ReferenceJoint {
 /// The reference skeleton: where every joint stood, and when.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReferencePose {
+    /// Every joint's place in the stand, in [`Joint::ALL`] order (index by [`Joint::index`]).
     pub joints: [ReferenceJoint; Joint::COUNT],
     /// The interval it was taken from, session clock.
     pub interval_s: (f64, f64),
 }
 
 impl ReferencePose {
+    /// The reference position of `joint`, metres, camera frame.
     pub fn position(&self, joint: Joint) -> Vector3<f64> {
         self.joints[joint.index()].position
     }

@@ -44,7 +44,7 @@ use skelfuse::pipeline::{
     fuse, session_events, with_velocities, EventRow, FilterChoice, FuseOptions, FuseOutput,
 };
 use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
-use skelfuse::skeleton::Segment;
+use skelfuse::skeleton::{Pose, Segment};
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
 /// skeleton.csv, kinect_skeleton.csv, orientations.csv (camera frame), skeletons.png
@@ -596,7 +596,7 @@ fn skeleton_panels(output: &FuseOutput, reference: Option<&AngleSeries>) -> Vec<
             Some(SkeletonPanel {
                 title: format!("t = {t:.2} s: {why}"),
                 fused: output.skeleton[fused_row],
-                kinect: output.kinect[instant.kinect_row].pose(),
+                kinect: Pose::from(&output.kinect[instant.kinect_row]),
                 angles: REFERENCE_COLUMNS
                     .iter()
                     .map(|&column| InstantAngle {
@@ -698,8 +698,11 @@ fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<()> {
         &output.angles.time_s,
         &output.skeleton,
     )?;
-    let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) =
-        output.kinect.iter().map(|f| (f.time_s, f.pose())).unzip();
+    let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) = output
+        .kinect
+        .iter()
+        .map(|f| (f.time_s, Pose::from(f)))
+        .unzip();
     write_skeleton_csv(
         &set.file("kinect_skeleton.csv"),
         &kinect_times,

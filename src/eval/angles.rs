@@ -29,10 +29,14 @@ pub struct AngleSeries {
 /// Why an [`AngleSeries`] cannot be used as a time series.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SeriesError {
+    /// A column's length differs from the number of times.
     #[error("column '{column}' has {values} values for {times} times")]
     LengthMismatch {
+        /// Name of the column.
         column: String,
+        /// Number of values the column has.
         values: usize,
+        /// Number of times (`time_s` entries).
         times: usize,
     },
     /// Rows count from 0 (the first data row).
@@ -59,11 +63,11 @@ impl AngleSeries {
         self.time_s.len()
     }
 
+    /// Whether the series has no rows.
     pub fn is_empty(&self) -> bool {
         self.time_s.is_empty()
     }
 
-    /// Checks the invariants the interpolation relies on.
     /// The rows with times in [from, to] seconds.
     pub fn between(&self, from: f64, to: f64) -> AngleSeries {
         let keep: Vec<usize> = (0..self.time_s.len())
@@ -86,6 +90,7 @@ impl AngleSeries {
         }
     }
 
+    /// Checks the invariants the interpolation relies on: times finite and strictly increasing, every column as long as `time_s`.
     pub fn check(&self) -> Result<(), SeriesError> {
         check_times(&self.time_s)?;
         for (name, values) in &self.columns {
@@ -115,7 +120,9 @@ fn check_times(time_s: &[f64]) -> Result<(), SeriesError> {
 /// Which of the two series of a comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {
+    /// The estimated angles (e.g. fused or Kinect).
     Estimate,
+    /// The gold standard the estimate is scored against.
     Reference,
 }
 
@@ -131,14 +138,19 @@ impl std::fmt::Display for Side {
 /// Why a comparison could not be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScoreError {
+    /// One of the series lacks a column to be scored.
     #[error("the {side} has no column '{column}'")]
     MissingColumn { side: Side, column: String },
+    /// One of the series breaks the [`AngleSeries`] invariants.
     #[error("the {side} is not a valid time series: {source}")]
     InvalidSeries {
+        /// Which series.
         side: Side,
+        /// What is wrong with it.
         #[source]
         source: SeriesError,
     },
+    /// A [`ScoreOptions`] value is out of range (negative or non-finite largest lag, lag step not > 0, empty interval).
     #[error("{0}")]
     InvalidOption(String),
 }
@@ -160,9 +172,11 @@ pub struct ScoreOptions {
 /// writes as `null`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ColumnScore {
+    /// Name of the scored column.
     pub column: String,
     /// Pairs that entered the scores.
     pub samples: usize,
+    /// Root-mean-square error of estimate − reference, degrees.
     pub rmse_deg: f64,
     /// Pearson correlation coefficient.
     pub pearson_c: f64,

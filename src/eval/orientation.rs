@@ -12,8 +12,11 @@ use nalgebra::{UnitQuaternion, Vector3};
 /// RMSE in degrees of the three BROAD error angles.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OrientationErrors {
+    /// RMSE of the total error angle (2·acos|w|), degrees.
     pub total_deg: f64,
+    /// RMSE of the heading error (rotation about the vertical), degrees.
     pub heading_deg: f64,
+    /// RMSE of the inclination error (the rest of the rotation), degrees.
     pub inclination_deg: f64,
     /// Samples that entered the RMSE (movement phase, both orientations known).
     pub samples: usize,
@@ -26,8 +29,11 @@ pub struct OrientationErrors {
 /// optical system lost the markers) and whether it is in the movement phase.
 #[derive(Debug, Clone, Copy)]
 pub struct Paired {
+    /// Estimated orientation, sensor → earth frame of the truth (z up).
     pub estimate: UnitQuaternion<f64>,
+    /// True orientation, sensor → earth frame (z up); `None` where the optical system lost the markers.
     pub truth: Option<UnitQuaternion<f64>>,
+    /// Whether the sample is in the movement phase, the only samples scored.
     pub movement: bool,
 }
 
@@ -38,13 +44,19 @@ pub enum PairingError {
     #[error(
         "the estimate has {estimate} rows but the truth has {truth}: one row per sample is needed"
     )]
+    /// The estimate and the truth have different numbers of rows.
     RowCount { estimate: usize, truth: usize },
+    /// A row's time differs between estimate and truth by more than the tolerance.
     #[error("data row {row}: time {estimate} in the estimate but {truth} in the truth")]
     TimeMismatch {
+        /// The data row, from 0.
         row: usize,
+        /// The estimate's time at that row, s.
         estimate: f64,
+        /// The truth's time at that row, s.
         truth: f64,
     },
+    /// A row of the estimate has no orientation.
     #[error("data row {row}: the estimate has no orientation")]
     MissingEstimate { row: usize },
 }

@@ -7,18 +7,24 @@ use super::angles::ColumnScore;
 /// One session's scores, per method (e.g. `fused`, `Kinect`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SessionScores {
+    /// Name of the session, as the study's tables show it.
     pub session: String,
+    /// Per method, in report order: its name and its per-column scores.
     pub methods: Vec<(String, Vec<ColumnScore>)>,
 }
 
 /// Mean, sample standard deviation, median and range over the sessions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spread {
+    /// Mean of the values.
     pub mean: f64,
     /// Sample standard deviation (n − 1); NaN for one session.
     pub sd: f64,
+    /// Median of the values.
     pub median: f64,
+    /// Smallest value.
     pub min: f64,
+    /// Largest value.
     pub max: f64,
 }
 
@@ -116,12 +122,17 @@ impl PooledAgreement {
 /// One method's one joint over the study.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointSummary {
+    /// Name of the method (e.g. `fused`, `Kinect`).
     pub method: String,
+    /// The scored angle column (e.g. `right_knee_flexion_deg`).
     pub column: String,
     /// Sessions whose score for this joint is known (finite).
     pub sessions: usize,
+    /// Spread of the sessions' RMSE, degrees (deg/s for a `<method> velocity` method).
     pub rmse_deg: Spread,
+    /// Spread of the sessions' Pearson correlation C.
     pub pearson_c: Spread,
+    /// Spread of the sessions' mean offset (estimate − reference), degrees (deg/s for a velocity method).
     pub mean_offset_deg: Spread,
     /// The session with the largest RMSE.
     pub worst_session: String,

@@ -142,6 +142,7 @@ pub fn foot_contacts(
 /// so a leg without steps says why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContactSearch {
+    /// The initial contacts and toe-offs found, in time order.
     pub events: Vec<GaitEvent>,
     /// Each movement between two rests, `(start, end)` in s.
     pub swings: Vec<(f64, f64)>,

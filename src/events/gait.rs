@@ -5,11 +5,14 @@
 /// What kind of gait event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GaitKind {
+    /// Initial contact (IC): the foot strikes the ground, the start of stance.
     InitialContact,
+    /// Toe-off (TO): the foot leaves the ground, the start of swing.
     ToeOff,
 }
 
 impl GaitKind {
+    /// The kind in snake case: `initial_contact` or `toe_off` (as events.csv names the same kinds).
     pub fn as_str(self) -> &'static str {
         match self {
             GaitKind::InitialContact => "initial_contact",
@@ -23,13 +26,16 @@ impl GaitKind {
 pub struct GaitEvent {
     /// Session clock, seconds.
     pub time_s: f64,
+    /// Whether an initial contact or a toe-off.
     pub kind: GaitKind,
 }
 
 /// One stride of one leg: from an IC to the next.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stride {
+    /// Time of the stride's initial contact, s, session clock.
     pub start_s: f64,
+    /// Time of the next initial contact, which ends the stride, s, session clock.
     pub end_s: f64,
     /// From the IC to the TO within the stride.
     pub stance_s: f64,
@@ -101,20 +107,29 @@ fn range_within((times, values): (&[f64], &[f64]), start_s: f64, end_s: f64) -> 
 /// over the strides (NaN with fewer than two).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GaitSummary {
+    /// Number of strides summarised.
     pub strides: usize,
     /// Steps (two per stride) per minute.
     pub cadence_steps_per_min: f64,
+    /// Mean stride duration, s (NaN without strides).
     pub mean_stride_s: f64,
+    /// Standard deviation of the stride duration, s.
     pub sd_stride_s: f64,
+    /// Mean stance duration, s.
     pub mean_stance_s: f64,
+    /// Standard deviation of the stance duration, s.
     pub sd_stance_s: f64,
+    /// Mean swing duration, s.
     pub mean_swing_s: f64,
+    /// Standard deviation of the swing duration, s.
     pub sd_swing_s: f64,
     /// Stance as a share of the stride, percent.
     pub stance_percent: f64,
     /// Swing as a share of the stride, percent.
     pub swing_percent: f64,
+    /// Mean knee flexion range of motion per stride, degrees (over the strides with knee data).
     pub mean_knee_rom_deg: f64,
+    /// Standard deviation of the knee flexion range of motion per stride, degrees.
     pub sd_knee_rom_deg: f64,
 }
 

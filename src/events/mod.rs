@@ -19,7 +19,9 @@ use crate::sync::{landing_candidates, LandingSettings, STANDARD_GRAVITY};
 /// What kind of event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EventKind {
+    /// A landing: a free fall followed by an impact, timed at the impact's onset.
     Landing,
+    /// An acceleration spike above the threshold on an impact sensor, timed at its peak.
     Impact,
     /// Gait: the foot's initial contact ([`contacts`]).
     InitialContact,
@@ -30,6 +32,7 @@ pub enum EventKind {
 }
 
 impl EventKind {
+    /// The kind as events.csv writes it: `landing`, `impact`, `initial_contact`, `toe_off` or `ball_contact`.
     pub fn as_str(self) -> &'static str {
         match self {
             EventKind::Landing => "landing",
@@ -46,7 +49,9 @@ impl EventKind {
 pub struct Event {
     /// Session clock, seconds.
     pub time_s: f64,
+    /// What kind of event it is.
     pub kind: EventKind,
+    /// Name of the sensor the event was found on.
     pub sensor: String,
     /// Largest acceleration norm of the event, m/s².
     pub peak_acc_m_s2: f64,
@@ -78,8 +83,11 @@ impl Default for EventSettings {
 
 /// One sensor's recording: name, samples, and the samples' session times.
 pub struct SensorSeries<'a> {
+    /// Name of the sensor.
     pub name: &'a str,
+    /// Its samples, time on the sensor's own clock.
     pub samples: &'a [ImuSample],
+    /// Each sample's time on the session clock, s, parallel to `samples`.
     pub session_time_s: &'a [f64],
 }
 

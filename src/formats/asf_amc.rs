@@ -81,6 +81,7 @@ impl Dof {
 /// A joint of an ASF skeleton: `root` or a bone.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AsfJoint {
+    /// The joint's name as the file gives it (`root` or the bone's `name`).
     pub name: String,
     /// Index into [`AsfSkeleton::joints`]; `None` for the root.
     pub parent: Option<usize>,
@@ -98,6 +99,7 @@ pub struct AsfJoint {
 /// A parsed ASF file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AsfSkeleton {
+    /// The file read, as given, for messages.
     pub source: String,
     /// `:units length`, when given.
     pub length_unit: Option<f64>,
@@ -112,6 +114,7 @@ pub struct AsfSkeleton {
 /// A parsed AMC file, aligned with the [`AsfSkeleton`] it was read against.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AmcMotion {
+    /// The file read, as given, for messages.
     pub source: String,
     /// The frame numbers as written (CMU starts at 1).
     pub frame_numbers: Vec<i64>,

@@ -11,7 +11,9 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 #[error("{}: cannot write: {source}", .path.display())]
 pub struct WriteError {
+    /// The target file.
     pub path: PathBuf,
+    /// The underlying I/O error.
     #[source]
     pub source: io::Error,
 }

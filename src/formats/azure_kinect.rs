@@ -27,70 +27,115 @@ use crate::skeleton::{Joint, KinectFrame, KinectJoint};
 /// Why an Azure Kinect file could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum AzureKinectError {
+    /// The file could not be read.
     #[error("{path}: {source}")]
     Io {
+        /// The file named in the message.
         path: PathBuf,
+        /// The underlying I/O error.
         source: std::io::Error,
     },
+    /// The text is not valid JSON of the offline processor's shape (including a `null` where a number belongs).
     #[error("{path}: not the offline processor's JSON: {source}")]
     Json {
+        /// The file named in the message.
         path: PathBuf,
+        /// The JSON error, with its line and column.
         source: serde_json::Error,
     },
+    /// `joint_names` lacks one of the SDK joints the 15 spec joints are read from.
     #[error("{path}: joint_names has no {name} (has {count} names)")]
     MissingJoint {
+        /// The file named in the message.
         path: PathBuf,
+        /// The SDK joint name looked for.
         name: &'static str,
+        /// How many names `joint_names` has.
         count: usize,
     },
+    /// A body's `joint_positions` has a different length than `joint_names`.
     #[error("{path}: frames[{frame}] body {body}: joint_positions has {found} joints, joint_names {expected}")]
     JointCount {
+        /// The file named in the message.
         path: PathBuf,
+        /// Index of the frame in `frames`, from 0.
         frame: usize,
+        /// The body's `body_id`.
         body: u32,
+        /// Number of joint positions the body has.
         found: usize,
+        /// Number of names in `joint_names`.
         expected: usize,
     },
+    /// A frame's `timestamp_usec` is not strictly later than the previous frame's.
     #[error("{path}: frames[{frame}]: timestamp_usec {time_usec} is not after the previous frame's {previous_usec}")]
     NotIncreasing {
+        /// The file named in the message.
         path: PathBuf,
+        /// Index of the frame in `frames`, from 0.
         frame: usize,
+        /// The frame's timestamp, µs on the device clock.
         time_usec: u64,
+        /// The previous frame's timestamp, µs on the device clock.
         previous_usec: u64,
     },
+    /// `joint_names` holds the same name twice.
     #[error("{path}: joint_names has {name} twice (at {first} and {second})")]
     DuplicateJoint {
+        /// The file named in the message.
         path: PathBuf,
+        /// The repeated joint name.
         name: String,
+        /// Index of its first occurrence in `joint_names`.
         first: usize,
+        /// Index of its second occurrence in `joint_names`.
         second: usize,
     },
+    /// A frame lists the same `body_id` twice.
     #[error("{path}: frames[{frame}]: body {body} appears twice in the frame")]
     DuplicateBody {
+        /// The file named in the message.
         path: PathBuf,
+        /// Index of the frame in `frames`, from 0.
         frame: usize,
+        /// The repeated `body_id`.
         body: u32,
     },
+    /// A frame's `timestamp_usec` exceeds 2^53 µs, past which seconds as f64 lose microseconds.
     #[error("{path}: frames[{frame}]: timestamp_usec {time_usec} is beyond any device clock (at most 2^53 µs, which seconds hold to the microsecond)")]
     TimeRange {
+        /// The file named in the message.
         path: PathBuf,
+        /// Index of the frame in `frames`, from 0.
         frame: usize,
+        /// The frame's timestamp, µs on the device clock.
         time_usec: u64,
     },
+    /// A joint coordinate is beyond 1e5 mm (100 m) in magnitude, or not finite: a corrupt value.
     #[error("{path}: frames[{frame}] body {body}: joint {joint} at {value:e} mm is beyond any camera's reach (at most {MAX_POSITION_MM:e} mm)")]
     JointRange {
+        /// The file named in the message.
         path: PathBuf,
+        /// Index of the frame in `frames`, from 0.
         frame: usize,
+        /// The body's `body_id`.
         body: u32,
+        /// The SDK name of the joint (or `#index` past `joint_names`).
         joint: String,
+        /// The offending coordinate, mm in the SDK's depth camera frame.
         value: f64,
     },
+    /// No frame of the file tracks any body.
     #[error("{path}: no frame tracks a body")]
     NoBody { path: PathBuf },
+    /// The body asked for appears in no frame.
     #[error("{path}: no body {wanted}; the bodies tracked are {seen:?} (id: frames)")]
     NoSuchBody {
+        /// The file named in the message.
         path: PathBuf,
+        /// The `body_id` asked for.
         wanted: u32,
+        /// Every body the file tracks, with the number of frames it is in.
         seen: BTreeMap<u32, usize>,
     },
 }

@@ -18,17 +18,22 @@ use super::plot::{
 /// One method's agreement on one angle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Agreement {
+    /// Name of the method (e.g. `fused`, `Kinect`), as the legend shows it.
     pub method: String,
     /// (estimate, reference) pairs, degrees.
     pub pairs: Vec<(f64, f64)>,
+    /// Mean difference (estimate − reference), degrees: the bias line.
     pub bias_deg: f64,
+    /// 95 % limits of agreement (lower, upper), degrees.
     pub limits_deg: (f64, f64),
 }
 
 /// One panel: an angle and each method's agreement (colours by position).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AgreementPanel {
+    /// Title of the panel, the joint angle it shows.
     pub title: String,
+    /// Each method's agreement, coloured by position in the palette.
     pub methods: Vec<Agreement>,
 }
 

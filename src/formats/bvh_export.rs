@@ -55,20 +55,27 @@ use crate::skeleton::{Joint, Pose, JOINT_TREE};
 /// Why an animation could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum BvhExportError {
+    /// The number of sample times differs from the number of poses.
     #[error("BVH export: {times} sample times for {frames} frames")]
     LengthMismatch { times: usize, frames: usize },
+    /// Fewer than two samples (the count given): no frame time can be taken.
     #[error("BVH export: needs at least two samples for its frame time, got {0}")]
     TooFewFrames(usize),
+    /// The sample times are not finite and increasing, first failing at the sample given (index from 0).
     #[error("BVH export: sample times must be finite and increasing (sample {0})")]
     BadTimes(usize),
+    /// The joint names and parents do not form a BVH hierarchy (root first, parents before children, names as single tokens), or a frame's joint count differs; the message says how.
     #[error("BVH export: bad hierarchy: {0}")]
     Hierarchy(String),
+    /// The rest pose lacks the named joint, so its BVH offset is unknown.
     #[error("BVH export: the rest pose lacks joint '{0}' (BVH offsets need every joint)")]
     IncompleteRest(String),
+    /// No sample has every joint known, so there is no rest pose for the offsets.
     #[error(
         "BVH export: no sample has every joint known, so there is no rest pose for the offsets"
     )]
     NoCompletePose,
+    /// The file could not be written atomically.
     #[error(transparent)]
     Write(#[from] WriteError),
 }
@@ -83,6 +90,7 @@ pub struct BvhAnimation {
     /// Each joint's origin in its parent's frame (the rest bone), metres;
     /// zero for the root.
     pub offsets_m: Vec<Vector3<f64>>,
+    /// Time between frames, s (the BVH `Frame Time`).
     pub frame_time_s: f64,
     /// Time of the first frame on the input's clock.
     pub start_s: f64,
@@ -98,6 +106,7 @@ pub struct BvhAnimation {
 }
 
 impl BvhAnimation {
+    /// Number of frames.
     pub fn frames(&self) -> usize {
         self.root_m.len()
     }

@@ -23,10 +23,12 @@ use super::mocap_error::MocapError;
 pub struct C3dTrial {
     /// The file as given, for messages.
     pub file: String,
+    /// POINT:RATE, frames per second (Hz).
     pub point_rate_hz: f64,
     /// The file's number for its first frame (Vicon counts from the start of
     /// the capture, so a cropped trial starts well above 1).
     pub first_frame: usize,
+    /// POINT:LABELS, one per point, in the file's order (the order of `points`).
     pub labels: Vec<String>,
     /// `points[label][frame]`: millimetres for positions, degrees for the
     /// labels in [`Self::angle_labels`], the file's own units for the other
@@ -34,6 +36,7 @@ pub struct C3dTrial {
     pub points: Vec<Vec<Vector3<f64>>>,
     /// The labels POINT:ANGLES declares as angles.
     pub angle_labels: Vec<String>,
+    /// The force plates' vertical channels, in FORCE_PLATFORM order.
     pub force_plates: Vec<ForcePlate>,
     /// EVENT:TIMES, LABELS and CONTEXTS, in the file's order.
     pub events: Vec<TrialEvent>,
@@ -46,12 +49,14 @@ pub struct TrialEvent {
     pub time_s: f64,
     /// `Left`, `Right`, `General`, ... (empty when the file has none).
     pub context: String,
+    /// The event's label as the file gives it (e.g. `Foot Strike`).
     pub label: String,
 }
 
 /// One force plate's vertical channel.
 #[derive(Debug, Clone)]
 pub struct ForcePlate {
+    /// The analog rate the plate's channel is sampled at, Hz.
     pub rate_hz: f64,
     /// Fz in the plate's own frame (N), sign as recorded: plates whose z axis
     /// points down read a load as negative, others as positive.
@@ -64,6 +69,7 @@ pub struct ForcePlate {
 }
 
 impl C3dTrial {
+    /// Number of point frames.
     pub fn frames(&self) -> usize {
         self.points.first().map_or(0, Vec::len)
     }

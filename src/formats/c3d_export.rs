@@ -117,8 +117,10 @@ pub const MAX_EVENTS: usize = MAX_DIMENSION;
 /// Why the fused result cannot become a C3D file.
 #[derive(Debug, thiserror::Error)]
 pub enum C3dExportError {
+    /// The data cannot be written as C3D (too few or non-uniform frames, a missing angle column, too many events or labels for a parameter); the message says which.
     #[error("C3D export: {0}")]
     Data(String),
+    /// The file could not be written atomically.
     #[error(transparent)]
     Write(#[from] WriteError),
 }
@@ -130,12 +132,16 @@ fn data_error(reason: impl Into<String>) -> C3dExportError {
 /// The event context, as Nexus names it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EventContext {
+    /// An event of no particular side (landing, impact, ball contact, or a gait event of an unknown side).
     General,
+    /// An event of the left leg.
     Left,
+    /// An event of the right leg.
     Right,
 }
 
 impl EventContext {
+    /// The context as Nexus writes it: `General`, `Left` or `Right`.
     pub const fn as_str(self) -> &'static str {
         match self {
             EventContext::General => "General",
@@ -152,8 +158,11 @@ impl EventContext {
 pub struct C3dEvent {
     /// Session clock, seconds (as in events.csv).
     pub time_s: f64,
+    /// The side the event belongs to (EVENT:CONTEXTS).
     pub context: EventContext,
+    /// EVENT:LABELS entry, e.g. `Foot Strike`, `Foot Off`, or the events.csv kind.
     pub label: String,
+    /// EVENT:DESCRIPTIONS entry, a sentence on what the event is.
     pub description: String,
     /// Nexus's icon: 1 foot strike, 2 foot off, 0 a general event.
     pub icon_id: i16,
@@ -210,8 +219,11 @@ pub struct C3dAnalogChannel<'a> {
     pub label: String,
     /// E.g. `m/s^2`.
     pub unit: String,
+    /// What the channel measures, for ANALOG:DESCRIPTIONS.
     pub description: String,
+    /// The channel's sample times, s, session clock.
     pub time_s: &'a [f64],
+    /// The channel's samples at `time_s`, in `unit`.
     pub values: Vec<f64>,
 }
 
@@ -259,6 +271,7 @@ pub fn imu_channels<'a>(
 /// What goes into the file beside the joints and angles.
 #[derive(Debug, Clone)]
 pub struct C3dContent<'a> {
+    /// Events for the EVENT group; `None` writes no EVENT group.
     pub events: Option<&'a [C3dEvent]>,
     /// The frame the points are written in.
     pub frame: ExportFrame,
@@ -283,12 +296,14 @@ pub struct C3dFile {
     bytes: Vec<u8>,
     /// The POINT rate written, Hz.
     pub rate_hz: f64,
+    /// Number of POINT frames written.
     pub frames: usize,
     /// Whether the output grid was not uniform and was resampled.
     pub resampled: bool,
 }
 
 impl C3dFile {
+    /// The file's bytes, as [`C3dFile::write`] writes them.
     pub fn bytes(&self) -> &[u8] {
         &self.bytes
     }

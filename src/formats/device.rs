@@ -50,6 +50,7 @@ pub struct DeviceRecording {
     /// The device's own orientation estimate, sensor → `earth`; empty when
     /// the export has none.
     pub orientation: QuaternionSeries,
+    /// The earth frame of `orientation` (the vendor's convention).
     pub earth: DeviceEarth,
 }
 

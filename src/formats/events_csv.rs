@@ -13,6 +13,7 @@ use crate::pipeline::EventRow;
 use crate::session::csv_table::{expect_header, CsvTable};
 use crate::session::SessionError;
 
+/// The header line of events.csv (without line end): `time_s,kind,sensor,peak_acc_m_s2`, the four flexions (deg), their velocities (`_velocity_dps`), then the joints' `_x,_y,_z`.
 pub fn header() -> String {
     let mut columns: Vec<String> = ["time_s", "kind", "sensor", "peak_acc_m_s2"]
         .iter()
@@ -28,6 +29,7 @@ pub fn header() -> String {
     columns.join(",")
 }
 
+/// Writes events.csv to `path` atomically, one row per event.
 pub fn write_events_csv(path: &Path, rows: &[EventRow]) -> Result<(), WriteError> {
     write_atomically(path, |out| write_rows(out, rows))
 }

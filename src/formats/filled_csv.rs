@@ -13,8 +13,11 @@ use super::atomic::{write_atomically, WriteError};
 /// One filled run: `name`'s rows `first..=last`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FilledRun {
+    /// What was filled: the column or joint name in the export.
     pub name: String,
+    /// First filled row or frame index in the export, from 0, inclusive.
     pub first: usize,
+    /// Last filled row or frame index in the export, from 0, inclusive.
     pub last: usize,
 }
 

@@ -21,6 +21,7 @@ pub enum GridError {
 /// The grid a series is written on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UniformGrid {
+    /// Time between grid instants, s (the series' own step, or its median step when resampled).
     pub step: f64,
     /// The instants to resample to; `None` when the series' own are
     /// uniform.

@@ -94,10 +94,13 @@ impl ExportFrame {
 /// Why no lab frame can be built.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum LabFrameError {
+    /// The gravity given is (near) zero: no sensor gave a usable specific force within the stand (start, end: s, session clock).
     #[error("lab frame: no sensor gives gravity over the stand {0:.3}..{1:.3} s")]
     NoGravity(f64, f64),
+    /// The fused skeleton never has the named joint within the stand (start, end: s, session clock).
     #[error("lab frame: the fused skeleton has no {0} over the stand {1:.3}..{2:.3} s")]
     NoJoint(&'static str, f64, f64),
+    /// The hips and shoulders at the stand lie along the vertical, so the subject's facing is undefined.
     #[error("lab frame: the hips and shoulders at the stand lie along the vertical")]
     NoFacing,
 }
@@ -201,7 +204,9 @@ pub fn stand_gravity<'a>(
 
 /// One sensor for [`stand_gravity`].
 pub struct SensorAtStand<'a> {
+    /// The sensor's sample times, s, session clock.
     pub time_s: &'a [f64],
+    /// Its specific force per sample, m/s², sensor frame, parallel to `time_s`.
     pub acc: Vec<Vector3<f64>>,
     /// Sensor → camera at a session time, `None` where unknown.
     pub orientation_at: Box<dyn Fn(f64) -> Option<UnitQuaternion<f64>> + 'a>,

@@ -22,9 +22,12 @@ use crate::sim::clip::MotionClip;
 /// file; syntax errors also name the 1-based line and the offending token.
 #[derive(Debug, Error)]
 pub enum MocapError {
+    /// The file could not be read.
     #[error("{file}: cannot read: {source}")]
     Io {
+        /// The file's name, as the message shows it.
         file: String,
+        /// The underlying I/O error.
         #[source]
         source: std::io::Error,
     },
@@ -32,8 +35,11 @@ pub enum MocapError {
     /// `131_01.bvh line 188: expected 96 numbers per frame, found 95`.
     #[error("{file} line {line}: {message}")]
     Syntax {
+        /// The file's name, as the message shows it.
         file: String,
+        /// The 1-based line number.
         line: usize,
+        /// What is wrong on the line, with the offending token.
         message: String,
     },
     /// A problem with the file as a whole (a bone without a parent, a

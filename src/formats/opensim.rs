@@ -130,6 +130,7 @@ pub const OPENSIM_COORDINATES: [(&str, &str, f64); 4] = [
 /// The MOT's table: OpenSim coordinates with every row known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MotCoordinates {
+    /// The kept rows' times, s, session clock (the fused angles' own).
     pub time_s: Vec<f64>,
     /// (coordinate name, degrees).
     pub columns: Vec<(String, Vec<f64>)>,
@@ -144,8 +145,10 @@ pub struct MotCoordinates {
 /// Why there is no MOT.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum MotError {
+    /// The fused angles lack the named column an OpenSim coordinate is taken from.
     #[error("fused_angles.mot: the angles have no column {0}")]
     MissingColumn(&'static str),
+    /// No instant has every coordinate known, so there is no row to write.
     #[error("fused_angles.mot: no instant has every coordinate known")]
     NoCompleteRow,
 }

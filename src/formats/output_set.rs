@@ -61,6 +61,7 @@ pub struct OutputManifest {
 pub struct OutputFile {
     /// Its name in the folder.
     pub name: String,
+    /// Size of the file, bytes.
     pub bytes: u64,
     /// Lower-case hex.
     pub sha256: String,
@@ -69,20 +70,27 @@ pub struct OutputFile {
 /// A run's input and options, for its manifest.
 #[derive(Debug, Clone)]
 pub struct RunInfo {
+    /// What the run read (a session folder, a study's folder), recorded as the manifest's `input`.
     pub input: PathBuf,
+    /// The run's options as the command took them, recorded as the manifest's `options`.
     pub options: serde_json::Value,
 }
 
 /// Why an output folder could not be prepared or sealed.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputSetError {
+    /// A file-system operation on the folder failed.
     #[error("{}: {action}: {source}", .path.display())]
     Io {
+        /// The file or folder operated on.
         path: PathBuf,
+        /// What was being done (e.g. `cannot remove`).
         action: &'static str,
+        /// The underlying I/O error.
         #[source]
         source: io::Error,
     },
+    /// The manifest could not be written atomically.
     #[error(transparent)]
     Write(#[from] super::atomic::WriteError),
 }
@@ -90,14 +98,20 @@ pub enum OutputSetError {
 /// Why a folder is not a complete set.
 #[derive(Debug, thiserror::Error)]
 pub enum IncompleteSet {
+    /// The folder has no `manifest.json`: the run that wrote it did not finish (or none ran).
     #[error("{}: no {MANIFEST}: the run that wrote this folder did not finish", .dir.display())]
     NoManifest { dir: PathBuf },
+    /// `manifest.json` cannot be read, is not valid, or names a file outside the folder.
     #[error("{}: {MANIFEST} cannot be read: {why}", .dir.display())]
     BadManifest { dir: PathBuf, why: String },
+    /// A file the manifest lists is missing, unreadable, or differs in size or SHA-256.
     #[error("{}: {name} does not match {MANIFEST} ({why})", .dir.display())]
     Mismatch {
+        /// The output folder.
         dir: PathBuf,
+        /// Name of the file in the folder.
         name: String,
+        /// How it differs from the manifest (or why it cannot be read).
         why: String,
     },
 }

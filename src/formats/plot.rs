@@ -41,8 +41,11 @@ pub(super) const PALETTE: [RGBColor; 10] = [
 /// One named curve; NaN values are gaps (the line breaks there).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
+    /// Legend entry of the curve (e.g. `fused`, `Kinect`, `reference`).
     pub name: String,
+    /// Sample times, s (the same clock for every curve of a figure).
     pub time_s: Vec<f64>,
+    /// Values at `time_s`, degrees; NaN is a gap.
     pub values_deg: Vec<f64>,
 }
 
@@ -50,14 +53,18 @@ pub struct Series {
 /// colour by its position in `series`, so give every panel the same order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Panel {
+    /// Title of the panel, the joint angle it shows.
     pub title: String,
+    /// The curves, drawn in palette order.
     pub series: Vec<Series>,
 }
 
 /// Size and title of a figure.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlotOptions {
+    /// Figure width, pixels (100 to 16384).
     pub width: u32,
+    /// Figure height, pixels (100 to 16384).
     pub height: u32,
     /// Drawn above the panels when present.
     pub title: Option<String>,
@@ -69,6 +76,7 @@ pub struct PlotOptions {
 /// An event on the figure: a vertical line at its time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Marker {
+    /// Time of the event, s, on the same clock as the curves.
     pub time_s: f64,
     /// Its kind (`initial_contact`, `landing`, ...): the legend's entry.
     pub label: String,
@@ -90,14 +98,19 @@ impl Default for PlotOptions {
 /// Why a figure could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
+    /// The embedded DejaVu Sans font could not be loaded.
     #[error("the embedded font could not be loaded")]
     Font,
+    /// The figure's width or height is outside 100 to 16384 pixels.
     #[error("a figure of {width}×{height} pixels is too small or too large")]
     Size { width: u32, height: u32 },
+    /// The plotting backend failed while drawing; the message is its error.
     #[error("drawing the figure: {0}")]
     Draw(String),
+    /// The PNG could not be encoded through the scratch file.
     #[error("{}: encoding the PNG: {message}", .path.display())]
     Encode { path: PathBuf, message: String },
+    /// The figure could not be written atomically to its target.
     #[error(transparent)]
     Write(#[from] WriteError),
 }

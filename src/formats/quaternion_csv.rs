@@ -20,7 +20,9 @@ pub const COLUMNS: [&str; 5] = ["time_s", "qw", "qx", "qy", "qz"];
 /// An orientation per time; `None` where it is unknown.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct QuaternionSeries {
+    /// Times, s, as the file gives them (the recording's clock).
     pub time_s: Vec<f64>,
+    /// The orientation at each time (sensor → earth), parallel to `time_s`; `None` where unknown (NaN in the file).
     pub rotation: Vec<Option<UnitQuaternion<f64>>>,
     /// The `movement` flag of a BROAD truth file; empty when there is none.
     pub movement: Vec<bool>,

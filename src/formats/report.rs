@@ -37,10 +37,13 @@ pub const REPORT_SCHEMA_VERSION: u32 = 2;
 /// An evaluation report.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Report {
+    /// Layout version of report.json, [`REPORT_SCHEMA_VERSION`] when written by this crate.
     pub schema_version: u32,
+    /// Version of skelfuse that wrote the report (the crate's package version).
     pub skelfuse_version: String,
     /// The session folder as given.
     pub input: String,
+    /// Heading of report.md (its first line, `# title`).
     pub title: String,
     /// The scored interval, session clock (s): the motion after the jumps.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -54,6 +57,7 @@ pub struct Report {
     /// The same for the angles' time derivatives (deg/s), when scored.
     #[serde(serialize_with = "velocity_scores")]
     pub velocities: Vec<MethodScores>,
+    /// Free-form sections (sync residuals, rejected frames, inputs), in order, after the tables.
     pub notes: Vec<Note>,
     /// Gait per leg (`fuse --events`), when steps were found.
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -65,40 +69,59 @@ pub struct Report {
 /// undefined.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GaitLeg {
+    /// `right` or `left`.
     pub leg: String,
+    /// Name of the shank sensor the contacts come from.
     pub sensor: String,
+    /// Number of initial contacts (heel strikes) found within the motion.
     pub initial_contacts: usize,
+    /// Number of toe-offs found within the motion.
     pub toe_offs: usize,
+    /// Number of strides (initial contact to the next, with one toe-off between).
     pub strides: usize,
+    /// Cadence, steps per minute; NaN when undefined.
     pub cadence_steps_per_min: f64,
+    /// Stride duration, s.
     pub stride_s: MeanSd,
+    /// Stance duration (initial contact to toe-off), s.
     pub stance_s: MeanSd,
+    /// Swing duration (toe-off to the next initial contact), s.
     pub swing_s: MeanSd,
+    /// Stance as a percentage of the stride; NaN when undefined.
     pub stance_percent: f64,
+    /// Swing as a percentage of the stride; NaN when undefined.
     pub swing_percent: f64,
+    /// Knee flexion range of motion per stride, degrees.
     pub knee_rom_deg: MeanSd,
     /// Why the leg has no contact, when it has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
 }
 
+/// A mean and a standard deviation over strides; each NaN (JSON `null`) when undefined.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanSd {
+    /// The mean, in the unit the field holding it names.
     pub mean: f64,
+    /// The standard deviation, same unit as the mean.
     pub sd: f64,
 }
 
 /// The scores of one method (a source of estimated angles).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MethodScores {
+    /// Name of the method, as the tables show it (e.g. `fused`, `Kinect`).
     pub name: String,
+    /// One score per angle column, in table order; for velocities the `*_deg` fields hold deg/s.
     pub scores: Vec<ColumnScore>,
 }
 
 /// A section of free-form notes: a heading and its lines.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Note {
+    /// Section heading (a `##` heading in report.md).
     pub heading: String,
+    /// Lines of the section, each a Markdown list item.
     pub lines: Vec<String>,
 }
 
@@ -149,6 +172,7 @@ fn velocity_scores<S: serde::Serializer>(
 }
 
 impl Report {
+    /// An empty report with `title`, the current schema and crate versions, and everything else empty or None.
     pub fn new(title: impl Into<String>) -> Self {
         Report {
             schema_version: REPORT_SCHEMA_VERSION,
@@ -158,6 +182,7 @@ impl Report {
         }
     }
 
+    /// Appends the angle scores of one method (a column of Table 1).
     pub fn add_method(&mut self, name: impl Into<String>, scores: Vec<ColumnScore>) {
         self.methods.push(MethodScores {
             name: name.into(),
@@ -165,6 +190,7 @@ impl Report {
         });
     }
 
+    /// Appends a section of free-form notes.
     pub fn add_note(&mut self, heading: impl Into<String>, lines: Vec<String>) {
         self.notes.push(Note {
             heading: heading.into(),
@@ -201,11 +227,13 @@ pub fn write_report(dir: &Path, report: &Report) -> Result<(PathBuf, PathBuf), W
     Ok((md, json))
 }
 
+/// Writes report.md to `path`, atomically.
 pub fn write_report_markdown(path: &Path, report: &Report) -> Result<(), WriteError> {
     let text = render_markdown(report);
     write_atomically(path, |out| out.write_all(text.as_bytes()))
 }
 
+/// Writes report.json to `path`, atomically, pretty-printed with a final newline.
 pub fn write_report_json(path: &Path, report: &Report) -> Result<(), WriteError> {
     write_atomically(path, |out| {
         serde_json::to_writer_pretty(&mut *out, report).map_err(io::Error::other)?;

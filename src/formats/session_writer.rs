@@ -32,8 +32,11 @@ use crate::sim::truth::{Truth, TruthInfo};
 use crate::sim::Simulated;
 use crate::skeleton::{KinectFrame, Pose};
 
+/// Name of the simulation's truth summary in a `DIR.truth/` folder.
 pub const TRUTH_JSON_FILE: &str = "truth.json";
+/// Name of the true skeleton's joint positions over time in a `DIR.truth/` folder.
 pub const TRUTH_SKELETON_FILE: &str = "truth_skeleton.csv";
+/// Name of the true sensor orientations over time in a `DIR.truth/` folder.
 pub const TRUTH_ORIENTATIONS_FILE: &str = "truth_orientations.csv";
 
 /// `DIR.truth` beside the session folder `DIR`.
@@ -203,6 +206,7 @@ pub fn manifest_toml(manifest: &Manifest, comments: &[String]) -> String {
     s
 }
 
+/// Writes the manifest (session.toml) to `path` atomically: [`manifest_toml`]'s text, `comments` as `#` lines on top.
 pub fn write_manifest(
     path: &Path,
     manifest: &Manifest,
@@ -428,6 +432,7 @@ where
     })
 }
 
+/// Writes the simulation's truth summary (truth.json) to `path` atomically, pretty-printed with a final newline.
 pub fn write_truth_json(path: &Path, info: &TruthInfo) -> Result<(), WriteError> {
     write_atomically(path, |out| {
         serde_json::to_writer_pretty(&mut *out, info).map_err(io::Error::other)?;

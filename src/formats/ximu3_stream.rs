@@ -25,6 +25,7 @@ use crate::sync::STANDARD_GRAVITY;
 /// What one message was.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DataMessage {
+    /// An inertial message (`I`): time in s on the device's own clock, gyroscope in rad/s, accelerometer in m/s², sensor axes.
     Inertial(ImuSample),
     /// Another message type, by its letter (`Q`, `M`, `B`, `N`, …).
     Other(char),
@@ -33,18 +34,26 @@ pub enum DataMessage {
 /// A message that cannot be read.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MessageError {
+    /// An ASCII message that cannot be read (wrong number of values, a value that is not a number); the problem says which.
     #[error("x-IMU3 ASCII message {letter}: {problem}")]
     Ascii { letter: char, problem: String },
+    /// A binary inertial message whose length after unstuffing is not 33 bytes.
     #[error("x-IMU3 binary inertial message: {len} bytes after unstuffing, expected 33")]
     BinaryLength { len: usize },
+    /// A binary message with an escape byte not followed by 0xDC or 0xDD.
     #[error("x-IMU3 binary message: an escape byte not followed by 0xDC or 0xDD")]
     BadEscape,
+    /// An inertial value is not finite or beyond any sensor's range.
     #[error("x-IMU3 inertial message: {field} {value:e} {problem}")]
     Value {
+        /// Which value, with its unit as the device sends it (e.g. `gyroscope x (°/s)`).
         field: &'static str,
+        /// The value as sent, in °/s (gyroscope) or g (accelerometer).
         value: f64,
+        /// What is wrong with it (not a number, beyond any sensor's range).
         problem: &'static str,
     },
+    /// The message is empty.
     #[error("empty message")]
     Empty,
 }

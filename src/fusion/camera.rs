@@ -51,6 +51,7 @@ impl CameraJoints {
         self
     }
 
+    /// The joint's smoothed camera position at `t` (s, session clock), metres, camera frame; `None` outside the track or across a gap longer than `max_gap_s`.
     pub fn position(&self, joint: Joint, t: f64) -> Option<Vector3<f64>> {
         self.tracks[joint.index()].at(t, self.max_gap_s)
     }

@@ -101,7 +101,9 @@ pub enum CameraAidPass {
 /// that bone already taken off.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sighting {
+    /// Time of the camera frame, s, session clock.
     pub time_s: f64,
+    /// The bone vector (proximal → distal joint), metres, camera frame, the camera's constant error taken off.
     pub bone_m: Vector3<f64>,
 }
 
@@ -112,8 +114,9 @@ pub struct Correction {
     pub time_s: Vec<f64>,
     /// δ at those times (rotation vector, camera frame, radians).
     pub delta: Vec<Vector3<f64>>,
-    /// Frames used, and frames left out by the gates.
+    /// Frames used.
     pub used: usize,
+    /// Frames left out by the gates.
     pub rejected: usize,
 }
 

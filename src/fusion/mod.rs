@@ -62,6 +62,7 @@ pub const LIMBS: [Segment; 8] = [
     Segment::LeftShank,
 ];
 
+/// Position of `segment` in [`Segment::ALL`] (0 for a segment not listed there).
 pub fn segment_index(segment: Segment) -> usize {
     Segment::ALL.iter().position(|s| *s == segment).unwrap_or(0)
 }

@@ -25,7 +25,9 @@ pub struct FusionStep<'a> {
 /// One fused instant: the skeleton and its angles.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FusedInstant {
+    /// The fused skeleton: joint positions, metres, camera frame (y up).
     pub pose: Pose,
+    /// The angles of the fused skeleton and segment orientations.
     pub angles: InstantAngles,
 }
 
@@ -34,7 +36,9 @@ pub struct FusedInstant {
 /// where either segment has no sensor orientation).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InstantAngles {
+    /// Knee and elbow flexion, degrees, in [`FLEXION_COLUMNS`] order.
     pub flexion_deg: [f64; 4],
+    /// Equation 7's three angles per hinge joint, in [`HINGE_JOINTS`] order (Grood & Suntay for knees, ISB for elbows).
     pub joint: [JointAngles3; 4],
 }
 
@@ -107,6 +111,7 @@ impl InstantAngles {
 
 /// The three angles of a joint rotation, as column-name parts.
 type AnglePart = (&'static str, fn(&JointAngles3) -> f64);
+/// Each joint rotation angle's column-name part (`flexion`, `abduction`, `rotation`) and how to take it from a [`JointAngles3`].
 pub const ANGLE_PARTS: [AnglePart; 3] = [
     ("flexion", |a| a.flexion_deg),
     ("abduction", |a| a.abduction_deg),

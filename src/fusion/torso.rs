@@ -55,24 +55,31 @@ impl Default for TorsoSettings {
 /// gravity removed: the torso's acceleration, m/s², session clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorsoAcceleration {
+    /// Time of the reading, s, session clock.
     pub time_s: f64,
+    /// The torso's acceleration, m/s², camera frame, gravity removed.
     pub acc: Vector3<f64>,
 }
 
 /// One camera frame's torso joint, metres, session clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorsoSighting {
+    /// Time of the camera frame, s, session clock.
     pub time_s: f64,
+    /// The torso joint's position, metres, camera frame.
     pub position: Vector3<f64>,
 }
 
 /// The fused path at the accelerometer's instants.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TorsoPath {
+    /// The accelerometer's instants, s, session clock.
     pub time_s: Vec<f64>,
     /// `None` farther than `bridge_s` from any camera frame used.
     pub position: Vec<Option<Vector3<f64>>>,
+    /// Camera frames that passed the gate and entered the filter.
     pub used: usize,
+    /// Camera frames left out by the gate (farther than `gate_sigmas` from the prediction) or not finite.
     pub rejected: usize,
 }
 

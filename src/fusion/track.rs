@@ -9,7 +9,9 @@ use nalgebra::{UnitQuaternion, Vector3};
 /// Orientations over time, session clock, strictly increasing times.
 #[derive(Debug, Clone, Default)]
 pub struct RotationTrack {
+    /// Sample times, s, session clock, strictly increasing.
     pub time_s: Vec<f64>,
+    /// The orientation at each time (e.g. sensor → camera), parallel to `time_s`.
     pub rotation: Vec<UnitQuaternion<f64>>,
 }
 
@@ -29,7 +31,9 @@ impl RotationTrack {
 /// Positions over time, session clock, `None` where the camera had none.
 #[derive(Debug, Clone, Default)]
 pub struct PositionTrack {
+    /// Sample times, s, session clock, strictly increasing.
     pub time_s: Vec<f64>,
+    /// The position at each time, metres, camera frame, parallel to `time_s`.
     pub position: Vec<Vector3<f64>>,
 }
 

@@ -63,18 +63,26 @@ const PARTNER_STEP: usize = 8;
 /// Why the engine refused an input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EngineError {
+    /// The calibration lists no sensors.
     #[error("the calibration has no sensors")]
     NoSensors,
+    /// The calibration's `clock_sensor` index is past its sensors.
     #[error("the calibration's clock sensor {index} is not one of its {count} sensors")]
     NoClockSensor { index: usize, count: usize },
+    /// A sample was pushed for a sensor index the calibration does not have.
     #[error("no sensor {index}: the calibration has {count}")]
     NoSensor { index: usize, count: usize },
+    /// A sample or frame is not later than the device's latest one (session clock); it was dropped.
     #[error("{device}: sample at {time_s} s (session clock) is not after its latest, {latest_s} s: dropped")]
     Late {
+        /// Name of the sensor, or `Kinect`.
         device: String,
+        /// Time of the refused sample, s, session clock.
         time_s: f64,
+        /// Time of the device's latest accepted sample, s, session clock.
         latest_s: f64,
     },
+    /// A sample's time is not finite on the session clock; it was dropped. `time_s` is the device's own clock.
     #[error("{device}: sample time {time_s} is not finite: dropped")]
     BadTime { device: String, time_s: f64 },
 }
@@ -82,6 +90,7 @@ pub enum EngineError {
 /// One fused instant, session clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FusedFrame {
+    /// The instant, s, session clock (on the clock sensor's output grid).
     pub time_s: f64,
     /// Placed at the latest camera frame's torso joint when it is recent
     /// (else at the reference place: then only its shape means anything).
@@ -121,6 +130,7 @@ pub struct Engine {
 }
 
 impl Engine {
+    /// An engine starting from `calibration`, with heading re-anchoring after drop-outs on; fails when it has no sensors or its clock sensor is not one of them.
     pub fn new(calibration: Calibration) -> Result<Self, EngineError> {
         let count = calibration.sensors.len();
         if count == 0 {
@@ -177,6 +187,7 @@ impl Engine {
         self.sensors.get(index)?.reanchor.as_ref()?.turn_deg()
     }
 
+    /// The calibration the engine was built from.
     pub fn calibration(&self) -> &Calibration {
         &self.calibration
     }

@@ -30,14 +30,20 @@ fn recording(e: crate::formats::atomic::WriteError) -> IngestError {
 /// [`IngestError::Engine`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IngestError {
+    /// A sample names a sensor the manifest does not list (`known`: the manifest's sensor names).
     #[error("unknown sensor {name:?}: the manifest's sensors are {known}")]
     UnknownSensor { name: String, known: String },
+    /// A sample or frame is not later than the device's latest; it was dropped.
     #[error("{device}: time {time_s} s does not come after its latest, {latest_s} s: dropped")]
     NotIncreasing {
+        /// Name of the sensor, or `Kinect`.
         device: String,
+        /// Time of the refused sample, s, on the device's own clock.
         time_s: f64,
+        /// Time of the device's latest sample, s, on the device's own clock.
         latest_s: f64,
     },
+    /// A sample's time is not finite; it was dropped.
     #[error("{device}: time {time_s} is not finite: dropped")]
     BadTime { device: String, time_s: f64 },
     /// The engine refused a sample the recording took (it cannot, for

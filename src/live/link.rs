@@ -25,7 +25,9 @@ pub const REFUSED: &str = "error,";
 /// when longer than the cap (its bytes are gone).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Line {
+    /// A line within the cap: its bytes, line end included.
     Text(Vec<u8>),
+    /// A line longer than the cap: its length in bytes (line end included); its bytes were skipped.
     TooLong { bytes: u64 },
 }
 
@@ -37,6 +39,7 @@ pub struct LineReader<R> {
 }
 
 impl<R: BufRead> LineReader<R> {
+    /// A reader of lines of at most `max_bytes` bytes (line end included) from `inner`.
     pub fn new(inner: R, max_bytes: usize) -> Self {
         Self { inner, max_bytes }
     }
@@ -82,6 +85,7 @@ impl<R: BufRead> LineReader<R> {
         }
     }
 
+    /// The underlying reader (e.g. to answer on the same stream).
     pub fn get_mut(&mut self) -> &mut R {
         &mut self.inner
     }
@@ -98,12 +102,14 @@ impl std::fmt::Debug for Token {
 }
 
 impl Token {
+    /// A fresh token: 128 bits from the system's CSPRNG, as 32 lower-case hex digits.
     pub fn random() -> io::Result<Self> {
         let mut bytes = [0u8; 16];
         getrandom::fill(&mut bytes).map_err(|e| io::Error::other(e.to_string()))?;
         Ok(Self(bytes.iter().map(|b| format!("{b:02x}")).collect()))
     }
 
+    /// The token as hex text, as a client sends it after `hello,`.
     pub fn as_str(&self) -> &str {
         &self.0
     }
@@ -137,10 +143,13 @@ impl Token {
 /// Why a connection's first line was refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum Refusal {
+    /// The first line is an HTTP request line (shown): a browser or HTTP client on the stream port.
     #[error("an HTTP request ({0:?}) on the stream port: this port takes the stream protocol, not a browser (the viewer has its own address)")]
     Http(String),
+    /// A token is required but the first line is not `hello,TOKEN`.
     #[error("the first line must be hello,TOKEN (the token skelfuse live printed; send and bridge read it from --token-file or SKELFUSE_TOKEN)")]
     NoHello,
+    /// The first line is a hello with a token other than this run's.
     #[error("hello with a wrong token")]
     WrongToken,
 }
@@ -187,8 +196,10 @@ pub fn http_refusal(refusal: &Refusal) -> String {
 /// Why the receiver did not take a connection (the client's side).
 #[derive(Debug, thiserror::Error)]
 pub enum HelloError {
+    /// The receiver did not answer `ok`: the text is its `error,WHY` reason, its other answer, or that it closed the connection.
     #[error("skelfuse live refused the connection: {0}")]
     Refused(String),
+    /// The hello could not be sent, or no answer came within the wait.
     #[error("no answer to hello: {0}")]
     Io(#[from] io::Error),
 }

@@ -42,12 +42,16 @@ pub const ORBIT_CONTROLS_JS: &str = include_str!("../../assets/three/OrbitContro
 /// (degrees; `null` when unknown).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ViewFrame {
+    /// The instant, s, session clock.
     pub time_s: f64,
+    /// Joint positions in [`Joint::ALL`] order, metres, camera frame (y up); `None` (`null`) when unknown or not finite.
     pub joints: Vec<Option<[f64; 3]>>,
+    /// The angles in the layout's `angles` order, degrees; `None` (`null`) when unknown or not finite.
     pub angles: Vec<Option<f64>>,
 }
 
 impl ViewFrame {
+    /// The viewer's frame of `pose` at `time_s` (s, session clock); `angles` in degrees, non-finite ones becoming `None`.
     pub fn new(time_s: f64, pose: &Pose, angles: &[f64]) -> Self {
         Self {
             time_s,
@@ -69,13 +73,18 @@ impl ViewFrame {
 /// send (`POST /mark/NAME`; none for a replay).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ViewLayout {
+    /// Joint names in [`Joint::ALL`] order.
     pub joints: Vec<&'static str>,
+    /// Bones to draw, as pairs of joint indices (parent, child) into `joints`.
     pub links: Vec<[usize; 2]>,
+    /// Names of the angles each frame's `angles` holds, in that order.
     pub angles: Vec<String>,
+    /// Marks the operator may send (`POST /mark/NAME`); empty for a replay.
     pub marks: Vec<&'static str>,
 }
 
 impl ViewLayout {
+    /// The layout with every joint, every bone of the joint tree, the given angle names and no marks.
     pub fn new(angles: Vec<String>) -> Self {
         Self {
             joints: Joint::ALL.iter().map(|j| j.as_str()).collect(),
@@ -94,11 +103,14 @@ impl ViewLayout {
 /// `rate_hz` (a browser draws at 60 Hz; 256 Hz frames would only queue).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Replay {
+    /// What the viewer is told before the frames.
     pub layout: ViewLayout,
+    /// The frames, in time order, thinned to the replay's rate.
     pub frames: Vec<ViewFrame>,
 }
 
 impl Replay {
+    /// A replay of `frames` (in time order), keeping at most `rate_hz` frames per second of recording.
     pub fn new(layout: ViewLayout, frames: Vec<ViewFrame>, rate_hz: f64) -> Self {
         let mut limit = RateLimit::new(rate_hz);
         Self {
@@ -121,6 +133,7 @@ pub struct RateLimit {
 }
 
 impl RateLimit {
+    /// A limit of `rate_hz` frames per second of recording; the first frame always goes out.
     pub fn new(rate_hz: f64) -> Self {
         Self {
             step: 1.0 / rate_hz,

@@ -34,8 +34,11 @@ pub enum Message {
     /// A sample of the sensor the manifest calls `sensor`; `has_mag`: the
     /// line carried the three magnetometer fields (empty ones included).
     Imu {
+        /// The sensor's name, as the manifest gives it.
         sensor: String,
+        /// The sample, time on the sensor's own clock, acc in m/s², gyr in rad/s, mag in µT.
         sample: ImuSample,
+        /// Whether the line carried the three magnetometer fields (empty ones included).
         has_mag: bool,
     },
     /// A camera frame (boxed: 15 joints are ten times an IMU sample).
@@ -52,8 +55,10 @@ pub enum Mark {
 }
 
 impl Mark {
+    /// Every mark, in the order the protocol lists them.
     pub const ALL: [Mark; 1] = [Mark::Calibrate];
 
+    /// The mark as a `mark` line writes it (`calibrate`).
     pub fn as_str(self) -> &'static str {
         match self {
             Mark::Calibrate => "calibrate",
@@ -65,7 +70,9 @@ impl Mark {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("stream line {line}: {problem}")]
 pub struct ProtocolError {
+    /// The 1-based number of the line on the stream.
     pub line: u64,
+    /// What is wrong with the line.
     pub problem: String,
 }
 

@@ -207,6 +207,7 @@ impl Recorder {
         Ok(())
     }
 
+    /// Hands every buffered row to the system now (not yet synced to the disk; see [`Recorder::finish`]).
     pub fn flush(&mut self) -> Result<(), WriteError> {
         for stream in self.imus.iter_mut().chain([&mut self.kinect]) {
             stream.flush()?;

@@ -37,9 +37,13 @@ pub enum RecordingError {
         "no frame between --from {from} and --to {to} s (the recording spans {first:.2}..{last:.2} s)"
     )]
     Empty {
+        /// The `--from` time asked for, s, session clock.
         from: f64,
+        /// The `--to` time asked for, s, session clock.
         to: f64,
+        /// The recording's first frame, s, session clock (NaN when it has none).
         first: f64,
+        /// The recording's last frame, s, session clock (NaN when it has none).
         last: f64,
     },
 }

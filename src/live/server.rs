@@ -48,7 +48,9 @@ use super::{Pace, Replay, ViewLayout, ORBIT_CONTROLS_JS, THREE_JS, VIEWER_HTML};
 #[derive(Debug, thiserror::Error)]
 #[error("cannot listen on {addr}: {message}")]
 pub struct ServeError {
+    /// The address asked for (host:port).
     pub addr: String,
+    /// Why it failed (the I/O error's text).
     pub message: String,
 }
 
@@ -481,6 +483,7 @@ struct Subscription {
 }
 
 impl LiveFeed {
+    /// A feed for viewers of `layout`, nothing sent yet and no marks taken (see [`LiveFeed::with_marks`]).
     pub fn new(layout: ViewLayout) -> Self {
         Self {
             layout,

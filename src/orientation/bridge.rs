@@ -28,9 +28,11 @@ use crate::imu::ImuSample;
 /// A recording with its holes filled, and where the real samples are.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bridged {
+    /// The recording's samples with synthetic ones in its holes, in time order.
     pub samples: Vec<ImuSample>,
     /// `samples[real[i]]` is the recording's sample `i`.
     pub real: Vec<usize>,
+    /// The holes filled, in time order.
     pub holes: Vec<Hole>,
 }
 
@@ -39,6 +41,7 @@ pub struct Bridged {
 pub struct Hole {
     /// The samples around it, on the recording's clock, s.
     pub start_s: f64,
+    /// Time of the recording's sample after the hole, on the recording's clock, s.
     pub end_s: f64,
     /// The index of the recording's sample after the hole.
     pub after: usize,

@@ -63,6 +63,7 @@ pub struct Madgwick {
 }
 
 impl Madgwick {
+    /// A filter with `settings`, before its first sample.
     pub fn new(settings: Settings) -> Self {
         Self {
             settings,
@@ -71,6 +72,7 @@ impl Madgwick {
         }
     }
 
+    /// The settings the filter runs with.
     pub fn settings(&self) -> &Settings {
         &self.settings
     }

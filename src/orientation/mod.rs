@@ -46,7 +46,9 @@ pub struct StepReport {
 /// Which filter, with its settings, for callers that choose at run time.
 #[derive(Debug, Clone, Copy)]
 pub enum FilterSettings {
+    /// Madgwick's gradient-descent filter.
     Madgwick(madgwick::Settings),
+    /// VQF (Laidig & Seel 2023).
     Vqf(vqf::Settings),
 }
 
@@ -60,6 +62,7 @@ impl FilterSettings {
         }
     }
 
+    /// A fresh filter of this kind with these settings, before its first sample.
     pub fn build(&self) -> Box<dyn OrientationFilter + Send> {
         match self {
             Self::Madgwick(s) => Box::new(madgwick::Madgwick::new(*s)),

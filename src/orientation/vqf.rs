@@ -40,6 +40,7 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// Settings for a nominal rate of `rate_hz` (Hz): 6-axis, 0.25 s longest gap, the official package's parameters.
     pub fn new(rate_hz: f64) -> Self {
         Self {
             rate_hz,
@@ -89,6 +90,7 @@ const SETTLE_TAU_ACC_S: f64 = 0.4;
 const SETTLE_S: f64 = 3.0;
 
 impl Vqf {
+    /// A filter with `settings`, before its first sample.
     pub fn new(settings: Settings) -> Self {
         let ts = 1.0 / settings.rate_hz;
         Self {
@@ -123,10 +125,12 @@ impl Vqf {
         Vector3::from(self.inner.bias_estimate().0)
     }
 
+    /// Whether VQF's rest detection currently finds the sensor at rest.
     pub fn rest_detected(&self) -> bool {
         self.inner.rest_detected()
     }
 
+    /// Whether VQF currently finds the magnetic field disturbed (9D only).
     pub fn mag_disturbance_detected(&self) -> bool {
         self.inner.mag_dist_detected()
     }

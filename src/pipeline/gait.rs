@@ -28,7 +28,9 @@ pub struct LegGait {
     pub sensor: String,
     /// IC and TO in time order, within the motion.
     pub events: Vec<GaitEvent>,
+    /// The strides between consecutive initial contacts (see [`crate::events::gait::strides`]).
     pub strides: Vec<Stride>,
+    /// The strides' summary: cadence, stance, swing, knee range of motion.
     pub summary: GaitSummary,
     /// Why no contact was found, when none was: a leg that yields nothing
     /// says so in the report instead of vanishing from it.

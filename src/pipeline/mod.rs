@@ -181,20 +181,29 @@ pub enum FilterChoice {
 /// Why a session could not be fused.
 #[derive(Debug, thiserror::Error)]
 pub enum FuseError {
+    /// The session's clocks could not be synchronised from the jumps.
     #[error("synchronisation: {0}")]
     Sync(#[from] SyncError),
+    /// No reference skeleton could be taken from the stand.
     #[error("reference skeleton: {0}")]
     Reference(#[from] ReferenceError),
+    /// A sensor has no samples within the plank interval.
     #[error("sensor {sensor}: no samples in the plank interval {start_s:.3}..{end_s:.3} s (session clock)")]
     NoPlankSamples {
+        /// Name of the sensor.
         sensor: String,
+        /// Start of the plank interval, s, session clock.
         start_s: f64,
+        /// End of the plank interval, s, session clock.
         end_s: f64,
     },
+    /// The manifest gives no plank interval and none could be found in the recording.
     #[error("the manifest gives no plank interval, and no stretch was found in which all sensors lie still with one orientation")]
     NoPlankInterval,
+    /// Without a plank, the sensors could not be tied to the camera.
     #[error("tying the sensors to the camera without a plank: {0}")]
     Tie(#[from] TieError),
+    /// A sensor's orientation is undefined (e.g. in a gap) at the reference instant.
     #[error("sensor {sensor}: no orientation at the reference time {time_s:.3} s (session clock)")]
     NoReferenceOrientation { sensor: String, time_s: f64 },
 }
@@ -219,15 +228,18 @@ pub struct FuseOutput {
     /// Every sensor's orientation, sensor → camera, at the times of
     /// `angles`: columns `<NAME>_qw, _qx, _qy, _qz`, NaN in gaps.
     pub orientations: AngleSeries,
+    /// The clock maps of every device and what the jump synchronisation found.
     pub sync: SyncResult,
     /// Every sensor's sample times on the session clock, parallel to its
     /// samples (what the event detectors need).
     pub sensor_times_s: Vec<Vec<f64>>,
+    /// The reference skeleton from the stand, and the stand's interval.
     pub reference: ReferencePose,
     /// The motion after the jumps, session clock: what the report scores.
     pub motion_s: (f64, f64),
     /// What the scored motion follows, in words for the report.
     pub motion_after: &'static str,
+    /// What the steps noticed, for the report: one heading per step with its lines.
     pub notes: Notes,
     /// What the fusion over time started from: the live engine, built
     /// from it, fuses the same instants sample by sample.
@@ -274,16 +286,22 @@ pub struct Calibration {
 /// (sensor frames, `calibration::hinge`'s sign convention), by sensor index.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HingeAxes {
+    /// Index of the proximal segment's sensor, in the session's sensor order.
     pub proximal: usize,
+    /// Hinge axis in the proximal sensor's frame, unit, pointing to the sensor's +z side.
     pub proximal_axis: Vector3<f64>,
+    /// Index of the distal segment's sensor, in the session's sensor order.
     pub distal: usize,
+    /// Hinge axis in the distal sensor's frame, unit, pointing to the sensor's +z side.
     pub distal_axis: Vector3<f64>,
 }
 
 /// One sensor's part of a [`Calibration`].
 #[derive(Debug, Clone)]
 pub struct SensorCalibration {
+    /// Name of the sensor, as in the manifest.
     pub name: String,
+    /// The body segment the sensor is strapped to.
     pub segment: Segment,
     /// Its own clock → session clock.
     pub clock: ClockMap,
@@ -682,9 +700,11 @@ pub fn event_row(output: &FuseOutput, event: Event) -> EventRow {
 /// An event with the skeleton's state at its instant.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EventRow {
+    /// The event: its kind, sensor and instant (s, session clock).
     pub event: Event,
     /// The four flexion angles, in [`FLEXION_COLUMNS`] order.
     pub angles_deg: Vec<f64>,
+    /// The four flexion angular velocities, deg/s, in [`FLEXION_COLUMNS`] order.
     pub velocities_dps: Vec<f64>,
     /// The fused skeleton at the output instant nearest the event.
     pub pose: Pose,

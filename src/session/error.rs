@@ -21,7 +21,9 @@ pub enum SessionError {
     /// The file could not be opened or read.
     #[error("{}: cannot read: {source}", .path.display())]
     Io {
+        /// The file that could not be opened or read.
         path: PathBuf,
+        /// The underlying I/O error.
         #[source]
         source: io::Error,
     },
@@ -29,18 +31,29 @@ pub enum SessionError {
     /// `session.toml` is not valid TOML.
     #[error("{} line {line}, column {column}: TOML syntax error: {message}", .path.display())]
     TomlSyntax {
+        /// The `session.toml` file.
         path: PathBuf,
+        /// 1-based line of the syntax error (1 when the parser gave no
+        /// position).
         line: u64,
+        /// 1-based column, in characters, of the syntax error.
         column: u64,
+        /// The TOML parser's description of the error.
         message: String,
     },
 
     /// `session.toml` is valid TOML but a value has the wrong type or shape.
     #[error("{}{}: {message}", .path.display(), at_line_col(*.line, *.column))]
     TomlSchema {
+        /// The `session.toml` file.
         path: PathBuf,
+        /// 1-based line of the offending value; `None` when the parser gave no
+        /// position.
         line: Option<u64>,
+        /// 1-based column, in characters, of the offending value; `None` when
+        /// the parser gave no position.
         column: Option<u64>,
+        /// What is wrong with the value, as the TOML deserializer reports it.
         message: String,
     },
 
@@ -51,12 +64,17 @@ pub enum SessionError {
         .table.as_ref().map(|t| format!(" in [{t}]")).unwrap_or_default()
     )]
     UnknownKey {
+        /// The `session.toml` file.
         path: PathBuf,
+        /// 1-based line of the unknown key.
         line: u64,
+        /// 1-based column, in characters, of the unknown key.
         column: u64,
+        /// The unknown key as written.
         key: String,
         /// The table the key sits in, when it could be told from the text.
         table: Option<String>,
+        /// The keys allowed at that place, as a comma-separated list.
         expected: String,
     },
 
@@ -67,6 +85,7 @@ pub enum SessionError {
         .line.map(|l| format!(" line {l}")).unwrap_or_default()
     )]
     MissingKey {
+        /// The `session.toml` file.
         path: PathBuf,
         /// The full dotted key, e.g. `imu.sensors.RA.segment`.
         key: String,
@@ -81,8 +100,11 @@ pub enum SessionError {
         crate::session::FORMAT
     )]
     UnsupportedFormat {
+        /// The `session.toml` file.
         path: PathBuf,
+        /// 1-based line of the `format` key.
         line: u64,
+        /// The `format` value the file declares.
         found: String,
     },
 
@@ -93,9 +115,13 @@ pub enum SessionError {
         crate::session::Segment::names()
     )]
     UnknownSegment {
+        /// The `session.toml` file.
         path: PathBuf,
+        /// 1-based line of the `segment` key.
         line: u64,
+        /// The sensor's name (its key under `imu.sensors`).
         sensor: String,
+        /// The segment name as written.
         found: String,
     },
 
@@ -105,10 +131,15 @@ pub enum SessionError {
         .path.display()
     )]
     DuplicateSegment {
+        /// The `session.toml` file.
         path: PathBuf,
+        /// 1-based line of the second sensor's `segment` key.
         line: u64,
+        /// The segment both sensors name.
         segment: String,
+        /// The sensor that claimed the segment first.
         first: String,
+        /// The sensor that claims it again.
         second: String,
     },
 
@@ -120,9 +151,13 @@ pub enum SessionError {
         .line.map(|l| format!(" line {l}")).unwrap_or_default()
     )]
     InvalidValue {
+        /// The `session.toml` file.
         path: PathBuf,
+        /// 1-based line of the value; `None` when it could not be located.
         line: Option<u64>,
+        /// The full dotted key of the value, e.g. `sync.windows`.
         key: String,
+        /// Why the value is not allowed.
         message: String,
     },
 
@@ -140,9 +175,13 @@ pub enum SessionError {
         .path.display()
     )]
     HeaderMismatch {
+        /// The CSV file.
         path: PathBuf,
+        /// Where the header first differs from the expected one.
         detail: String,
+        /// The required header, comma-separated.
         expected: String,
+        /// The header as read, comma-separated.
         found: String,
     },
 
@@ -153,8 +192,11 @@ pub enum SessionError {
         quote_list(.columns)
     )]
     UnknownColumns {
+        /// The CSV file.
         path: PathBuf,
+        /// The header names the format does not define.
         columns: Vec<String>,
+        /// The column names the format allows, as a comma-separated list.
         allowed: String,
     },
 
@@ -166,9 +208,13 @@ pub enum SessionError {
     /// header's (after the exporter's notes).
     #[error("{} line {line}: no column(s) {} ({why})", .path.display(), quote_list(.columns))]
     DeviceColumns {
+        /// The device export file.
         path: PathBuf,
+        /// 1-based line of the header in the file.
         line: u64,
+        /// The column names the adapter needs and did not find.
         columns: Vec<String>,
+        /// Why the adapter needs them.
         why: String,
     },
 
@@ -186,26 +232,37 @@ pub enum SessionError {
         .path.display()
     )]
     WrongColumnCount {
+        /// The CSV file.
         path: PathBuf,
+        /// 1-based line of the row.
         line: u64,
+        /// Number of columns in the header.
         expected: usize,
+        /// Number of fields in the row.
         found: usize,
     },
 
     /// A field that must hold a number is empty.
     #[error("{} line {line}, column {column}: empty, but a number is required", .path.display())]
     EmptyField {
+        /// The CSV file.
         path: PathBuf,
+        /// 1-based line of the row.
         line: u64,
+        /// Header name of the empty field's column.
         column: String,
     },
 
     /// A field is not a number.
     #[error("{} line {line}, column {column}: '{value}' is not a number", .path.display())]
     NotANumber {
+        /// The CSV file.
         path: PathBuf,
+        /// 1-based line of the row.
         line: u64,
+        /// Header name of the field's column.
         column: String,
+        /// The field's text as read, cut short with `...` when long.
         value: String,
     },
 
@@ -215,9 +272,13 @@ pub enum SessionError {
         .path.display()
     )]
     NonFinite {
+        /// The CSV file.
         path: PathBuf,
+        /// 1-based line of the row.
         line: u64,
+        /// Header name of the field's column.
         column: String,
+        /// The field's text as read (e.g. `NaN`, `inf`).
         value: String,
     },
 
@@ -226,9 +287,13 @@ pub enum SessionError {
     /// rather than fused.
     #[error("{} line {line}, column {column}: {message}", .path.display())]
     Implausible {
+        /// The CSV file.
         path: PathBuf,
+        /// 1-based line of the row.
         line: u64,
+        /// Header name of the field's column.
         column: String,
+        /// Why the value cannot be real.
         message: String,
     },
 
@@ -238,9 +303,13 @@ pub enum SessionError {
         .path.display()
     )]
     NonIncreasingTime {
+        /// The CSV file.
         path: PathBuf,
+        /// 1-based line of the row whose time does not increase.
         line: u64,
+        /// The previous row's `time_s`, in seconds.
         previous: f64,
+        /// This row's `time_s`, in seconds.
         found: f64,
     },
 
@@ -250,9 +319,13 @@ pub enum SessionError {
         .path.display()
     )]
     BadConfidence {
+        /// The Kinect CSV file.
         path: PathBuf,
+        /// 1-based line of the row.
         line: u64,
+        /// Header name of the confidence column.
         column: String,
+        /// The confidence field's text as read, cut short with `...` when long.
         value: String,
     },
 
@@ -262,9 +335,13 @@ pub enum SessionError {
         .path.display()
     )]
     MissingPosition {
+        /// The Kinect CSV file.
         path: PathBuf,
+        /// 1-based line of the row.
         line: u64,
+        /// Header name of the empty coordinate column.
         column: String,
+        /// The joint's confidence in that row (0.5 or 1).
         confidence: f64,
     },
 }

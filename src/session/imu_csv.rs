@@ -41,7 +41,9 @@ pub const MAG_COLUMNS: [&str; 3] = ["mag_x", "mag_y", "mag_z"];
 /// exceeds it by more than [`FULL_SCALE_HEADROOM`] is set aside.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FullScale {
+    /// Accelerometer full scale, m/s² (infinite: no limit).
     pub acc_m_s2: f64,
+    /// Gyroscope full scale, rad/s (infinite: no limit).
     pub gyr_rad_s: f64,
 }
 
@@ -73,6 +75,8 @@ pub struct SetAside {
     pub line: u64,
     /// The first column past the full scale (`acc_x`, ..., `gyr_z`).
     pub column: &'static str,
+    /// The reading in that column as read (m/s² for `acc_*`, rad/s for
+    /// `gyr_*`).
     pub value: f64,
     /// The sample's time on the sensor's clock, s.
     pub time_s: f64,

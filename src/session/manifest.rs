@@ -45,11 +45,14 @@ pub const MAX_RATE_HZ: f64 = 100_000.0;
 /// A time interval in seconds on the session clock, `start_s < end_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Interval {
+    /// Start, session clock, s.
     pub start_s: f64,
+    /// End, session clock, s.
     pub end_s: f64,
 }
 
 impl Interval {
+    /// Length of the interval, s.
     pub fn duration_s(&self) -> f64 {
         self.end_s - self.start_s
     }
@@ -100,6 +103,7 @@ pub const DEFAULT_GYR_RANGE_DPS: f64 = 2000.0;
 pub struct SensorConfig {
     /// Relative to the session folder; never absolute, never with `..`.
     pub file: PathBuf,
+    /// The segment the sensor is strapped to (`segment`).
     pub segment: Segment,
     /// The accelerometer's full scale, g (`acc_range_g`, default 16).
     pub acc_range_g: f64,
@@ -137,6 +141,7 @@ pub struct CalibrationConfig {
 /// `[sync]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SyncConfig {
+    /// How the clocks are tied together (`method`).
     pub method: SyncMethod,
     /// Number of vertical jumps performed in each window (at least 1); 0
     /// with [`SyncMethod::Motion`].
@@ -156,8 +161,11 @@ impl SyncConfig {
 /// A validated `session.toml`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Manifest {
+    /// The `[imu]` table: rate, clock sensor and sensors.
     pub imu: ImuConfig,
+    /// The `[calibration]` table: plank and stand.
     pub calibration: CalibrationConfig,
+    /// The `[sync]` table: method, jumps and their windows.
     pub sync: SyncConfig,
 }
 

@@ -54,7 +54,9 @@ pub const REFERENCE_FILE: &str = "reference.csv";
 pub struct SensorRecording {
     /// The manifest's name for it, e.g. `RA`.
     pub name: String,
+    /// The segment it is strapped to.
     pub segment: Segment,
+    /// Its samples, on its own clock.
     pub series: ImuSeries,
     /// Readings past the device's full scale (the manifest's
     /// `acc_range_g` / `gyr_range_dps`), made gaps in `series`.
@@ -66,6 +68,7 @@ pub struct SensorRecording {
 pub struct Session {
     /// The session folder.
     pub dir: PathBuf,
+    /// The validated `session.toml`.
     pub manifest: Manifest,
     /// One per declared sensor, in [`Segment::ALL`] order.
     pub imus: Vec<SensorRecording>,

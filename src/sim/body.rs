@@ -16,18 +16,30 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::signal::slerp;
 use crate::skeleton::{Joint, Pose, Segment};
 
+/// Number of rigid bodies; body indices run `0..BODIES`, parents first.
 pub const BODIES: usize = 11;
 
+/// Index of the pelvis, the root body (frame x down, z toward the back).
 pub const PELVIS: usize = 0;
+/// Index of the chest: the torso segment (frame x down, z toward the back).
 pub const CHEST: usize = 1;
+/// Index of the head.
 pub const HEAD: usize = 2;
+/// Index of the right upper arm.
 pub const R_UPPER_ARM: usize = 3;
+/// Index of the left upper arm.
 pub const L_UPPER_ARM: usize = 4;
+/// Index of the right forearm.
 pub const R_FOREARM: usize = 5;
+/// Index of the left forearm.
 pub const L_FOREARM: usize = 6;
+/// Index of the right thigh.
 pub const R_THIGH: usize = 7;
+/// Index of the left thigh.
 pub const L_THIGH: usize = 8;
+/// Index of the right shank.
 pub const R_SHANK: usize = 9;
+/// Index of the left shank.
 pub const L_SHANK: usize = 10;
 
 /// Each body's parent; parents come first.
@@ -45,6 +57,7 @@ pub const PARENT: [Option<usize>; BODIES] = [
     Some(L_THIGH),
 ];
 
+/// Each body's name, by index.
 pub const BODY_NAMES: [&str; BODIES] = [
     "pelvis",
     "chest",
@@ -121,6 +134,7 @@ pub struct Dims {
 }
 
 impl Dims {
+    /// The bone length of limb body `body`, m (0 for pelvis, chest and head).
     pub fn length(&self, body: usize) -> f64 {
         self.lengths[body]
     }
@@ -131,7 +145,10 @@ impl Dims {
 /// work on this form (slerp per body, so limbs stay coherent).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LocalPose {
+    /// The pelvis origin, world frame, m.
     pub root: Vector3<f64>,
+    /// The pelvis rotation (body → world) at [`PELVIS`], every other body's
+    /// relative to its parent.
     pub rot: [UnitQuaternion<f64>; BODIES],
 }
 
@@ -197,10 +214,12 @@ pub struct BodyState {
 }
 
 impl BodyState {
+    /// The joint's position, world frame, m.
     pub fn joint(&self, j: Joint) -> Vector3<f64> {
         self.joints[j.index()]
     }
 
+    /// The 15 joints as a [`Pose`], every joint known.
     pub fn pose(&self) -> Pose {
         Pose::from_positions(self.joints)
     }

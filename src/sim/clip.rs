@@ -22,14 +22,18 @@ pub struct MotionClip {
     pub rotations: Vec<Vec<UnitQuaternion<f64>>>,
     /// Metres per file unit that was applied, and how it was decided.
     pub metres_per_unit: f64,
+    /// How `metres_per_unit` was decided (given, from the file's units, or from
+    /// the skeleton's height), in words.
     pub unit_note: String,
 }
 
 impl MotionClip {
+    /// Number of frames.
     pub fn frames(&self) -> usize {
         self.positions.len()
     }
 
+    /// Time from the first frame to the last, s.
     pub fn duration_s(&self) -> f64 {
         self.frames().saturating_sub(1) as f64 * self.frame_time_s
     }

@@ -35,10 +35,19 @@ pub const H: f64 = 5e-4;
 /// The errors drawn for one sensor.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ImuErrors {
+    /// Accelerometer scale error per axis (x, y, z): each reads `(1 + this)`
+    /// times the truth.
     pub acc_scale: [f64; 3],
+    /// Gyroscope scale error per axis (x, y, z): each reads `(1 + this)` times
+    /// the truth.
     pub gyr_scale: [f64; 3],
+    /// Accelerometer bias at the first sample per axis, sensor frame, m/s² (it
+    /// then walks).
     pub acc_bias_m_s2: [f64; 3],
+    /// Gyroscope bias at the first sample per axis, sensor frame, rad/s (it
+    /// then walks).
     pub gyr_bias_rad_s: [f64; 3],
+    /// Probability that a single sample is lost.
     pub drop_fraction: f64,
     /// Radio drop-outs: no sample from `start` to `end`, true time, s.
     pub dropouts_true_s: Vec<(f64, f64)>,
@@ -47,14 +56,21 @@ pub struct ImuErrors {
 /// What a stream did, known once it has run.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct ImuStats {
+    /// Samples delivered.
     pub samples: usize,
+    /// Samples lost, single drops and radio drop-outs together.
     pub dropped: usize,
+    /// Samples with at least one accelerometer axis clipped at full scale.
     pub acc_saturated_samples: usize,
+    /// Samples with at least one gyroscope axis clipped at full scale.
     pub gyr_saturated_samples: usize,
+    /// Largest true specific force (norm) at a delivered sample, m/s².
     pub peak_acc_m_s2: f64,
+    /// Largest true angular rate (norm) at a delivered sample, rad/s.
     pub peak_gyr_rad_s: f64,
-    /// Bias at the last sample.
+    /// Accelerometer bias at the last sample, m/s².
     pub acc_bias_end_m_s2: [f64; 3],
+    /// Gyroscope bias at the last sample, rad/s.
     pub gyr_bias_end_rad_s: [f64; 3],
 }
 
@@ -127,10 +143,13 @@ pub struct ImuStream<'a> {
     acc_bias: Vector3<f64>,
     gyr_bias: Vector3<f64>,
     previous_dropped: bool,
+    /// What the stream did so far; complete once it has ended.
     pub stats: ImuStats,
 }
 
 impl<'a> ImuStream<'a> {
+    /// Sensor `i`'s samples (in [`super::SENSORS`] order) over its recording,
+    /// on its own clock.
     pub fn new(sc: &'a Scenario, i: usize) -> Self {
         let errors = draw_errors(sc, i);
         let s = &sc.sensors[i];
@@ -151,6 +170,7 @@ impl<'a> ImuStream<'a> {
         }
     }
 
+    /// The errors drawn for this sensor.
     pub fn errors(&self) -> &ImuErrors {
         &self.errors
     }

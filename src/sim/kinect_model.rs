@@ -38,12 +38,21 @@ use crate::skeleton::{Joint, KinectFrame, KinectJoint};
 /// Drawn once per seed.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct KinectPlan {
+    /// Per joint (by name): noise standard deviation across the viewing ray at
+    /// 2.5 m, m.
     pub sigma0_m: Vec<(String, f64)>,
+    /// Per joint (by name): its constant joint-centre bias, in its segment's
+    /// frame, m.
     pub static_bias_m: Vec<(String, [f64; 3])>,
+    /// Time constant of the correlated joint noise, s.
     pub noise_corr_s: f64,
+    /// Standard deviation of the relative bone-length variation.
     pub bone_length_cv: f64,
+    /// Probability per frame that an outlier starts.
     pub outlier_fraction: f64,
+    /// Probability per frame that it is dropped.
     pub drop_fraction: f64,
+    /// Largest wrong-way knee bend, degrees: right knee, left knee.
     pub knee_wrong_bend_deg: [f64; 2],
     /// (start, end, frame period), true time.
     pub slow_stretches: Vec<(f64, f64, f64)>,
@@ -54,12 +63,19 @@ pub struct KinectPlan {
 /// What the stream did.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct KinectStats {
+    /// Frames delivered.
     pub frames: usize,
+    /// Frames dropped.
     pub drops: usize,
+    /// Frames delivered during a tracking loss (every joint at confidence 0).
     pub lost_frames: usize,
+    /// Outliers started.
     pub outlier_events: usize,
+    /// Joint-frames shown as inferred because the joint was occluded.
     pub occluded_joint_frames: usize,
+    /// Joint-frames outside the field of view (confidence 0).
     pub out_of_view_joint_frames: usize,
+    /// Frames with a knee bent the wrong way.
     pub wrong_bend_frames: usize,
 }
 
@@ -72,6 +88,8 @@ const MID: [Joint; 4] = [
     Joint::LeftKnee,
 ];
 
+/// Draws the camera's per-seed numbers from the scenario's preset (its own
+/// random stream, so it does not depend on the IMUs').
 pub fn draw_plan(sc: &Scenario) -> KinectPlan {
     let p = &sc.params.kinect;
     let mut rng = Rng::stream(sc.settings.seed, "kinect/plan");
@@ -278,10 +296,12 @@ pub struct KinectStream<'a> {
     outlier: Option<(usize, usize, Vector3<f64>)>,
     sigma0: [f64; Joint::COUNT],
     bias: [Vector3<f64>; Joint::COUNT],
+    /// What the stream did so far; complete once it has ended.
     pub stats: KinectStats,
 }
 
 impl<'a> KinectStream<'a> {
+    /// The camera's frames over its recording, on its own clock.
     pub fn new(sc: &'a Scenario) -> Self {
         let plan = draw_plan(sc);
         let clock = sc.kinect_clock;
@@ -308,6 +328,7 @@ impl<'a> KinectStream<'a> {
         }
     }
 
+    /// The numbers drawn for this seed.
     pub fn plan(&self) -> &KinectPlan {
         &self.plan
     }

@@ -102,6 +102,7 @@ pub enum Preset {
 }
 
 impl Preset {
+    /// All presets, in the order clean, realistic, hard, wireless.
     pub const ALL: [Preset; 4] = [
         Preset::Clean,
         Preset::Realistic,
@@ -109,6 +110,8 @@ impl Preset {
         Preset::Wireless,
     ];
 
+    /// The preset's name on the command line: `clean`, `realistic`, `hard` or
+    /// `wireless`.
     pub const fn as_str(self) -> &'static str {
         match self {
             Preset::Clean => "clean",
@@ -139,11 +142,15 @@ impl std::str::FromStr for Preset {
 /// What to simulate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimSettings {
+    /// How far from ideal the devices are.
     pub preset: Preset,
+    /// Seed of every random draw: the same seed, clip and settings give the
+    /// same session.
     pub seed: u64,
     /// Length of the motion phase, s; `None`: the clip once if it lasts 20 s
     /// or more, else whole loops up to 20 s.
     pub duration_s: Option<f64>,
+    /// Nominal IMU sample rate, Hz (each sensor's own clock).
     pub imu_rate_hz: f64,
     /// Nominal camera rate (the real frames vary about it).
     pub kinect_rate_hz: f64,
@@ -189,31 +196,50 @@ impl SimSettings {
 /// Why a simulation could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
+    /// The clip has no joint the body model needs for `role` (say, the left
+    /// knee).
     #[error(
         "{clip}: no joint for the {role} (tried: {tried}); the clip's joints are: {available}"
     )]
     MissingJoint {
+        /// The clip's source file.
         clip: String,
+        /// What the joint is needed for.
         role: String,
+        /// The joint names looked for, comma-separated.
         tried: String,
+        /// The clip's joint names, comma-separated.
         available: String,
     },
+    /// The clip cannot drive the body model (too few frames, a zero-length
+    /// bone, a degenerate frame, ...); `why` says which.
     #[error("{clip}: {why}")]
     BadClip { clip: String, why: String },
+    /// The clip's length unit looks wrong: the subject would be shorter than 1
+    /// m or taller than 2.5 m.
     #[error("{clip}: the subject would be {stature_m:.2} m tall ({metres_per_unit} m per file unit): wrong length unit?")]
     Units {
+        /// The clip's source file.
         clip: String,
+        /// The stature the unit gives, m.
         stature_m: f64,
+        /// Metres per file unit that was applied to the clip.
         metres_per_unit: f64,
     },
+    /// The clip is shorter than [`MIN_CLIP_S`].
     #[error("{clip}: the clip lasts {clip_s:.2} s; at least {min_s} s are needed")]
     ClipTooShort {
+        /// The clip's source file.
         clip: String,
+        /// The clip's length, s.
         clip_s: f64,
+        /// The shortest clip accepted, s.
         min_s: f64,
     },
+    /// A setting is out of range (motion duration, IMU or camera rate).
     #[error("settings: {0}")]
     BadSettings(String),
+    /// Writing the session or truth files failed.
     #[error(transparent)]
     Write(#[from] WriteError),
 }
@@ -223,12 +249,15 @@ pub enum SimError {
 pub struct Simulated {
     /// As `read_session` would give it (unrounded values; `dir` empty).
     pub session: Session,
+    /// What really happened, for judging the fusion.
     pub truth: Truth,
 }
 
 /// The clip turned into a scenario, ready to stream.
 #[derive(Debug, Clone)]
 pub struct Simulator {
+    /// Everything drawn for the seed: timeline, body, sensor placements,
+    /// clocks.
     pub scenario: Scenario,
     source: serde_json::Value,
     name: String,
@@ -238,6 +267,8 @@ pub struct Simulator {
 pub const MIN_CLIP_S: f64 = 1.5;
 
 impl Simulator {
+    /// Turns `clip` into a scenario by `settings`; fails if the settings are
+    /// out of range or the clip unusable.
     pub fn new(clip: &MotionClip, settings: &SimSettings) -> Result<Simulator, SimError> {
         settings.check()?;
         let rig = rig::rig_from_clip(clip)?;
@@ -312,6 +343,8 @@ impl Simulator {
         ]
     }
 
+    /// The session's manifest (`session.toml`): sensors, calibration intervals
+    /// and the sync window, session clock.
     pub fn manifest(&self) -> Manifest {
         let sensors: BTreeMap<String, SensorConfig> = SENSORS
             .iter()
@@ -359,10 +392,12 @@ impl Simulator {
         ]
     }
 
+    /// Sensor `i`'s samples (in [`SENSORS`] order), on its own clock.
     pub fn imu_stream(&self, i: usize) -> ImuStream<'_> {
         ImuStream::new(&self.scenario, i)
     }
 
+    /// The camera's frames, on its own clock.
     pub fn kinect_stream(&self) -> KinectStream<'_> {
         KinectStream::new(&self.scenario)
     }
@@ -376,10 +411,13 @@ impl Simulator {
         (a, (b - a + 1).max(0) as usize)
     }
 
+    /// Number of truth rows (at [`TRUTH_RATE_HZ`], over the clock sensor's
+    /// recording).
     pub fn truth_len(&self) -> usize {
         self.truth_grid().1
     }
 
+    /// Session time of truth row `n`, s.
     pub fn truth_time(&self, n: usize) -> f64 {
         (self.truth_grid().0 + n as i64) as f64 / TRUTH_RATE_HZ
     }

@@ -63,6 +63,8 @@ fn flat(v: Vector3<f64>) -> Vector3<f64> {
     Vector3::new(v.x, 0.0, v.z)
 }
 
+/// The clip as a continuous, looped, placed motion of a given length (see the
+/// module doc); evaluated at motion time, s from its start.
 #[derive(Debug, Clone)]
 pub struct Motion {
     channels: SplineSet,
@@ -81,15 +83,25 @@ pub struct Motion {
     pub report: MotionReport,
 }
 
+/// What was done to the clip, for the truth file.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct MotionReport {
+    /// Number of loops of the clip played.
     pub loops: usize,
+    /// Length of the motion, s.
     pub motion_s: f64,
+    /// Length of one pass of the clip, s.
     pub clip_s: f64,
+    /// Cross-fade between two loops, s.
     pub crossfade_s: f64,
+    /// Cut-off of the clip's low-pass, Hz.
     pub lowpass_hz: f64,
+    /// Largest horizontal shift the treadmill applied, m.
     pub treadmill_max_correction_m: f64,
+    /// Largest acceleration of the treadmill's shift, m/s² (felt by the
+    /// simulated IMUs too).
     pub treadmill_peak_acc_m_s2: f64,
+    /// Largest heading change the turntable applied, degrees.
     pub turntable_max_correction_deg: f64,
     /// The camera-frame heading the clip's mean heading was turned to.
     pub placement_heading_deg: f64,
@@ -108,6 +120,10 @@ pub struct Placement {
 }
 
 impl Motion {
+    /// The motion of `duration_s` seconds from `rig`'s clip: low-passed at
+    /// `lowpass_hz`, looped with `crossfade_s` cross-fades, kept in place by
+    /// the treadmill and turntable Gaussians (sigmas in s) and set down at
+    /// `placement`.
     pub fn new(
         rig: &ClipRig,
         duration_s: f64,
@@ -261,6 +277,7 @@ impl Motion {
         motion
     }
 
+    /// Length of the motion, s.
     pub fn duration_s(&self) -> f64 {
         self.duration_s
     }

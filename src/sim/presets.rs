@@ -55,25 +55,36 @@ use super::Preset;
 /// Seconds, metres and degrees as the names say.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Params {
+    /// The preset's name: `realistic`, `clean`, `hard` or `wireless`.
     pub name: &'static str,
+    /// The protocol's timing and the subject's placement before the camera.
     pub timeline: TimelineParams,
+    /// The neutral stand's joint angles.
     pub neutral_stand: NeutralParams,
+    /// The synchronisation jumps.
     pub jumps: JumpParams,
+    /// Where the sensors sit and how they are strapped on.
     pub mounting: MountingParams,
+    /// The inertial sensors' errors and clocks.
     pub imu: ImuParams,
+    /// The camera's errors, frame timing and clock.
     pub kinect: KinectParams,
 }
 
+/// The protocol's timing and the placement of the subject and camera.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TimelineParams {
     /// The sensors start logging this long after true time 0.
     pub record_lead_s: [f64; 2],
     /// ... and stop this long after the final stand.
     pub record_tail_s: [f64; 2],
+    /// How long the sensors lie still on the plank before the first pick-up, s.
     pub plank_s: [f64; 2],
     /// Between two sensors' pick-ups.
     pub pickup_gap_s: [f64; 2],
+    /// Duration of the neutral stand, s.
     pub stand_s: [f64; 2],
+    /// Duration of the final stand after the motion, s.
     pub end_stand_s: [f64; 2],
     /// Motion length when none is asked for (whole loops of the clip).
     pub motion_default_s: f64,
@@ -87,42 +98,69 @@ pub struct TimelineParams {
     /// (Prieto et al., IEEE TBME 43(9), 1996: ~5 mm rms of the centre of
     /// pressure).
     pub sway_deg: f64,
+    /// Cut-off (-3 dB) of the zero-phase Gaussian low-pass applied to the
+    /// motion clip, Hz.
     pub mocap_lowpass_hz: f64,
+    /// The subject's heading at the stand is turned by up to ± this from facing
+    /// the camera, degrees.
     pub heading_jitter_deg: f64,
     /// Subject distance from the camera, along its axis.
     pub distance_m: [f64; 2],
+    /// Subject offset sideways from the camera axis (camera x), m.
     pub lateral_m: [f64; 2],
+    /// Height of the camera above the floor, m.
     pub camera_height_m: [f64; 2],
     /// Gaussian sigma of the "treadmill" (removal of the slow horizontal
     /// travel of the looped motion) and of the "turntable" (its slow
     /// heading change), seconds.
     pub treadmill_sigma_s: f64,
+    /// Gaussian sigma of the "turntable", s (see `treadmill_sigma_s`).
     pub turntable_sigma_s: f64,
 }
 
+/// The neutral stand, drawn once per seed (per side where a side applies);
+/// degrees.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct NeutralParams {
+    /// Knee flexion, degrees (0: straight).
     pub knee_deg: [f64; 2],
+    /// Elbow flexion, degrees (0: straight).
     pub elbow_deg: [f64; 2],
     /// Direction of the elbow's bend from straight forward toward lateral
     /// (the carrying angle).
     pub elbow_lateral_dir_deg: [f64; 2],
+    /// Standard deviation of the hip flexion, degrees (normal, limited to ±2
+    /// SD).
     pub hip_flexion_sd_deg: f64,
+    /// Hip abduction, degrees.
     pub hip_abduction_deg: [f64; 2],
+    /// Standard deviation of the shoulder flexion, degrees (normal, limited to
+    /// ±2 SD).
     pub shoulder_flexion_sd_deg: f64,
+    /// Shoulder abduction, degrees.
     pub shoulder_abduction_deg: [f64; 2],
+    /// Standard deviation of the trunk's forward tilt, degrees (normal, limited
+    /// to ±2 SD).
     pub trunk_pitch_sd_deg: f64,
+    /// Standard deviation of the trunk's sideways tilt, degrees (normal,
+    /// limited to ±2 SD).
     pub trunk_roll_sd_deg: f64,
 }
 
+/// The jumps after the stand that synchronise the sensors with the camera.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct JumpParams {
+    /// Number of jumps.
     pub count: usize,
     /// First crouch after the stand.
     pub lead_s: f64,
+    /// Leg compression (hip to ankle shortening) at the deepest crouch, m.
     pub crouch_depth_m: [f64; 2],
+    /// Duration of the crouch, s.
     pub crouch_s: [f64; 2],
+    /// Duration of the push-off, deepest crouch to take-off, s.
     pub pushoff_s: [f64; 2],
+    /// Time in the air, take-off to touch-down, s.
     pub flight_s: [f64; 2],
     /// Heel raise at take-off and touch-down (the ankle's height then).
     pub heel_raise_m: [f64; 2],
@@ -143,55 +181,87 @@ pub struct JumpParams {
     pub trunk_lean_deg: [f64; 2],
 }
 
+/// Where each sensor sits on its segment and how it is carried there from the
+/// plank and strapped on.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MountingParams {
+    /// Angle between the sensor frame and its segment frame, about a random
+    /// axis, degrees.
     pub misalignment_deg: [f64; 2],
     /// Sensor centre from the bone axis.
     pub offset_from_bone_m: [f64; 2],
     /// Position along the bone, fraction of its length from the proximal
     /// joint: upper arm, forearm, thigh, shank.
     pub along_upper_arm: [f64; 2],
+    /// Forearm sensor position along the bone, fraction of its length from the
+    /// elbow.
     pub along_forearm: [f64; 2],
+    /// Thigh sensor position along the bone, fraction of its length from the
+    /// hip.
     pub along_thigh: [f64; 2],
+    /// Shank sensor position along the bone, fraction of its length from the
+    /// knee.
     pub along_shank: [f64; 2],
     /// Torso sensor: in front of the spine by this, on the chest, and this
     /// far above the torso joint.
     pub torso_depth_m: [f64; 2],
+    /// Torso sensor height above the torso joint, m (see `torso_depth_m`).
     pub torso_above_m: [f64; 2],
+    /// Time to carry a sensor from the plank to its segment, s.
     pub transport_s: [f64; 2],
+    /// Time to tighten the strap once the sensor is in place, s (it wobbles
+    /// meanwhile).
     pub strap_s: [f64; 2],
+    /// Peak wobble of the sensor while the strap is tightened, degrees.
     pub strap_wobble_deg: f64,
+    /// Peak height of the carrying arc above the straight path, m.
     pub lift_m: [f64; 2],
+    /// Peak twist of the sensor while it is carried, degrees.
     pub path_twist_deg: [f64; 2],
+    /// The plank's table is tilted from level by up to this, about a random
+    /// horizontal axis, degrees.
     pub table_tilt_deg: f64,
 }
 
+/// The inertial sensors: errors, clocks and lost samples; drawn per sensor.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ImuParams {
+    /// The sensor clock's reading at true time 0, s.
     pub start_offset_s: [f64; 2],
+    /// Magnitude of the sensor clock's rate error, ppm (the sign is drawn too).
     pub drift_ppm: [f64; 2],
     /// White noise, rad/s and m/s² per axis (x, y, z).
     pub gyro_noise_rad_s: [f64; 3],
+    /// Accelerometer white noise per axis (x, y, z), m/s² (see
+    /// `gyro_noise_rad_s`).
     pub acc_noise_m_s2: [f64; 3],
     /// Initial biases: each axis uniform in ±this.
     pub gyro_bias_rad_s: f64,
+    /// Accelerometer initial bias: each axis uniform in ±this, m/s².
     pub acc_bias_m_s2: f64,
     /// Bias random walk, per √s.
     pub gyro_bias_rw_rad_s_sqrt_s: f64,
+    /// Accelerometer bias random walk, m/s² per √s.
     pub acc_bias_rw_m_s2_sqrt_s: f64,
     /// Scale error per axis: uniform in ±this.
     pub scale_error: f64,
     /// 16-bit output: the step of one count, or 0 for none.
     pub gyro_lsb_rad_s: f64,
+    /// Accelerometer output step of one count, m/s², or 0 for none.
     pub acc_lsb_m_s2: f64,
     /// Full scale, or infinity for none.
     pub gyro_range_rad_s: f64,
+    /// Accelerometer full scale, m/s², or infinity for none; beyond it the
+    /// output saturates.
     pub acc_range_m_s2: f64,
+    /// Share of single samples lost (never two in a row, never the first or
+    /// last).
     pub drop_fraction: [f64; 2],
     /// Radio drop-outs of a streaming sensor: per sensor this many (drawn
     /// in the range) stretches of `dropout_s` without a sample, inside the
     /// motion.
     pub dropouts: [usize; 2],
+    /// Length of each radio drop-out, s.
     pub dropout_s: [f64; 2],
     /// Model the sensors' anti-aliasing: each output is the mean of the
     /// true signal over one sample period around its time (gyro: the mean
@@ -201,45 +271,78 @@ pub struct ImuParams {
     pub anti_aliasing: bool,
 }
 
+/// The depth camera: clock, frame timing, joint errors and tracking failures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct KinectParams {
+    /// The camera clock's reading at true time 0, s.
     pub start_offset_s: [f64; 2],
+    /// Magnitude of the camera clock's rate error, ppm (the sign is drawn too).
     pub drift_ppm: [f64; 2],
     /// The camera starts this long before the stand.
     pub lead_before_stand_s: [f64; 2],
+    /// Standard deviation of the frame timestamps' jitter, s (limited to ±0.3
+    /// frame periods).
     pub timestamp_jitter_s: f64,
+    /// Share of frames dropped (never the first).
     pub drop_fraction: [f64; 2],
+    /// Share of drops followed by a second dropped frame.
     pub double_drop_share: f64,
+    /// Number of stretches at a lower frame rate, outside the stand and the
+    /// jumps.
     pub slow_stretches: [usize; 2],
+    /// Length of each slow stretch, s.
     pub slow_stretch_s: [f64; 2],
+    /// Frame period within a slow stretch, s.
     pub slow_frame_s: [f64; 2],
     /// Joint noise at 2.5 m across the viewing ray: trunk joints (head,
     /// neck, torso, shoulders, hips), elbows and knees, hands and feet.
     pub sigma_trunk_m: [f64; 2],
+    /// Joint noise of elbows and knees at 2.5 m, m (see `sigma_trunk_m`).
     pub sigma_mid_m: [f64; 2],
+    /// Joint noise of hands and feet at 2.5 m, m (see `sigma_trunk_m`).
     pub sigma_distal_m: [f64; 2],
     /// Along the viewing ray the noise is this much larger.
     pub depth_noise_factor: f64,
+    /// Correlation time of the joint noise, s.
     pub noise_corr_s: [f64; 2],
     /// Share of the noise variance that is white (frame to frame).
     pub white_share: f64,
     /// Per joint, a bias of this size in its segment's frame.
     pub static_bias_m: [f64; 2],
+    /// Frame-to-frame variation of the limb bone lengths, relative standard
+    /// deviation.
     pub bone_length_cv: [f64; 2],
+    /// Correlation time of the bone-length variation, s.
     pub bone_corr_s: f64,
+    /// Probability per frame that an outlier starts on one joint (hands and
+    /// feet most often).
     pub outlier_fraction: [f64; 2],
+    /// Size of an outlier's displacement, m.
     pub outlier_m: [f64; 2],
+    /// How many frames an outlier lasts.
     pub outlier_frames: [usize; 2],
+    /// Size of the knee's wrong-way bend near full extension, degrees, drawn
+    /// per knee (0: none).
     pub knee_wrong_bend_deg: [f64; 2],
+    /// The wrong-way bend appears below this knee flexion, degrees, growing
+    /// toward full extension.
     pub knee_wrong_bend_below_deg: f64,
+    /// Direction of the wrong-way bend, from backward toward lateral, degrees.
     pub knee_wrong_bend_dir_deg: f64,
-    /// Occluded joints: confidence 0.5, noise times this, and a wandering
-    /// offset of this size.
+    /// Model occlusion: occluded joints get confidence 0.5, noise times
+    /// `occluded_sigma_factor` and a wandering offset of `occluded_drift_m`.
     pub occlusion: bool,
+    /// Occluded joints' noise is multiplied by this.
     pub occluded_sigma_factor: f64,
+    /// Size of an occluded joint's wandering offset, m.
     pub occluded_drift_m: f64,
+    /// How many times the camera loses the subject during the motion (all
+    /// joints confidence 0).
     pub tracking_losses: usize,
+    /// Length of each tracking loss, s.
     pub tracking_loss_s: [f64; 2],
+    /// After a tracking loss, for this long the joints have confidence 0.5 and
+    /// doubled noise, s.
     pub reacquire_s: f64,
     /// NiTE-style exponential smoothing of positions (0: none).
     pub smoothing_alpha: f64,
@@ -250,6 +353,7 @@ pub struct KinectParams {
 const G: f64 = crate::sync::STANDARD_GRAVITY;
 
 impl Params {
+    /// The numbers of `preset`.
     pub fn for_preset(preset: Preset) -> Params {
         match preset {
             Preset::Realistic => realistic(),

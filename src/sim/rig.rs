@@ -62,12 +62,15 @@ pub enum Convention {
 /// The clip as the simulator's subject.
 #[derive(Debug, Clone)]
 pub struct ClipRig {
+    /// The subject's dimensions measured from the clip.
     pub dims: Dims,
     /// One pose per clip frame (not filtered).
     pub frames: Vec<LocalPose>,
+    /// Seconds between clip frames.
     pub frame_time_s: f64,
     /// Role → the clip joint(s) used for it, for the truth file.
     pub mapping: Vec<(String, String)>,
+    /// Where the clip's joints sit on their bones.
     pub convention: Convention,
     /// The floor's height in the clip world, m (from the grounded ankles).
     pub floor_y: f64,

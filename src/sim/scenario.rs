@@ -46,24 +46,32 @@ use super::signal::{axis_angle, bump, frame_from_xz, quintic_hermite, slerp, smo
 use super::{SimError, SimSettings, SENSORS};
 use crate::skeleton::{Joint, Segment};
 
+/// Standard gravity, m/s².
 pub const G: f64 = crate::sync::STANDARD_GRAVITY;
 
 /// A device clock: `own = offset_s + (1 + drift_ppm 1e-6) true`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ClockModel {
+    /// The device clock's reading at true time 0, s.
     pub offset_s: f64,
+    /// Rate error of the device clock, parts per million (positive: it runs
+    /// fast).
     pub drift_ppm: f64,
 }
 
 impl ClockModel {
+    /// Device-clock seconds per true second.
     pub fn rate(&self) -> f64 {
         1.0 + self.drift_ppm * 1e-6
     }
 
+    /// The device clock's reading at true time `true_s`, s.
     pub fn own(&self, true_s: f64) -> f64 {
         self.offset_s + self.rate() * true_s
     }
 
+    /// The true time at which the device clock reads `own_s`, s (inverse of
+    /// [`ClockModel::own`]).
     pub fn true_of(&self, own_s: f64) -> f64 {
         (own_s - self.offset_s) / self.rate()
     }
@@ -72,37 +80,54 @@ impl ClockModel {
 /// Phase boundaries, true time, s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Timeline {
+    /// The sensors lie still on the plank.
     pub plank: (f64, f64),
+    /// The sensors are picked up and strapped on, one after another.
     pub mounting: (f64, f64),
+    /// The neutral stand (calibration pose).
     pub stand: (f64, f64),
+    /// The jumps, from the end of the stand to 1.2 s after the last landing.
     pub jumps: (f64, f64),
+    /// The motion clip, with its blends in and out of the stand.
     pub motion: (f64, f64),
+    /// The final neutral stand, where the motion ended.
     pub end_stand: (f64, f64),
 }
 
 /// One jump, true time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Jump {
+    /// Start of the crouch, true time, s.
     pub crouch_start: f64,
+    /// Duration of the crouch, s.
     pub crouch_s: f64,
+    /// Duration of the push-off, from the deepest crouch to take-off, s.
     pub pushoff_s: f64,
+    /// Time in the air, take-off to touch-down, s.
     pub flight_s: f64,
+    /// Leg compression (hip to ankle shortening) at the deepest crouch, m.
     pub depth_m: f64,
     /// Leg compression held through the flight (knees bent for landing).
     pub flight_compression_m: f64,
+    /// Knee flexion held through the flight, degrees.
     pub flight_knee_deg: f64,
+    /// Heel raise (ankle lift) at take-off and touch-down, m.
     pub heel_m: f64,
+    /// Natural frequency of the pelvis' critically damped landing, rad/s.
     pub stiffness: f64,
     /// Time constant of the contact force's rise at touch-down, s.
     pub impact_rise_s: f64,
+    /// Forward trunk lean at the deepest crouch, rad.
     pub lean_rad: f64,
 }
 
 impl Jump {
+    /// Take-off (the feet leave the ground), true time, s.
     pub fn takeoff(&self) -> f64 {
         self.crouch_start + self.crouch_s + self.pushoff_s
     }
 
+    /// Touch-down, true time, s.
     pub fn landing(&self) -> f64 {
         self.takeoff() + self.flight_s
     }
@@ -163,22 +188,35 @@ impl Jump {
 /// A sensor: where it sits, how it gets there, its clock.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorPlan {
+    /// The sensor's name (`T`, `RA`, `RF`, ...), as in `session.toml`.
     pub name: &'static str,
+    /// The segment the sensor is strapped to.
     pub segment: Segment,
     /// Sensor centre in the segment frame (origin: the bone's proximal
     /// joint; the torso joint for the torso).
     pub position: Vector3<f64>,
     /// Sensor frame in the segment frame: `q_sensor = q_segment ⊗ this`.
     pub misalignment: UnitQuaternion<f64>,
+    /// Sensor centre while it lies on the plank, camera frame, m.
     pub plank_position: Vector3<f64>,
+    /// Picked up from the plank, true time, s.
     pub pickup: f64,
+    /// Reaches its place on the segment, true time, s.
     pub arrive: f64,
+    /// Strap tightened: rigid on the segment from here on, true time, s.
     pub fixed: f64,
+    /// Peak height of the carrying arc above the straight path from plank to
+    /// segment, m.
     pub lift_m: f64,
+    /// Unit axis of the twist while it is carried, sensor frame.
     pub twist_axis: Vector3<f64>,
+    /// Peak twist while it is carried, rad.
     pub twist_rad: f64,
+    /// Unit axis of the wobble while the strap is tightened, sensor frame.
     pub wobble_axis: Vector3<f64>,
+    /// Peak wobble while the strap is tightened, rad.
     pub wobble_rad: f64,
+    /// The sensor's own clock.
     pub clock: ClockModel,
     /// First and last sample, true time.
     pub recording: (f64, f64),
@@ -187,21 +225,40 @@ pub struct SensorPlan {
 /// The neutral stand as drawn, degrees, for the truth file.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct NeutralDraw {
+    /// Right knee flexion, degrees (0: straight).
     pub right_knee_deg: f64,
+    /// Left knee flexion, degrees (0: straight).
     pub left_knee_deg: f64,
+    /// Right elbow flexion, degrees (0: straight).
     pub right_elbow_deg: f64,
+    /// Left elbow flexion, degrees (0: straight).
     pub left_elbow_deg: f64,
+    /// Direction of the right elbow's bend from straight forward toward lateral
+    /// (carrying angle), degrees.
     pub right_elbow_lateral_dir_deg: f64,
+    /// Direction of the left elbow's bend from straight forward toward lateral
+    /// (carrying angle), degrees.
     pub left_elbow_lateral_dir_deg: f64,
+    /// Right hip flexion, degrees (positive: thigh forward).
     pub right_hip_flexion_deg: f64,
+    /// Left hip flexion, degrees (positive: thigh forward).
     pub left_hip_flexion_deg: f64,
+    /// Right hip abduction, degrees (positive: thigh outward).
     pub right_hip_abduction_deg: f64,
+    /// Left hip abduction, degrees (positive: thigh outward).
     pub left_hip_abduction_deg: f64,
+    /// Right shoulder flexion, degrees (positive: upper arm forward).
     pub right_shoulder_flexion_deg: f64,
+    /// Left shoulder flexion, degrees (positive: upper arm forward).
     pub left_shoulder_flexion_deg: f64,
+    /// Right shoulder abduction, degrees (positive: upper arm outward).
     pub right_shoulder_abduction_deg: f64,
+    /// Left shoulder abduction, degrees (positive: upper arm outward).
     pub left_shoulder_abduction_deg: f64,
+    /// Trunk tilt about the body's left axis, degrees (positive: forward lean).
     pub trunk_pitch_deg: f64,
+    /// Trunk tilt about the body's forward axis, degrees (positive: toward the
+    /// subject's right).
     pub trunk_roll_deg: f64,
 }
 
@@ -219,14 +276,24 @@ struct Sway {
 /// Everything drawn for one seed.
 #[derive(Debug, Clone)]
 pub struct Scenario {
+    /// The preset's numbers the scenario was drawn from.
     pub params: Params,
+    /// The settings it was made with.
     pub settings: SimSettings,
+    /// The subject's dimensions (those of the clip's rig).
     pub dims: Dims,
+    /// The motion clip, looped and placed on the subject's spot; its time is
+    /// seconds since the start of the motion phase.
     pub motion: Motion,
+    /// The protocol's phases, true time.
     pub timeline: Timeline,
+    /// The jumps, in time order.
     pub jumps: Vec<Jump>,
+    /// Blend from the stand into the motion, s.
     pub blend_in_s: f64,
+    /// Blend from the motion into the final stand, s.
     pub blend_out_s: f64,
+    /// The neutral stand's joint angles as drawn.
     pub neutral: NeutralDraw,
     neutral_start: LocalPose,
     neutral_end: LocalPose,
@@ -234,14 +301,27 @@ pub struct Scenario {
     /// The subject's forward and left (horizontal, camera frame) at the
     /// stand.
     pub forward: Vector3<f64>,
+    /// The subject's left at the stand, horizontal, camera frame (unit vector).
     pub left: Vector3<f64>,
+    /// Height of the camera above the floor, m.
     pub camera_height_m: f64,
+    /// The floor's height in the camera frame (y up), m: `-camera_height_m`.
     pub floor_y: f64,
+    /// Where the subject stands: x lateral, z distance along the camera axis, y
+    /// 0; camera frame, m.
     pub spot: Vector3<f64>,
+    /// How far the subject's heading at the stand is turned away from facing
+    /// the camera, degrees.
     pub heading_jitter_deg: f64,
+    /// Orientation of the plank frame (z up) in the camera frame: plank →
+    /// camera.
     pub plank_to_kinect: UnitQuaternion<f64>,
+    /// The sensors, in the order of [`super::SENSORS`]; the first (`T`) keeps
+    /// the session clock.
     pub sensors: Vec<SensorPlan>,
+    /// The camera's own clock.
     pub kinect_clock: ClockModel,
+    /// First and last camera frame, true time, s.
     pub kinect_recording: (f64, f64),
     /// The whole recording, true time.
     pub recording: (f64, f64),
@@ -253,6 +333,8 @@ pub fn up() -> Vector3<f64> {
 }
 
 impl Scenario {
+    /// Draws the scenario for `settings.seed` on the clip `rig`; fails if the
+    /// settings give a degenerate neutral pose.
     pub fn new(rig: &ClipRig, settings: &SimSettings) -> Result<Scenario, SimError> {
         let params = Params::for_preset(settings.preset);
         let mut rng = Rng::stream(settings.seed, "scenario");
@@ -534,7 +616,6 @@ impl Scenario {
         })
     }
 
-    /// The session clock (the clock sensor T's).
     /// `count` intervals of a length drawn from `length_s`, inside the
     /// motion phase and a second away from its blends, at least
     /// `spacing_s` apart, in time order (true time). A draw that finds no
@@ -571,6 +652,7 @@ impl Scenario {
         intervals
     }
 
+    /// The session clock: the clock of sensor `T` (the first sensor).
     pub fn session_clock(&self) -> ClockModel {
         self.sensors[0].clock
     }
@@ -690,6 +772,7 @@ impl Scenario {
         m
     }
 
+    /// The subject's joints and segment frames at true time `t`, camera frame.
     pub fn body_at(&self, t: f64) -> BodyState {
         forward(&self.dims, &self.local_pose_at(t))
     }
@@ -732,11 +815,12 @@ impl Scenario {
         mounted
     }
 
-    /// Landing and take-off times, true time.
+    /// The landing (touch-down) times of the jumps, true time, s.
     pub fn landings(&self) -> Vec<f64> {
         self.jumps.iter().map(Jump::landing).collect()
     }
 
+    /// The take-off times of the jumps, true time, s.
     pub fn takeoffs(&self) -> Vec<f64> {
         self.jumps.iter().map(Jump::takeoff).collect()
     }

@@ -30,6 +30,8 @@ pub struct Spline {
 }
 
 impl Spline {
+    /// The spline through `y[i]` at `t0 + i * step` (natural: zero second
+    /// derivative at both ends).
     pub fn new(t0: f64, step: f64, y: Vec<f64>) -> Self {
         let n = y.len();
         let mut m = vec![0.0; n];
@@ -52,18 +54,23 @@ impl Spline {
         Spline { t0, step, y, m }
     }
 
+    /// Number of knots.
     pub fn len(&self) -> usize {
         self.y.len()
     }
 
+    /// Whether the spline has no knots.
     pub fn is_empty(&self) -> bool {
         self.y.is_empty()
     }
 
+    /// Time of the last knot (`t0` when there are fewer than two).
     pub fn end_time(&self) -> f64 {
         self.t0 + self.step * (self.y.len().saturating_sub(1)) as f64
     }
 
+    /// The value at `t`, held at the end values outside the grid; 0 for an
+    /// empty spline.
     pub fn eval(&self, t: f64) -> f64 {
         let n = self.y.len();
         match n {
@@ -91,6 +98,7 @@ impl Spline {
 /// Several splines sharing one grid, evaluated together.
 #[derive(Debug, Clone)]
 pub struct SplineSet {
+    /// One spline per channel, all on the same grid.
     pub channels: Vec<Spline>,
 }
 
@@ -104,6 +112,7 @@ impl SplineSet {
         SplineSet { channels }
     }
 
+    /// Every channel's value at `t` into `out` (as many as both have).
     pub fn eval_into(&self, t: f64, out: &mut [f64]) {
         for (o, s) in out.iter_mut().zip(&self.channels) {
             *o = s.eval(t);

@@ -12,20 +12,35 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Joint {
+    /// The head.
     Head,
+    /// The neck, between the shoulders.
     Neck,
+    /// The torso joint, mid-trunk: the root the fused skeleton is placed by.
     Torso,
+    /// The right shoulder.
     RightShoulder,
+    /// The right elbow.
     RightElbow,
+    /// The right hand.
     RightHand,
+    /// The left shoulder.
     LeftShoulder,
+    /// The left elbow.
     LeftElbow,
+    /// The left hand.
     LeftHand,
+    /// The right hip.
     RightHip,
+    /// The right knee.
     RightKnee,
+    /// The right foot: the ankle joint centre.
     RightFoot,
+    /// The left hip.
     LeftHip,
+    /// The left knee.
     LeftKnee,
+    /// The left foot: the ankle joint centre.
     LeftFoot,
 }
 
@@ -124,6 +139,7 @@ impl KinectFrame {
         (self.position(to)? - self.position(from)?).try_normalize(1e-6)
     }
 
+    /// The joint's position and confidence in this frame.
     pub fn joint(&self, joint: Joint) -> &KinectJoint {
         &self.joints[joint.index()]
     }
@@ -132,29 +148,29 @@ impl KinectFrame {
     pub fn position(&self, joint: Joint) -> Option<Vector3<f64>> {
         self.joint(joint).position
     }
-
-    /// The frame's skeleton: every joint the tracker placed, inferred
-    /// ones (confidence 0.5) among them, as the camera's own software
-    /// draws them.
-    pub fn pose(&self) -> Pose {
-        Pose {
-            joints: self.joints.map(|j| j.position),
-        }
-    }
 }
 
 /// The body segments a sensor can be strapped to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Segment {
+    /// The trunk; its rotation carries the neck, head, shoulders and hips.
     Torso,
+    /// The right upper arm, shoulder to elbow.
     RightUpperArm,
+    /// The left upper arm, shoulder to elbow.
     LeftUpperArm,
+    /// The right forearm, elbow to hand.
     RightForearm,
+    /// The left forearm, elbow to hand.
     LeftForearm,
+    /// The right thigh, hip to knee.
     RightThigh,
+    /// The left thigh, hip to knee.
     LeftThigh,
+    /// The right shank, knee to foot.
     RightShank,
+    /// The left shank, knee to foot.
     LeftShank,
 }
 
@@ -227,7 +243,9 @@ impl FromStr for Segment {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Side {
+    /// The subject's right.
     Right,
+    /// The subject's left.
     Left,
 }
 
@@ -266,9 +284,13 @@ pub struct HingeJoint {
     pub key: &'static str,
     /// `right knee`, … : for the report.
     pub name: &'static str,
+    /// The segment above the joint (thigh or upper arm).
     pub proximal: Segment,
+    /// The segment below the joint (shank or forearm).
     pub distal: Segment,
+    /// The side of the body the joint is on.
     pub side: Side,
+    /// `true` for a knee, `false` for an elbow.
     pub knee: bool,
 }
 
@@ -347,6 +369,7 @@ impl HingeJoint {
 /// it turns about) to its distal joint, and the segment it hangs from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Bone {
+    /// The segment whose long axis the bone is.
     pub segment: Segment,
     /// The joint the segment rotates about in the hierarchy.
     pub proximal: Joint,
@@ -444,6 +467,8 @@ impl Segment {
 /// lost it), so that everything computed from it can say so.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Pose {
+    /// Joint positions, metres, camera frame, indexed by [`Joint::index`];
+    /// `None`: unknown.
     pub joints: [Option<Vector3<f64>>; Joint::COUNT],
 }
 
@@ -474,7 +499,9 @@ impl Pose {
 }
 
 impl From<&KinectFrame> for Pose {
-    /// The tracker's skeleton; confidence-0 joints are unknown.
+    /// The tracker's skeleton: every joint it placed, inferred ones
+    /// (confidence 0.5) among them, as the camera's own software draws
+    /// them; confidence-0 joints are unknown.
     fn from(frame: &KinectFrame) -> Self {
         Pose {
             joints: frame.joints.map(|j| j.position),

@@ -19,7 +19,9 @@ use super::SyncError;
 /// `session = offset_s + rate * own`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ClockMap {
+    /// Session time at device time 0, s.
     pub offset_s: f64,
+    /// Session seconds per device second (1 + drift; 1e-6 is 1 ppm).
     pub rate: f64,
 }
 
@@ -72,9 +74,11 @@ impl Default for DriftRule {
 /// A fitted clock map and how well the events agree with it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClockFit {
+    /// The fitted map.
     pub map: ClockMap,
     /// `session - map.to_session(own)` per event, s.
     pub residuals_s: Vec<f64>,
+    /// RMS of `residuals_s`, s.
     pub rms_residual_s: f64,
     /// Whether the rate was fitted (else it is 1, see [`DriftRule`]).
     pub rate_fitted: bool,

@@ -63,6 +63,7 @@ impl JumpEvent for Landing {
 /// Detector thresholds; levels in units of g.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LandingSettings {
+    /// Gravity, m/s²: the unit of the `_g` levels.
     pub gravity: f64,
     /// Below this the sensor is in free fall.
     pub free_fall_g: f64,
@@ -70,7 +71,9 @@ pub struct LandingSettings {
     pub onset_g: f64,
     /// The band of the push-off decline fitted for the take-off.
     pub takeoff_ramp_g: (f64, f64),
+    /// Shortest flight taken for a jump, s.
     pub min_flight_s: f64,
+    /// Longest flight taken for a jump, s.
     pub max_flight_s: f64,
     /// An impact must reach this.
     pub min_peak_g: f64,

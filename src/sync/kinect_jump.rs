@@ -33,6 +33,7 @@ use super::{check_search, median, SyncError, STANDARD_GRAVITY};
 pub struct KinectJump {
     /// The flight's apex, s (the sync feature).
     pub apex_s: f64,
+    /// Torso height at the apex (camera y, up), m.
     pub apex_height_m: f64,
     /// Median torso height around the jump, m.
     pub stand_height_m: f64,
@@ -42,8 +43,11 @@ pub struct KinectJump {
     pub landing_s: f64,
     /// From a fit with free curvature: about g for a real flight.
     pub curvature_m_s2: f64,
+    /// RMS residual of the flight parabola fit, m.
     pub rms_residual_m: f64,
+    /// Camera frames the parabola was fitted to.
     pub frames_used: usize,
+    /// Flight frames left out of the fit as outliers.
     pub frames_rejected: usize,
     /// Detector quality in [0, 1].
     pub score: f64,
@@ -62,12 +66,14 @@ impl JumpEvent for KinectJump {
 /// Detector settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KinectJumpSettings {
+    /// Gravity the flight parabola is fitted with, m/s².
     pub gravity: f64,
     /// A candidate apex must be this far above the standing height, m.
     pub min_rise_m: f64,
     /// The fit uses the frames down to this fraction of the apex height
     /// above standing (the whole flight but its ends).
     pub fit_fraction: f64,
+    /// Fewest flight frames a jump is fitted on.
     pub min_frames: usize,
     /// Accepted |curvature / g - 1|.
     pub curvature_tolerance: f64,

@@ -56,8 +56,11 @@ pub enum SyncError {
     /// Fewer jump events than the manifest announces.
     #[error("{device}: found {found} landings, expected {expected} {scope}")]
     NotEnoughLandings {
+        /// The device: `sensor NAME` or `kinect`.
         device: String,
+        /// Landings (jump events) found.
         found: usize,
+        /// Jumps the manifest announces.
         expected: usize,
         /// Where it looked: "in the window [a, b] s" or "in its recording".
         scope: String,

@@ -97,8 +97,12 @@ impl Default for MotionSettings {
 /// where the device had nothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeedGrid {
+    /// Time of the first value, session clock, s.
     pub t0_s: f64,
+    /// Grid step, s (1 / the grid's rate).
     pub step_s: f64,
+    /// The smoothed speed at each grid time, rad/s; NaN where the device had
+    /// nothing.
     pub values: Vec<f64>,
 }
 
@@ -112,7 +116,9 @@ impl SpeedGrid {
 /// clock at `settings.grid_hz`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridSpan {
+    /// First grid time, session clock, s.
     pub t0_s: f64,
+    /// Last grid time (at most), session clock, s.
     pub t1_s: f64,
 }
 
@@ -250,6 +256,7 @@ fn on_grid(
 pub struct WindowLag {
     /// The window's centre, session clock, s.
     pub session_s: f64,
+    /// The lag, s (positive: the camera's map is late against the IMU's).
     pub lag_s: f64,
     /// The best normalised correlation.
     pub correlation: f64,
@@ -404,7 +411,9 @@ fn correlation(
 /// out.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LagLine {
+    /// The anchor the line is written about, session clock, s.
     pub anchor_s: f64,
+    /// The line's lag at the anchor, s.
     pub lag_at_anchor_s: f64,
     /// Seconds of lag per second of session: a drift, 1e-6 is 1 ppm.
     pub slope: f64,
@@ -414,6 +423,7 @@ pub struct LagLine {
     pub lag_std_error_s: f64,
     /// RMS residual of the windows used, s.
     pub rms_residual_s: f64,
+    /// Number of windows the line was fitted to.
     pub used: usize,
     /// Session time spanned by the windows used, s.
     pub span_s: f64,
@@ -508,12 +518,16 @@ pub fn corrected_map(map: &ClockMap, slope: f64, anchor_s: f64, offset_error_s: 
 /// current map, and the camera joints of its bone.
 #[derive(Debug, Clone, Copy)]
 pub struct MotionDevice<'a> {
+    /// The sensor's name, as in the manifest.
     pub name: &'a str,
+    /// Its samples, time on its own clock.
     pub samples: &'a [ImuSample],
+    /// Its current map onto the session clock.
     pub map: ClockMap,
     /// The map's own rate standard error (infinite when its rate was not
     /// fitted): the motion's drift replaces it only when more precise.
     pub rate_std_error: f64,
+    /// The camera joints (proximal, distal) of the sensor's bone.
     pub bone: (Joint, Joint),
     /// The sensor on the segment this one hangs from, if any.
     pub parent: Option<&'a str>,
@@ -522,11 +536,16 @@ pub struct MotionDevice<'a> {
 /// What [`motion_drifts`] needs.
 #[derive(Debug, Clone)]
 pub struct MotionRequest<'a> {
+    /// The IMUs, the clock sensor among them.
     pub sensors: Vec<MotionDevice<'a>>,
     /// The sensor whose clock is the session clock.
     pub clock: &'a str,
+    /// The camera frames, time on the camera's own clock.
     pub kinect: &'a [KinectFrame],
+    /// The camera's current map onto the session clock.
     pub kinect_map: ClockMap,
+    /// The camera map's rate standard error (infinite when its rate was not
+    /// fitted).
     pub kinect_rate_std_error: f64,
     /// Where the current maps are trusted (the jumps), session clock, s;
     /// with `fit_offsets`, where the offsets are fitted.
@@ -550,14 +569,18 @@ const MAX_MOTION_DRIFT: f64 = 500e-6;
 /// One device's drift as the motion shows it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MotionDrift {
+    /// The device's name (a sensor's manifest name, or `kinect`).
     pub name: String,
     /// How fast the current map's session times run off the session clock
     /// (1e-6: 1 ppm): the correction is this slope about the anchor.
     pub slope: f64,
+    /// The slope's standard error (1e-6: 1 ppm; infinite when none was found).
     pub slope_std_error: f64,
     /// How far the current map is off at the anchor, s (0 unless the
     /// offsets were fitted), and its standard error.
     pub offset_error_s: f64,
+    /// Standard error of `offset_error_s`, s (infinite when the offsets were
+    /// not fitted).
     pub offset_std_error_s: f64,
     /// The line of this sensor's speed against the camera's (`None`: too
     /// few windows); for the camera, the clock sensor's line.
@@ -566,15 +589,18 @@ pub struct MotionDrift {
     pub windows: usize,
     /// The map after the correction (or the current one, not applied).
     pub map: ClockMap,
+    /// Whether `map` carries the correction (slope, offset or both).
     pub applied: bool,
 }
 
 /// Every device's drift from the motion.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MotionClocks {
+    /// The anchor the corrections are written about, session clock, s.
     pub anchor_s: f64,
     /// In the request's order, the clock sensor included (slope 0).
     pub sensors: Vec<MotionDrift>,
+    /// The camera's drift.
     pub kinect: MotionDrift,
     /// Accelerometer norms compared: each sensor's against the clock
     /// sensor's and against its parent segment's sensor.
@@ -587,6 +613,7 @@ pub struct MotionClocks {
     /// Whether the offsets were fitted too (no jumps: see
     /// [`MotionRequest::fit_offsets`]).
     pub offsets_fitted: bool,
+    /// The settings the clocks were found with.
     pub settings: MotionSettings,
 }
 
@@ -595,6 +622,7 @@ pub struct MotionClocks {
 pub struct ShockLine {
     /// Indices into the request's sensors.
     pub sensor: usize,
+    /// Index of the sensor `sensor` is compared with.
     pub reference: usize,
     /// The lag of `sensor` behind `reference` (`None`: too few windows).
     pub line: Option<LagLine>,
@@ -950,9 +978,10 @@ const SHORTEST_WINDOW_S: f64 = 8.0;
 /// How [`coarse_maps`] searches: a coarse grid over a long stretch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoarseSettings {
-    /// The grid's rate, Hz, and the Gaussian both signals get, s: the
-    /// offset is found to a few grid steps, which the fine pass refines.
+    /// The grid's rate, Hz: the offset is found to a few grid steps, which
+    /// the fine pass refines.
     pub grid_hz: f64,
+    /// Standard deviation of the Gaussian both signals get, s.
     pub smooth_s: f64,
     /// The reference's stretch that is slid along the other signal, from
     /// the reference's start, s: the session's start (plank, stand, the

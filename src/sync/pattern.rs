@@ -9,6 +9,7 @@ use super::{check_jumps, scope_text, SyncError};
 /// One candidate event on a device's own clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Event {
+    /// The event's instant, device's own clock, s.
     pub time_s: f64,
     /// The flight duration: real jumps of one person are alike.
     pub duration_s: f64,
@@ -161,6 +162,7 @@ pub struct PatternMatch {
 }
 
 impl PatternMatch {
+    /// Number of reference jumps that have an event.
     pub fn matched(&self) -> usize {
         self.pairs.iter().filter(|p| p.is_some()).count()
     }

@@ -47,16 +47,21 @@ const KINECT: &str = "kinect";
 /// One IMU's samples, on its own clock.
 #[derive(Debug, Clone, Copy)]
 pub struct SensorData<'a> {
+    /// The sensor's name, as in the manifest.
     pub name: &'a str,
+    /// Its samples in time order, time on its own clock.
     pub samples: &'a [ImuSample],
 }
 
 /// What to synchronise.
 #[derive(Debug, Clone)]
 pub struct SyncRequest<'a> {
+    /// The IMUs, the clock sensor among them.
     pub sensors: Vec<SensorData<'a>>,
     /// The sensor whose clock is the session clock.
     pub clock: &'a str,
+    /// The camera frames, time on the camera's own clock; `None`: no camera to
+    /// synchronise.
     pub kinect: Option<&'a [KinectFrame]>,
     /// How many jumps the subject made (in each window).
     pub jumps: usize,
@@ -70,7 +75,9 @@ pub struct SyncRequest<'a> {
 /// Tuning of the whole step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SyncSettings {
+    /// How landings are found in an IMU's accelerometer.
     pub landing: LandingSettings,
+    /// How jumps are found in the camera's skeleton.
     pub kinect: KinectJumpSettings,
     /// Drift rule for the IMUs (onset timing noise ~0.1-0.2 samples).
     pub imu_drift: DriftRule,
@@ -81,6 +88,7 @@ pub struct SyncSettings {
     pub match_tolerance_s: f64,
     /// A landing whose residual exceeds this is left out, s.
     pub imu_outlier_s: f64,
+    /// A camera jump whose residual exceeds this is left out, s.
     pub kinect_outlier_s: f64,
     /// A device must show at least this many of the jumps (or all of them,
     /// when fewer were made): a jump one stream missed (a radio drop-out,
@@ -131,20 +139,25 @@ pub struct LandingMatch {
 /// IMU, [`KinectJump`] for the Kinect).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeviceSync<E> {
+    /// The device's name: a sensor's manifest name, or `kinect`.
     pub name: String,
     /// Own time to session time: `fit.map`, or the motion's refinement of
     /// it ([`SyncResult::motion`]).
     pub map: ClockMap,
+    /// The clock map fitted to the matched jumps, with its residuals.
     pub fit: ClockFit,
     /// Per reference jump, the device's event when it has one.
     pub events: Vec<Option<E>>,
+    /// The device's events matched to reference jumps.
     pub matches: Vec<LandingMatch>,
+    /// What looked wrong in this device's synchronisation.
     pub warnings: Vec<SyncWarning>,
 }
 
 /// Every device's clock map.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SyncResult {
+    /// The name of the sensor whose clock is the session clock.
     pub clock: String,
     /// How many jumps the manifest announced (in each window).
     pub jumps_announced: usize,
@@ -157,6 +170,7 @@ pub struct SyncResult {
     pub mid_flights_session_s: Vec<f64>,
     /// In the request's order, the clock sensor included (identity map).
     pub sensors: Vec<DeviceSync<Landing>>,
+    /// The camera's synchronisation; `None` when there was no camera.
     pub kinect: Option<DeviceSync<KinectJump>>,
     /// The drifts the whole recording's motion showed, when they were
     /// looked for ([`super::motion`]); the maps above then hold them
@@ -165,6 +179,7 @@ pub struct SyncResult {
 }
 
 impl SyncResult {
+    /// The synchronisation of the sensor named `name`, if there is one.
     pub fn sensor(&self, name: &str) -> Option<&DeviceSync<Landing>> {
         self.sensors.iter().find(|s| s.name == name)
     }

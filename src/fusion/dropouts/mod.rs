@@ -68,6 +68,7 @@ pub fn stretches_after_gaps(time_s: &[f64], max_gap_s: f64) -> Vec<Range<usize>>
 /// little certainty (`orientation::bridge`) to trust the heading after them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Breaks<'a> {
+    /// A step between samples longer than this, s, is a drop-out.
     pub drop_out_s: f64,
     /// The first sample's time after each such hole, on the track's clock.
     pub uncertain_hole_ends_s: &'a [f64],
@@ -245,6 +246,7 @@ fn seen(frame: &KinectFrame, joints: (Joint, Joint)) -> Option<Vector3<f64>> {
 pub struct Reanchor {
     /// The stretch, session clock, s.
     pub start_s: f64,
+    /// End of the stretch, session clock, s.
     pub end_s: f64,
     /// The heading removed, degrees (positive: counter-clockwise seen from
     /// above); `None` when the camera did not show enough to tell.
