@@ -19,6 +19,10 @@
 //! filter.update(&at_rest);
 //! assert!((filter.quaternion().w - 1.0).abs() < 1e-12);
 //! ```
+// Every public item says what it is: the library is read by people who
+// did not write it (and, through a Python package, by people who read no
+// Rust), so a missing doc is a warning, and CI denies warnings.
+#![warn(missing_docs)]
 
 pub mod angles;
 pub mod calibration;

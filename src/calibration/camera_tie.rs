@@ -62,7 +62,12 @@ pub enum TieError {
     NoVertical,
     /// The camera showed too little of this sensor's segment away from the vertical to find its heading (`sightings`: how many it had).
     #[error("sensor on the {segment}: the camera showed too little of its segment away from the vertical ({sightings} sightings) to find its heading")]
-    NoHeading { segment: Segment, sightings: usize },
+    NoHeading {
+        /// The segment whose sensor could not be tied.
+        segment: Segment,
+        /// How many camera sightings of its bone there were.
+        sightings: usize,
+    },
 }
 
 /// Settings of the tie.

@@ -56,10 +56,20 @@ use crate::imu::ImuSample;
 pub enum HingeError {
     /// A slice of samples and its slice of times differ in length.
     #[error("sample and time slices differ in length: {samples} samples, {times} times")]
-    LengthMismatch { samples: usize, times: usize },
+    LengthMismatch {
+        /// How many samples were given.
+        samples: usize,
+        /// How many sample times were given.
+        times: usize,
+    },
     /// Too few usable sample pairs (moving, finite, time-aligned) for a fit.
     #[error("{usable} usable sample pairs (moving, finite, time-aligned), need at least {needed}")]
-    TooFewSamples { usable: usize, needed: usize },
+    TooFewSamples {
+        /// Usable sample pairs found.
+        usable: usize,
+        /// The fewest the fit takes.
+        needed: usize,
+    },
     /// The fit's normal matrix is singular or not finite: the motion does not excite the axes.
     #[error(
         "the fit's normal matrix is singular or not finite: the motion does not excite the axes"
@@ -67,10 +77,16 @@ pub enum HingeError {
     Unobservable,
     /// The bone direction or the hinge axis given to [`mounting_rotation`] is zero or not finite.
     #[error("{what} is zero or not finite")]
-    BadVector { what: &'static str },
+    BadVector {
+        /// Which vector: the bone direction or the hinge axis.
+        what: &'static str,
+    },
     /// The hinge axis lies within about 6° of the bone (`angle_deg`, degrees), so it gives no twist about the bone.
     #[error("the hinge axis is within {angle_deg:.1}° of the bone: no segment frame from them")]
-    AxisAlongBone { angle_deg: f64 },
+    AxisAlongBone {
+        /// The angle between the hinge axis and the bone, degrees.
+        angle_deg: f64,
+    },
 }
 
 /// Settings of the fit, with units.

@@ -14,7 +14,12 @@ use crate::skeleton::{Joint, KinectFrame};
 pub enum ReferenceError {
     /// No camera frame lies in the interval given (`start_s`, `end_s`: s, session clock).
     #[error("no camera frame between {start_s:.3} s and {end_s:.3} s (session clock)")]
-    NoFrames { start_s: f64, end_s: f64 },
+    NoFrames {
+        /// Start of the stand interval, s, session clock.
+        start_s: f64,
+        /// End of the stand interval, s, session clock.
+        end_s: f64,
+    },
     /// A joint is never tracked within the interval.
     #[error(
         "joint {joint} is never tracked between {start_s:.3} s and {end_s:.3} s (session clock)"
@@ -29,7 +34,10 @@ pub enum ReferenceError {
     },
     /// No window of `window_s` seconds has every joint tracked, so no stand can be chosen automatically.
     #[error("no window of {window_s} s in which every joint is tracked: cannot choose a reference stand")]
-    NoStableWindow { window_s: f64 },
+    NoStableWindow {
+        /// The length of the still window searched for, s.
+        window_s: f64,
+    },
 }
 
 /// One joint of the reference skeleton.

@@ -41,7 +41,12 @@ pub enum SeriesError {
     },
     /// Rows count from 0 (the first data row).
     #[error("row {row}: time {time} is not finite or does not come after the previous row's")]
-    TimeNotIncreasing { row: usize, time: f64 },
+    TimeNotIncreasing {
+        /// The row (from 0) whose time does not increase.
+        row: usize,
+        /// Its time, s.
+        time: f64,
+    },
 }
 
 impl AngleSeries {
@@ -140,7 +145,12 @@ impl std::fmt::Display for Side {
 pub enum ScoreError {
     /// One of the series lacks a column to be scored.
     #[error("the {side} has no column '{column}'")]
-    MissingColumn { side: Side, column: String },
+    MissingColumn {
+        /// Which series lacks it: the estimate or the reference.
+        side: Side,
+        /// The column asked for.
+        column: String,
+    },
     /// One of the series breaks the [`AngleSeries`] invariants.
     #[error("the {side} is not a valid time series: {source}")]
     InvalidSeries {

@@ -45,7 +45,12 @@ pub enum PairingError {
         "the estimate has {estimate} rows but the truth has {truth}: one row per sample is needed"
     )]
     /// The estimate and the truth have different numbers of rows.
-    RowCount { estimate: usize, truth: usize },
+    RowCount {
+        /// Rows of the estimate.
+        estimate: usize,
+        /// Rows of the ground truth.
+        truth: usize,
+    },
     /// A row's time differs between estimate and truth by more than the tolerance.
     #[error("data row {row}: time {estimate} in the estimate but {truth} in the truth")]
     TimeMismatch {
@@ -58,7 +63,10 @@ pub enum PairingError {
     },
     /// A row of the estimate has no orientation.
     #[error("data row {row}: the estimate has no orientation")]
-    MissingEstimate { row: usize },
+    MissingEstimate {
+        /// The truth row (from 0) with no estimate.
+        row: usize,
+    },
 }
 
 /// Pairs an estimate with a truth recorded at the same samples, row by row,

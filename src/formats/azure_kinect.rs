@@ -127,7 +127,10 @@ pub enum AzureKinectError {
     },
     /// No frame of the file tracks any body.
     #[error("{path}: no frame tracks a body")]
-    NoBody { path: PathBuf },
+    NoBody {
+        /// The body-tracking file.
+        path: PathBuf,
+    },
     /// The body asked for appears in no frame.
     #[error("{path}: no body {wanted}; the bodies tracked are {seen:?} (id: frames)")]
     NoSuchBody {

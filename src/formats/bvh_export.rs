@@ -57,7 +57,12 @@ use crate::skeleton::{Joint, Pose, JOINT_TREE};
 pub enum BvhExportError {
     /// The number of sample times differs from the number of poses.
     #[error("BVH export: {times} sample times for {frames} frames")]
-    LengthMismatch { times: usize, frames: usize },
+    LengthMismatch {
+        /// How many times were given.
+        times: usize,
+        /// How many poses were given.
+        frames: usize,
+    },
     /// Fewer than two samples (the count given): no frame time can be taken.
     #[error("BVH export: needs at least two samples for its frame time, got {0}")]
     TooFewFrames(usize),

@@ -45,7 +45,12 @@ pub enum MocapError {
     /// A problem with the file as a whole (a bone without a parent, a
     /// frame count that disagrees with the header, a bad unit scale).
     #[error("{file}: {message}")]
-    Structure { file: String, message: String },
+    Structure {
+        /// The file, as named to the reader.
+        file: String,
+        /// What is wrong with its structure.
+        message: String,
+    },
 }
 
 impl MocapError {

@@ -100,10 +100,18 @@ pub enum OutputSetError {
 pub enum IncompleteSet {
     /// The folder has no `manifest.json`: the run that wrote it did not finish (or none ran).
     #[error("{}: no {MANIFEST}: the run that wrote this folder did not finish", .dir.display())]
-    NoManifest { dir: PathBuf },
+    NoManifest {
+        /// The output folder.
+        dir: PathBuf,
+    },
     /// `manifest.json` cannot be read, is not valid, or names a file outside the folder.
     #[error("{}: {MANIFEST} cannot be read: {why}", .dir.display())]
-    BadManifest { dir: PathBuf, why: String },
+    BadManifest {
+        /// The output folder.
+        dir: PathBuf,
+        /// Why its manifest cannot be read.
+        why: String,
+    },
     /// A file the manifest lists is missing, unreadable, or differs in size or SHA-256.
     #[error("{}: {name} does not match {MANIFEST} ({why})", .dir.display())]
     Mismatch {

@@ -103,13 +103,23 @@ pub enum PlotError {
     Font,
     /// The figure's width or height is outside 100 to 16384 pixels.
     #[error("a figure of {width}×{height} pixels is too small or too large")]
-    Size { width: u32, height: u32 },
+    Size {
+        /// The width asked for, pixels.
+        width: u32,
+        /// The height asked for, pixels.
+        height: u32,
+    },
     /// The plotting backend failed while drawing; the message is its error.
     #[error("drawing the figure: {0}")]
     Draw(String),
     /// The PNG could not be encoded through the scratch file.
     #[error("{}: encoding the PNG: {message}", .path.display())]
-    Encode { path: PathBuf, message: String },
+    Encode {
+        /// The PNG being written.
+        path: PathBuf,
+        /// The encoder's error.
+        message: String,
+    },
     /// The figure could not be written atomically to its target.
     #[error(transparent)]
     Write(#[from] WriteError),

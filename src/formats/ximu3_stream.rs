@@ -36,10 +36,18 @@ pub enum DataMessage {
 pub enum MessageError {
     /// An ASCII message that cannot be read (wrong number of values, a value that is not a number); the problem says which.
     #[error("x-IMU3 ASCII message {letter}: {problem}")]
-    Ascii { letter: char, problem: String },
+    Ascii {
+        /// The message's type letter.
+        letter: char,
+        /// What is wrong with it.
+        problem: String,
+    },
     /// A binary inertial message whose length after unstuffing is not 33 bytes.
     #[error("x-IMU3 binary inertial message: {len} bytes after unstuffing, expected 33")]
-    BinaryLength { len: usize },
+    BinaryLength {
+        /// Its length after unstuffing, bytes.
+        len: usize,
+    },
     /// A binary message with an escape byte not followed by 0xDC or 0xDD.
     #[error("x-IMU3 binary message: an escape byte not followed by 0xDC or 0xDD")]
     BadEscape,

@@ -68,10 +68,20 @@ pub enum EngineError {
     NoSensors,
     /// The calibration's `clock_sensor` index is past its sensors.
     #[error("the calibration's clock sensor {index} is not one of its {count} sensors")]
-    NoClockSensor { index: usize, count: usize },
+    NoClockSensor {
+        /// The clock sensor's index in the calibration.
+        index: usize,
+        /// How many sensors the calibration has.
+        count: usize,
+    },
     /// A sample was pushed for a sensor index the calibration does not have.
     #[error("no sensor {index}: the calibration has {count}")]
-    NoSensor { index: usize, count: usize },
+    NoSensor {
+        /// The sensor index given.
+        index: usize,
+        /// How many sensors the calibration has.
+        count: usize,
+    },
     /// A sample or frame is not later than the device's latest one (session clock); it was dropped.
     #[error("{device}: sample at {time_s} s (session clock) is not after its latest, {latest_s} s: dropped")]
     Late {
@@ -84,7 +94,12 @@ pub enum EngineError {
     },
     /// A sample's time is not finite on the session clock; it was dropped. `time_s` is the device's own clock.
     #[error("{device}: sample time {time_s} is not finite: dropped")]
-    BadTime { device: String, time_s: f64 },
+    BadTime {
+        /// The sensor or camera that sent it.
+        device: String,
+        /// The time as sent, s, on the device's own clock.
+        time_s: f64,
+    },
 }
 
 /// One fused instant, session clock.
@@ -432,9 +447,17 @@ impl Engine {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Arrival {
     /// Sample `sample` of sensor `sensor` (session order).
-    Imu { sensor: usize, sample: usize },
+    Imu {
+        /// The sensor, in session order.
+        sensor: usize,
+        /// The sample, from 0, in that sensor's recording.
+        sample: usize,
+    },
     /// Camera frame `frame`.
-    Kinect { frame: usize },
+    Kinect {
+        /// The camera frame, from 0.
+        frame: usize,
+    },
 }
 
 /// A recorded session's samples and frames in the order the devices would

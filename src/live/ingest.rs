@@ -32,7 +32,12 @@ fn recording(e: crate::formats::atomic::WriteError) -> IngestError {
 pub enum IngestError {
     /// A sample names a sensor the manifest does not list (`known`: the manifest's sensor names).
     #[error("unknown sensor {name:?}: the manifest's sensors are {known}")]
-    UnknownSensor { name: String, known: String },
+    UnknownSensor {
+        /// The name that arrived.
+        name: String,
+        /// The session's sensor names, listed.
+        known: String,
+    },
     /// A sample or frame is not later than the device's latest; it was dropped.
     #[error("{device}: time {time_s} s does not come after its latest, {latest_s} s: dropped")]
     NotIncreasing {
@@ -45,7 +50,12 @@ pub enum IngestError {
     },
     /// A sample's time is not finite; it was dropped.
     #[error("{device}: time {time_s} is not finite: dropped")]
-    BadTime { device: String, time_s: f64 },
+    BadTime {
+        /// The sensor or camera that sent it.
+        device: String,
+        /// The time as sent, s, on the device's own clock.
+        time_s: f64,
+    },
     /// The engine refused a sample the recording took (it cannot, for
     /// samples in order: kept so that a refusal is said, not swallowed).
     #[error("engine: {0}")]

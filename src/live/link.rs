@@ -28,7 +28,10 @@ pub enum Line {
     /// A line within the cap: its bytes, line end included.
     Text(Vec<u8>),
     /// A line longer than the cap: its length in bytes (line end included); its bytes were skipped.
-    TooLong { bytes: u64 },
+    TooLong {
+        /// How long the line was when it was cut off, bytes.
+        bytes: u64,
+    },
 }
 
 /// Reads lines of at most `max_bytes` from `inner`, holding no more than

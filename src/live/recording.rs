@@ -31,7 +31,12 @@ pub enum RecordingError {
     /// A file that reads but does not fit the others, or a report.json
     /// whose `motion_s` is not `[from, to]`.
     #[error("{}: {message}", .path.display())]
-    Invalid { path: PathBuf, message: String },
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What does not fit.
+        message: String,
+    },
     /// Nothing between `--from` and `--to`.
     #[error(
         "no frame between --from {from} and --to {to} s (the recording spans {first:.2}..{last:.2} s)"

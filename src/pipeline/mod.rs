@@ -205,7 +205,12 @@ pub enum FuseError {
     Tie(#[from] TieError),
     /// A sensor's orientation is undefined (e.g. in a gap) at the reference instant.
     #[error("sensor {sensor}: no orientation at the reference time {time_s:.3} s (session clock)")]
-    NoReferenceOrientation { sensor: String, time_s: f64 },
+    NoReferenceOrientation {
+        /// The sensor's manifest name.
+        sensor: String,
+        /// The reference instant, s, session clock.
+        time_s: f64,
+    },
 }
 
 /// What the steps noticed, for the report: one heading per step.

@@ -16,7 +16,10 @@ use std::path::{Path, PathBuf};
 pub enum SessionError {
     /// The folder has no `session.toml`, so it is not a session.
     #[error("{}: no session.toml here, so this is not a session folder", .dir.display())]
-    NotASession { dir: PathBuf },
+    NotASession {
+        /// The folder given.
+        dir: PathBuf,
+    },
 
     /// The file could not be opened or read.
     #[error("{}: cannot read: {source}", .path.display())]
@@ -163,11 +166,17 @@ pub enum SessionError {
 
     /// The file has no bytes at all (not even a header).
     #[error("{}: the file is empty (expected a header line)", .path.display())]
-    EmptyFile { path: PathBuf },
+    EmptyFile {
+        /// The file.
+        path: PathBuf,
+    },
 
     /// The file has a header but no data rows.
     #[error("{}: the file has a header but no data rows", .path.display())]
-    NoRows { path: PathBuf },
+    NoRows {
+        /// The file.
+        path: PathBuf,
+    },
 
     /// The header is not the one the format requires.
     #[error(
@@ -202,7 +211,12 @@ pub enum SessionError {
 
     /// The header lacks required columns.
     #[error("{} line 1: missing required column(s) {}", .path.display(), quote_list(.columns))]
-    MissingColumns { path: PathBuf, columns: Vec<String> },
+    MissingColumns {
+        /// The file.
+        path: PathBuf,
+        /// The columns it lacks.
+        columns: Vec<String>,
+    },
 
     /// A device's export lacks columns its adapter needs; `line` is the
     /// header's (after the exporter's notes).
@@ -220,11 +234,21 @@ pub enum SessionError {
 
     /// A folder that should hold device recordings holds none.
     #[error("{}: {what}", .dir.display())]
-    NoRecordings { dir: PathBuf, what: String },
+    NoRecordings {
+        /// The folder searched.
+        dir: PathBuf,
+        /// What kind of recording was looked for.
+        what: String,
+    },
 
     /// The header names one column twice.
     #[error("{} line 1: column '{column}' appears more than once", .path.display())]
-    DuplicateColumn { path: PathBuf, column: String },
+    DuplicateColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column named twice.
+        column: String,
+    },
 
     /// A row has a different number of fields than the header.
     #[error(

@@ -98,9 +98,17 @@ pub enum JointProblem {
     /// The confidence is missing or not 0, 0.5 or 1.
     BadConfidence,
     /// A tracked joint (confidence > 0) without this coordinate.
-    MissingPosition { axis: usize, confidence: f64 },
+    MissingPosition {
+        /// The coordinate (0 x, 1 y, 2 z) that is empty.
+        axis: usize,
+        /// The joint's confidence on that row.
+        confidence: f64,
+    },
     /// A tracked joint with an infinite or NaN coordinate.
-    NonFinite { axis: usize },
+    NonFinite {
+        /// The coordinate (0 x, 1 y, 2 z) that is not finite.
+        axis: usize,
+    },
 }
 
 /// A joint from its fields as numbers (`None`: empty), by the rules of the

@@ -214,7 +214,12 @@ pub enum SimError {
     /// The clip cannot drive the body model (too few frames, a zero-length
     /// bone, a degenerate frame, ...); `why` says which.
     #[error("{clip}: {why}")]
-    BadClip { clip: String, why: String },
+    BadClip {
+        /// The motion clip's name.
+        clip: String,
+        /// What makes it unusable.
+        why: String,
+    },
     /// The clip's length unit looks wrong: the subject would be shorter than 1
     /// m or taller than 2.5 m.
     #[error("{clip}: the subject would be {stature_m:.2} m tall ({metres_per_unit} m per file unit): wrong length unit?")]

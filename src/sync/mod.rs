@@ -67,7 +67,12 @@ pub enum SyncError {
     },
     /// The device's data cannot be used at all (empty, all NaN, ...).
     #[error("{device}: {reason}")]
-    NoData { device: String, reason: String },
+    NoData {
+        /// The sensor or camera.
+        device: String,
+        /// Why it gives nothing to synchronise on.
+        reason: String,
+    },
     /// The request itself is inconsistent (no such clock sensor, 0 jumps, ...).
     #[error("sync request: {0}")]
     BadRequest(String),
@@ -108,19 +113,44 @@ pub enum SyncWarning {
     /// The rate was kept at 1: the landings span too little time for a drift
     /// fit to beat the crystal tolerance. `rate_std_error_ppm` is what a fit
     /// would have reached.
-    RateNotObservable { rate_std_error_ppm: f64 },
+    RateNotObservable {
+        /// The standard error a rate fit would have reached, ppm.
+        rate_std_error_ppm: f64,
+    },
     /// A fitted rate further from 1 than any crystal clock drifts; rate 1 kept.
-    ImplausibleRate { rate: f64 },
+    ImplausibleRate {
+        /// The fitted rate (session seconds per device second).
+        rate: f64,
+    },
     /// The device shows no event for this jump.
-    LandingMissing { jump: usize },
+    LandingMissing {
+        /// The jump, from 0 in time order.
+        jump: usize,
+    },
     /// The event was found but did not fit the others; left out of the fit.
-    LandingRejected { jump: usize, residual_s: f64 },
+    LandingRejected {
+        /// The jump, from 0 in time order.
+        jump: usize,
+        /// Its residual from the others' fit, s.
+        residual_s: f64,
+    },
     /// The impact onset had to be interpolated across a missing sample.
-    OnsetOverGap { jump: usize },
+    OnsetOverGap {
+        /// The jump, from 0 in time order.
+        jump: usize,
+    },
     /// The Kinect flight was fitted on few frames (drops, tracking loss).
-    FewFlightFrames { jump: usize, frames: usize },
+    FewFlightFrames {
+        /// The jump, from 0 in time order.
+        jump: usize,
+        /// Camera frames in its flight.
+        frames: usize,
+    },
     /// Another shift of the jump pattern matched as many events.
-    AmbiguousMatch { other_shift_s: f64 },
+    AmbiguousMatch {
+        /// The other shift, s.
+        other_shift_s: f64,
+    },
 }
 
 impl fmt::Display for SyncWarning {
