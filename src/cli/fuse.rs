@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
 
 use nalgebra::{Quaternion, UnitQuaternion};
 use skelfuse::angles::velocity::VelocitySettings;
@@ -16,6 +17,7 @@ use skelfuse::events::contacts::ContactSettings;
 use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
 use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::atomic::WriteError;
 use skelfuse::formats::bland_altman::{plot_bland_altman_png, Agreement, AgreementPanel};
 use skelfuse::formats::bvh_export::{
     fused_skeleton_bvh, held_runs, write_bvh, BvhAnimation, FUSED_BVH_METRES_PER_UNIT,
@@ -690,24 +692,30 @@ pub fn progress_bar() -> ProgressBar {
 }
 
 fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<()> {
-    write_angles_csv(&set.file("angles.csv"), &output.angles)?;
-    write_angles_csv(&set.file("kinect_angles.csv"), &output.kinect_angles)?;
-    write_angles_csv(&set.file("orientations.csv"), &output.orientations)?;
-    write_skeleton_csv(
-        &set.file("skeleton.csv"),
-        &output.angles.time_s,
-        &output.skeleton,
-    )?;
     let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) = output
         .kinect
         .iter()
         .map(|f| (f.time_s, Pose::from(f)))
         .unzip();
-    write_skeleton_csv(
-        &set.file("kinect_skeleton.csv"),
-        &kinect_times,
-        &kinect_poses,
-    )?;
+    let [angles, kinect_angles, orientations, skeleton, kinect_skeleton] = [
+        "angles.csv",
+        "kinect_angles.csv",
+        "orientations.csv",
+        "skeleton.csv",
+        "kinect_skeleton.csv",
+    ]
+    .map(|name| set.file(name));
+    // The CSVs are most of a long session's writing, and independent of
+    // one another: written side by side, on every core.
+    type Job<'a> = Box<dyn Fn() -> Result<(), WriteError> + Send + Sync + 'a>;
+    let jobs: [Job<'_>; 5] = [
+        Box::new(|| write_angles_csv(&angles, &output.angles)),
+        Box::new(|| write_angles_csv(&kinect_angles, &output.kinect_angles)),
+        Box::new(|| write_angles_csv(&orientations, &output.orientations)),
+        Box::new(|| write_skeleton_csv(&skeleton, &output.angles.time_s, &output.skeleton)),
+        Box::new(|| write_skeleton_csv(&kinect_skeleton, &kinect_times, &kinect_poses)),
+    ];
+    jobs.par_iter().try_for_each(|job| job())?;
     Ok(())
 }
 
