@@ -27,19 +27,11 @@ fn skelfuse(args: &[&Path]) -> Output {
         .expect("run skelfuse")
 }
 
-fn fuse(session: &Path, out: &Path) -> Output {
-    skelfuse(&[Path::new("fuse"), session, Path::new("--out"), out])
-}
-
-fn fuse_paper(session: &Path, out: &Path) -> Output {
-    skelfuse(&[
-        Path::new("fuse"),
-        session,
-        Path::new("--out"),
-        out,
-        Path::new("--method"),
-        Path::new("paper"),
-    ])
+/// `skelfuse fuse SESSION --out OUT` with `extra` arguments after.
+fn fuse(session: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![Path::new("fuse"), session, Path::new("--out"), out];
+    args.extend(extra.iter().map(Path::new));
+    skelfuse(&args)
 }
 
 #[test]
@@ -49,7 +41,7 @@ fn fused_beats_the_kinect_on_every_joint_of_every_session() {
             continue;
         };
         let out = tempfile::tempdir().unwrap();
-        let run = fuse(&session, out.path());
+        let run = fuse(&session, out.path(), &[]);
         assert!(
             run.status.success(),
             "{name}: {}",
@@ -155,8 +147,10 @@ fn the_paper_method_is_kept_and_the_calibrations_improve_on_it() {
             continue;
         };
         let (paper_dir, full_dir) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
-        assert!(fuse_paper(&session, paper_dir.path()).status.success());
-        assert!(fuse(&session, full_dir.path()).status.success());
+        assert!(fuse(&session, paper_dir.path(), &["--method", "paper"])
+            .status
+            .success());
+        assert!(fuse(&session, full_dir.path(), &[]).status.success());
         let paper = scores(&report(paper_dir.path()), "fused");
         let full = scores(&report(full_dir.path()), "fused");
         let mean = |s: &[(String, f64, f64)]| {
@@ -182,7 +176,7 @@ fn the_paper_method_is_kept_and_the_calibrations_improve_on_it() {
 
 /// Fuses a session that must succeed; returns its report.md.
 fn fuse_successfully(session: &Path, out: &Path) -> String {
-    let run = fuse(session, out);
+    let run = fuse(session, out, &[]);
     assert!(
         run.status.success(),
         "{}",
@@ -224,13 +218,7 @@ fn mirrored_bones_share_the_mean_length_unless_asked_otherwise() {
     };
     let (both, own) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     fuse_successfully(&session, both.path());
-    let run = skelfuse(&[
-        Path::new("fuse"),
-        &session,
-        Path::new("--out"),
-        own.path(),
-        Path::new("--asymmetric-bones"),
-    ]);
+    let run = fuse(&session, own.path(), &["--asymmetric-bones"]);
     assert!(
         run.status.success(),
         "{}",
@@ -361,7 +349,7 @@ fn jumps_that_are_not_there_are_a_clear_error_and_write_nothing() {
     )
     .unwrap();
     let out = dir.path().join("out");
-    let run = fuse(&copy, &out);
+    let run = fuse(&copy, &out, &[]);
     assert!(!run.status.success());
     let message = String::from_utf8_lossy(&run.stderr);
     assert!(message.contains("expected 5 in the window"), "{message}");
@@ -383,7 +371,7 @@ fn more_jumps_announced_than_made_are_said_and_the_rest_used() {
     )
     .unwrap();
     let out = dir.path().join("out");
-    let run = fuse(&copy, &out);
+    let run = fuse(&copy, &out, &[]);
     assert!(
         run.status.success(),
         "{}",
@@ -400,7 +388,7 @@ fn more_jumps_announced_than_made_are_said_and_the_rest_used() {
 fn a_folder_that_is_not_a_session_is_named() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let run = fuse(dir.path(), &out);
+    let run = fuse(dir.path(), &out, &[]);
     assert!(!run.status.success());
     let message = String::from_utf8_lossy(&run.stderr);
     assert!(message.contains("no session.toml"), "{message}");
@@ -414,13 +402,7 @@ fn every_jump_landing_is_found_on_every_sensor_within_one_sample() {
             continue;
         };
         let out = tempfile::tempdir().unwrap();
-        let run = skelfuse(&[
-            Path::new("fuse"),
-            &session,
-            Path::new("--out"),
-            out.path(),
-            Path::new("--events"),
-        ]);
+        let run = fuse(&session, out.path(), &["--events"]);
         assert!(
             run.status.success(),
             "{}",

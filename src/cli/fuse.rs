@@ -454,7 +454,7 @@ pub fn fuse_folder(
         write_opensim(&mut set, &session, &output, mot, &frame_in(LabAxes::YUp))?;
     }
     let comparison = report.as_ref().map(|(reference, _)| reference);
-    plot_skeletons_png(
+    let skeletons_png = plot_skeletons_png(
         &set.file("skeletons.png"),
         &skeleton_panels(&output, comparison),
         &format!(
@@ -515,8 +515,8 @@ pub fn fuse_folder(
             .unwrap_or_default(),
         ..PlotOptions::default()
     };
-    plot_angles_png(&set.file("angles.png"), &flexion_panels(&sources), &plot)?;
-    plot_bland_altman_png(
+    let angles_png = plot_angles_png(&set.file("angles.png"), &flexion_panels(&sources), &plot)?;
+    let bland_altman_png = plot_bland_altman_png(
         &set.file("bland_altman.png"),
         &agreement_panels(&output, &reference, &report),
         &format!(
@@ -525,33 +525,24 @@ pub fn fuse_folder(
         ),
         (1600, 1000),
     )?;
-    write_html_report(&mut set, &report)?;
+    let figures = [
+        Figure {
+            caption: "Figure 2: fused, Kinect and reference joint angles over the scored motion",
+            png: &angles_png,
+        },
+        Figure {
+            caption: "Agreement with the reference (Bland–Altman): difference against mean, bias and 95 % limits",
+            png: &bland_altman_png,
+        },
+        Figure {
+            caption: "Figure 3: fused and Kinect skeletons at each angle's worst Kinect instant and over the motion",
+            png: &skeletons_png,
+        },
+    ];
+    write_report_html(&set.file("report.html"), &report, &figures)?;
     set.finish(&run)?;
     bar.finish_and_clear();
     Ok(Some(report))
-}
-
-/// report.html, with the figures just written embedded in it.
-fn write_html_report(set: &mut OutputSet, report: &Report) -> Result<()> {
-    let figures = [
-        ("angles.png", "Figure 2: fused, Kinect and reference joint angles over the scored motion"),
-        ("bland_altman.png", "Agreement with the reference (Bland–Altman): difference against mean, bias and 95 % limits"),
-        ("skeletons.png", "Figure 3: fused and Kinect skeletons at each angle's worst Kinect instant and over the motion"),
-    ];
-    let pngs = figures
-        .iter()
-        .map(|(name, _)| {
-            let path = set.file(name);
-            std::fs::read(&path).with_context(|| format!("reading back {}", path.display()))
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let embedded: Vec<Figure<'_>> = figures
-        .iter()
-        .zip(&pngs)
-        .map(|((_, caption), png)| Figure { caption, png })
-        .collect();
-    write_report_html(&set.file("report.html"), report, &embedded)?;
-    Ok(())
 }
 
 /// The paper's Figure 3: for each flexion angle, the camera frame where

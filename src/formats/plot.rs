@@ -207,22 +207,23 @@ pub(super) fn render_panel_grid<P>(
     Ok(buffer)
 }
 
-/// Writes the figure as a PNG.
+/// Writes the figure as a PNG; returns its bytes.
 pub fn plot_angles_png(
     path: &Path,
     panels: &[Panel],
     options: &PlotOptions,
-) -> Result<(), PlotError> {
+) -> Result<Vec<u8>, PlotError> {
     let rgb = render_rgb(panels, options)?;
     write_png(path, &rgb, (options.width, options.height))
 }
 
 /// Encodes an RGB buffer (`3 × width × height` bytes) as `path`'s PNG,
-/// written atomically: every figure's last step.
-pub(super) fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), PlotError> {
+/// written atomically: every figure's last step. Returns the PNG's bytes
+/// (report.html embeds them without reading the file back).
+pub(super) fn write_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<Vec<u8>, PlotError> {
     let png = encode_png(path, rgb, size)?;
     write_atomically(path, |out| out.write_all(&png))?;
-    Ok(())
+    Ok(png)
 }
 
 /// Writes the figure as an SVG (text as text: the viewer's sans-serif font

@@ -63,13 +63,13 @@ pub fn render_rgb(
     })
 }
 
-/// Writes the figure as a PNG.
+/// Writes the figure as a PNG; returns its bytes.
 pub fn plot_skeletons_png(
     path: &Path,
     panels: &[SkeletonPanel],
     title: &str,
     size: (u32, u32),
-) -> Result<(), PlotError> {
+) -> Result<Vec<u8>, PlotError> {
     let rgb = render_rgb(panels, title, size)?;
     write_png(path, &rgb, size)
 }

@@ -665,10 +665,7 @@ mod tests {
         let layout = ViewLayout::new(vec!["knee".into()]);
         let (feed, marks) = LiveFeed::new(layout).with_marks(&[Mark::Calibrate]);
         let feed = Arc::new(feed);
-        let server = ViewServer::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        let served = Arc::clone(&feed);
-        std::thread::spawn(move || server.serve_live(served));
+        let addr = serve_feed(Arc::clone(&feed), Limits::default());
 
         assert!(post(addr, "/mark/calibrate").starts_with("HTTP/1.1 204"));
         assert_eq!(
@@ -706,9 +703,7 @@ mod tests {
     #[test]
     fn without_marks_the_page_may_send_none() {
         let feed = Arc::new(LiveFeed::new(ViewLayout::new(vec![])));
-        let server = ViewServer::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        std::thread::spawn(move || server.serve_live(feed));
+        let addr = serve_feed(feed, Limits::default());
         assert!(post(addr, "/mark/calibrate").starts_with("HTTP/1.1 404"));
     }
 
@@ -716,10 +711,7 @@ mod tests {
     fn a_live_feed_reaches_the_viewer_connected_until_it_ends() {
         let pose = Pose::from_positions([Vector3::new(0.0, 1.0, 2.0); Joint::COUNT]);
         let feed = Arc::new(LiveFeed::new(ViewLayout::new(vec!["knee".into()])));
-        let server = ViewServer::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        let served = Arc::clone(&feed);
-        std::thread::spawn(move || server.serve_live(served));
+        let addr = serve_feed(Arc::clone(&feed), Limits::default());
         // Before anyone watches, frames go nowhere.
         feed.publish(&ViewFrame::new(0.0, &pose, &[1.0]));
         let client = std::thread::spawn(move || get(addr, "/frames"));
@@ -750,10 +742,15 @@ mod tests {
     fn live_server(limits: Limits) -> (SocketAddr, Receiver<Mark>) {
         let layout = ViewLayout::new(vec!["knee".into()]);
         let (feed, marks) = LiveFeed::new(layout).with_marks(&[Mark::Calibrate]);
+        (serve_feed(Arc::new(feed), limits), marks)
+    }
+
+    /// `feed` served live on a free loopback port, on its own thread.
+    fn serve_feed(feed: Arc<LiveFeed>, limits: Limits) -> SocketAddr {
         let server = ViewServer::bind("127.0.0.1:0").unwrap().with_limits(limits);
         let addr = server.local_addr().unwrap();
-        std::thread::spawn(move || server.serve_live(Arc::new(feed)));
-        (addr, marks)
+        std::thread::spawn(move || server.serve_live(feed));
+        addr
     }
 
     #[test]
@@ -854,10 +851,7 @@ mod tests {
     fn a_viewer_that_falls_behind_skips_frames_but_no_status() {
         let pose = Pose::from_positions([Vector3::new(0.0, 1.0, 2.0); Joint::COUNT]);
         let feed = Arc::new(LiveFeed::new(ViewLayout::new(vec!["knee".into()])));
-        let server = ViewServer::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        let served = Arc::clone(&feed);
-        std::thread::spawn(move || server.serve_live(served));
+        let addr = serve_feed(Arc::clone(&feed), Limits::default());
         let mut s = TcpStream::connect(addr).unwrap();
         write!(s, "GET /frames HTTP/1.1\r\nHost: localhost\r\n\r\n").unwrap();
         let start = Instant::now();
@@ -894,9 +888,7 @@ mod tests {
     #[test]
     fn three_js_is_served_from_here_as_javascript() {
         let feed = Arc::new(LiveFeed::new(ViewLayout::new(vec![])));
-        let server = ViewServer::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        std::thread::spawn(move || server.serve_live(feed));
+        let addr = serve_feed(feed, Limits::default());
         for (path, body) in [
             ("/three.module.min.js", THREE_JS),
             ("/OrbitControls.js", ORBIT_CONTROLS_JS),
