@@ -11,7 +11,7 @@ use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
-use skelfuse::formats::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
+use skelfuse::mocap::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
 use skelfuse::pipeline::{fuse, sync_request, synchronise_session, FuseOptions};
 use skelfuse::session::read_session;
 use skelfuse::sim::{write_session, Preset, SimSettings};

@@ -16,15 +16,15 @@ use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
-use skelfuse::formats::angles_csv::write_angles_csv;
-use skelfuse::formats::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
-use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::imu::ImuSample;
 use skelfuse::live::engine::{recorded_arrivals, Engine};
 use skelfuse::live::ingest::LiveSession;
 use skelfuse::live::protocol::{parse_line, push_line, recorded_messages};
+use skelfuse::mocap::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
 use skelfuse::orientation::madgwick::{self, orient_session};
 use skelfuse::pipeline::{calibrate, fuse, FuseOptions};
+use skelfuse::results::angles_csv::write_angles_csv;
+use skelfuse::results::skeleton_csv::write_skeleton_csv;
 use skelfuse::session::read_session;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 

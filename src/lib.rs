@@ -1,12 +1,13 @@
 //! skelfuse: a Kinect depth-camera skeleton fused with wearable inertial
 //! sensors into an accurate, high-rate human skeleton and joint angles.
 //!
-//! The crate follows the method of Destelle et al. (EUSIPCO 2014), one module
-//! per step of it. The math core (orientation, sync, calibration, skeleton,
-//! fusion, angles, eval) knows nothing of files or the terminal; `events`
-//! and `pipeline` build on it, `session` and `formats` read and write files,
-//! `sim` makes sessions with a known truth, `live` feeds the engine sample by
-//! sample and serves the browser view, `cli` (in the binary) wires the steps.
+//! The library is the workspace's crates under one name: the method on data
+//! in memory ([`skelfuse_core`]: [`orientation`], [`sync`], [`calibration`],
+//! [`skeleton`], [`fusion`], [`angles`], [`events`], [`eval`],
+//! [`pipeline`]), the files it reads and writes ([`skelfuse_io`]:
+//! [`session`], [`mocap`], [`results`], [`export`], [`report`],
+//! [`devices`]), the simulator ([`sim`]) and live streaming ([`live`]). The
+//! `skelfuse` command parses arguments and calls these.
 //!
 //! ```
 //! use skelfuse::imu::ImuSample;
@@ -19,24 +20,14 @@
 //! filter.update(&at_rest);
 //! assert!((filter.quaternion().w - 1.0).abs() < 1e-12);
 //! ```
-// Every public item says what it is: the library is read by people who
-// did not write it (and, through a Python package, by people who read no
-// Rust), so a missing doc is a warning, and CI denies warnings.
+
 #![warn(missing_docs)]
 
-pub mod angles;
-pub mod calibration;
-pub mod eval;
-pub mod events;
-pub mod formats;
-pub mod fusion;
-pub mod imu;
-pub mod live;
-pub mod orientation;
-pub mod panics;
-pub mod pipeline;
-pub mod session;
-pub mod signal;
-pub mod sim;
-pub mod skeleton;
-pub mod sync;
+pub use skelfuse_core::{
+    angles, calibration, eval, events, fusion, imu, orientation, pipeline, rng, signal, skeleton,
+    sync,
+};
+pub use skelfuse_io::{atomic, devices, export, fused, mocap, panics, report, results, session};
+pub use skelfuse_live as live;
+pub use skelfuse_sim as sim;
+pub use {skelfuse_core, skelfuse_io};

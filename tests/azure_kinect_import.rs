@@ -15,7 +15,7 @@ use std::path::Path;
 use std::process::Command;
 
 use report_support::{fuse_cli, read_report, scores};
-use skelfuse::formats::azure_kinect::{sources, SDK_JOINT_NAMES};
+use skelfuse::devices::azure_kinect::{sources, SDK_JOINT_NAMES};
 use skelfuse::session::read_session;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 use skelfuse::skeleton::{Joint, KinectFrame};

@@ -6,10 +6,10 @@
 use nalgebra::UnitQuaternion;
 
 use skelfuse::eval::orientation::{orientation_errors, pair_by_row};
-use skelfuse::formats::quaternion_csv::read_quaternion_csv;
 use skelfuse::imu::median_rate_hz;
 use skelfuse::orientation::vqf::enu_to_nwu;
 use skelfuse::orientation::{madgwick, orient_all, vqf, FilterSettings};
+use skelfuse::results::quaternion_csv::read_quaternion_csv;
 use skelfuse::session::{read_imu_csv, shared_data_dir, skip_without_shared};
 
 const TRIALS: [&str; 5] = [

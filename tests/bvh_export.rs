@@ -1,4 +1,4 @@
-//! `fuse --bvh` and `formats::bvh_export`, checked through our BVH reader,
+//! `fuse --bvh` and `export::bvh`, checked through our BVH reader,
 //! whose forward kinematics is independent of the writer: the joint
 //! positions it computes from the file must be the ones the file was made
 //! from.
@@ -7,8 +7,8 @@ use std::path::Path;
 use std::process::Command;
 
 use nalgebra::{UnitQuaternion, Vector3};
-use skelfuse::formats::bvh::{parse_bvh, read_bvh_with, Units};
-use skelfuse::formats::bvh_export::{animate, write_bvh, write_text, FUSED_BVH_METRES_PER_UNIT};
+use skelfuse::export::bvh::{animate, write_bvh, write_text, FUSED_BVH_METRES_PER_UNIT};
+use skelfuse::mocap::bvh::{parse_bvh, read_bvh_with, Units};
 use skelfuse::session::shared_session_dir;
 use skelfuse::skeleton::{Joint, JOINT_TREE};
 
@@ -292,7 +292,7 @@ fn pose(k: usize) -> (Vec<UnitQuaternion<f64>>, Vec<Vector3<f64>>) {
     (world, at)
 }
 
-fn synthetic_animation() -> skelfuse::formats::bvh_export::BvhAnimation {
+fn synthetic_animation() -> skelfuse::export::bvh::BvhAnimation {
     let names: Vec<String> = NAMES.iter().map(|n| n.to_string()).collect();
     let rest: Vec<Vector3<f64>> = {
         // The rest pose: every rotation the identity.

@@ -9,12 +9,12 @@ use std::process::Command;
 use nalgebra::Vector3;
 use skelfuse::eval::angles::AngleSeries;
 use skelfuse::events::{Event, EventKind};
-use skelfuse::formats::angles_csv::read_angles_csv;
-use skelfuse::formats::c3d::{parse_c3d, read_c3d, C3dTrial};
-use skelfuse::formats::c3d_export::{
+use skelfuse::export::c3d::{
     fused_c3d, imu_channels, C3dAnalogChannel, C3dContent, C3dEvent, C3dExportError, ANGLE_POINTS,
 };
+use skelfuse::mocap::c3d::{parse_c3d, read_c3d, C3dTrial};
 use skelfuse::pipeline::EventRow;
+use skelfuse::results::angles_csv::read_angles_csv;
 use skelfuse::session::{read_session, shared_data_dir, shared_session_dir, skip_without_shared};
 use skelfuse::skeleton::{Joint, Pose, Side};
 

@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use nalgebra::Vector3;
-use skelfuse::formats::c3d::{read_c3d, C3dTrial, ForcePlate};
+use skelfuse::mocap::c3d::{read_c3d, C3dTrial, ForcePlate};
 use skelfuse::session::{shared_data_dir, skip_without_shared};
 
 fn c3d_file(test: &str, name: &str) -> Option<PathBuf> {

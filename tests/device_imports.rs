@@ -1,4 +1,4 @@
-//! Device adapters (`formats::ximu3`, `formats::xsens`, `skelfuse import`)
+//! Device adapters (`devices::ximu3`, `devices::xsens`, `skelfuse import`)
 //! on real recordings: what they read equals the files' own numbers in
 //! skelfuse's units, and our orientation filters, run on what they read,
 //! agree with each vendor's own on-device orientation on inclination (the
@@ -11,9 +11,9 @@ use std::process::Command;
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use skelfuse::formats::device::DeviceRecording;
-use skelfuse::formats::ximu3::{read_ximu3_device, read_ximu3_log};
-use skelfuse::formats::xsens::read_xsens_txt;
+use skelfuse::devices::ximu3::{read_ximu3_device, read_ximu3_log};
+use skelfuse::devices::xsens::read_xsens_txt;
+use skelfuse::devices::DeviceRecording;
 use skelfuse::imu::median_rate_hz;
 use skelfuse::orientation::{madgwick, orient_all, vqf, FilterSettings};
 use skelfuse::session::{read_imu_csv, shared_data_dir, skip_without_shared};

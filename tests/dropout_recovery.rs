@@ -12,8 +12,8 @@ use std::path::Path;
 
 use report_support::{fuse_cli as fuse, read_report, scores};
 use sim_support::{shared_mocap, synthetic_clip};
-use skelfuse::formats::bvh::read_bvh;
-use skelfuse::sim::clip::MotionClip;
+use skelfuse::mocap::bvh::read_bvh;
+use skelfuse::mocap::clip::MotionClip;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 
 /// Mean fused flexion RMSE over the four joints, each printed.

@@ -12,8 +12,8 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use report_support::{copy_session, read_report as report, scores, scores_in};
-use skelfuse::formats::angles_csv::read_angles_csv;
-use skelfuse::formats::skeleton_csv::read_skeleton_csv;
+use skelfuse::results::angles_csv::read_angles_csv;
+use skelfuse::results::skeleton_csv::read_skeleton_csv;
 use skelfuse::session::{read_session, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Joint;
 use truth_support::shared_session;

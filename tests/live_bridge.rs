@@ -11,8 +11,8 @@ use std::net::{TcpListener, UdpSocket};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-use skelfuse::formats::ximu3::read_ximu3_device;
-use skelfuse::formats::ximu3_stream::{ascii_inertial, binary_inertial};
+use skelfuse::devices::ximu3::read_ximu3_device;
+use skelfuse::devices::ximu3_stream::{ascii_inertial, binary_inertial};
 use skelfuse::live::protocol::{parse_line, Message};
 
 #[test]

@@ -324,7 +324,7 @@ fn view_live_streams_the_engines_frames_to_the_browser() {
 /// reference over the motion, per joint, with and without the live
 /// heading re-anchoring.
 fn live_rmse_after_drop_outs(
-    clip: &skelfuse::sim::clip::MotionClip,
+    clip: &skelfuse::mocap::clip::MotionClip,
     seed: u64,
 ) -> ([f64; 4], [f64; 4]) {
     let tmp = tempfile::tempdir().expect("temp dir");
@@ -382,7 +382,7 @@ fn live_headings_come_back_after_drop_outs_on_a_walk_turning_on_the_spot() {
     let Some(mocap) = sim_support::shared_mocap() else {
         return;
     };
-    let clip = skelfuse::formats::bvh::read_bvh(mocap.join("131_01.bvh")).expect("131_01.bvh");
+    let clip = skelfuse::mocap::bvh::read_bvh(mocap.join("131_01.bvh")).expect("131_01.bvh");
     let (on, off) = live_rmse_after_drop_outs(&clip, 3);
     eprintln!("131_01 wireless, live: re-anchored {on:.2?}, not {off:.2?}");
     // Measured: 7.57, 7.23, 15.41, 10.90° against 14.43, 12.09, 32.62,

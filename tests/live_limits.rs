@@ -59,7 +59,7 @@ fn a_terabyte_declared_body_aborts_neither_view_nor_live() {
     let pose = skelfuse::skeleton::Pose::from_positions(
         [nalgebra::Vector3::new(0.0, 1.0, 2.0); skelfuse::skeleton::Joint::COUNT],
     );
-    skelfuse::formats::skeleton_csv::write_skeleton_csv(
+    skelfuse::results::skeleton_csv::write_skeleton_csv(
         &fused.join("skeleton.csv"),
         &times,
         &vec![pose; times.len()],
@@ -72,7 +72,7 @@ fn a_terabyte_declared_body_aborts_neither_view_nor_live() {
             .map(|c| (c.to_string(), vec![10.0; times.len()]))
             .collect(),
     };
-    skelfuse::formats::angles_csv::write_angles_csv(&fused.join("angles.csv"), &angles)
+    skelfuse::results::angles_csv::write_angles_csv(&fused.join("angles.csv"), &angles)
         .expect("angles.csv");
     let mut view = Child(
         Command::new(env!("CARGO_BIN_EXE_skelfuse"))

@@ -273,7 +273,7 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
         streamed.frames.iter().map(|f| f.time_s).collect(),
         &streamed.frames.iter().map(|f| f.angles).collect::<Vec<_>>(),
     );
-    let got = skelfuse::formats::angles_csv::read_angles_csv(&live_out.join("angles.csv"))
+    let got = skelfuse::results::angles_csv::read_angles_csv(&live_out.join("angles.csv"))
         .expect("live angles.csv");
     assert_eq!(got.time_s, want.time_s);
     assert_eq!(got.columns.len(), want.columns.len());

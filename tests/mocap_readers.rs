@@ -8,13 +8,13 @@ use std::path::{Path, PathBuf};
 use approx::assert_relative_eq;
 use nalgebra::{Rotation3, Vector3};
 use proptest::prelude::*;
-use skelfuse::formats::asf_amc::{
+use skelfuse::mocap::asf_amc::{
     asf_amc_clip, parse_amc, parse_asf, read_asf_amc, AsfSkeleton, CMU_FRAME_TIME_S,
 };
-use skelfuse::formats::bvh::{parse_bvh, read_bvh, Units};
-use skelfuse::formats::mocap_error::{MocapError, CMU_METRES_PER_UNIT};
+use skelfuse::mocap::bvh::{parse_bvh, read_bvh, Units};
+use skelfuse::mocap::clip::MotionClip;
+use skelfuse::mocap::error::{MocapError, CMU_METRES_PER_UNIT};
 use skelfuse::session::{shared_data_dir, skip_without_shared};
-use skelfuse::sim::clip::MotionClip;
 
 const EPS: f64 = 1e-12;
 

@@ -12,9 +12,9 @@ use std::path::Path;
 
 use report_support::{fuse_cli as fuse, read_report, scores};
 use sim_support::{shared_mocap, synthetic_clip};
-use skelfuse::formats::asf_amc::read_asf_amc;
-use skelfuse::formats::bvh::read_bvh;
-use skelfuse::sim::clip::MotionClip;
+use skelfuse::mocap::asf_amc::read_asf_amc;
+use skelfuse::mocap::bvh::read_bvh;
+use skelfuse::mocap::clip::MotionClip;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 
 /// The two elbows' fused RMSE, degrees.

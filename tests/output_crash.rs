@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use skelfuse::formats::output_set::{check_output_set, MANIFEST};
+use skelfuse::results::output_set::{check_output_set, MANIFEST};
 use skelfuse::session::shared_session_dir;
 
 fn fuse(session: &Path, out: &Path, extra: &[&str]) -> Command {

@@ -5,7 +5,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use skelfuse::formats::c3d::parse_c3d;
+use skelfuse::mocap::c3d::parse_c3d;
 
 /// A C3D header (parameters in block 2, the C3D key; one parameter block
 /// of an Intel processor) with two header bytes set: c3dio trips on the

@@ -29,7 +29,7 @@ fn sim_simulate_writes_a_session_from_a_bvh_file() {
     let bvh = tmp.path().join("walk.bvh");
     std::fs::write(&bvh, synthetic_bvh(4.0)).unwrap();
     // The reader gives back the clip the tests build.
-    let read = skelfuse::formats::bvh::read_bvh(&bvh).unwrap();
+    let read = skelfuse::mocap::bvh::read_bvh(&bvh).unwrap();
     let built = synthetic_clip(4.0);
     assert_eq!(read.joint_names, built.joint_names);
     for (a, b) in read

@@ -10,7 +10,7 @@ use std::process::Command;
 
 use report_support::scores;
 use sim_support::{shared_mocap, synthetic_clip};
-use skelfuse::sim::clip::MotionClip;
+use skelfuse::mocap::clip::MotionClip;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 
 /// Simulates, fuses with the binary, returns (joint, fused RMSE, Kinect RMSE).
@@ -96,7 +96,7 @@ fn sim_fuse_beats_the_kinect_on_the_knees_of_real_cmu_clips() {
         (
             "kick_cmu11_01",
             Box::new(|| {
-                skelfuse::formats::asf_amc::read_asf_amc(
+                skelfuse::mocap::asf_amc::read_asf_amc(
                     mocap.join("11.asf"),
                     mocap.join("11_01.amc"),
                 )
@@ -105,7 +105,7 @@ fn sim_fuse_beats_the_kinect_on_the_knees_of_real_cmu_clips() {
         ),
         (
             "walk_cmu131_01",
-            Box::new(|| skelfuse::formats::bvh::read_bvh(mocap.join("131_01.bvh")).unwrap()),
+            Box::new(|| skelfuse::mocap::bvh::read_bvh(mocap.join("131_01.bvh")).unwrap()),
         ),
     ];
     for (name, read) in clips {

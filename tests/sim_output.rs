@@ -7,9 +7,9 @@ mod sim_support;
 use std::path::Path;
 
 use sim_support::{files, synthetic_clip};
-use skelfuse::formats::session_writer::{truth_dir, write_simulated};
 use skelfuse::session::{read_session, Segment, StandPose};
 use skelfuse::sim::truth::TruthInfo;
+use skelfuse::sim::truth_files::{truth_dir, write_simulated};
 use skelfuse::sim::{simulate, write_session, Preset, SimSettings, Simulator, SENSORS};
 
 fn settings(preset: Preset, seed: u64) -> SimSettings {

@@ -246,7 +246,7 @@ fn sim_the_reference_is_the_flexion_of_the_true_skeleton() {
     // And from the written files.
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("s");
-    skelfuse::formats::session_writer::write_simulated(&dir, &sim, &[]).unwrap();
+    skelfuse::sim::truth_files::write_simulated(&dir, &sim, &[]).unwrap();
     let truth_dir = tmp.path().join("s.truth");
     let written = skelfuse::session::read_reference_csv(&truth_dir.join("reference.csv")).unwrap();
     let session_ref = skelfuse::session::read_reference_csv(&dir.join("reference.csv")).unwrap();
@@ -260,7 +260,7 @@ fn sim_the_reference_is_the_flexion_of_the_true_skeleton() {
             .iter()
             .collect::<Vec<_>>()
             .join(","),
-        skelfuse::formats::skeleton_csv::header()
+        skelfuse::results::skeleton_csv::header()
     );
     let mut worst: f64 = 0.0;
     for (k, rec) in reader.records().enumerate() {

@@ -5,7 +5,7 @@
 use std::sync::OnceLock;
 
 use libfuzzer_sys::fuzz_target;
-use skelfuse::formats::asf_amc::{
+use skelfuse::mocap::asf_amc::{
     asf_amc_clip, parse_amc, parse_asf, AmcMotion, AsfSkeleton, Units, CMU_FRAME_TIME_S,
 };
 

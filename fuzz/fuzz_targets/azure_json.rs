@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use libfuzzer_sys::fuzz_target;
-use skelfuse::formats::azure_kinect::parse_azure_kinect_json;
+use skelfuse::devices::azure_kinect::parse_azure_kinect_json;
 
 fuzz_target!(|text: &str| {
     let _ = parse_azure_kinect_json(text, Path::new("fuzz.json"), None);

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use libfuzzer_sys::fuzz_target;
-use skelfuse::formats::ximu3::{read_inertial_from_reader, read_quaternions_from_reader};
+use skelfuse::devices::ximu3::{read_inertial_from_reader, read_quaternions_from_reader};
 
 fuzz_target!(|data: &[u8]| {
     let _ = read_inertial_from_reader(data, Path::new("Inertial.csv"));

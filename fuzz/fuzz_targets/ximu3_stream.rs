@@ -2,7 +2,7 @@
 //! x-IMU3 live messages (ASCII and binary) from any bytes.
 
 use libfuzzer_sys::fuzz_target;
-use skelfuse::formats::ximu3_stream::{decode, split_messages};
+use skelfuse::devices::ximu3_stream::{decode, split_messages};
 
 fuzz_target!(|data: &[u8]| {
     let (messages, rest) = split_messages(data);

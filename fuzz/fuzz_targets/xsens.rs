@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use libfuzzer_sys::fuzz_target;
-use skelfuse::formats::xsens::read_xsens_from_reader;
+use skelfuse::devices::xsens::read_xsens_from_reader;
 
 fuzz_target!(|data: &[u8]| {
     let _ = read_xsens_from_reader(data, Path::new("MT_fuzz.txt"));

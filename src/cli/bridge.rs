@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use clap::{Args as ClapArgs, Subcommand};
 
-use skelfuse::formats::ximu3_stream::{decode, split_messages, DataMessage};
+use skelfuse::devices::ximu3_stream::{decode, split_messages, DataMessage};
 use skelfuse::imu::ImuSample;
 use skelfuse::live::protocol::{push_line, Message};
 

@@ -9,14 +9,16 @@ use anyhow::{Context, Result};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use skelfuse::formats::asf_amc::{asf_amc_clip, parse_amc, parse_asf, Units, CMU_FRAME_TIME_S};
-use skelfuse::formats::atomic::write_atomically;
-use skelfuse::formats::output_set::{OutputSet, RunInfo};
-use skelfuse::formats::report::render_markdown;
+use skelfuse::atomic::write_atomically;
+use skelfuse::mocap::asf_amc::{asf_amc_clip, parse_amc, parse_asf, Units, CMU_FRAME_TIME_S};
 use skelfuse::pipeline::FuseOptions;
+use skelfuse::report::session::render_markdown;
+use skelfuse::results::output_set::{OutputSet, RunInfo};
 use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
 
-use super::fuse::{fuse_folder, progress_bar, EventRequest, Exports};
+use skelfuse::fused::{fuse_folder, EventRequest, Exports};
+
+use super::fuse::{progress_bar, show_on};
 
 /// The bundled clip (assets/mocap: obtained from mocap.cs.cmu.edu, created
 /// with funding from NSF EIA-0196217). In the binary, so the demo runs from
@@ -68,6 +70,7 @@ pub fn run(args: Args) -> Result<()> {
     bar.set_message(format!("simulating {}", session_dir.display()));
     write_simulator(sim, &session_dir, &|n| bar.inc(n))?;
     bar.finish_and_clear();
+    let fuse_bar = progress_bar();
     let report = fuse_folder(
         &session_dir,
         &results,
@@ -79,9 +82,10 @@ pub fn run(args: Args) -> Result<()> {
             opensim: true,
             ..Exports::default()
         },
-        &progress_bar(),
+        &mut show_on(&fuse_bar),
     )?
     .context("the simulated session has no reference.csv")?;
+    fuse_bar.finish_and_clear();
     let guide = guide(&args);
     let mut set = OutputSet::begin(&args.out)?;
     write_atomically(&set.file("README.txt"), |w| w.write_all(guide.as_bytes()))?;

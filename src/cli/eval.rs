@@ -9,8 +9,8 @@ use anyhow::{bail, Result};
 use clap::Args as ClapArgs;
 
 use skelfuse::eval::angles::{score, AngleSeries, ColumnScore, ScoreOptions};
-use skelfuse::formats::angles_csv::read_angles_csv;
-use skelfuse::formats::report::{write_report_json, Report};
+use skelfuse::report::session::{write_report_json, Report};
+use skelfuse::results::angles_csv::read_angles_csv;
 use skelfuse::session::reference_csv::REFERENCE_COLUMNS;
 
 /// Score estimated joint angles against a gold standard. The estimate is

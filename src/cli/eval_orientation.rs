@@ -8,8 +8,8 @@ use clap::{Args as ClapArgs, ValueEnum};
 use nalgebra::UnitQuaternion;
 
 use skelfuse::eval::orientation::{orientation_errors, pair_by_row};
-use skelfuse::formats::quaternion_csv::read_quaternion_csv;
 use skelfuse::orientation::vqf::enu_to_nwu;
+use skelfuse::results::quaternion_csv::read_quaternion_csv;
 
 /// Total, heading and inclination RMSE (degrees) over the truth's movement
 /// phase. The estimate is sensor-to-earth in skelfuse's convention (North-

@@ -2,51 +2,16 @@
 //! angles out, with the paper's Table 1 and Figure 2 when the session has a
 //! gold standard.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 
-use nalgebra::{Quaternion, UnitQuaternion};
-use skelfuse::angles::velocity::VelocitySettings;
-use skelfuse::eval::angles::{agreement_pairs, resample_linear, score, AngleSeries, ScoreOptions};
-use skelfuse::eval::instants::{figure_instants, nearest, InstantReason};
-use skelfuse::events::contacts::ContactSettings;
-use skelfuse::events::kicks::KickSettings;
 use skelfuse::events::EventSettings;
-use skelfuse::formats::angles_csv::write_angles_csv;
-use skelfuse::formats::atomic::WriteError;
-use skelfuse::formats::bland_altman::{plot_bland_altman_png, Agreement, AgreementPanel};
-use skelfuse::formats::bvh_export::{
-    fused_skeleton_bvh, held_runs, write_bvh, BvhAnimation, FUSED_BVH_METRES_PER_UNIT,
-};
-use skelfuse::formats::c3d_export::{
-    fused_c3d, imu_channels, C3dAnalogChannel, C3dContent, C3dEvent, MAX_EVENTS,
-};
-use skelfuse::formats::events_csv::write_events_csv;
-use skelfuse::formats::filled_csv::{write_filled_csv, FilledRun};
-use skelfuse::formats::lab_frame::{stand_gravity, ExportFrame, LabAxes, LabFrame, SensorAtStand};
-use skelfuse::formats::opensim::{
-    mot_coordinates, opensense_imu_name, write_mot, write_orientations_sto, write_trc,
-    MotCoordinates, SensorOrientations,
-};
-use skelfuse::formats::output_set::{OutputSet, RunInfo};
-use skelfuse::formats::plot::panel_title;
-use skelfuse::formats::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
-use skelfuse::formats::report::gait_report;
-use skelfuse::formats::report::{write_report_json, write_report_markdown, Report};
-use skelfuse::formats::report_html::{write_report_html, Figure};
-use skelfuse::formats::skeleton_csv::write_skeleton_csv;
-use skelfuse::formats::skeleton_figure::{plot_skeletons_png, InstantAngle, SkeletonPanel};
+use skelfuse::fused::{fuse_folder, EventRequest, Exports, FrameChoice, Progress};
 use skelfuse::fusion::camera_aid::CameraAidPass;
-use skelfuse::pipeline::gait::{ball_contact_rows, gait_event_rows, session_gait};
-use skelfuse::pipeline::{
-    fuse, session_events, with_velocities, EventRow, FilterChoice, FuseOptions, FuseOutput,
-};
-use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
-use skelfuse::skeleton::{Pose, Segment};
+use skelfuse::pipeline::{FilterChoice, FuseOptions, OptionsError};
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
 /// skeleton.csv, kinect_skeleton.csv, orientations.csv (camera frame), skeletons.png
@@ -133,7 +98,7 @@ pub struct Args {
     #[arg(long)]
     asymmetric_bones: bool,
     #[command(flatten)]
-    exports: Exports,
+    exports: ExportArgs,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -160,27 +125,21 @@ enum Method {
 
 impl Args {
     fn options(&self) -> Result<FuseOptions> {
-        if !(self.beta.is_finite() && self.beta >= 0.0) {
-            anyhow::bail!("--beta must be a finite number ≥ 0, got {}", self.beta);
-        }
         let base = match self.method {
             Method::Paper => FuseOptions::paper(),
             Method::Full => FuseOptions::default(),
         };
-        let fit_bones = base.fit_bones && !self.no_bone_fit;
-        if !matches!(self.camera_aid, CameraAid::Off | CameraAid::Auto) && !fit_bones {
-            anyhow::bail!(
-                "--camera-aid turns each sensor toward its bone as fitted over the session: it needs the bone fit (drop --no-bone-fit / --method paper)"
-            );
-        }
-        Ok(FuseOptions {
+        let base = match self.no_bone_fit {
+            true => base.without_bone_fit(),
+            false => base,
+        };
+        let options = FuseOptions {
             beta: self.beta,
             filter: match self.filter {
                 None => base.filter,
                 Some(Filter::Madgwick) => FilterChoice::Madgwick,
                 Some(Filter::Vqf) => FilterChoice::Vqf,
             },
-            fit_bones,
             plank_gyro_bias: base.plank_gyro_bias && !self.no_gyro_bias,
             stand_prior: base.stand_prior && !self.no_stand_prior,
             mounting_prior: base.mounting_prior && !self.no_mounting_prior,
@@ -189,7 +148,7 @@ impl Args {
             recover_dropouts: base.recover_dropouts && !self.no_dropout_recovery,
             symmetric_bones: base.symmetric_bones && !self.asymmetric_bones,
             camera_aid: match self.camera_aid {
-                CameraAid::Auto => base.camera_aid.filter(|_| fit_bones),
+                CameraAid::Auto => base.camera_aid,
                 CameraAid::Off => None,
                 CameraAid::Causal => Some(CameraAidPass::Causal),
                 CameraAid::Smoothed => Some(CameraAidPass::Smoothed),
@@ -199,7 +158,17 @@ impl Args {
                 _ => 0.0,
             },
             ..base
-        })
+        };
+        options.validate().map_err(|e| match e {
+            OptionsError::NeedsBoneFit { .. } => anyhow::anyhow!(
+                "--camera-aid turns each sensor toward its bone as fitted over the session: it needs the bone fit (--method full, without --no-bone-fit)"
+            ),
+            OptionsError::OutOfRange { name: "beta", value, .. } => {
+                anyhow::anyhow!("--beta must be a finite number ≥ 0, got {value}")
+            }
+            other => anyhow::Error::new(other),
+        })?;
+        Ok(options)
     }
 }
 
@@ -216,22 +185,24 @@ pub fn run(args: Args) -> Result<()> {
         impact_sensors: (!args.impact_sensors.is_empty()).then(|| args.impact_sensors.clone()),
         kick: args.kick,
     });
+    let bar = progress_bar();
     fuse_folder(
         &args.session,
         &args.out,
         &options,
         events.as_ref(),
-        &args.exports,
-        &progress_bar(),
+        &Exports::from(&args.exports),
+        &mut show_on(&bar),
     )?;
+    bar.finish_and_clear();
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
 }
 
 /// The files beyond fuse's own that other tools open (flags of `fuse` and
 /// `study`).
-#[derive(Debug, Clone, Copy, Default, ClapArgs, serde::Serialize)]
-pub struct Exports {
+#[derive(Debug, Clone, Copy, Default, ClapArgs)]
+pub struct ExportArgs {
     /// Also write fused.c3d (joint positions in mm, z up in the lab frame,
     /// knee and elbow angles as RKneeAngles... pseudo-points, with --events
     /// the events) for Nexus, Mokka, Visual3D and OpenSim.
@@ -261,416 +232,31 @@ pub struct Exports {
     /// C3D, y up in the OpenSim files and BVH) or `camera` (the camera's,
     /// y up, as skeleton.csv). skeleton.csv and the CSVs stay in the camera
     /// frame either way.
-    #[arg(long, value_enum, default_value_t = FrameChoice::Lab)]
-    pub frame: FrameChoice,
+    #[arg(long, value_enum, default_value_t = FrameArg::Lab)]
+    pub frame: FrameArg,
 }
 
 /// `--frame`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum FrameChoice {
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum FrameArg {
     #[default]
     Lab,
     Camera,
 }
 
-/// What `--events` asks for.
-#[derive(serde::Serialize)]
-pub struct EventRequest {
-    /// Acceleration norm above which a spike is an impact, m/s².
-    pub impact_threshold_m_s2: f64,
-    /// The sensors whose impacts are reported; `None`: the shank sensors.
-    pub impact_sensors: Option<Vec<String>>,
-    /// The trial is a kick: ball contacts too.
-    pub kick: bool,
-}
-
-impl EventRequest {
-    /// The default events, with or without ball contacts.
-    pub fn new(kick: bool) -> Self {
-        Self {
-            impact_threshold_m_s2: EventSettings::default().impact_threshold_m_s2,
-            impact_sensors: None,
-            kick,
+impl From<&ExportArgs> for Exports {
+    fn from(a: &ExportArgs) -> Self {
+        Exports {
+            c3d: a.c3d,
+            c3d_imu: a.c3d_imu,
+            bvh: a.bvh,
+            opensim: a.opensim,
+            frame: match a.frame {
+                FrameArg::Lab => FrameChoice::Lab,
+                FrameArg::Camera => FrameChoice::Camera,
+            },
         }
     }
-
-    /// The impact sensors by name: the chosen ones, each of which must be
-    /// in the session, or the shank sensors.
-    fn impact_sensors(&self, session: &Session) -> Result<Vec<String>> {
-        let Some(chosen) = &self.impact_sensors else {
-            return Ok(session
-                .imus
-                .iter()
-                .filter(|r| matches!(r.segment, Segment::RightShank | Segment::LeftShank))
-                .map(|r| r.name.clone())
-                .collect());
-        };
-        for name in chosen {
-            if session.sensor(name).is_none() {
-                let known: Vec<&str> = session.imus.iter().map(|r| r.name.as_str()).collect();
-                anyhow::bail!(
-                    "--impact-sensor {name}: the session has no sensor of that name (it has {})",
-                    known.join(", ")
-                );
-            }
-        }
-        Ok(chosen.clone())
-    }
-}
-
-/// Fuses the session in `session_dir` and writes every output into `out`
-/// as one set, sealed by its manifest.json (`formats::output_set`); with
-/// `events` also events.csv, and the `exports` asked for. Returns the
-/// report when the session has a reference. Used by `fuse`, `demo` and
-/// `study`; `bar` shows the stages (hidden when sessions run side by side).
-pub fn fuse_folder(
-    session_dir: &Path,
-    out: &Path,
-    options: &FuseOptions,
-    events: Option<&EventRequest>,
-    exports: &Exports,
-    bar: &ProgressBar,
-) -> Result<Option<Report>> {
-    let run = RunInfo {
-        input: session_dir.to_path_buf(),
-        options: serde_json::json!({
-            "fuse": options,
-            "events": events,
-            "exports": exports,
-        }),
-    };
-    bar.set_message(format!("reading {}", session_dir.display()));
-    let session = read_session(session_dir)?;
-    // A misspelt sensor is refused before the fusion's work.
-    let impact_sensors = events.map(|e| e.impact_sensors(&session)).transpose()?;
-    let output = fuse(&session, options, &mut |stage| {
-        bar.inc(1);
-        bar.set_message(stage.to_string());
-    })
-    .with_context(|| format!("fusing {}", session_dir.display()))?;
-    // Everything that can fail on the data is done before anything is
-    // written, so a failed run leaves the earlier result set as it was.
-    let report = match &session.reference {
-        Some(reference) => {
-            let reference = with_velocities(
-                AngleSeries::from(reference.clone()),
-                &VelocitySettings::default(),
-            );
-            let report = evaluate(&output, &reference, session_dir)?;
-            Some((reference, report))
-        }
-        None => None,
-    };
-    let events = events.zip(impact_sensors).map(|(request, impact_sensors)| {
-        let settings = EventSettings {
-            impact_threshold_m_s2: request.impact_threshold_m_s2,
-            impact_sensors,
-            ..EventSettings::default()
-        };
-        // Gait: foot contacts on the shanks beside the impacts.
-        let legs = session_gait(&session, &output, &ContactSettings::default());
-        let mut rows = session_events(&session, &output, &settings);
-        rows.extend(gait_event_rows(&session, &output, &legs));
-        if request.kick {
-            rows.extend(ball_contact_rows(
-                &session,
-                &output,
-                &KickSettings::default(),
-            ));
-        }
-        rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
-        (rows, gait_report(&legs))
-    });
-    // Every export is made in memory first, so a trial a format cannot
-    // hold fails before any output is written.
-    let any_export = exports.c3d || exports.bvh || exports.opensim;
-    let lab = match exports.frame {
-        FrameChoice::Lab if any_export => Some(lab_frame(&session, &output)?),
-        _ => None,
-    };
-    let frame_in = |axes| lab.map_or_else(ExportFrame::camera, |l| l.export_frame(axes));
-    let c3d = exports
-        .c3d
-        .then(|| {
-            // A C3D EVENT group holds at most MAX_EVENTS: the first of a
-            // long session's, said in the report (events.csv has them all).
-            let c3d_events: Option<Vec<C3dEvent>> = events.as_ref().map(|(rows, _)| {
-                let side = |name: &str| session.sensor(name).and_then(|r| r.segment.side());
-                rows.iter()
-                    .take(MAX_EVENTS)
-                    .map(|r| C3dEvent::from_row(r, side(&r.event.sensor)))
-                    .collect()
-            });
-            let analog: Vec<C3dAnalogChannel<'_>> = match exports.c3d_imu {
-                true => session
-                    .imus
-                    .iter()
-                    .zip(&output.sensor_times_s)
-                    .flat_map(|(r, t)| imu_channels(&r.name, t, &r.series.samples))
-                    .collect(),
-                false => Vec::new(),
-            };
-            fused_c3d(
-                &output.angles.time_s,
-                &output.skeleton,
-                &output.angles,
-                &C3dContent {
-                    events: c3d_events.as_deref(),
-                    frame: frame_in(LabAxes::ZUp),
-                    analog: &analog,
-                },
-            )
-        })
-        .transpose()?;
-    let bvh = exports
-        .bvh
-        .then(|| {
-            let frame = frame_in(LabAxes::YUp);
-            let poses: Vec<_> = output.skeleton.iter().map(|p| frame.pose(p)).collect();
-            fused_skeleton_bvh(&output.angles.time_s, &poses, output.reference.time_s())
-        })
-        .transpose()?;
-    let mot = exports
-        .opensim
-        .then(|| mot_coordinates(&output.angles))
-        .transpose()?;
-    bar.set_message("writing results");
-    let mut set = OutputSet::begin(out)?;
-    write_outputs(&mut set, &output)?;
-    if let Some((rows, _)) = &events {
-        write_events_csv(&set.file("events.csv"), rows)?;
-    }
-    if let Some(file) = &c3d {
-        file.write(&set.file("fused.c3d"))?;
-    }
-    if let Some(bvh) = &bvh {
-        write_bvh(&set.file("fused.bvh"), bvh, FUSED_BVH_METRES_PER_UNIT)?;
-        write_filled_csv(&set.file("fused_bvh_filled.csv"), &held_runs(bvh), |k| {
-            bvh.start_s + k as f64 * bvh.frame_time_s
-        })?;
-    }
-    if let Some(mot) = &mot {
-        write_opensim(&mut set, &session, &output, mot, &frame_in(LabAxes::YUp))?;
-    }
-    let comparison = report.as_ref().map(|(reference, _)| reference);
-    let skeletons_png = plot_skeletons_png(
-        &set.file("skeletons.png"),
-        &skeleton_panels(&output, comparison),
-        &format!(
-            "{}: fused and Kinect skeletons at chosen instants",
-            session_name(session_dir)
-        ),
-        (1800, 1250),
-    )?;
-    let Some((reference, mut report)) = report else {
-        set.finish(&run)?;
-        bar.finish_and_clear();
-        return Ok(None);
-    };
-    if let Some((_, gait)) = &events {
-        report.gait = gait.clone();
-    }
-    report.input = session_dir.display().to_string();
-    if any_export {
-        report.add_note(
-            "Exports",
-            export_notes(
-                lab.as_ref(),
-                &frame_in,
-                c3d.is_some(),
-                bvh.as_ref(),
-                mot.as_ref(),
-            )
-            .into_iter()
-            .chain(c3d_events_note(
-                c3d.is_some(),
-                events.as_ref().map(|(rows, _)| rows.len()),
-            ))
-            .collect(),
-        );
-    }
-    write_report_markdown(&set.file("report.md"), &report)?;
-    write_report_json(&set.file("report.json"), &report)?;
-    // Figure 2 shows the scored motion, where the comparison means something.
-    let (from, to) = output.motion_s;
-    let (fused, kinect, reference) = (
-        output.angles.between(from, to),
-        output.kinect_angles.between(from, to),
-        reference.between(from, to),
-    );
-    let sources = [
-        ("fused", &fused),
-        ("Kinect", &kinect),
-        ("reference", &reference),
-    ];
-    let plot = PlotOptions {
-        title: Some(format!(
-            "{}: fused vs Kinect vs reference",
-            session_name(session_dir)
-        )),
-        markers: events
-            .as_ref()
-            .map(|(rows, _)| event_markers(rows, (from, to), &session))
-            .unwrap_or_default(),
-        ..PlotOptions::default()
-    };
-    let angles_png = plot_angles_png(&set.file("angles.png"), &flexion_panels(&sources), &plot)?;
-    let bland_altman_png = plot_bland_altman_png(
-        &set.file("bland_altman.png"),
-        &agreement_panels(&output, &reference, &report),
-        &format!(
-            "{}: agreement with the reference (Bland–Altman)",
-            session_name(session_dir)
-        ),
-        (1600, 1000),
-    )?;
-    let figures = [
-        Figure {
-            caption: "Figure 2: fused, Kinect and reference joint angles over the scored motion",
-            png: &angles_png,
-        },
-        Figure {
-            caption: "Agreement with the reference (Bland–Altman): difference against mean, bias and 95 % limits",
-            png: &bland_altman_png,
-        },
-        Figure {
-            caption: "Figure 3: fused and Kinect skeletons at each angle's worst Kinect instant and over the motion",
-            png: &skeletons_png,
-        },
-    ];
-    write_report_html(&set.file("report.html"), &report, &figures)?;
-    set.finish(&run)?;
-    bar.finish_and_clear();
-    Ok(Some(report))
-}
-
-/// The paper's Figure 3: for each flexion angle, the camera frame where
-/// the Kinect departs most from the reference (from the fused angles
-/// without one), then instants over the motion's phases: six in all.
-fn skeleton_panels(output: &FuseOutput, reference: Option<&AngleSeries>) -> Vec<SkeletonPanel> {
-    let comparison = reference.unwrap_or(&output.angles);
-    let against = match reference {
-        Some(_) => "the reference",
-        None => "the fused angles",
-    };
-    let instants = figure_instants(
-        &output.kinect_angles,
-        comparison,
-        &REFERENCE_COLUMNS,
-        output.motion_s,
-        6,
-        0.5,
-    );
-    let at = |series: &AngleSeries, column: &str, t: f64| {
-        series
-            .column(column)
-            .map_or(f64::NAN, |v| resample_linear(&series.time_s, v, &[t])[0])
-    };
-    instants
-        .iter()
-        .filter_map(|instant| {
-            let t = instant.time_s;
-            let fused_row = nearest(&output.angles.time_s, t)?;
-            let why: Vec<String> = instant
-                .reasons
-                .iter()
-                .map(|reason| match reason {
-                    InstantReason::KinectWorst { column, error_deg } => format!(
-                        "Kinect's worst {} ({error_deg:+.1}° from {against})",
-                        panel_title(column)
-                    ),
-                    InstantReason::Phase { index, count } => {
-                        format!("motion, phase {} of {count}", index + 1)
-                    }
-                })
-                .collect();
-            let why = why.join("; ");
-            Some(SkeletonPanel {
-                title: format!("t = {t:.2} s: {why}"),
-                fused: output.skeleton[fused_row],
-                kinect: Pose::from(&output.kinect[instant.kinect_row]),
-                angles: REFERENCE_COLUMNS
-                    .iter()
-                    .map(|&column| InstantAngle {
-                        label: panel_title(column),
-                        reference_deg: reference.map(|r| at(r, column, t)),
-                        fused_deg: at(&output.angles, column, t),
-                        kinect_deg: output
-                            .kinect_angles
-                            .column(column)
-                            .map_or(f64::NAN, |v| v[instant.kinect_row]),
-                    })
-                    .collect(),
-            })
-        })
-        .collect()
-}
-
-/// The Bland–Altman panels: per flexion angle, fused and Kinect against the
-/// reference over the scored motion, with the report's bias and limits.
-fn agreement_panels(
-    output: &FuseOutput,
-    reference: &AngleSeries,
-    report: &Report,
-) -> Vec<AgreementPanel> {
-    let series = [("fused", &output.angles), ("Kinect", &output.kinect_angles)];
-    REFERENCE_COLUMNS
-        .iter()
-        .filter_map(|&column| {
-            let truth = reference.column(column)?;
-            let methods = series
-                .iter()
-                .filter_map(|&(name, angles)| {
-                    let score = report
-                        .methods
-                        .iter()
-                        .find(|m| m.name == name)?
-                        .scores
-                        .iter()
-                        .find(|s| s.column == column)?;
-                    Some(Agreement {
-                        method: name.to_string(),
-                        pairs: agreement_pairs(
-                            (&angles.time_s, angles.column(column)?),
-                            (&reference.time_s, truth),
-                            Some(output.motion_s),
-                        ),
-                        bias_deg: score.mean_offset_deg,
-                        limits_deg: score.limits_of_agreement_deg,
-                    })
-                })
-                .collect();
-            Some(AgreementPanel {
-                title: panel_title(column),
-                methods,
-            })
-        })
-        .collect()
-}
-
-/// Events as plot markers on the flexion panel of the joint their sensor's
-/// segment moves; events of the torso sensor on every panel.
-fn event_markers(rows: &[EventRow], (from, to): (f64, f64), session: &Session) -> Vec<Marker> {
-    let panel = |sensor: &str| {
-        let segment = session.imus.iter().find(|r| r.name == sensor)?.segment;
-        let joint = match segment {
-            Segment::RightShank | Segment::RightThigh => "right knee",
-            Segment::LeftShank | Segment::LeftThigh => "left knee",
-            Segment::RightUpperArm | Segment::RightForearm => "right elbow",
-            Segment::LeftUpperArm | Segment::LeftForearm => "left elbow",
-            _ => return None,
-        };
-        Some(format!("{joint} flexion"))
-    };
-    rows.iter()
-        .filter(|r| r.event.time_s >= from && r.event.time_s <= to)
-        .map(|r| Marker {
-            time_s: r.event.time_s,
-            label: r.event.kind.as_str().to_string(),
-            panel: panel(&r.event.sensor),
-        })
-        .collect()
 }
 
 /// The stages of one session's fusion, for a user watching one session.
@@ -682,244 +268,14 @@ pub fn progress_bar() -> ProgressBar {
     bar
 }
 
-fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<()> {
-    let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) = output
-        .kinect
-        .iter()
-        .map(|f| (f.time_s, Pose::from(f)))
-        .unzip();
-    let [angles, kinect_angles, orientations, skeleton, kinect_skeleton] = [
-        "angles.csv",
-        "kinect_angles.csv",
-        "orientations.csv",
-        "skeleton.csv",
-        "kinect_skeleton.csv",
-    ]
-    .map(|name| set.file(name));
-    // The CSVs are most of a long session's writing, and independent of
-    // one another: written side by side, on every core.
-    type Job<'a> = Box<dyn Fn() -> Result<(), WriteError> + Send + Sync + 'a>;
-    let jobs: [Job<'_>; 5] = [
-        Box::new(|| write_angles_csv(&angles, &output.angles)),
-        Box::new(|| write_angles_csv(&kinect_angles, &output.kinect_angles)),
-        Box::new(|| write_angles_csv(&orientations, &output.orientations)),
-        Box::new(|| write_skeleton_csv(&skeleton, &output.angles.time_s, &output.skeleton)),
-        Box::new(|| write_skeleton_csv(&kinect_skeleton, &kinect_times, &kinect_poses)),
-    ];
-    jobs.par_iter().try_for_each(|job| job())?;
-    Ok(())
-}
-
-/// The lab frame of the exports: gravity over the stand from every sensor
-/// (its specific force turned by its fused orientation), the floor and
-/// facing from the fused skeleton over the stand.
-fn lab_frame(session: &Session, output: &FuseOutput) -> Result<LabFrame> {
-    let stand = output.reference.interval_s;
-    let grid = &output.angles.time_s;
-    let sensors = session
-        .imus
-        .iter()
-        .zip(&output.sensor_times_s)
-        .filter_map(|(r, times)| {
-            let part = |p: &str| output.orientations.column(&format!("{}_{p}", r.name));
-            let (w, x, y, z) = (part("qw")?, part("qx")?, part("qy")?, part("qz")?);
-            let orientation_at = move |t: f64| {
-                let k = grid
-                    .partition_point(|&g| g < t)
-                    .min(grid.len().checked_sub(1)?);
-                let q = Quaternion::new(w[k], x[k], y[k], z[k]);
-                q.coords
-                    .iter()
-                    .all(|c| c.is_finite())
-                    .then(|| UnitQuaternion::from_quaternion(q))
-            };
-            Some(SensorAtStand {
-                time_s: times,
-                acc: r.series.samples.iter().map(|s| s.acc).collect(),
-                orientation_at: Box::new(orientation_at),
-            })
-        });
-    let gravity = stand_gravity(sensors, stand);
-    Ok(LabFrame::from_stand(
-        gravity,
-        grid,
-        &output.skeleton,
-        stand,
-    )?)
-}
-
-/// What the report says of the exports: their frame, and what each format
-/// could not hold as it is.
-/// The report's line when fused.c3d could not hold every event.
-fn c3d_events_note(c3d: bool, events: Option<usize>) -> Option<String> {
-    let total = events.filter(|&n| c3d && n > MAX_EVENTS)?;
-    Some(format!(
-        "fused.c3d holds the first {MAX_EVENTS} of the {total} events (a C3D EVENT group holds no more); events.csv lists them all"
-    ))
-}
-
-fn export_notes(
-    lab: Option<&LabFrame>,
-    frame_in: &dyn Fn(LabAxes) -> ExportFrame,
-    c3d: bool,
-    bvh: Option<&BvhAnimation>,
-    mot: Option<&MotCoordinates>,
-) -> Vec<String> {
-    let mut lines = Vec::new();
-    match lab {
-        Some(l) => lines.push(format!(
-            "Lab frame from the stand {:.3}..{:.3} s: floor at the feet, up from the sensors' gravity ({:.2} deg from the camera's y), x forward the subject's facing; skeleton.csv and the CSVs stay in the camera frame",
-            l.stand_s.0,
-            l.stand_s.1,
-            l.camera_tilt_deg()
-        )),
-        None => lines.push("Exports in the camera frame (--frame camera)".to_string()),
+/// `progress` for [`fuse_folder`] on `bar`, cleared when the set is written.
+pub fn show_on(bar: &ProgressBar) -> impl FnMut(Progress<'_>) + '_ {
+    move |p| match p {
+        Progress::Reading(dir) => bar.set_message(format!("reading {}", dir.display())),
+        Progress::Stage(stage) => {
+            bar.inc(1);
+            bar.set_message(stage.to_string());
+        }
+        Progress::Writing => bar.set_message("writing results"),
     }
-    if c3d {
-        lines.push(format!(
-            "fused.c3d (z up): {}",
-            frame_in(LabAxes::ZUp).describe()
-        ));
-    }
-    if bvh.is_some() || mot.is_some() {
-        lines.push(format!(
-            "fused.bvh and the OpenSim files (y up): {}",
-            frame_in(LabAxes::YUp).describe()
-        ));
-    }
-    if let Some(b) = bvh {
-        let runs = held_runs(b);
-        let frames = b.held.iter().filter(|h| h.iter().any(|&x| x)).count();
-        lines.push(format!(
-            "fused.bvh cannot mark missing data: in {frames} of {} frames a joint's rotation (or the root's position) is carried over from the frame before, the rest pose before any ({} runs, listed in fused_bvh_filled.csv)",
-            b.frames(),
-            runs.len()
-        ));
-    }
-    if let Some(m) = mot {
-        let filled: Vec<String> = m
-            .filled
-            .iter()
-            .map(|(name, runs)| {
-                let rows: usize = runs.iter().map(|(a, b)| b - a + 1).sum();
-                format!("{name} {rows} rows in {} gaps", runs.len())
-            })
-            .collect();
-        lines.push(format!(
-            "fused_angles.mot (OpenSim's Storage stops at a NaN): {} rows kept, {} rows before and {} after left out (a coordinate unknown there); filled linearly between known values: {} (listed in fused_angles_filled.csv)",
-            m.time_s.len(),
-            m.trimmed.0,
-            m.trimmed.1,
-            filled.join(", ")
-        ));
-    }
-    lines
-}
-
-/// OpenSim's files (`formats::opensim`): the joints as markers, the knee
-/// and elbow coordinates, the orientations under OpenSense's IMU names.
-fn write_opensim(
-    set: &mut OutputSet,
-    session: &Session,
-    output: &FuseOutput,
-    mot: &MotCoordinates,
-    frame: &ExportFrame,
-) -> Result<()> {
-    let time_s = &output.angles.time_s;
-    write_trc(&set.file("fused.trc"), time_s, &output.skeleton, frame)?;
-    write_mot(&set.file("fused_angles.mot"), mot, &frame.describe())?;
-    let runs: Vec<FilledRun> = mot
-        .filled
-        .iter()
-        .flat_map(|(name, runs)| {
-            runs.iter().map(move |&(first, last)| FilledRun {
-                name: name.clone(),
-                first,
-                last,
-            })
-        })
-        .collect();
-    write_filled_csv(&set.file("fused_angles_filled.csv"), &runs, |k| {
-        mot.time_s[k]
-    })?;
-    let sensors: Vec<SensorOrientations<'_>> = session
-        .imus
-        .iter()
-        .filter_map(|r| {
-            let part = |p: &str| output.orientations.column(&format!("{}_{p}", r.name));
-            let (w, x, y, z) = (part("qw")?, part("qx")?, part("qy")?, part("qz")?);
-            let rotation = (0..time_s.len())
-                .map(|k| {
-                    let q = Quaternion::new(w[k], x[k], y[k], z[k]);
-                    q.coords
-                        .iter()
-                        .all(|c| c.is_finite())
-                        .then(|| UnitQuaternion::from_quaternion(q))
-                })
-                .collect();
-            Some(SensorOrientations {
-                name: opensense_imu_name(r.segment),
-                rotation,
-            })
-        })
-        .collect();
-    write_orientations_sto(&set.file("fused_orientations.sto"), time_s, &sensors, frame)?;
-    Ok(())
-}
-
-/// The paper's Table 1 for this session: fused and Kinect against the
-/// reference over the motion after the jumps.
-fn evaluate(output: &FuseOutput, reference: &AngleSeries, session: &Path) -> Result<Report> {
-    let options = ScoreOptions {
-        interval: Some(output.motion_s),
-        ..ScoreOptions::default()
-    };
-    let mut report = Report::new(format!(
-        "{}: joint angles against the reference",
-        session_name(session)
-    ));
-    report.motion_s = Some(output.motion_s);
-    report.stand_s = Some(output.reference.interval_s);
-    report.add_method(
-        "fused",
-        score(&output.angles, reference, &REFERENCE_COLUMNS, &options)?,
-    );
-    report.add_method(
-        "Kinect",
-        score(
-            &output.kinect_angles,
-            reference,
-            &REFERENCE_COLUMNS,
-            &options,
-        )?,
-    );
-    let velocities: Vec<String> = REFERENCE_COLUMNS
-        .iter()
-        .map(|c| c.replace("_deg", "_velocity_dps"))
-        .collect();
-    report.add_velocity_method(
-        "fused",
-        score(&output.angles, reference, &velocities, &options)?,
-    );
-    report.add_velocity_method(
-        "Kinect",
-        score(&output.kinect_angles, reference, &velocities, &options)?,
-    );
-    report.add_note(
-        "Scored interval",
-        vec![format!(
-            "{:.3}..{:.3} s (session clock): {}",
-            output.motion_s.0, output.motion_s.1, output.motion_after
-        )],
-    );
-    for (heading, lines) in &output.notes {
-        report.add_note(heading.clone(), lines.clone());
-    }
-    Ok(report)
-}
-
-fn session_name(path: &Path) -> String {
-    path.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| path.display().to_string())
 }

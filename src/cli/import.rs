@@ -9,12 +9,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args as ClapArgs, Subcommand};
 
-use skelfuse::formats::azure_kinect::read_azure_kinect_json;
-use skelfuse::formats::device::DeviceRecording;
-use skelfuse::formats::session_writer::write_kinect_csv;
-use skelfuse::formats::ximu3::read_ximu3_log;
-use skelfuse::formats::xsens::read_xsens_txt;
+use skelfuse::devices::azure_kinect::read_azure_kinect_json;
+use skelfuse::devices::ximu3::read_ximu3_log;
+use skelfuse::devices::xsens::read_xsens_txt;
+use skelfuse::devices::DeviceRecording;
 use skelfuse::imu::median_rate_hz;
+use skelfuse::session::writer::write_kinect_csv;
 use skelfuse::session::KINECT_FILE;
 
 /// Convert a device's export into the session format: IMU CSV files, or a camera's kinect.csv.

@@ -15,8 +15,6 @@ use std::time::Duration;
 use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 
-use skelfuse::formats::angles_csv::write_angles_csv;
-use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::fusion::step::InstantAngles;
 use skelfuse::live::engine::FusedFrame;
 use skelfuse::live::ingest::{Event, IngestError, LiveSession};
@@ -28,6 +26,8 @@ use skelfuse::live::recorder::{Recorder, FLUSH_EVERY};
 use skelfuse::live::server::LiveFeed;
 use skelfuse::live::{RateLimit, ViewFrame, ViewLayout};
 use skelfuse::pipeline::{angle_table, FuseOptions};
+use skelfuse::results::angles_csv::write_angles_csv;
+use skelfuse::results::skeleton_csv::write_skeleton_csv;
 use skelfuse::session::{read_manifest, MANIFEST_FILE, REFERENCE_COLUMNS};
 use skelfuse::skeleton::Pose;
 

@@ -94,7 +94,7 @@ mod tests {
     #[test]
     fn a_cause_the_message_already_quotes_is_said_once() {
         let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
-        let err = anyhow::Error::new(skelfuse::formats::atomic::WriteError {
+        let err = anyhow::Error::new(skelfuse::atomic::WriteError {
             path: "out/a.csv".into(),
             source: io,
         })

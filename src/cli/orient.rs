@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::{Args as ClapArgs, ValueEnum};
 
-use skelfuse::formats::quaternion_csv::write_quaternion_csv;
 use skelfuse::imu::median_rate_hz;
 use skelfuse::orientation::{madgwick, vqf, FilterSettings, StepReport};
+use skelfuse::results::quaternion_csv::write_quaternion_csv;
 use skelfuse::session::imu_csv::read_imu_csv;
 
 /// Estimate the orientation of one IMU (sensor to earth, z up; North-West-Up

@@ -7,9 +7,9 @@ use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use skelfuse::formats::asf_amc::read_asf_amc;
-use skelfuse::formats::bvh::read_bvh;
-use skelfuse::formats::session_writer::truth_dir;
+use skelfuse::mocap::asf_amc::read_asf_amc;
+use skelfuse::mocap::bvh::read_bvh;
+use skelfuse::sim::truth_files::truth_dir;
 use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
 
 /// Simulate a session (IMUs, Kinect, reference angles, truth) from real

@@ -12,12 +12,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use skelfuse::eval::study::SessionScores;
-use skelfuse::formats::output_set::{OutputSet, RunInfo};
-use skelfuse::formats::report::Report;
-use skelfuse::formats::study_report::{write_study_csv, write_study_markdown, StudyOutcome};
 use skelfuse::pipeline::FuseOptions;
+use skelfuse::report::session::Report;
+use skelfuse::report::study::{write_study_csv, write_study_markdown, StudyOutcome};
+use skelfuse::results::output_set::{OutputSet, RunInfo};
 
-use super::fuse::{fuse_folder, EventRequest, Exports};
+use skelfuse::fused::{fuse_folder, EventRequest, Exports};
+
+use super::fuse::ExportArgs;
 
 /// Fuse every session folder (a subfolder with a session.toml) of a study
 /// and summarise the accuracy over the sessions.
@@ -40,7 +42,7 @@ pub struct Args {
     jobs: Option<usize>,
     /// Every session's exports, as `fuse` writes them.
     #[command(flatten)]
-    exports: Exports,
+    exports: ExportArgs,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -68,6 +70,7 @@ pub fn run(args: Args) -> Result<()> {
     if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} sessions") {
         overall.set_style(style);
     }
+    let exports = Exports::from(&args.exports);
     let results: Vec<(String, Result<Option<Report>>)> = pool.install(|| {
         sessions
             .par_iter()
@@ -78,9 +81,10 @@ pub fn run(args: Args) -> Result<()> {
                     &args.out.join(&name),
                     &options,
                     events.as_ref(),
-                    &args.exports,
-                    &ProgressBar::hidden(),
-                );
+                    &exports,
+                    &mut |_| {},
+                )
+                .map_err(anyhow::Error::from);
                 overall.inc(1);
                 overall.println(format!(
                     "{name}: {}",
@@ -114,7 +118,7 @@ pub fn run(args: Args) -> Result<()> {
         options: serde_json::json!({
             "fuse": options,
             "events": events,
-            "exports": args.exports,
+            "exports": exports,
         }),
     })?;
     println!(

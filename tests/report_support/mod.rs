@@ -1,5 +1,5 @@
 //! Shared by the tests that run `fuse` or `demo`: reading the scores out of
-//! report.json (the layout of `skelfuse::formats::report::Report`).
+//! report.json (the layout of `skelfuse::report::session::Report`).
 
 // Each test binary uses only some of these.
 #![allow(dead_code)]

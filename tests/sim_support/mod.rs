@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{UnitQuaternion, Vector3};
-use skelfuse::sim::clip::MotionClip;
+use skelfuse::mocap::clip::MotionClip;
 
 pub const FRAME_TIME_S: f64 = 1.0 / 120.0;
 

@@ -1,0 +1,1961 @@
+//! The paper's method end to end, on a session in memory: synchronise the
+//! clocks by the jumps (3.1), orient every sensor (2.2), tie the filters to
+//! one plank frame and the camera (2.3), take the reference skeleton from the
+//! stand and rotate its bones hierarchically (2.4, eq. 5-6), and compute the
+//! joint angles (3.2, eq. 7). [`fuse`] reads as that list; each step lives in
+//! the module that owns it, and each reports what it noticed in [`Notes`].
+
+pub mod gait;
+mod limbs;
+
+use limbs::{
+    correct_drift, describe_hinges, fit_hinges, fit_limb_bones, flexion_axes, place_fitted_bones,
+    CameraAid, JointHinge,
+};
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::angles::velocity::{derivative, VelocitySettings};
+use crate::angles::{FlexionAngles, FLEXION_COLUMNS};
+use crate::calibration::camera_tie::{tie_to_camera, TieError, TieInput, TieSettings};
+use crate::calibration::mounting_prior::MountingPrior;
+use crate::calibration::plank::{
+    all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
+};
+use crate::calibration::reference::{
+    most_stable_window, reference_pose, ReferenceError, ReferencePose,
+};
+use crate::calibration::stand_prior::{apply_stand_prior, StandPrior};
+use crate::eval::angles::{resample_linear, AngleSeries};
+use crate::events::{detect_events, Event, EventSettings, SensorSeries};
+use crate::fusion::camera::CameraJoints;
+use crate::fusion::camera_aid::{CameraAidPass, CameraAidSettings};
+use crate::fusion::dropouts::{
+    reanchor_headings, reanchor_on_hinge, retilt_after_gaps, Breaks, Reanchor, ReanchorSettings,
+};
+use crate::fusion::step::{angle_column_names, FusionStep, InstantAngles};
+use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSighting};
+use crate::fusion::track::{PositionTrack, RotationTrack};
+use crate::imu::ImuSample;
+use crate::orientation::bridge::{bridge_holes, Bridged, Hole};
+use crate::orientation::madgwick::{self, orient_session};
+use crate::orientation::{orient_all, vqf, FilterSettings};
+use crate::session::{Session, StandPose, SyncMethod};
+use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
+use crate::sync::motion::{
+    motion_drifts, synchronise_by_motion, CoarseSettings, MotionClocks, MotionDevice, MotionDrift,
+    MotionRequest, MotionSettings, MAX_DRIFT_STD_ERROR,
+};
+use crate::sync::{
+    synchronise, ClockFit, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
+};
+
+/// Choices of the run, with their units (serialised into an output
+/// folder's manifest).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct FuseOptions {
+    /// Which orientation filter runs on each sensor.
+    pub filter: FilterChoice,
+    /// Madgwick gain β, rad/s (used when `filter` is Madgwick).
+    pub beta: f64,
+    /// Longest gap in a sensor's samples, seconds, that orientation
+    /// interpolation bridges; outputs are NaN across longer ones.
+    pub sensor_max_gap_s: f64,
+    /// Longest Kinect torso drop-out, seconds, that the torso position is
+    /// interpolated across; skeleton positions are empty across longer ones
+    /// (angles do not need the torso position).
+    pub torso_max_gap_s: f64,
+    /// Length of the automatically chosen reference stand, seconds, when the
+    /// manifest gives none.
+    pub stand_window_s: f64,
+    /// Start of the scored motion after the last jump landing, seconds.
+    pub motion_after_landing_s: f64,
+    /// Fit each limb bone's direction in its sensor frame over the whole
+    /// session instead of taking it from the stand alone.
+    pub fit_bones: bool,
+    /// Remove each gyroscope's bias, measured on the plank.
+    pub plank_gyro_bias: bool,
+    /// Correct each limb sensor's drift from the camera's view of its bone
+    /// (needs `fit_bones`): `None` off, else causal or forward–backward.
+    pub camera_aid: Option<CameraAidPass>,
+    /// A sensor's correction is applied only when its RMS over the session
+    /// exceeds this, degrees (0: always). The camera's own view of a bone
+    /// strays by a few degrees (joint centres 2-4 cm off on 20-45 cm
+    /// bones); a correction within that cannot be told from the camera's
+    /// errors, and beyond it the sensor has drifted further than the
+    /// camera errs. So the data decide, whatever the session's length.
+    pub camera_aid_min_deg: f64,
+    /// Fit the knees' and elbows' hinge axes from their sensors' rates and
+    /// keep each fitted bone perpendicular to its hinge (needs `fit_bones`).
+    pub hinge_axes: bool,
+    /// The torso joint from the torso sensor's acceleration and the camera
+    /// (smoothed, without lag, bridging short losses) instead of the
+    /// camera's joint alone.
+    pub torso_fusion: bool,
+    /// With `stand_pose = "neutral"`, pull the reference knees and elbows
+    /// toward how people stand.
+    pub stand_prior: bool,
+    /// Weigh each arm bone's camera fit against the protocol's mounting
+    /// (sensor x along the bone; `calibration::mounting_prior`; needs
+    /// `fit_bones`).
+    pub mounting_prior: bool,
+    /// An automatically chosen stand ends at least this long before the
+    /// first jump landing, seconds (the crouch and take-off come first).
+    pub stand_before_landing_s: f64,
+    /// After a sensor's radio drop-out, re-run its tilt backward and turn
+    /// its heading onto the camera's view (`fusion::dropouts`).
+    pub recover_dropouts: bool,
+    /// Give a limb bone and its other side's one length, the mean of the
+    /// two fits (needs `fit_bones`): the camera's joint centres put a
+    /// bone's length centimetres off, differently on each side (Wang et
+    /// al. 2015, Kinect 1 and 2 against motion capture), while healthy
+    /// people's legs differ by about 5 mm (Knutson 2005, mean anatomic
+    /// leg-length inequality 5.2 mm): one side's camera length is mostly
+    /// the camera's error. Off for a subject whose sides truly differ.
+    pub symmetric_bones: bool,
+}
+
+impl Default for FuseOptions {
+    fn default() -> Self {
+        Self {
+            // VQF's tilt correction suits fast limbs better: over the two
+            // shared and eight simulated sessions, mean flexion RMSE 1.95°
+            // against Madgwick's 1.97°, median 1.48° against 1.67°
+            // (docs/accuracy.md). Madgwick stays the paper's method.
+            filter: FilterChoice::Vqf,
+            beta: 0.033,
+            sensor_max_gap_s: 0.1,
+            torso_max_gap_s: 1.0,
+            stand_window_s: 2.0,
+            motion_after_landing_s: 1.0,
+            stand_before_landing_s: 2.0,
+            fit_bones: true,
+            plank_gyro_bias: true,
+            stand_prior: true,
+            mounting_prior: true,
+            // Computed for every sensor, applied where the drift it finds is
+            // beyond the camera's own spread of a bone's direction (its
+            // per-frame spread in the correction's model): on the shared
+            // one-minute sessions no correction reaches it (RMS 0.1-3.5°),
+            // on a 20-minute one every limb's does (10-72°) (docs/recordings.md).
+            camera_aid: Some(CameraAidPass::Smoothed),
+            camera_aid_min_deg: CameraAidSettings::default().sighting_sd_deg,
+            hinge_axes: true,
+            torso_fusion: true,
+            recover_dropouts: true,
+            symmetric_bones: true,
+        }
+    }
+}
+
+impl FuseOptions {
+    /// The same options without the bone fit, and so without what rests on
+    /// it: the camera aid, the hinge axes, the mounting prior and the
+    /// symmetric bones all work on the bones as fitted over the session.
+    pub fn without_bone_fit(self) -> Self {
+        Self {
+            fit_bones: false,
+            camera_aid: None,
+            hinge_axes: false,
+            mounting_prior: false,
+            symmetric_bones: false,
+            ..self
+        }
+    }
+
+    /// Checks that the options make one method: each number in its range,
+    /// and no option set that needs one that is off. [`fuse`] refuses
+    /// options that fail it, so that nothing is silently ignored.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        let positive = [
+            ("sensor_max_gap_s", self.sensor_max_gap_s),
+            ("torso_max_gap_s", self.torso_max_gap_s),
+            ("stand_window_s", self.stand_window_s),
+        ];
+        let non_negative = [
+            ("beta", self.beta),
+            ("motion_after_landing_s", self.motion_after_landing_s),
+            ("stand_before_landing_s", self.stand_before_landing_s),
+            ("camera_aid_min_deg", self.camera_aid_min_deg),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(OptionsError::OutOfRange {
+                    name,
+                    value,
+                    range: "a finite number > 0",
+                });
+            }
+        }
+        for (name, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(OptionsError::OutOfRange {
+                    name,
+                    value,
+                    range: "a finite number >= 0",
+                });
+            }
+        }
+        if !self.fit_bones {
+            let needing = [
+                ("camera_aid", self.camera_aid.is_some()),
+                ("hinge_axes", self.hinge_axes),
+                ("mounting_prior", self.mounting_prior),
+                ("symmetric_bones", self.symmetric_bones),
+            ];
+            if let Some((name, _)) = needing.into_iter().find(|(_, on)| *on) {
+                return Err(OptionsError::NeedsBoneFit { name });
+            }
+        }
+        Ok(())
+    }
+
+    /// The paper's method as written: the stand's bones, the raw gyros.
+    pub fn paper() -> Self {
+        Self {
+            fit_bones: false,
+            plank_gyro_bias: false,
+            stand_prior: false,
+            mounting_prior: false,
+            camera_aid: None,
+            hinge_axes: false,
+            torso_fusion: false,
+            recover_dropouts: false,
+            symmetric_bones: false,
+            filter: FilterChoice::Madgwick,
+            ..Self::default()
+        }
+    }
+}
+
+/// The orientation filter of each sensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum FilterChoice {
+    /// Madgwick's gradient descent, 6-axis (the paper's filter).
+    Madgwick,
+    /// VQF (Laidig & Seel 2023), 6-axis: its tilt correction low-passes the
+    /// accelerometer in an almost-inertial frame, so a limb's centripetal
+    /// acceleration pulls it less than Madgwick's instantaneous gradient.
+    Vqf,
+}
+
+/// Options that do not make one method ([`FuseOptions::validate`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OptionsError {
+    /// A number outside its range.
+    #[error("option {name} = {value}: must be {range}")]
+    OutOfRange {
+        /// The option's field name.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+        /// What it must be, in words.
+        range: &'static str,
+    },
+    /// An option that works on the fitted bones, set with the bone fit off.
+    #[error("option {name} works on the bones as fitted over the session: it needs fit_bones")]
+    NeedsBoneFit {
+        /// The option's field name.
+        name: &'static str,
+    },
+}
+
+/// Why a session could not be fused.
+#[derive(Debug, thiserror::Error)]
+pub enum FuseError {
+    /// The options do not make one method.
+    #[error("{0}")]
+    Options(#[from] OptionsError),
+    /// The session's clocks could not be synchronised from the jumps.
+    #[error("synchronisation: {0}")]
+    Sync(#[from] SyncError),
+    /// No reference skeleton could be taken from the stand.
+    #[error("reference skeleton: {0}")]
+    Reference(#[from] ReferenceError),
+    /// A sensor has no samples within the plank interval.
+    #[error("sensor {sensor}: no samples in the plank interval {start_s:.3}..{end_s:.3} s (session clock)")]
+    NoPlankSamples {
+        /// Name of the sensor.
+        sensor: String,
+        /// Start of the plank interval, s, session clock.
+        start_s: f64,
+        /// End of the plank interval, s, session clock.
+        end_s: f64,
+    },
+    /// The manifest gives no plank interval and none could be found in the recording.
+    #[error("the manifest gives no plank interval, and no stretch was found in which all sensors lie still with one orientation")]
+    NoPlankInterval,
+    /// Without a plank, the sensors could not be tied to the camera.
+    #[error("tying the sensors to the camera without a plank: {0}")]
+    Tie(#[from] TieError),
+    /// A sensor's orientation is undefined (e.g. in a gap) at the reference instant.
+    #[error("sensor {sensor}: no orientation at the reference time {time_s:.3} s (session clock)")]
+    NoReferenceOrientation {
+        /// The sensor's manifest name.
+        sensor: String,
+        /// The reference instant, s, session clock.
+        time_s: f64,
+    },
+}
+
+/// What the steps noticed, for the report: one heading per step.
+pub type Notes = Vec<(String, Vec<String>)>;
+
+/// Everything `fuse` computes.
+#[derive(Debug, Clone)]
+pub struct FuseOutput {
+    /// Fused angles at the IMU rate, session clock: the four flexion
+    /// columns, then the three-angle joint rotations of equation 7.
+    pub angles: AngleSeries,
+    /// The four flexion angles of the raw Kinect skeleton, one row per
+    /// camera frame, session clock.
+    pub kinect_angles: AngleSeries,
+    /// Fused joint positions at the times of `angles`.
+    pub skeleton: Vec<Pose>,
+    /// The camera's own skeleton, its frames' times mapped onto the
+    /// session clock: what the fused one is drawn and scored against.
+    pub kinect: Vec<KinectFrame>,
+    /// Every sensor's orientation, sensor → camera, at the times of
+    /// `angles`: columns `<NAME>_qw, _qx, _qy, _qz`, NaN in gaps.
+    pub orientations: AngleSeries,
+    /// The clock maps of every device and what the jump synchronisation found.
+    pub sync: SyncResult,
+    /// Every sensor's sample times on the session clock, parallel to its
+    /// samples (what the event detectors need).
+    pub sensor_times_s: Vec<Vec<f64>>,
+    /// The reference skeleton from the stand, and the stand's interval.
+    pub reference: ReferencePose,
+    /// The motion after the jumps, session clock: what the report scores.
+    pub motion_s: (f64, f64),
+    /// What the scored motion follows, in words for the report.
+    pub motion_after: &'static str,
+    /// What the steps noticed, for the report: one heading per step with its lines.
+    pub notes: Notes,
+    /// What the fusion over time started from: the live engine, built
+    /// from it, fuses the same instants sample by sample.
+    pub calibration: Calibration,
+}
+
+/// One sensor's orientation over the session: sensor → camera.
+struct SensorTrack {
+    name: String,
+    segment: Segment,
+    track: RotationTrack,
+}
+
+/// What fusion needs at every instant, from a session's calibration
+/// phases (plank, stand) and its passes over the whole recording (clock
+/// maps from the jumps, bone and hinge fits): what the live engine
+/// (`skelfuse_live::engine`) starts from.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    /// In the session's sensor order.
+    pub sensors: Vec<SensorCalibration>,
+    /// The camera's clock → session clock.
+    pub kinect_clock: ClockMap,
+    /// The sensor whose recording spans the output instants (the
+    /// manifest's clock sensor, else the first).
+    pub clock_sensor: usize,
+    /// Output instants are this far apart: the nominal IMU rate, Hz.
+    pub rate_hz: f64,
+    /// Every sensor's orientation filter, as offline.
+    pub filter: FilterSettings,
+    /// The reference instant, session clock.
+    pub reference_time_s: f64,
+    /// The reference skeleton (bones fitted when the options say so).
+    pub reference_positions: [Vector3<f64>; Joint::COUNT],
+    /// As [`FuseOptions::sensor_max_gap_s`].
+    pub sensor_max_gap_s: f64,
+    /// As [`FuseOptions::torso_max_gap_s`].
+    pub torso_max_gap_s: f64,
+    /// The knees' and elbows' trusted hinge fits.
+    pub hinge_axes: Vec<HingeAxes>,
+}
+
+/// A knee's or elbow's hinge axis as each of its two sensors carries it
+/// (sensor frames, `calibration::hinge`'s sign convention), by sensor index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HingeAxes {
+    /// Index of the proximal segment's sensor, in the session's sensor order.
+    pub proximal: usize,
+    /// Hinge axis in the proximal sensor's frame, unit, pointing to the sensor's +z side.
+    pub proximal_axis: Vector3<f64>,
+    /// Index of the distal segment's sensor, in the session's sensor order.
+    pub distal: usize,
+    /// Hinge axis in the distal sensor's frame, unit, pointing to the sensor's +z side.
+    pub distal_axis: Vector3<f64>,
+}
+
+/// One sensor's part of a [`Calibration`].
+#[derive(Debug, Clone)]
+pub struct SensorCalibration {
+    /// Name of the sensor, as in the manifest.
+    pub name: String,
+    /// The body segment the sensor is strapped to.
+    pub segment: Segment,
+    /// Its own clock → session clock.
+    pub clock: ClockMap,
+    /// Subtracted from every gyroscope sample before the filter, rad/s.
+    pub gyro_bias: Vector3<f64>,
+    /// The filter's earth frame → camera frame (the plank alignment).
+    pub earth_to_camera: UnitQuaternion<f64>,
+    /// Its orientation, sensor → camera, at the reference instant.
+    pub at_reference: UnitQuaternion<f64>,
+}
+
+/// The filter settings `fuse` runs every sensor with.
+pub fn filter_settings(options: &FuseOptions, rate_hz: f64) -> FilterSettings {
+    match options.filter {
+        FilterChoice::Madgwick => FilterSettings::Madgwick(madgwick::Settings {
+            beta: options.beta,
+            ..madgwick::Settings::default()
+        }),
+        FilterChoice::Vqf => FilterSettings::Vqf(vqf::Settings::new(rate_hz)),
+    }
+}
+
+/// The calibration of `fuse` on this session, with the same options: every
+/// step of it up to the reference skeleton, none of the per-instant work.
+/// With `camera_aid` on, the reference orientations are those of the
+/// corrected tracks, a correction the live engine does not make: its
+/// orientations then differ from `fuse`'s.
+pub fn calibrate(session: &Session, options: &FuseOptions) -> Result<Calibration, FuseError> {
+    options.validate()?;
+    Ok(calibrate_session(session, options, &mut |_| {})?.calibration(session, options))
+}
+
+/// What the calibration steps leave for the fusion over time.
+struct Calibrated {
+    sync: SyncResult,
+    sensor_times_s: Vec<Vec<f64>>,
+    gyro_bias: Vec<Vector3<f64>>,
+    tracks: Vec<SensorTrack>,
+    to_camera: Vec<UnitQuaternion<f64>>,
+    /// The plank, or without one the stand: where the sensors were still.
+    rest: (f64, f64),
+    kinect: Vec<KinectFrame>,
+    reference: ReferencePose,
+    at_reference: Vec<UnitQuaternion<f64>>,
+    reference_positions: [Vector3<f64>; Joint::COUNT],
+    hinge_axes: Vec<HingeAxes>,
+    notes: Notes,
+}
+
+impl Calibrated {
+    fn calibration(&self, session: &Session, options: &FuseOptions) -> Calibration {
+        let sensors = self
+            .tracks
+            .iter()
+            .enumerate()
+            .map(|(k, track)| SensorCalibration {
+                name: track.name.clone(),
+                segment: track.segment,
+                clock: sensor_clock(&self.sync, &track.name),
+                gyro_bias: self.gyro_bias[k],
+                earth_to_camera: self.to_camera[k],
+                at_reference: self.at_reference[k],
+            })
+            .collect();
+        Calibration {
+            sensors,
+            kinect_clock: kinect_clock(&self.sync),
+            clock_sensor: clock_track(session, &self.tracks).unwrap_or(0),
+            rate_hz: session.manifest.imu.rate_hz,
+            filter: filter_settings(options, session.manifest.imu.rate_hz),
+            reference_time_s: self.reference.time_s(),
+            reference_positions: self.reference_positions,
+            sensor_max_gap_s: options.sensor_max_gap_s,
+            torso_max_gap_s: options.torso_max_gap_s,
+            hinge_axes: self.hinge_axes.clone(),
+        }
+    }
+}
+
+/// The paper's method on one session.
+pub fn fuse(
+    session: &Session,
+    options: &FuseOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<FuseOutput, FuseError> {
+    options.validate()?;
+    let calibrated = calibrate_session(session, options, progress)?;
+    let calibration = calibrated.calibration(session, options);
+    let Calibrated {
+        sync,
+        sensor_times_s,
+        tracks,
+        rest,
+        kinect,
+        reference,
+        at_reference,
+        reference_positions,
+        mut notes,
+        ..
+    } = calibrated;
+    let torso_path = match options.torso_fusion {
+        true => fused_torso_path(session, &tracks, &kinect, rest),
+        false => None,
+    };
+    if let Some((_, lines)) = &torso_path {
+        notes.push(("Torso path".into(), lines.clone()));
+    }
+    progress("fusing the skeleton");
+    let times = output_times(session, &tracks);
+    let (skeleton, angles) = fuse_over_time(
+        &times,
+        &tracks,
+        &at_reference,
+        &reference_positions,
+        &kinect,
+        torso_path.as_ref().map(|(path, _)| path),
+        options,
+    )?;
+    let angles = with_velocities(angles, &VelocitySettings::default());
+    let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
+    let orientations = sample_orientations(&times, &tracks, options);
+    let (motion_s, motion_after) = motion_interval_s(session, &sync, &times, options);
+    Ok(FuseOutput {
+        angles,
+        kinect_angles,
+        skeleton,
+        kinect,
+        orientations,
+        sync,
+        sensor_times_s,
+        reference,
+        motion_s,
+        motion_after,
+        notes,
+        calibration,
+    })
+}
+
+/// Sections 3.1, 2.2, 2.3 and the reference skeleton of 2.4: everything
+/// before the fusion over time.
+fn calibrate_session(
+    session: &Session,
+    options: &FuseOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Calibrated, FuseError> {
+    let mut notes = Notes::new();
+    progress("synchronising clocks by the jumps");
+    let sync = synchronise_session(session)?;
+    notes.push(("Synchronisation".into(), describe_sync(&sync)));
+    if let Some(motion) = &sync.motion {
+        notes.push((
+            "Clocks over the whole recording".into(),
+            describe_motion(motion, &sync.clock),
+        ));
+    }
+    notes.extend(set_aside_note(session));
+    let sensor_times_s = session_times(session, &sync);
+    let times = &sensor_times_s;
+    let plank_to_kinect = session.manifest.calibration.plank_to_kinect;
+    let plank = plank_to_kinect
+        .map(|_| plank_interval(session, times))
+        .transpose()?;
+    let hinges = match options.hinge_axes {
+        true => fit_hinges(session, times, &sync, options),
+        false => Vec::new(),
+    };
+    progress("taking the reference skeleton");
+    let kinect = kinect_on_session_clock(session, &sync);
+    let first_landing = sync
+        .landings_session_s
+        .first()
+        .copied()
+        .unwrap_or(f64::INFINITY);
+    let after_plank = plank.map_or(f64::NEG_INFINITY, |((_, end), _)| end);
+    let before_jumps = (after_plank, first_landing - options.stand_before_landing_s);
+    let reference = choose_reference(session, &kinect, times, before_jumps, options)?;
+    // The still interval the calibration measures rest on: the plank, or
+    // without one the stand (the subject's sway averages out of a gyro bias).
+    let rest = plank.map_or(reference.interval_s, |(p, _)| p);
+    let gyro_bias = match options.plank_gyro_bias {
+        true => plank_gyro_bias(session, times, rest),
+        false => vec![Vector3::zeros(); session.imus.len()],
+    };
+    progress("orienting the sensors");
+    let (earth_tracks, holes) = orient_sensors(session, times.clone(), &gyro_bias, options);
+    if holes.iter().any(|h| !h.is_empty()) {
+        notes.push((
+            "Short holes bridged".into(),
+            describe_holes(session, &sync, &holes),
+        ));
+    }
+    progress("aligning to the plank and the camera");
+    let (
+        heading,
+        Aligned {
+            tracks,
+            to_camera,
+            notes: mut plank_notes,
+        },
+    ) = match (plank_to_kinect, plank) {
+        (Some(q), Some(plank)) => ("Plank frame", align_to_camera(earth_tracks, q, plank)?),
+        _ => (
+            "Sensors tied to the camera (no plank)",
+            tie_without_plank(earth_tracks, &kinect, reference.interval_s.0)?,
+        ),
+    };
+    if options.plank_gyro_bias {
+        if plank.is_none() {
+            plank_notes.push(format!(
+                "gyro biases measured over the stand {:.3}..{:.3} s",
+                rest.0, rest.1
+            ));
+        }
+        plank_notes.extend(describe_gyro_bias(&tracks, &gyro_bias));
+    }
+    notes.push((heading.into(), plank_notes));
+    notes.push(("Reference skeleton".into(), describe_reference(&reference)));
+    notes.extend(missing_segments_note(&tracks, options.sensor_max_gap_s));
+    let mut tracks = tracks;
+    if options.recover_dropouts {
+        let drop_out_s = filter_settings(options, session.manifest.imu.rate_hz).max_gap_s();
+        let hole_ends = uncertain_hole_ends(times, &holes);
+        let lines = recover_headings(
+            &mut tracks,
+            &kinect,
+            &hinges,
+            reference.time_s(),
+            drop_out_s,
+            &hole_ends,
+        );
+        if !lines.is_empty() {
+            notes.push(("Recovery after radio drop-outs".into(), lines));
+        }
+    }
+    let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
+    let mut fitted_bones = Vec::new();
+    if options.fit_bones {
+        progress("fitting the bones over the session");
+        fitted_bones = fit_limb_bones(&tracks, &kinect);
+        if let Some(pass) = options.camera_aid {
+            progress("correcting drift from the camera");
+            let aid = CameraAid {
+                pass,
+                min_deg: options.camera_aid_min_deg,
+            };
+            let (lines, applied) =
+                correct_drift(session, rest, &mut tracks, &fitted_bones, &kinect, aid);
+            notes.push(("Drift correction from the camera".into(), lines));
+            if applied {
+                // The bones again, now seen through the corrected orientations.
+                fitted_bones = fit_limb_bones(&tracks, &kinect);
+            }
+        }
+    }
+    if !hinges.is_empty() {
+        let lines = describe_hinges(&hinges, &fitted_bones, &tracks);
+        notes.push(("Hinge axes and sensor mounting".into(), lines));
+    }
+    let at_reference = orientations_at(&tracks, reference.time_s(), options)?;
+    if options.fit_bones {
+        let (fitted, lines) = place_fitted_bones(
+            &fitted_bones,
+            &hinges,
+            &tracks,
+            &at_reference,
+            &reference_positions,
+            options.mounting_prior.then(MountingPrior::default).as_ref(),
+            options.symmetric_bones,
+        );
+        reference_positions = fitted;
+        notes.push(("Bone calibration".into(), lines));
+    }
+    let upright = session
+        .manifest
+        .calibration
+        .stand_pose
+        .is_some_and(StandPose::is_upright_extended);
+    if options.stand_prior && upright {
+        let axes = flexion_axes(&hinges, &at_reference);
+        let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
+        notes.push(("Neutral-stand prior".into(), lines));
+    }
+    Ok(Calibrated {
+        sync,
+        sensor_times_s,
+        gyro_bias,
+        tracks,
+        to_camera,
+        rest,
+        kinect,
+        reference,
+        at_reference,
+        reference_positions,
+        hinge_axes: hinges.iter().filter_map(JointHinge::trusted_axes).collect(),
+        notes,
+    })
+}
+
+/// Where the motion starts, session clock: a while after the first jump
+/// window's last landing; without jumps (`method = "motion"`) a while
+/// after the manifest's stand; minus infinity without either. With what
+/// it follows, for the report.
+fn motion_start_s(
+    session: &Session,
+    sync: &SyncResult,
+    options: &FuseOptions,
+) -> (f64, &'static str) {
+    let landing = match sync.windows.first() {
+        Some(w) if !w.is_empty() => sync.landings_session_s.get(w.end - 1).copied(),
+        _ => sync.landings_session_s.last().copied(),
+    };
+    let stand = session.manifest.calibration.stand.map(|s| s.end_s);
+    match (landing, stand) {
+        (Some(l), _) => (
+            l + options.motion_after_landing_s,
+            "the motion after the last jump landing",
+        ),
+        (None, Some(end)) => (
+            end + options.motion_after_landing_s,
+            "the motion after the stand (no jumps)",
+        ),
+        (None, None) => (
+            f64::NEG_INFINITY,
+            "the whole recording (no jumps, no stand given)",
+        ),
+    }
+}
+
+/// The scored motion, session clock: from a while after the first jump
+/// window's last landing (minus infinity without landings) to the end, or
+/// to a while before the next window's jumps.
+fn motion_interval_s(
+    session: &Session,
+    sync: &SyncResult,
+    times: &[f64],
+    options: &FuseOptions,
+) -> ((f64, f64), &'static str) {
+    let landing = |i: usize| sync.landings_session_s.get(i).copied();
+    let (start, after) = motion_start_s(session, sync, options);
+    let last = times.last().copied().unwrap_or(0.0);
+    let end = sync
+        .windows
+        .get(1)
+        .and_then(|w| landing(w.start))
+        .map_or(last, |l| last.min(l - options.stand_before_landing_s));
+    ((start, end), after)
+}
+
+/// The key events of the session (landings on every sensor, impacts on the
+/// shank sensors), each with the fused angles, angular velocities and joint
+/// positions at its instant.
+pub fn session_events(
+    session: &Session,
+    output: &FuseOutput,
+    settings: &EventSettings,
+) -> Vec<EventRow> {
+    let sensors: Vec<SensorSeries<'_>> = session
+        .imus
+        .iter()
+        .zip(&output.sensor_times_s)
+        .map(|(r, t)| SensorSeries {
+            name: &r.name,
+            samples: &r.series.samples,
+            session_time_s: t,
+        })
+        .collect();
+    detect_events(&sensors, settings)
+        .into_iter()
+        .map(|event| event_row(output, event))
+        .collect()
+}
+
+/// The fused state at an event's instant: the four flexions and their
+/// velocities interpolated there, the skeleton of the nearest output row.
+pub fn event_row(output: &FuseOutput, event: Event) -> EventRow {
+    let at = [event.time_s];
+    let value = |name: &str| {
+        output.angles.column(name).map_or(f64::NAN, |v| {
+            resample_linear(&output.angles.time_s, v, &at)[0]
+        })
+    };
+    let nearest = output
+        .angles
+        .time_s
+        .partition_point(|&t| t < event.time_s)
+        .min(output.skeleton.len().saturating_sub(1));
+    EventRow {
+        angles_deg: FLEXION_COLUMNS.iter().map(|(c, _)| value(c)).collect(),
+        velocities_dps: FLEXION_COLUMNS
+            .iter()
+            .map(|(c, _)| value(&c.replace("_deg", "_velocity_dps")))
+            .collect(),
+        pose: output.skeleton.get(nearest).copied().unwrap_or_default(),
+        event,
+    }
+}
+
+/// An event with the skeleton's state at its instant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventRow {
+    /// The event: its kind, sensor and instant (s, session clock).
+    pub event: Event,
+    /// The four flexion angles, in [`FLEXION_COLUMNS`] order.
+    pub angles_deg: Vec<f64>,
+    /// The four flexion angular velocities, deg/s, in [`FLEXION_COLUMNS`] order.
+    pub velocities_dps: Vec<f64>,
+    /// The fused skeleton at the output instant nearest the event.
+    pub pose: Pose,
+}
+
+/// The Kinect's ~30 Hz frames need a wider window than the IMU rate for a
+/// quadratic to see two frames on each side.
+pub const KINECT_VELOCITY: VelocitySettings = VelocitySettings {
+    half_window_s: 0.07,
+    min_each_side: 2,
+};
+
+/// Appends `<name>_velocity_dps` for every `<name>_deg` column: its time
+/// derivative by the zero-lag differentiator of [`crate::angles::velocity`].
+pub fn with_velocities(mut series: AngleSeries, settings: &VelocitySettings) -> AngleSeries {
+    let velocities: Vec<(String, Vec<f64>)> = series
+        .columns
+        .iter()
+        .filter_map(|(name, values)| {
+            let stem = name.strip_suffix("_deg")?;
+            Some((
+                format!("{stem}_velocity_dps"),
+                derivative(&series.time_s, values, settings),
+            ))
+        })
+        .collect();
+    series.columns.extend(velocities);
+    series
+}
+
+fn sample_orientations(
+    times: &[f64],
+    tracks: &[SensorTrack],
+    options: &FuseOptions,
+) -> AngleSeries {
+    let mut columns = Vec::with_capacity(4 * tracks.len());
+    for sensor in tracks {
+        let q: Vec<Option<UnitQuaternion<f64>>> = times
+            .iter()
+            .map(|&t| sensor.track.at(t, options.sensor_max_gap_s))
+            .collect();
+        for (k, part) in ["qw", "qx", "qy", "qz"].iter().enumerate() {
+            let values = q
+                .iter()
+                .map(|q| q.map_or(f64::NAN, |q| q.coords[(k + 3) % 4]))
+                .collect();
+            columns.push((format!("{}_{part}", sensor.name), values));
+        }
+    }
+    AngleSeries {
+        time_s: times.to_vec(),
+        columns,
+    }
+}
+
+/// What the synchronisation needs from a session: every sensor, the clock
+/// sensor, the camera, the jumps announced and where.
+pub fn sync_request(session: &Session) -> SyncRequest<'_> {
+    let sync = &session.manifest.sync;
+    SyncRequest {
+        sensors: session
+            .imus
+            .iter()
+            .map(|r| SensorData {
+                name: &r.name,
+                samples: &r.series.samples,
+            })
+            .collect(),
+        clock: &session.manifest.imu.clock,
+        kinect: Some(&session.kinect),
+        jumps: sync.jumps,
+        windows: sync.windows.iter().map(|w| (w.start_s, w.end_s)).collect(),
+    }
+}
+
+fn describe_gyro_bias(tracks: &[SensorTrack], bias: &[Vector3<f64>]) -> Vec<String> {
+    tracks
+        .iter()
+        .zip(bias)
+        .map(|(t, b)| {
+            let deg = b.map(f64::to_degrees);
+            format!(
+                "{}: gyro bias {:.3} °/s removed ({:.3}, {:.3}, {:.3})",
+                t.name,
+                deg.norm(),
+                deg.x,
+                deg.y,
+                deg.z
+            )
+        })
+        .collect()
+}
+
+/// At most this many set-aside readings are listed per sensor; the rest are
+/// counted.
+const SET_ASIDE_LISTED: usize = 10;
+
+/// The report's note on the readings past a device's full scale, which the
+/// reader made gaps: each by file, line and column.
+fn set_aside_note(session: &Session) -> Option<(String, Vec<String>)> {
+    let mut lines = Vec::new();
+    for sensor in session.imus.iter().filter(|s| !s.set_aside.is_empty()) {
+        let file = sensor.series.path.display();
+        for s in sensor.set_aside.iter().take(SET_ASIDE_LISTED) {
+            let (what, unit) = match s.column.starts_with("acc") {
+                true => ("accelerometer", "m/s²"),
+                false => ("gyroscope", "rad/s"),
+            };
+            let value = match s.value.abs() < 1e6 {
+                true => format!("{}", s.value),
+                false => format!("{:e}", s.value),
+            };
+            lines.push(format!(
+                "{file} line {}, column {}: {value} {unit} is past the sensor's full scale: the sample's {what} taken as a gap",
+                s.line, s.column,
+            ));
+        }
+        if sensor.set_aside.len() > SET_ASIDE_LISTED {
+            lines.push(format!(
+                "{file}: {} more readings past the full scale",
+                sensor.set_aside.len() - SET_ASIDE_LISTED
+            ));
+        }
+    }
+    (!lines.is_empty()).then(|| ("Impossible readings set aside".to_string(), lines))
+}
+
+/// The report's note on the segments that follow the camera alone.
+/// A sensor whose recording ends this much before the last one's is named
+/// in the report, seconds: devices stopped by hand end a fraction of a
+/// second apart, a sensor that died mid-session much earlier.
+const EARLY_STOP_NOTE_S: f64 = 1.0;
+
+fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(String, Vec<String>)> {
+    let without: Vec<&str> = Segment::ALL
+        .iter()
+        .filter(|s| !tracks.iter().any(|t| t.segment == **s))
+        .map(|s| s.as_str())
+        .collect();
+    let mut lines = Vec::new();
+    if !without.is_empty() {
+        lines.push(format!(
+            "{} follow the Kinect alone (its smoothed joints)",
+            without.join(", ")
+        ));
+    }
+    let session_end = tracks
+        .iter()
+        .filter_map(|t| t.track.time_s.last().copied())
+        .fold(f64::NEG_INFINITY, f64::max);
+    for track in tracks {
+        if let Some(&end) = track.track.time_s.last() {
+            if session_end - end > EARLY_STOP_NOTE_S {
+                lines.push(format!(
+                    "{} ({}): its recording stops at {end:.2} s, {:.2} s before the last sensor's: the segment follows the Kinect from there",
+                    track.name,
+                    track.segment,
+                    session_end - end
+                ));
+            }
+        }
+        let gaps: Vec<f64> = track
+            .track
+            .time_s
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|&d| d > max_gap_s)
+            .collect();
+        if !gaps.is_empty() {
+            lines.push(format!(
+                "{} ({}): {} longer than {:.2} s, {:.2} s in all, longest {:.2} s: the segment follows the Kinect there",
+                track.name,
+                track.segment,
+                match gaps.len() {
+                    1 => "1 gap".to_string(),
+                    n => format!("{n} gaps"),
+                },
+                max_gap_s,
+                gaps.iter().sum::<f64>(),
+                gaps.iter().copied().fold(0.0, f64::max)
+            ));
+        }
+    }
+    (!lines.is_empty()).then(|| ("Segments without a working sensor".to_string(), lines))
+}
+
+/// The session's clocks synchronised by its jumps, with the default
+/// settings: what `fuse` does first.
+pub fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
+    if session.manifest.sync.method == SyncMethod::Motion {
+        // The middle of the clock sensor's recording: the lag lines are
+        // best known there.
+        let anchor_s = session
+            .imus
+            .iter()
+            .find(|r| r.name == session.manifest.imu.clock)
+            .and_then(|r| {
+                Some(0.5 * (r.series.samples.first()?.time_s + r.series.samples.last()?.time_s))
+            })
+            .unwrap_or(0.0);
+        let request = motion_request(
+            session,
+            |_| (ClockMap::IDENTITY, f64::INFINITY),
+            (ClockMap::IDENTITY, f64::INFINITY),
+            anchor_s,
+        );
+        return synchronise_by_motion(
+            &request,
+            &MotionSettings::default(),
+            &CoarseSettings::default(),
+        );
+    }
+    let mut sync = synchronise(&sync_request(session), &SyncSettings::default())?;
+    refine_clocks_by_motion(session, &mut sync);
+    Ok(sync)
+}
+
+/// What the motion's clocks need from a session, each device with its
+/// current map and that map's rate standard error.
+fn motion_request<'a>(
+    session: &'a Session,
+    map_of: impl Fn(&str) -> (ClockMap, f64),
+    (kinect_map, kinect_rate_std_error): (ClockMap, f64),
+    anchor_s: f64,
+) -> MotionRequest<'a> {
+    let sensors = session
+        .imus
+        .iter()
+        .map(|r| {
+            let bone = r.segment.bone();
+            let parent = bone
+                .parent
+                .and_then(|p| session.sensor_for(p))
+                .map(|p| p.name.as_str());
+            let (map, rate_std_error) = map_of(&r.name);
+            MotionDevice {
+                name: &r.name,
+                samples: &r.series.samples,
+                map,
+                rate_std_error,
+                bone: (bone.proximal, bone.distal),
+                parent,
+            }
+        })
+        .collect();
+    MotionRequest {
+        sensors,
+        clock: &session.manifest.imu.clock,
+        kinect: &session.kinect,
+        kinect_map,
+        kinect_rate_std_error,
+        anchor_s,
+        fit_offsets: false,
+    }
+}
+
+/// Each clock's drift over the whole recording from the bones' motion
+/// (`sync::motion`), anchored at the first jumps; the maps take it where
+/// it is more precise than the jumps'.
+fn refine_clocks_by_motion(session: &Session, sync: &mut SyncResult) {
+    let (Some(kinect), Some(window)) = (&sync.kinect, sync.windows.first()) else {
+        return;
+    };
+    let landings = &sync.landings_session_s[window.clone()];
+    if landings.is_empty() {
+        return;
+    }
+    let anchor_s = landings.iter().sum::<f64>() / landings.len() as f64;
+    let rate_std_error = |fit: &ClockFit| match fit.rate_fitted {
+        true => fit.rate_std_error,
+        false => f64::INFINITY,
+    };
+    let map_of = |name: &str| {
+        sync.sensor(name).map_or((ClockMap::IDENTITY, 0.0), |d| {
+            (d.map, rate_std_error(&d.fit))
+        })
+    };
+    let request = motion_request(
+        session,
+        map_of,
+        (kinect.map, rate_std_error(&kinect.fit)),
+        anchor_s,
+    );
+    let motion = motion_drifts(&request, &MotionSettings::default());
+    for drift in &motion.sensors {
+        if let Some(device) = sync.sensors.iter_mut().find(|d| d.name == drift.name) {
+            device.map = drift.map;
+        }
+    }
+    if let Some(k) = sync.kinect.as_mut() {
+        k.map = motion.kinect.map;
+    }
+    sync.motion = Some(motion);
+}
+
+/// One line per device: its map, its residuals, what it noticed.
+fn describe_sync(sync: &SyncResult) -> Vec<String> {
+    let mut lines = vec![format!(
+        "{} jump landings on the clock sensor {} at {} s",
+        sync.landings_session_s.len(),
+        sync.clock,
+        sync.landings_session_s
+            .iter()
+            .map(|t| format!("{t:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )];
+    let found = sync.landings_session_s.len();
+    if found < sync.jumps_announced {
+        lines.push(format!(
+            "the manifest announces {} jumps; the clock sensor shows {found}: the others are matched to these, a jump missed or not made is left out",
+            sync.jumps_announced
+        ));
+    }
+    let describe = |name: &str, map: &ClockMap, rms_s: f64| {
+        format!(
+            "{name}: session = {:.6} s + {:.9} × own (drift {:.1} ppm), RMS residual {:.2} ms",
+            map.offset_s,
+            map.rate,
+            map.drift_ppm(),
+            rms_s * 1e3
+        )
+    };
+    for s in &sync.sensors {
+        lines.push(describe(
+            &format!("sensor {}", s.name),
+            &s.map,
+            s.fit.rms_residual_s,
+        ));
+    }
+    if let Some(k) = &sync.kinect {
+        lines.push(describe("Kinect", &k.map, k.fit.rms_residual_s));
+    }
+    lines.extend(
+        sync.warnings()
+            .into_iter()
+            .map(|(device, w)| format!("{device}: {w}")),
+    );
+    lines
+}
+
+/// One line per device: the drift the motion showed, its standard error,
+/// the windows behind it, and whether the map took it.
+fn describe_motion(motion: &MotionClocks, clock: &str) -> Vec<String> {
+    let s = &motion.settings;
+    let anchor = match motion.offsets_fitted {
+        true => "offsets and drifts fitted about the middle of the recording",
+        false => "anchored at the jumps",
+    };
+    let mut lines = vec![format!(
+        "each sensor's bone speed (gyro) against the camera's view of the bone, and its accelerometer norm against the clock sensor's and its parent segment's, in {:.0} s windows every {:.0} s; {anchor} at {:.3} s",
+        s.window_s, s.step_s, motion.anchor_s
+    )];
+    if motion.offsets_fitted {
+        lines.push("no jumps: the offsets rest on the motion alone, and carry the few milliseconds by which one body part's signal leads another's".to_owned());
+    }
+    if !motion.camera_pinned {
+        lines.push(format!(
+            "the evidence does not pin the camera's drift against the clock sensor (standard error over {:.0} ppm or too few windows): no rate was changed",
+            MAX_DRIFT_STD_ERROR * 1e6
+        ));
+    }
+    let describe = |label: &str, d: &MotionDrift| {
+        let evidence = d.line.map_or_else(
+            || format!("{} windows against the camera", d.windows),
+            |l| {
+                format!(
+                    "{} of {} windows against the camera over {:.0} s, residual {:.1} ms",
+                    l.used,
+                    d.windows,
+                    l.span_s,
+                    l.rms_residual_s * 1e3
+                )
+            },
+        );
+        let offset = match motion.offsets_fitted {
+            true => format!(
+                ", offset {:+.1} ± {:.1} ms",
+                -d.offset_error_s * 1e3,
+                d.offset_std_error_s * 1e3
+            ),
+            false => String::new(),
+        };
+        let verdict = match (d.applied, d.slope_std_error.is_finite()) {
+            (true, _) => "applied".to_owned(),
+            (false, true) if d.slope_std_error > MAX_DRIFT_STD_ERROR => format!(
+                "not applied: the evidence is thin (standard error over {:.0} ppm)",
+                MAX_DRIFT_STD_ERROR * 1e6
+            ),
+            (false, true) => "not applied: the jumps pin it better".to_owned(),
+            (false, false) => "not observable".to_owned(),
+        };
+        format!(
+            "{label}: drift {:+.2} ± {:.2} ppm{offset} ({evidence}): {verdict}",
+            -d.slope * 1e6,
+            d.slope_std_error * 1e6,
+        )
+    };
+    for d in &motion.sensors {
+        lines.push(match d.name == clock {
+            true => format!("sensor {}: the session clock", d.name),
+            false => describe(&format!("sensor {}", d.name), d),
+        });
+    }
+    lines.push(describe("Kinect", &motion.kinect));
+    lines
+}
+
+fn sensor_clock(sync: &SyncResult, name: &str) -> ClockMap {
+    // Every sensor of the session was in the request, so each has a map;
+    // the identity is only what the clock sensor itself gets.
+    sync.sensor(name)
+        .map(|s| s.map)
+        .unwrap_or(ClockMap::IDENTITY)
+}
+
+/// Each sensor's sample times on the session clock.
+pub fn session_times(session: &Session, sync: &SyncResult) -> Vec<Vec<f64>> {
+    session
+        .imus
+        .iter()
+        .map(|r| {
+            let clock = sensor_clock(sync, &r.name);
+            r.series
+                .samples
+                .iter()
+                .map(|s| clock.to_session(s.time_s))
+                .collect()
+        })
+        .collect()
+}
+
+/// Paper 2.3: the interval in which all sensors lay on the plank, from the
+/// manifest or found in the data.
+fn plank_interval(
+    session: &Session,
+    times: &[Vec<f64>],
+) -> Result<((f64, f64), &'static str), FuseError> {
+    if let Some(p) = session.manifest.calibration.plank {
+        return Ok(((p.start_s, p.end_s), "manifest"));
+    }
+    let sensors: Vec<(&[f64], &[ImuSample])> = times
+        .iter()
+        .zip(&session.imus)
+        .map(|(t, r)| (&t[..], &r.series.samples[..]))
+        .collect();
+    let found =
+        detect_plank(&sensors, &PlankDetection::default()).ok_or(FuseError::NoPlankInterval)?;
+    Ok((found, "detected"))
+}
+
+/// Each sensor's gyroscope bias, rad/s: its mean rate while it lay still on
+/// the plank (MEMS gyros read a constant offset of up to ~1 °/s at rest,
+/// which a 6-axis filter integrates into heading drift).
+fn plank_gyro_bias(session: &Session, times: &[Vec<f64>], plank: (f64, f64)) -> Vec<Vector3<f64>> {
+    times
+        .iter()
+        .zip(&session.imus)
+        .map(|(t, r)| gyro_bias_at_rest(t, &r.series.samples, plank).unwrap_or_else(Vector3::zeros))
+        .collect()
+}
+
+/// Every sensor through Madgwick on its own clock (the filter needs only
+/// time differences), its gyro bias removed first and its short holes
+/// bridged; the orientations then carry the session-clock times. Also the
+/// holes bridged, per sensor, on its own clock.
+fn orient_sensors(
+    session: &Session,
+    times: Vec<Vec<f64>>,
+    gyro_bias: &[Vector3<f64>],
+    options: &FuseOptions,
+) -> (Vec<SensorTrack>, Vec<Vec<Hole>>) {
+    let corrected: Vec<Vec<ImuSample>> = session
+        .imus
+        .iter()
+        .zip(gyro_bias)
+        .map(|(r, bias)| {
+            r.series
+                .samples
+                .iter()
+                .map(|s| ImuSample {
+                    gyr: s.gyr - bias,
+                    ..*s
+                })
+                .collect()
+        })
+        .collect();
+    let filter = filter_settings(options, session.manifest.imu.rate_hz);
+    let step_s = 1.0 / session.manifest.imu.rate_hz;
+    let bridged: Vec<Option<Bridged>> = corrected
+        .iter()
+        .map(|samples| bridge_holes(samples, step_s, filter.max_gap_s()))
+        .collect();
+    let filtered: Vec<&[ImuSample]> = corrected
+        .iter()
+        .zip(&bridged)
+        .map(|(real, b)| b.as_ref().map_or(&real[..], |b| &b.samples[..]))
+        .collect();
+    let mut orientations = match filter {
+        FilterSettings::Madgwick(settings) => orient_session(settings, &filtered),
+        FilterSettings::Vqf(settings) => {
+            use rayon::prelude::*;
+            filtered
+                .par_iter()
+                .map(|samples| orient_all(&mut vqf::Vqf::new(settings), samples))
+                .collect()
+        }
+    };
+    let mut holes = Vec::new();
+    for (rotation, b) in orientations.iter_mut().zip(&bridged) {
+        if let Some(b) = b {
+            *rotation = b.real.iter().map(|&j| rotation[j]).collect();
+        }
+        holes.push(b.as_ref().map_or_else(Vec::new, |b| b.holes.clone()));
+    }
+    if options.recover_dropouts {
+        use rayon::prelude::*;
+        orientations
+            .par_iter_mut()
+            .zip(corrected.par_iter())
+            .zip(holes.par_iter())
+            .for_each(|((rotation, samples), holes)| {
+                let ends: Vec<f64> = uncertain(holes).map(|h| h.end_s).collect();
+                let breaks = Breaks {
+                    drop_out_s: filter.max_gap_s(),
+                    uncertain_hole_ends_s: &ends,
+                };
+                retilt_after_gaps(samples, rotation, &filter, &breaks);
+            });
+    }
+    let tracks = session
+        .imus
+        .iter()
+        .zip(orientations)
+        .zip(times)
+        .map(|((recording, rotation), time_s)| SensorTrack {
+            name: recording.name.clone(),
+            segment: recording.segment,
+            track: RotationTrack { time_s, rotation },
+        })
+        .collect();
+    (tracks, holes)
+}
+
+/// A bridged hole whose turn may be wrong by more than this (its
+/// [`Hole::uncertainty_rad`]) breaks the heading like a drop-out: the
+/// recovery re-anchors the stretch after it. Degrees.
+const UNCERTAIN_HOLE_DEG: f64 = 2.0;
+
+/// The holes whose bridge may be off by more than [`UNCERTAIN_HOLE_DEG`].
+fn uncertain(holes: &[Hole]) -> impl Iterator<Item = &Hole> {
+    holes
+        .iter()
+        .filter(|h| h.uncertainty_rad.to_degrees() > UNCERTAIN_HOLE_DEG)
+}
+
+/// Per sensor, the session times of the samples after its uncertain holes.
+fn uncertain_hole_ends(times: &[Vec<f64>], holes: &[Vec<Hole>]) -> Vec<Vec<f64>> {
+    times
+        .iter()
+        .zip(holes)
+        .map(|(t, list)| uncertain(list).map(|h| t[h.after]).collect())
+        .collect()
+}
+
+/// The report's lines on the holes bridged, with their session times.
+fn describe_holes(session: &Session, sync: &SyncResult, holes: &[Vec<Hole>]) -> Vec<String> {
+    session
+        .imus
+        .iter()
+        .zip(holes)
+        .filter(|(_, list)| !list.is_empty())
+        .map(|(recording, list)| {
+            let name = &recording.name;
+            let clock = sensor_clock(sync, name);
+            let shown: Vec<String> = list
+                .iter()
+                .take(SET_ASIDE_LISTED)
+                .map(|h| {
+                    format!(
+                        "{:.3} s ({:.0} ms, ±{:.1}°)",
+                        clock.to_session(h.start_s),
+                        (h.end_s - h.start_s) * 1000.0,
+                        h.uncertainty_rad.to_degrees()
+                    )
+                })
+                .collect();
+            let more = list.len().saturating_sub(SET_ASIDE_LISTED);
+            let tail = if more > 0 {
+                format!(" and {more} more")
+            } else {
+                String::new()
+            };
+            format!(
+                "{name}: {} hole{} bridged by the rate interpolated through it: {}{tail}",
+                list.len(),
+                if list.len() == 1 { "" } else { "s" },
+                shown.join(", ")
+            )
+        })
+        .collect()
+}
+
+/// Every sensor's stretches after a drop-out turned onto the camera's view
+/// ([`reanchor_headings`]; their tilt was re-run in [`orient_sensors`]),
+/// with a line per stretch for the report.
+fn recover_headings(
+    tracks: &mut [SensorTrack],
+    kinect: &[KinectFrame],
+    hinges: &[JointHinge],
+    trusted_from_s: f64,
+    drop_out_s: f64,
+    uncertain_hole_ends_s: &[Vec<f64>],
+) -> Vec<String> {
+    let settings = ReanchorSettings::default();
+    let breaks = |k: usize| Breaks {
+        drop_out_s,
+        uncertain_hole_ends_s: &uncertain_hole_ends_s[k],
+    };
+    let mut lines = Vec::new();
+    for (k, sensor) in tracks.iter_mut().enumerate() {
+        let done = reanchor_headings(
+            &mut sensor.track,
+            sensor.segment,
+            kinect,
+            trusted_from_s,
+            &breaks(k),
+            &settings,
+        );
+        for r in done {
+            let by = format!("{} camera sightings", r.sightings);
+            let what = format!(
+                "after {}: tilt re-run both ways, heading",
+                break_cause(&uncertain_hole_ends_s[k], &r)
+            );
+            lines.push(reanchor_line(sensor, &r, &what, &by));
+        }
+    }
+    // Then each sensor of a knee or an elbow onto its partner's heading
+    // (now the camera's, where the partner dropped out too).
+    for HingeAxes {
+        proximal,
+        proximal_axis,
+        distal,
+        distal_axis,
+    } in hinges.iter().filter_map(JointHinge::trusted_axes)
+    {
+        for (this, axis, other, other_axis) in [
+            (distal, distal_axis, proximal, proximal_axis),
+            (proximal, proximal_axis, distal, distal_axis),
+        ] {
+            let (track, partner) = track_and_partner(tracks, this, other);
+            let done = reanchor_on_hinge(
+                &mut track.track,
+                axis,
+                &partner.track,
+                other_axis,
+                &breaks(this),
+                &settings,
+            );
+            for r in done {
+                let by = format!(
+                    "{} samples of {}'s hinge axis",
+                    r.sightings, tracks[other].name
+                );
+                let what = format!(
+                    "after {}: then heading",
+                    break_cause(&uncertain_hole_ends_s[this], &r)
+                );
+                lines.push(reanchor_line(&tracks[this], &r, &what, &by));
+            }
+        }
+    }
+    lines
+}
+
+/// Sensor `this` to change and sensor `other` to read, two different ones.
+fn track_and_partner(
+    tracks: &mut [SensorTrack],
+    this: usize,
+    other: usize,
+) -> (&mut SensorTrack, &SensorTrack) {
+    debug_assert_ne!(this, other);
+    if this < other {
+        let (low, high) = tracks.split_at_mut(other);
+        (&mut low[this], &high[0])
+    } else {
+        let (low, high) = tracks.split_at_mut(this);
+        (&mut high[0], &low[other])
+    }
+}
+
+/// What broke the heading before a re-anchored stretch.
+fn break_cause(uncertain_hole_ends_s: &[f64], r: &Reanchor) -> &'static str {
+    match uncertain_hole_ends_s.contains(&r.start_s) {
+        true => "a bridged hole",
+        false => "a drop-out",
+    }
+}
+
+/// One report line of the drop-out recovery.
+fn reanchor_line(sensor: &SensorTrack, r: &Reanchor, what: &str, by: &str) -> String {
+    let result = match r.turn_deg {
+        Some(turn) => format!("turned by {turn:.1}° from {by}"),
+        None => format!("left as it was ({by}: too few or too vertical to tell)"),
+    };
+    format!(
+        "{} ({}): {:.2}–{:.2} s {what} {result}",
+        sensor.name,
+        sensor.segment.as_str(),
+        r.start_s,
+        r.end_s
+    )
+}
+
+/// The sensors in the camera frame.
+struct Aligned {
+    tracks: Vec<SensorTrack>,
+    /// Each sensor's filter earth frame → camera.
+    to_camera: Vec<UnitQuaternion<f64>>,
+    notes: Vec<String>,
+}
+
+/// Paper 2.3: each filter's earth frame tied to the camera through the
+/// plank, where every sensor had the plank's orientation.
+fn align_to_camera(
+    tracks: Vec<SensorTrack>,
+    plank_to_kinect: UnitQuaternion<f64>,
+    (plank, how): ((f64, f64), &str),
+) -> Result<Aligned, FuseError> {
+    // The filter's tilt settles during the first part of the plank; its
+    // second half is the steadiest estimate of the plank orientation.
+    let (start_s, end_s) = (0.5 * (plank.0 + plank.1), plank.1);
+    let mut notes = vec![format!(
+        "plank interval {:.3}..{:.3} s ({how}), averaged over its second half",
+        plank.0, plank.1
+    )];
+    let aligned = tracks
+        .into_iter()
+        .map(|mut sensor| {
+            let on_plank: Vec<UnitQuaternion<f64>> = sensor
+                .track
+                .time_s
+                .iter()
+                .zip(&sensor.track.rotation)
+                .filter(|(t, _)| (start_s..=end_s).contains(*t))
+                .map(|(_, q)| *q)
+                .collect();
+            let at_plank = mean_rotation(&on_plank).ok_or_else(|| FuseError::NoPlankSamples {
+                sensor: sensor.name.clone(),
+                start_s,
+                end_s,
+            })?;
+            let to_camera = earth_to_camera(plank_to_kinect, at_plank);
+            turn_track(&mut sensor, to_camera);
+            Ok((sensor, to_camera))
+        })
+        .collect::<Result<Vec<_>, FuseError>>()?;
+    let (aligned, to_camera): (Vec<SensorTrack>, Vec<UnitQuaternion<f64>>) =
+        aligned.into_iter().unzip();
+    notes.push(format!(
+        "{} sensors tied to the camera by plank_to_kinect",
+        aligned.len()
+    ));
+    Ok(Aligned {
+        tracks: aligned,
+        to_camera,
+        notes,
+    })
+}
+
+/// A sensor's track carried from its filter's earth frame by `to_camera`.
+fn turn_track(sensor: &mut SensorTrack, to_camera: UnitQuaternion<f64>) {
+    for q in &mut sensor.track.rotation {
+        *q = to_camera * *q;
+    }
+}
+
+/// A session without a plank step: each filter's earth frame tied to the
+/// camera by what the camera shows of its segment from `from_s` (the stand)
+/// on ([`tie_to_camera`]).
+fn tie_without_plank(
+    mut tracks: Vec<SensorTrack>,
+    kinect: &[KinectFrame],
+    from_s: f64,
+) -> Result<Aligned, FuseError> {
+    let inputs: Vec<TieInput<'_>> = tracks
+        .iter()
+        .map(|t| TieInput {
+            segment: t.segment,
+            track: &t.track,
+        })
+        .collect();
+    let settings = TieSettings {
+        from_s,
+        heading: ReanchorSettings::default(),
+    };
+    let ties = tie_to_camera(&inputs, kinect, &settings)?;
+    let mut notes = vec![format!(
+        "no plank step: each sensor's frame tied to the camera from the camera's view of its segment from {from_s:.3} s on (the spec's mounting convention, the vertical shared by all)"
+    )];
+    let mut to_camera = Vec::with_capacity(tracks.len());
+    for (sensor, tie) in tracks.iter_mut().zip(&ties) {
+        notes.push(format!(
+            "{} ({}): {} sightings, residual {:.1}° RMS (strap misalignment and camera noise)",
+            sensor.name, sensor.segment, tie.sightings, tie.residual_deg
+        ));
+        turn_track(sensor, tie.earth_to_camera);
+        to_camera.push(tie.earth_to_camera);
+    }
+    Ok(Aligned {
+        tracks,
+        to_camera,
+        notes,
+    })
+}
+
+/// The camera's clock map (the identity when it was not synchronised).
+fn kinect_clock(sync: &SyncResult) -> ClockMap {
+    sync.kinect
+        .as_ref()
+        .map(|k| k.map)
+        .unwrap_or(ClockMap::IDENTITY)
+}
+
+fn kinect_on_session_clock(session: &Session, sync: &SyncResult) -> Vec<KinectFrame> {
+    let clock = kinect_clock(sync);
+    session
+        .kinect
+        .iter()
+        .map(|f| KinectFrame {
+            time_s: clock.to_session(f.time_s),
+            ..f.clone()
+        })
+        .collect()
+}
+
+/// The stand of the manifest, or else the stillest camera window in which
+/// every sensor is still too (so not while sensors are being strapped on),
+/// after the plank and before the jumps.
+fn choose_reference(
+    session: &Session,
+    kinect: &[KinectFrame],
+    times: &[Vec<f64>],
+    between: (f64, f64),
+    options: &FuseOptions,
+) -> Result<ReferencePose, FuseError> {
+    let interval = match session.manifest.calibration.stand {
+        Some(stand) => (stand.start_s, stand.end_s),
+        None => {
+            let sensors: Vec<(&[f64], &[ImuSample])> = times
+                .iter()
+                .zip(&session.imus)
+                .map(|(t, r)| (&t[..], &r.series.samples[..]))
+                .collect();
+            let detection = PlankDetection::default();
+            most_stable_window(kinect, options.stand_window_s, |w| {
+                w.0 >= between.0 && w.1 <= between.1 && all_still(&sensors, w, &detection)
+            })?
+        }
+    };
+    Ok(reference_pose(kinect, interval)?)
+}
+
+fn describe_reference(reference: &ReferencePose) -> Vec<String> {
+    let (start, end) = reference.interval_s;
+    let mut lines = vec![format!(
+        "median of the Kinect joints over {start:.3}..{end:.3} s (session clock)"
+    )];
+    lines.extend(
+        Joint::ALL
+            .iter()
+            .map(|j| (j, reference.joints[j.index()]))
+            .map(|(j, r)| {
+                format!(
+                    "{j}: {} frames, spread {:.1} mm",
+                    r.frames,
+                    r.spread_m * 1000.0
+                )
+            }),
+    );
+    lines
+}
+
+/// Every sensor's orientation at `t` (the reference instant).
+fn orientations_at(
+    tracks: &[SensorTrack],
+    t: f64,
+    options: &FuseOptions,
+) -> Result<Vec<UnitQuaternion<f64>>, FuseError> {
+    tracks
+        .iter()
+        .map(|s| {
+            s.track.at(t, options.sensor_max_gap_s).ok_or_else(|| {
+                FuseError::NoReferenceOrientation {
+                    sensor: s.name.clone(),
+                    time_s: t,
+                }
+            })
+        })
+        .collect()
+}
+
+/// The output instants: the nominal IMU rate over the span of the clock
+/// sensor's recording.
+fn output_times(session: &Session, tracks: &[SensorTrack]) -> Vec<f64> {
+    let clock = clock_track(session, tracks).map(|k| &tracks[k]);
+    let Some((&first, &clock_last)) =
+        clock.and_then(|c| c.track.time_s.first().zip(c.track.time_s.last()))
+    else {
+        return Vec::new();
+    };
+    // The output does not stop because the clock's sensor did: when it
+    // stopped early (it died), the instants go on as long as most sensors
+    // record, on the same grid.
+    let mut ends: Vec<f64> = tracks
+        .iter()
+        .filter_map(|t| t.track.time_s.last().copied())
+        .collect();
+    ends.sort_by(f64::total_cmp);
+    let most_end = ends.get(ends.len() / 2).copied().unwrap_or(clock_last);
+    let last = match most_end - clock_last > EARLY_STOP_NOTE_S {
+        true => most_end,
+        false => clock_last,
+    };
+    let step = 1.0 / session.manifest.imu.rate_hz;
+    let count = ((last - first) / step).floor() as usize + 1;
+    (0..count).map(|k| first + k as f64 * step).collect()
+}
+
+/// The index of the sensor whose recording spans the output instants: the
+/// manifest's clock sensor, else the first.
+fn clock_track(session: &Session, tracks: &[SensorTrack]) -> Option<usize> {
+    tracks
+        .iter()
+        .position(|t| t.name == session.manifest.imu.clock)
+        .or((!tracks.is_empty()).then_some(0))
+}
+
+/// The camera's torso rotation is bridged across losses this long, s, for a
+/// torso whose sensor is absent or dead ([`CameraJoints::with_torso_max_gap`]).
+const TORSO_ROTATION_MAX_GAP_S: f64 = 2.0;
+
+/// Equations 5-6 at every output instant, and the angles of the result.
+fn fuse_over_time(
+    times: &[f64],
+    tracks: &[SensorTrack],
+    at_reference: &[UnitQuaternion<f64>],
+    reference_positions: &[Vector3<f64>; Joint::COUNT],
+    kinect: &[KinectFrame],
+    torso_path: Option<&PositionTrack>,
+    options: &FuseOptions,
+) -> Result<(Vec<Pose>, AngleSeries), FuseError> {
+    let camera = CameraJoints::new(kinect, options.torso_max_gap_s)
+        .with_torso_max_gap(TORSO_ROTATION_MAX_GAP_S);
+    // The fused path has a sample at every torso-sensor sample; a gap
+    // there means no position.
+    let torso_at = |t: f64| match torso_path {
+        Some(path) => path.at(t, TORSO_PATH_MAX_STEP_S),
+        None => camera.position(Joint::Torso, t),
+    };
+    let segments: Vec<Segment> = tracks.iter().map(|s| s.segment).collect();
+    let step = FusionStep {
+        segments: &segments,
+        at_reference,
+        reference_positions,
+    };
+    let mut poses = Vec::with_capacity(times.len());
+    let mut rows = Vec::with_capacity(times.len());
+    for &t in times {
+        let now: Vec<Option<UnitQuaternion<f64>>> = tracks
+            .iter()
+            .map(|s| s.track.at(t, options.sensor_max_gap_s))
+            .collect();
+        let fused = step.fuse(
+            &now,
+            |segment| camera.motion(segment, t, reference_positions),
+            torso_at(t),
+        );
+        rows.push(fused.angles);
+        poses.push(fused.pose);
+    }
+    Ok((poses, angle_table(times.to_vec(), &rows)))
+}
+
+/// The specific force sensor `index` felt on the plank, mean, in the camera
+/// frame: gravity as that sensor and its alignment see it (its own
+/// accelerometer bias and the plank alignment's tilt included).
+fn felt_on_plank(
+    session: &Session,
+    track: &SensorTrack,
+    index: usize,
+    plank: (f64, f64),
+) -> Option<Vector3<f64>> {
+    let samples = &session.imus[index].series.samples;
+    let felt: Vec<Vector3<f64>> = track
+        .track
+        .time_s
+        .iter()
+        .zip(&track.track.rotation)
+        .zip(samples)
+        .filter(|((t, _), _)| (plank.0..=plank.1).contains(*t))
+        .map(|((_, r), s)| r * s.acc)
+        .filter(|a| a.iter().all(|c| c.is_finite()))
+        .collect();
+    (!felt.is_empty()).then(|| felt.iter().sum::<Vector3<f64>>() / felt.len() as f64)
+}
+
+/// Longest step of the fused torso path that is interpolated across,
+/// seconds: a few missing samples at 256 Hz.
+const TORSO_PATH_MAX_STEP_S: f64 = 0.05;
+
+/// The torso joint's path from the torso sensor's acceleration and the
+/// camera ([`fuse_torso`]), and the report's lines; `None` without a torso
+/// sensor.
+fn fused_torso_path(
+    session: &Session,
+    tracks: &[SensorTrack],
+    kinect: &[KinectFrame],
+    plank: (f64, f64),
+) -> Option<(PositionTrack, Vec<String>)> {
+    let index = tracks.iter().position(|t| t.segment == Segment::Torso)?;
+    let track = &tracks[index].track;
+    let samples = &session.imus[index].series.samples;
+    let in_camera = |i: usize| track.rotation[i] * samples[i].acc;
+    let gravity = felt_on_plank(session, &tracks[index], index, plank)?;
+    let accelerations: Vec<TorsoAcceleration> = (0..samples.len())
+        .map(|i| TorsoAcceleration {
+            time_s: track.time_s[i],
+            acc: in_camera(i) - gravity,
+        })
+        .filter(|a| a.acc.iter().all(|c| c.is_finite()))
+        .collect();
+    let sightings: Vec<TorsoSighting> = kinect
+        .iter()
+        .filter(|f| f.joint(Joint::Torso).confidence >= 1.0)
+        .filter_map(|f| {
+            Some(TorsoSighting {
+                time_s: f.time_s,
+                position: f.position(Joint::Torso)?,
+            })
+        })
+        .collect();
+    let path = fuse_torso(&accelerations, &sightings, &TorsoSettings::default());
+    let lines = vec![format!(
+        "torso joint from sensor {}'s acceleration and the camera (Kalman + RTS): {} camera frames used, {} left out by the gate; gravity on the plank {:.3} m/s²",
+        tracks[index].name,
+        path.used,
+        path.rejected,
+        gravity.norm()
+    )];
+    let track = PositionTrack::from_samples(path.time_s.into_iter().zip(path.position));
+    Some((track, lines))
+}
+
+/// The rows of angles as the table of a fused run (angles.csv's columns:
+/// the four flexions, then the equation-7 angles); the live engine's
+/// frames go through it too.
+pub fn angle_table(time_s: Vec<f64>, rows: &[InstantAngles]) -> AngleSeries {
+    let rows: Vec<Vec<f64>> = rows.iter().map(InstantAngles::values).collect();
+    let columns = angle_column_names()
+        .into_iter()
+        .enumerate()
+        .map(|(k, name)| (name, rows.iter().map(|row| row[k]).collect()))
+        .collect();
+    AngleSeries { time_s, columns }
+}
+
+/// The four flexion angles straight from the camera, per frame.
+fn kinect_flexion(kinect: &[KinectFrame]) -> AngleSeries {
+    let rows: Vec<[f64; 4]> = kinect
+        .iter()
+        .map(|f| FlexionAngles::from_kinect(f).values())
+        .collect();
+    AngleSeries {
+        time_s: kinect.iter().map(|f| f.time_s).collect(),
+        columns: FLEXION_COLUMNS
+            .iter()
+            .enumerate()
+            .map(|(k, (name, _))| (name.to_string(), rows.iter().map(|r| r[k]).collect()))
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_methods_and_the_bone_fit_off_are_valid_options() {
+        for options in [
+            FuseOptions::default(),
+            FuseOptions::paper(),
+            FuseOptions::default().without_bone_fit(),
+        ] {
+            assert_eq!(options.validate(), Ok(()));
+        }
+    }
+
+    #[test]
+    fn an_option_needing_the_bone_fit_is_refused_without_it() {
+        let paper = FuseOptions::paper();
+        let cases = [
+            (
+                FuseOptions {
+                    hinge_axes: true,
+                    ..paper
+                },
+                "hinge_axes",
+            ),
+            (
+                FuseOptions {
+                    camera_aid: Some(CameraAidPass::Causal),
+                    ..paper
+                },
+                "camera_aid",
+            ),
+            (
+                FuseOptions {
+                    fit_bones: false,
+                    ..FuseOptions::default()
+                },
+                "camera_aid",
+            ),
+        ];
+        for (options, name) in cases {
+            assert_eq!(options.validate(), Err(OptionsError::NeedsBoneFit { name }));
+        }
+    }
+
+    #[test]
+    fn numbers_out_of_range_are_refused_by_name() {
+        for (options, name) in [
+            (
+                FuseOptions {
+                    beta: -0.1,
+                    ..FuseOptions::default()
+                },
+                "beta",
+            ),
+            (
+                FuseOptions {
+                    sensor_max_gap_s: 0.0,
+                    ..FuseOptions::default()
+                },
+                "sensor_max_gap_s",
+            ),
+            (
+                FuseOptions {
+                    camera_aid_min_deg: f64::NAN,
+                    ..FuseOptions::default()
+                },
+                "camera_aid_min_deg",
+            ),
+        ] {
+            match options.validate() {
+                Err(OptionsError::OutOfRange { name: found, .. }) => assert_eq!(found, name),
+                other => panic!("{name}: {other:?}"),
+            }
+        }
+    }
+}

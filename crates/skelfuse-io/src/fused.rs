@@ -1,0 +1,798 @@
+//! A fused session written out: `fuse`'s whole result set from a session
+//! folder (the CSVs, Figures 2 and 3, Bland–Altman, report.md/json/html,
+//! events.csv and the exports asked for), made in memory first so that a
+//! session that cannot be fused or exported leaves the earlier set as it
+//! was, then written as one set sealed by its manifest.json. The `fuse`,
+//! `demo` and `study` commands all write through it.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Quaternion, UnitQuaternion};
+use rayon::prelude::*;
+
+use crate::atomic::WriteError;
+use crate::export::bvh::{
+    fused_skeleton_bvh, held_runs, write_bvh, BvhAnimation, FUSED_BVH_METRES_PER_UNIT,
+};
+use crate::export::c3d::{
+    fused_c3d, imu_channels, C3dAnalogChannel, C3dContent, C3dEvent, MAX_EVENTS,
+};
+use crate::export::lab_frame::{stand_gravity, ExportFrame, LabAxes, LabFrame, SensorAtStand};
+use crate::export::opensim::{
+    mot_coordinates, opensense_imu_name, write_mot, write_orientations_sto, write_trc,
+    MotCoordinates, SensorOrientations,
+};
+use crate::report::bland_altman::{plot_bland_altman_png, Agreement, AgreementPanel};
+use crate::report::html::{write_report_html, Figure};
+use crate::report::plot::panel_title;
+use crate::report::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
+use crate::report::session::gait_report;
+use crate::report::session::{write_report_json, write_report_markdown, Report};
+use crate::report::skeleton_figure::{plot_skeletons_png, InstantAngle, SkeletonPanel};
+use crate::results::angles_csv::write_angles_csv;
+use crate::results::events_csv::write_events_csv;
+use crate::results::filled_csv::{write_filled_csv, FilledRun};
+use crate::results::output_set::{OutputSet, RunInfo};
+use crate::results::skeleton_csv::write_skeleton_csv;
+use crate::session::{read_session, Session, REFERENCE_COLUMNS};
+use skelfuse_core::angles::velocity::VelocitySettings;
+use skelfuse_core::eval::angles::{
+    agreement_pairs, resample_linear, score, AngleSeries, ScoreOptions,
+};
+use skelfuse_core::eval::instants::{figure_instants, nearest, InstantReason};
+use skelfuse_core::events::contacts::ContactSettings;
+use skelfuse_core::events::kicks::KickSettings;
+use skelfuse_core::events::EventSettings;
+use skelfuse_core::pipeline::gait::{ball_contact_rows, gait_event_rows, session_gait};
+use skelfuse_core::pipeline::{
+    fuse, session_events, with_velocities, EventRow, FuseError, FuseOptions, FuseOutput,
+};
+use skelfuse_core::skeleton::{Pose, Segment};
+
+/// What [`fuse_folder`] is doing, for a progress display.
+#[derive(Debug, Clone, Copy)]
+pub enum Progress<'a> {
+    /// Reading the session folder.
+    Reading(&'a Path),
+    /// A step of the method starts (seven in all).
+    Stage(&'a str),
+    /// Writing the result set.
+    Writing,
+}
+
+/// Why a session's result set could not be made; nothing was written.
+#[derive(Debug, thiserror::Error)]
+pub enum FusedError {
+    /// The session folder could not be read.
+    #[error(transparent)]
+    Read(#[from] crate::session::SessionError),
+    /// An impact sensor asked for is not in the session.
+    #[error("--impact-sensor {name}: the session has no sensor of that name (it has {known})")]
+    UnknownImpactSensor {
+        /// The name asked for.
+        name: String,
+        /// The session's sensors, comma-separated.
+        known: String,
+    },
+    /// The method failed on the session.
+    #[error("fusing {}", dir.display())]
+    Fuse {
+        /// The session folder.
+        dir: PathBuf,
+        /// What failed.
+        #[source]
+        source: FuseError,
+    },
+    /// Scoring against the reference failed.
+    #[error(transparent)]
+    Score(#[from] skelfuse_core::eval::angles::ScoreError),
+    /// The lab frame of the exports could not be set up.
+    #[error(transparent)]
+    LabFrame(#[from] crate::export::lab_frame::LabFrameError),
+    /// The trial cannot be held as C3D.
+    #[error(transparent)]
+    C3d(#[from] crate::export::c3d::C3dExportError),
+    /// The trial cannot be held as BVH.
+    #[error(transparent)]
+    Bvh(#[from] crate::export::bvh::BvhExportError),
+    /// The angles cannot be held as OpenSim's MOT.
+    #[error(transparent)]
+    Mot(#[from] crate::export::opensim::MotError),
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] crate::report::plot::PlotError),
+    /// The output folder could not be opened or sealed as one set.
+    #[error(transparent)]
+    OutputSet(#[from] crate::results::output_set::OutputSetError),
+    /// A file could not be made or written.
+    #[error(transparent)]
+    Write(#[from] crate::atomic::WriteError),
+}
+
+/// The files beyond fuse's own that other tools open.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Exports {
+    /// Also write fused.c3d (joint positions in mm, z up in the lab frame,
+    /// knee and elbow angles as RKneeAngles... pseudo-points, with --events
+    /// the events) for Nexus, Mokka, Visual3D and OpenSim.
+    pub c3d: bool,
+    /// With --c3d: also every sensor's raw signals as analog channels
+    /// (RF_ACC_X ... m/s^2, RF_GYR_X ... rad/s, in the sensor's axes), one
+    /// sample a frame on the session clock, NaN where the sensor had none.
+    pub c3d_imu: bool,
+    /// Also write fused.bvh: the fused skeleton as a BVH animation
+    /// (centimetres, y up, ZXY Euler angles, rest pose at the stand) for
+    /// Blender, MotionBuilder and BVH viewers, and fused_bvh_filled.csv (the
+    /// frames a joint was carried over: BVH has no gaps).
+    pub bvh: bool,
+    /// Also write OpenSim's files: fused.trc (joints as markers, mm, NaN
+    /// where unknown), fused_angles.mot (knee_angle_r/l, elbow_flex_r/l as
+    /// in the Rajagopal 2015 model: trimmed to known rows, gaps filled
+    /// linearly and listed in fused_angles_filled.csv) and
+    /// fused_orientations.sto (each sensor's orientation as OpenSense reads
+    /// IMU data).
+    pub opensim: bool,
+    /// The exports' frame: `lab` (floor at the feet at the stand, vertical
+    /// from the sensors' gravity, x forward the subject's facing; z up in
+    /// C3D, y up in the OpenSim files and BVH) or `camera` (the camera's,
+    /// y up, as skeleton.csv). skeleton.csv and the CSVs stay in the camera
+    /// frame either way.
+    pub frame: FrameChoice,
+}
+
+/// The exports' frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrameChoice {
+    /// Floor at the feet at the stand, vertical from the sensors' gravity,
+    /// x forward the subject's facing.
+    #[default]
+    Lab,
+    /// The camera's, y up, as skeleton.csv.
+    Camera,
+}
+
+/// What `--events` asks for.
+#[derive(serde::Serialize)]
+pub struct EventRequest {
+    /// Acceleration norm above which a spike is an impact, m/s².
+    pub impact_threshold_m_s2: f64,
+    /// The sensors whose impacts are reported; `None`: the shank sensors.
+    pub impact_sensors: Option<Vec<String>>,
+    /// The trial is a kick: ball contacts too.
+    pub kick: bool,
+}
+
+impl EventRequest {
+    /// The default events, with or without ball contacts.
+    pub fn new(kick: bool) -> Self {
+        Self {
+            impact_threshold_m_s2: EventSettings::default().impact_threshold_m_s2,
+            impact_sensors: None,
+            kick,
+        }
+    }
+
+    /// The impact sensors by name: the chosen ones, each of which must be
+    /// in the session, or the shank sensors.
+    fn impact_sensors(&self, session: &Session) -> Result<Vec<String>, FusedError> {
+        let Some(chosen) = &self.impact_sensors else {
+            return Ok(session
+                .imus
+                .iter()
+                .filter(|r| matches!(r.segment, Segment::RightShank | Segment::LeftShank))
+                .map(|r| r.name.clone())
+                .collect());
+        };
+        for name in chosen {
+            if session.sensor(name).is_none() {
+                let known: Vec<&str> = session.imus.iter().map(|r| r.name.as_str()).collect();
+                return Err(FusedError::UnknownImpactSensor {
+                    name: name.clone(),
+                    known: known.join(", "),
+                });
+            }
+        }
+        Ok(chosen.clone())
+    }
+}
+
+/// Fuses the session in `session_dir` and writes every output into `out`
+/// as one set, sealed by its manifest.json ([`crate::results::output_set`]);
+/// with `events` also events.csv, and the `exports` asked for. Returns the
+/// report when the session has a reference. `progress` hears of each
+/// stage as it starts.
+pub fn fuse_folder(
+    session_dir: &Path,
+    out: &Path,
+    options: &FuseOptions,
+    events: Option<&EventRequest>,
+    exports: &Exports,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<Option<Report>, FusedError> {
+    let run = RunInfo {
+        input: session_dir.to_path_buf(),
+        options: serde_json::json!({
+            "fuse": options,
+            "events": events,
+            "exports": exports,
+        }),
+    };
+    progress(Progress::Reading(session_dir));
+    let session = read_session(session_dir)?;
+    // A misspelt sensor is refused before the fusion's work.
+    let impact_sensors = events.map(|e| e.impact_sensors(&session)).transpose()?;
+    let output = fuse(&session, options, &mut |stage| {
+        progress(Progress::Stage(stage))
+    })
+    .map_err(|source| FusedError::Fuse {
+        dir: session_dir.to_path_buf(),
+        source,
+    })?;
+    // Everything that can fail on the data is done before anything is
+    // written, so a failed run leaves the earlier result set as it was.
+    let report = match &session.reference {
+        Some(reference) => {
+            let reference = with_velocities(
+                AngleSeries::from(reference.clone()),
+                &VelocitySettings::default(),
+            );
+            let report = evaluate(&output, &reference, session_dir)?;
+            Some((reference, report))
+        }
+        None => None,
+    };
+    let events = events.zip(impact_sensors).map(|(request, impact_sensors)| {
+        let settings = EventSettings {
+            impact_threshold_m_s2: request.impact_threshold_m_s2,
+            impact_sensors,
+            ..EventSettings::default()
+        };
+        // Gait: foot contacts on the shanks beside the impacts.
+        let legs = session_gait(&session, &output, &ContactSettings::default());
+        let mut rows = session_events(&session, &output, &settings);
+        rows.extend(gait_event_rows(&session, &output, &legs));
+        if request.kick {
+            rows.extend(ball_contact_rows(
+                &session,
+                &output,
+                &KickSettings::default(),
+            ));
+        }
+        rows.sort_by(|a, b| a.event.time_s.total_cmp(&b.event.time_s));
+        (rows, gait_report(&legs))
+    });
+    // Every export is made in memory first, so a trial a format cannot
+    // hold fails before any output is written.
+    let any_export = exports.c3d || exports.bvh || exports.opensim;
+    let lab = match exports.frame {
+        FrameChoice::Lab if any_export => Some(lab_frame(&session, &output)?),
+        _ => None,
+    };
+    let frame_in = |axes| lab.map_or_else(ExportFrame::camera, |l| l.export_frame(axes));
+    let c3d = exports
+        .c3d
+        .then(|| {
+            // A C3D EVENT group holds at most MAX_EVENTS: the first of a
+            // long session's, said in the report (events.csv has them all).
+            let c3d_events: Option<Vec<C3dEvent>> = events.as_ref().map(|(rows, _)| {
+                let side = |name: &str| session.sensor(name).and_then(|r| r.segment.side());
+                rows.iter()
+                    .take(MAX_EVENTS)
+                    .map(|r| C3dEvent::from_row(r, side(&r.event.sensor)))
+                    .collect()
+            });
+            let analog: Vec<C3dAnalogChannel<'_>> = match exports.c3d_imu {
+                true => session
+                    .imus
+                    .iter()
+                    .zip(&output.sensor_times_s)
+                    .flat_map(|(r, t)| imu_channels(&r.name, t, &r.series.samples))
+                    .collect(),
+                false => Vec::new(),
+            };
+            fused_c3d(
+                &output.angles.time_s,
+                &output.skeleton,
+                &output.angles,
+                &C3dContent {
+                    events: c3d_events.as_deref(),
+                    frame: frame_in(LabAxes::ZUp),
+                    analog: &analog,
+                },
+            )
+        })
+        .transpose()?;
+    let bvh = exports
+        .bvh
+        .then(|| {
+            let frame = frame_in(LabAxes::YUp);
+            let poses: Vec<_> = output.skeleton.iter().map(|p| frame.pose(p)).collect();
+            fused_skeleton_bvh(&output.angles.time_s, &poses, output.reference.time_s())
+        })
+        .transpose()?;
+    let mot = exports
+        .opensim
+        .then(|| mot_coordinates(&output.angles))
+        .transpose()?;
+    progress(Progress::Writing);
+    let mut set = OutputSet::begin(out)?;
+    write_outputs(&mut set, &output)?;
+    if let Some((rows, _)) = &events {
+        write_events_csv(&set.file("events.csv"), rows)?;
+    }
+    if let Some(file) = &c3d {
+        file.write(&set.file("fused.c3d"))?;
+    }
+    if let Some(bvh) = &bvh {
+        write_bvh(&set.file("fused.bvh"), bvh, FUSED_BVH_METRES_PER_UNIT)?;
+        write_filled_csv(&set.file("fused_bvh_filled.csv"), &held_runs(bvh), |k| {
+            bvh.start_s + k as f64 * bvh.frame_time_s
+        })?;
+    }
+    if let Some(mot) = &mot {
+        write_opensim(&mut set, &session, &output, mot, &frame_in(LabAxes::YUp))?;
+    }
+    let comparison = report.as_ref().map(|(reference, _)| reference);
+    let skeletons_png = plot_skeletons_png(
+        &set.file("skeletons.png"),
+        &skeleton_panels(&output, comparison),
+        &format!(
+            "{}: fused and Kinect skeletons at chosen instants",
+            session_name(session_dir)
+        ),
+        (1800, 1250),
+    )?;
+    let Some((reference, mut report)) = report else {
+        set.finish(&run)?;
+        return Ok(None);
+    };
+    if let Some((_, gait)) = &events {
+        report.gait = gait.clone();
+    }
+    report.input = session_dir.display().to_string();
+    if any_export {
+        report.add_note(
+            "Exports",
+            export_notes(
+                lab.as_ref(),
+                &frame_in,
+                c3d.is_some(),
+                bvh.as_ref(),
+                mot.as_ref(),
+            )
+            .into_iter()
+            .chain(c3d_events_note(
+                c3d.is_some(),
+                events.as_ref().map(|(rows, _)| rows.len()),
+            ))
+            .collect(),
+        );
+    }
+    write_report_markdown(&set.file("report.md"), &report)?;
+    write_report_json(&set.file("report.json"), &report)?;
+    // Figure 2 shows the scored motion, where the comparison means something.
+    let (from, to) = output.motion_s;
+    let (fused, kinect, reference) = (
+        output.angles.between(from, to),
+        output.kinect_angles.between(from, to),
+        reference.between(from, to),
+    );
+    let sources = [
+        ("fused", &fused),
+        ("Kinect", &kinect),
+        ("reference", &reference),
+    ];
+    let plot = PlotOptions {
+        title: Some(format!(
+            "{}: fused vs Kinect vs reference",
+            session_name(session_dir)
+        )),
+        markers: events
+            .as_ref()
+            .map(|(rows, _)| event_markers(rows, (from, to), &session))
+            .unwrap_or_default(),
+        ..PlotOptions::default()
+    };
+    let angles_png = plot_angles_png(&set.file("angles.png"), &flexion_panels(&sources), &plot)?;
+    let bland_altman_png = plot_bland_altman_png(
+        &set.file("bland_altman.png"),
+        &agreement_panels(&output, &reference, &report),
+        &format!(
+            "{}: agreement with the reference (Bland–Altman)",
+            session_name(session_dir)
+        ),
+        (1600, 1000),
+    )?;
+    let figures = [
+        Figure {
+            caption: "Figure 2: fused, Kinect and reference joint angles over the scored motion",
+            png: &angles_png,
+        },
+        Figure {
+            caption: "Agreement with the reference (Bland–Altman): difference against mean, bias and 95 % limits",
+            png: &bland_altman_png,
+        },
+        Figure {
+            caption: "Figure 3: fused and Kinect skeletons at each angle's worst Kinect instant and over the motion",
+            png: &skeletons_png,
+        },
+    ];
+    write_report_html(&set.file("report.html"), &report, &figures)?;
+    set.finish(&run)?;
+    Ok(Some(report))
+}
+
+/// The paper's Figure 3: for each flexion angle, the camera frame where
+/// the Kinect departs most from the reference (from the fused angles
+/// without one), then instants over the motion's phases: six in all.
+fn skeleton_panels(output: &FuseOutput, reference: Option<&AngleSeries>) -> Vec<SkeletonPanel> {
+    let comparison = reference.unwrap_or(&output.angles);
+    let against = match reference {
+        Some(_) => "the reference",
+        None => "the fused angles",
+    };
+    let instants = figure_instants(
+        &output.kinect_angles,
+        comparison,
+        &REFERENCE_COLUMNS,
+        output.motion_s,
+        6,
+        0.5,
+    );
+    let at = |series: &AngleSeries, column: &str, t: f64| {
+        series
+            .column(column)
+            .map_or(f64::NAN, |v| resample_linear(&series.time_s, v, &[t])[0])
+    };
+    instants
+        .iter()
+        .filter_map(|instant| {
+            let t = instant.time_s;
+            let fused_row = nearest(&output.angles.time_s, t)?;
+            let why: Vec<String> = instant
+                .reasons
+                .iter()
+                .map(|reason| match reason {
+                    InstantReason::KinectWorst { column, error_deg } => format!(
+                        "Kinect's worst {} ({error_deg:+.1}° from {against})",
+                        panel_title(column)
+                    ),
+                    InstantReason::Phase { index, count } => {
+                        format!("motion, phase {} of {count}", index + 1)
+                    }
+                })
+                .collect();
+            let why = why.join("; ");
+            Some(SkeletonPanel {
+                title: format!("t = {t:.2} s: {why}"),
+                fused: output.skeleton[fused_row],
+                kinect: Pose::from(&output.kinect[instant.kinect_row]),
+                angles: REFERENCE_COLUMNS
+                    .iter()
+                    .map(|&column| InstantAngle {
+                        label: panel_title(column),
+                        reference_deg: reference.map(|r| at(r, column, t)),
+                        fused_deg: at(&output.angles, column, t),
+                        kinect_deg: output
+                            .kinect_angles
+                            .column(column)
+                            .map_or(f64::NAN, |v| v[instant.kinect_row]),
+                    })
+                    .collect(),
+            })
+        })
+        .collect()
+}
+
+/// The Bland–Altman panels: per flexion angle, fused and Kinect against the
+/// reference over the scored motion, with the report's bias and limits.
+fn agreement_panels(
+    output: &FuseOutput,
+    reference: &AngleSeries,
+    report: &Report,
+) -> Vec<AgreementPanel> {
+    let series = [("fused", &output.angles), ("Kinect", &output.kinect_angles)];
+    REFERENCE_COLUMNS
+        .iter()
+        .filter_map(|&column| {
+            let truth = reference.column(column)?;
+            let methods = series
+                .iter()
+                .filter_map(|&(name, angles)| {
+                    let score = report
+                        .methods
+                        .iter()
+                        .find(|m| m.name == name)?
+                        .scores
+                        .iter()
+                        .find(|s| s.column == column)?;
+                    Some(Agreement {
+                        method: name.to_string(),
+                        pairs: agreement_pairs(
+                            (&angles.time_s, angles.column(column)?),
+                            (&reference.time_s, truth),
+                            Some(output.motion_s),
+                        ),
+                        bias_deg: score.mean_offset_deg,
+                        limits_deg: score.limits_of_agreement_deg,
+                    })
+                })
+                .collect();
+            Some(AgreementPanel {
+                title: panel_title(column),
+                methods,
+            })
+        })
+        .collect()
+}
+
+/// Events as plot markers on the flexion panel of the joint their sensor's
+/// segment moves; events of the torso sensor on every panel.
+fn event_markers(rows: &[EventRow], (from, to): (f64, f64), session: &Session) -> Vec<Marker> {
+    let panel = |sensor: &str| {
+        let segment = session.imus.iter().find(|r| r.name == sensor)?.segment;
+        let joint = match segment {
+            Segment::RightShank | Segment::RightThigh => "right knee",
+            Segment::LeftShank | Segment::LeftThigh => "left knee",
+            Segment::RightUpperArm | Segment::RightForearm => "right elbow",
+            Segment::LeftUpperArm | Segment::LeftForearm => "left elbow",
+            _ => return None,
+        };
+        Some(format!("{joint} flexion"))
+    };
+    rows.iter()
+        .filter(|r| r.event.time_s >= from && r.event.time_s <= to)
+        .map(|r| Marker {
+            time_s: r.event.time_s,
+            label: r.event.kind.as_str().to_string(),
+            panel: panel(&r.event.sensor),
+        })
+        .collect()
+}
+
+fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<(), FusedError> {
+    let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) = output
+        .kinect
+        .iter()
+        .map(|f| (f.time_s, Pose::from(f)))
+        .unzip();
+    let [angles, kinect_angles, orientations, skeleton, kinect_skeleton] = [
+        "angles.csv",
+        "kinect_angles.csv",
+        "orientations.csv",
+        "skeleton.csv",
+        "kinect_skeleton.csv",
+    ]
+    .map(|name| set.file(name));
+    // The CSVs are most of a long session's writing, and independent of
+    // one another: written side by side, on every core.
+    type Job<'a> = Box<dyn Fn() -> Result<(), WriteError> + Send + Sync + 'a>;
+    let jobs: [Job<'_>; 5] = [
+        Box::new(|| write_angles_csv(&angles, &output.angles)),
+        Box::new(|| write_angles_csv(&kinect_angles, &output.kinect_angles)),
+        Box::new(|| write_angles_csv(&orientations, &output.orientations)),
+        Box::new(|| write_skeleton_csv(&skeleton, &output.angles.time_s, &output.skeleton)),
+        Box::new(|| write_skeleton_csv(&kinect_skeleton, &kinect_times, &kinect_poses)),
+    ];
+    jobs.par_iter().try_for_each(|job| job())?;
+    Ok(())
+}
+
+/// The lab frame of the exports: gravity over the stand from every sensor
+/// (its specific force turned by its fused orientation), the floor and
+/// facing from the fused skeleton over the stand.
+fn lab_frame(session: &Session, output: &FuseOutput) -> Result<LabFrame, FusedError> {
+    let stand = output.reference.interval_s;
+    let grid = &output.angles.time_s;
+    let sensors = session
+        .imus
+        .iter()
+        .zip(&output.sensor_times_s)
+        .filter_map(|(r, times)| {
+            let part = |p: &str| output.orientations.column(&format!("{}_{p}", r.name));
+            let (w, x, y, z) = (part("qw")?, part("qx")?, part("qy")?, part("qz")?);
+            let orientation_at = move |t: f64| {
+                let k = grid
+                    .partition_point(|&g| g < t)
+                    .min(grid.len().checked_sub(1)?);
+                let q = Quaternion::new(w[k], x[k], y[k], z[k]);
+                q.coords
+                    .iter()
+                    .all(|c| c.is_finite())
+                    .then(|| UnitQuaternion::from_quaternion(q))
+            };
+            Some(SensorAtStand {
+                time_s: times,
+                acc: r.series.samples.iter().map(|s| s.acc).collect(),
+                orientation_at: Box::new(orientation_at),
+            })
+        });
+    let gravity = stand_gravity(sensors, stand);
+    Ok(LabFrame::from_stand(
+        gravity,
+        grid,
+        &output.skeleton,
+        stand,
+    )?)
+}
+
+/// What the report says of the exports: their frame, and what each format
+/// could not hold as it is.
+/// The report's line when fused.c3d could not hold every event.
+fn c3d_events_note(c3d: bool, events: Option<usize>) -> Option<String> {
+    let total = events.filter(|&n| c3d && n > MAX_EVENTS)?;
+    Some(format!(
+        "fused.c3d holds the first {MAX_EVENTS} of the {total} events (a C3D EVENT group holds no more); events.csv lists them all"
+    ))
+}
+
+fn export_notes(
+    lab: Option<&LabFrame>,
+    frame_in: &dyn Fn(LabAxes) -> ExportFrame,
+    c3d: bool,
+    bvh: Option<&BvhAnimation>,
+    mot: Option<&MotCoordinates>,
+) -> Vec<String> {
+    let mut lines = Vec::new();
+    match lab {
+        Some(l) => lines.push(format!(
+            "Lab frame from the stand {:.3}..{:.3} s: floor at the feet, up from the sensors' gravity ({:.2} deg from the camera's y), x forward the subject's facing; skeleton.csv and the CSVs stay in the camera frame",
+            l.stand_s.0,
+            l.stand_s.1,
+            l.camera_tilt_deg()
+        )),
+        None => lines.push("Exports in the camera frame (--frame camera)".to_string()),
+    }
+    if c3d {
+        lines.push(format!(
+            "fused.c3d (z up): {}",
+            frame_in(LabAxes::ZUp).describe()
+        ));
+    }
+    if bvh.is_some() || mot.is_some() {
+        lines.push(format!(
+            "fused.bvh and the OpenSim files (y up): {}",
+            frame_in(LabAxes::YUp).describe()
+        ));
+    }
+    if let Some(b) = bvh {
+        let runs = held_runs(b);
+        let frames = b.held.iter().filter(|h| h.iter().any(|&x| x)).count();
+        lines.push(format!(
+            "fused.bvh cannot mark missing data: in {frames} of {} frames a joint's rotation (or the root's position) is carried over from the frame before, the rest pose before any ({} runs, listed in fused_bvh_filled.csv)",
+            b.frames(),
+            runs.len()
+        ));
+    }
+    if let Some(m) = mot {
+        let filled: Vec<String> = m
+            .filled
+            .iter()
+            .map(|(name, runs)| {
+                let rows: usize = runs.iter().map(|(a, b)| b - a + 1).sum();
+                format!("{name} {rows} rows in {} gaps", runs.len())
+            })
+            .collect();
+        lines.push(format!(
+            "fused_angles.mot (OpenSim's Storage stops at a NaN): {} rows kept, {} rows before and {} after left out (a coordinate unknown there); filled linearly between known values: {} (listed in fused_angles_filled.csv)",
+            m.time_s.len(),
+            m.trimmed.0,
+            m.trimmed.1,
+            filled.join(", ")
+        ));
+    }
+    lines
+}
+
+/// OpenSim's files (`export::opensim`): the joints as markers, the knee
+/// and elbow coordinates, the orientations under OpenSense's IMU names.
+fn write_opensim(
+    set: &mut OutputSet,
+    session: &Session,
+    output: &FuseOutput,
+    mot: &MotCoordinates,
+    frame: &ExportFrame,
+) -> Result<(), FusedError> {
+    let time_s = &output.angles.time_s;
+    write_trc(&set.file("fused.trc"), time_s, &output.skeleton, frame)?;
+    write_mot(&set.file("fused_angles.mot"), mot, &frame.describe())?;
+    let runs: Vec<FilledRun> = mot
+        .filled
+        .iter()
+        .flat_map(|(name, runs)| {
+            runs.iter().map(move |&(first, last)| FilledRun {
+                name: name.clone(),
+                first,
+                last,
+            })
+        })
+        .collect();
+    write_filled_csv(&set.file("fused_angles_filled.csv"), &runs, |k| {
+        mot.time_s[k]
+    })?;
+    let sensors: Vec<SensorOrientations<'_>> = session
+        .imus
+        .iter()
+        .filter_map(|r| {
+            let part = |p: &str| output.orientations.column(&format!("{}_{p}", r.name));
+            let (w, x, y, z) = (part("qw")?, part("qx")?, part("qy")?, part("qz")?);
+            let rotation = (0..time_s.len())
+                .map(|k| {
+                    let q = Quaternion::new(w[k], x[k], y[k], z[k]);
+                    q.coords
+                        .iter()
+                        .all(|c| c.is_finite())
+                        .then(|| UnitQuaternion::from_quaternion(q))
+                })
+                .collect();
+            Some(SensorOrientations {
+                name: opensense_imu_name(r.segment),
+                rotation,
+            })
+        })
+        .collect();
+    write_orientations_sto(&set.file("fused_orientations.sto"), time_s, &sensors, frame)?;
+    Ok(())
+}
+
+/// The paper's Table 1 for this session: fused and Kinect against the
+/// reference over the motion after the jumps.
+fn evaluate(
+    output: &FuseOutput,
+    reference: &AngleSeries,
+    session: &Path,
+) -> Result<Report, FusedError> {
+    let options = ScoreOptions {
+        interval: Some(output.motion_s),
+        ..ScoreOptions::default()
+    };
+    let mut report = Report::new(format!(
+        "{}: joint angles against the reference",
+        session_name(session)
+    ));
+    report.motion_s = Some(output.motion_s);
+    report.stand_s = Some(output.reference.interval_s);
+    report.add_method(
+        "fused",
+        score(&output.angles, reference, &REFERENCE_COLUMNS, &options)?,
+    );
+    report.add_method(
+        "Kinect",
+        score(
+            &output.kinect_angles,
+            reference,
+            &REFERENCE_COLUMNS,
+            &options,
+        )?,
+    );
+    let velocities: Vec<String> = REFERENCE_COLUMNS
+        .iter()
+        .map(|c| c.replace("_deg", "_velocity_dps"))
+        .collect();
+    report.add_velocity_method(
+        "fused",
+        score(&output.angles, reference, &velocities, &options)?,
+    );
+    report.add_velocity_method(
+        "Kinect",
+        score(&output.kinect_angles, reference, &velocities, &options)?,
+    );
+    report.add_note(
+        "Scored interval",
+        vec![format!(
+            "{:.3}..{:.3} s (session clock): {}",
+            output.motion_s.0, output.motion_s.1, output.motion_after
+        )],
+    );
+    for (heading, lines) in &output.notes {
+        report.add_note(heading.clone(), lines.clone());
+    }
+    Ok(report)
+}
+
+fn session_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
+}
