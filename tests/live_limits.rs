@@ -116,6 +116,16 @@ fn a_terabyte_declared_body_aborts_neither_view_nor_live() {
         addresses.viewer
     );
     assert!(http(&addresses.viewer, &evil).starts_with("HTTP/1.1 403"));
+    // DNS rebinding: a page of the attacker's name, resolved to the
+    // loopback, reaches the port with its own name as the Host.
+    let port = addresses.viewer.rsplit(':').next().expect("a port");
+    for head in [
+        format!("GET /session.json HTTP/1.1\r\nHost: evil.example:{port}\r\n\r\n"),
+        format!("POST /mark/calibrate HTTP/1.1\r\nHost: evil.example:{port}\r\nContent-Length: 0\r\n\r\n"),
+    ] {
+        let reply = http(&addresses.viewer, &head);
+        assert!(reply.starts_with("HTTP/1.1 403"), "{head}: {reply}");
+    }
     let mut link = addresses.connect();
     link.write_all(good_lines(1.0, 5).as_bytes()).expect("send");
     drop(link);
@@ -332,6 +342,20 @@ fn killed_outright_live_leaves_the_recording_up_to_a_second_before() {
         err.contains("refused the connection: hello with a wrong token"),
         "{err}"
     );
+    // Without --token-file, SKELFUSE_TOKEN is the token sent.
+    let refused = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .arg("send")
+        .arg(&dir)
+        .args(["--to", &addresses.stream])
+        .env("SKELFUSE_TOKEN", "0123456789abcdef0123456789abcdef")
+        .output()
+        .expect("run send");
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        err.contains("refused the connection: hello with a wrong token"),
+        "{err}"
+    );
 
     // The lines `send` sends, at 8 times the recorded pace (44 s of
     // session, the camera from its 13th s on); killed after 3.5 s.
@@ -449,4 +473,151 @@ fn without_authentication_a_bridge_streams_without_a_hello() {
     );
     let copy = read_session(&recorded).expect("the recording is a session");
     assert_eq!(copy.kinect.len(), 3);
+}
+
+/// Whether the server closed `s` (its refusal, if any, then the end of
+/// the stream, or a reset), waiting up to `wait` for each read.
+fn closed_by_server(s: &mut TcpStream, wait: Duration) -> bool {
+    s.set_read_timeout(Some(wait)).expect("timeout");
+    let mut buffer = [0u8; 256];
+    loop {
+        match s.read(&mut buffer) {
+            Ok(0) => return true,
+            Ok(_) => continue,
+            Err(e) => {
+                return !matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                )
+            }
+        }
+    }
+}
+
+#[test]
+fn a_hello_trickled_a_byte_at_a_time_does_not_hold_a_place() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let manifest = two_sensor_manifest(tmp.path());
+    let recorded = tmp.path().join("recorded");
+    // One place: a client that never finishes its hello would keep the
+    // bridge out for good, each byte well within the idle time.
+    let (live, addresses, out) = start_live_with(
+        &manifest,
+        &recorded,
+        &[
+            "--idle-s".as_ref(),
+            "1".as_ref(),
+            "--max-connections".as_ref(),
+            "1".as_ref(),
+        ],
+    );
+    let mut trickle = TcpStream::connect(&addresses.stream).expect("connect");
+    let start = Instant::now();
+    let mut closed_after = None;
+    for byte in b"hello,".iter().cycle().take(30) {
+        if trickle.write_all(&[*byte]).is_err()
+            || closed_by_server(&mut trickle, Duration::from_millis(200))
+        {
+            closed_after = Some(start.elapsed());
+            break;
+        }
+    }
+    let closed_after = closed_after.expect("the trickling client was never closed (6 s)");
+    assert!(
+        closed_after < Duration::from_millis(2500),
+        "closed after {closed_after:?}"
+    );
+    // Its place is free again: the bridge is taken (connect asserts `ok`).
+    std::thread::sleep(Duration::from_millis(200));
+    let mut link = addresses.connect();
+    link.write_all(good_lines(1.0, 2).as_bytes()).expect("send");
+    drop(link);
+    let ended = wait_for_end(live, out, Duration::from_secs(30));
+    assert!(
+        ended
+            .stderr
+            .contains("refused: no hello in time (its first line must come whole within 1 s)"),
+        "{}",
+        ended.stderr
+    );
+    let copy = read_session(&recorded).expect("the recording is a session");
+    assert_eq!(copy.kinect.len(), 2);
+}
+
+#[test]
+fn a_connection_past_the_cap_is_refused_and_the_others_stream_on() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let manifest = two_sensor_manifest(tmp.path());
+    let recorded = tmp.path().join("recorded");
+    let (live, addresses, out) = start_live_with(
+        &manifest,
+        &recorded,
+        &["--max-connections".as_ref(), "2".as_ref()],
+    );
+    let mut sensors = addresses.connect();
+    let mut camera = addresses.connect();
+    let third = answer_to(&addresses.stream, &format!("hello,{}\n", addresses.token));
+    assert_eq!(third, "error,more than 2 connections at once\n");
+    let mut imu = String::new();
+    let mut kinect = String::new();
+    for line in good_lines(1.0, 3).lines() {
+        let to = if line.starts_with("kinect") {
+            &mut kinect
+        } else {
+            &mut imu
+        };
+        to.push_str(line);
+        to.push('\n');
+    }
+    sensors.write_all(imu.as_bytes()).expect("send");
+    camera.write_all(kinect.as_bytes()).expect("send");
+    drop((sensors, camera));
+    let ended = wait_for_end(live, out, Duration::from_secs(30));
+    assert!(
+        ended
+            .stderr
+            .contains("refused: more than 2 connections at once"),
+        "{}",
+        ended.stderr
+    );
+    assert!(
+        ended.stdout.contains("from 2 connection(s)")
+            && ended.stdout.contains("1 connections refused"),
+        "{}",
+        ended.stdout
+    );
+    let copy = read_session(&recorded).expect("the recording is a session");
+    assert_eq!(copy.kinect.len(), 3);
+    assert!(copy.imus.iter().all(|r| r.series.samples.len() == 3));
+}
+
+#[test]
+fn a_request_head_trickled_a_byte_at_a_time_is_cut_off_at_its_deadline() {
+    use skelfuse::live::server::{Limits, LiveFeed, ViewServer};
+    use skelfuse::live::ViewLayout;
+    let feed = std::sync::Arc::new(LiveFeed::new(ViewLayout::new(vec![])));
+    let server = ViewServer::bind("127.0.0.1:0")
+        .expect("bind")
+        .with_limits(Limits {
+            header_timeout: Duration::from_millis(800),
+            ..Limits::default()
+        });
+    let addr = server.local_addr().expect("address");
+    std::thread::spawn(move || server.serve_live(feed));
+    // A byte every 100 ms: each read is quick, the head never ends.
+    let mut s = TcpStream::connect(addr).expect("connect");
+    let start = Instant::now();
+    let head = b"GET / HTTP/1.1\r\nHost: localhost\r\nX-Slow: ";
+    let mut closed_after = None;
+    for byte in head.iter().chain(std::iter::repeat(&b'a')).take(60) {
+        if s.write_all(&[*byte]).is_err() || closed_by_server(&mut s, Duration::from_millis(100)) {
+            closed_after = Some(start.elapsed());
+            break;
+        }
+    }
+    let closed_after = closed_after.expect("the trickled head was never cut off (6 s)");
+    assert!(
+        closed_after < Duration::from_millis(2500),
+        "cut off after {closed_after:?}"
+    );
 }

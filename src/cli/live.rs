@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
@@ -21,7 +21,8 @@ use skelfuse::fusion::step::InstantAngles;
 use skelfuse::live::engine::FusedFrame;
 use skelfuse::live::ingest::{Event, IngestError, LiveSession};
 use skelfuse::live::link::{
-    check_first_line, http_refusal, say_hello, Line, LineReader, Refusal, Token, ACCEPTED, REFUSED,
+    check_first_line, http_refusal, say_hello, Line, LineReader, Refusal, TimedStream, Token,
+    ACCEPTED, REFUSED,
 };
 use skelfuse::live::protocol::{parse_line, Mark, Message};
 use skelfuse::live::recorder::{Recorder, FLUSH_EVERY};
@@ -76,7 +77,8 @@ pub struct Args {
     /// and user is trusted.
     #[arg(long)]
     no_auth: bool,
-    /// Close a stream connection that sends nothing for this long, s.
+    /// Close a stream connection that sends nothing for this long, s; its
+    /// first line (the hello) must have come whole by then.
     #[arg(long, default_value_t = 30.0)]
     idle_s: f64,
     /// Stream connections at once, at most (one more is refused).
@@ -478,17 +480,22 @@ fn answer(stream: &mut TcpStream, text: &str) {
 }
 
 /// One connection: the hello, then its lines, until it closes, breaks or
-/// stays silent `link.idle`.
+/// stays silent `link.idle`. The first line must have come whole within
+/// `link.idle` of the connection (see [`TimedStream`]).
 fn read_connection(stream: TcpStream, conn: Conn, link: &Link, tx: &SyncSender<Input>) {
-    let _ = stream.set_read_timeout(Some(link.idle));
     let Ok(mut writer) = stream.try_clone() else {
         return;
     };
-    let mut lines = LineReader::new(BufReader::new(stream), link.max_line_bytes);
+    let timed = TimedStream::new(stream, link.idle, Instant::now() + link.idle);
+    let mut lines = LineReader::new(BufReader::new(timed), link.max_line_bytes);
     let refuse = |why: String| {
         let _ = tx.send(Input::Refused(conn.peer, why));
     };
-    let first = match lines.next_line() {
+    let first = lines.next_line();
+    if let Err(e) = lines.get_mut().get_mut().clear_deadline() {
+        return refuse(format!("cannot time its reads: {e}"));
+    }
+    let first = match first {
         Ok(Some(Line::Text(bytes))) => bytes,
         Ok(Some(Line::TooLong { .. })) | Ok(None) if link.token.is_some() => {
             return refuse(Refusal::NoHello.to_string());
@@ -509,7 +516,14 @@ fn read_connection(stream: TcpStream, conn: Conn, link: &Link, tx: &SyncSender<I
             let _ = tx.send(Input::Closed(conn, Closing::Closed));
             return;
         }
-        Err(e) if is_timeout(&e) => return refuse("no hello in time".into()),
+        Err(e) if is_timeout(&e) => {
+            let why = format!(
+                "no hello in time (its first line must come whole within {} s)",
+                link.idle.as_secs_f64()
+            );
+            answer(&mut writer, &format!("{REFUSED}{why}\n"));
+            return refuse(why);
+        }
         Err(e) => return refuse(format!("broken before its hello: {e}")),
     };
     match check_first_line(&first, link.token.as_ref()) {
@@ -522,8 +536,11 @@ fn read_connection(stream: TcpStream, conn: Conn, link: &Link, tx: &SyncSender<I
             refuse(refusal.to_string());
         }
         Ok(true) => {
-            answer(&mut writer, &format!("{ACCEPTED}\n"));
+            // Known to the session before the client hears `ok`: else
+            // another bridge closing in between could end the session
+            // while this one, taken, is about to send.
             if tx.send(Input::Connected(conn)).is_ok() {
+                answer(&mut writer, &format!("{ACCEPTED}\n"));
                 read_lines(lines, conn, 2, tx);
             }
         }
@@ -549,7 +566,7 @@ fn is_timeout(e: &std::io::Error) -> bool {
 
 /// The connection's lines from number `from` on, then how it ended.
 fn read_lines(
-    mut lines: LineReader<BufReader<TcpStream>>,
+    mut lines: LineReader<BufReader<TimedStream>>,
     conn: Conn,
     from: u64,
     tx: &SyncSender<Input>,
@@ -565,7 +582,8 @@ fn read_lines(
                 } else {
                     Closing::Lost(e)
                 };
-                let _ = lines.get_mut().get_ref().shutdown(std::net::Shutdown::Both);
+                let socket = lines.get_mut().get_ref().get_ref();
+                let _ = socket.shutdown(std::net::Shutdown::Both);
                 let _ = tx.send(Input::Closed(conn, why));
                 return;
             }

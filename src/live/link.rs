@@ -12,7 +12,7 @@
 use std::io::{self, BufRead, Read, Write};
 use std::net::TcpStream;
 use std::path::Path;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// What opens a connection: `hello,` then the token.
 pub const HELLO: &str = "hello,";
@@ -91,6 +91,58 @@ impl<R: BufRead> LineReader<R> {
     /// The underlying reader (e.g. to answer on the same stream).
     pub fn get_mut(&mut self) -> &mut R {
         &mut self.inner
+    }
+}
+
+/// A connection's reads: each waits at most `idle`, and until
+/// [`Self::clear_deadline`] all of them together end by a deadline. Why
+/// both: a socket's read timeout is per read, so a client that trickles its
+/// hello a byte at a time, each within `idle`, would hold one of the
+/// receiver's few connection places forever without ever saying who it is
+/// (and a few such clients keep every bridge out).
+pub struct TimedStream {
+    stream: TcpStream,
+    idle: Duration,
+    deadline: Option<Instant>,
+}
+
+impl TimedStream {
+    /// `stream`, each read waiting at most `idle`, all of them ending by
+    /// `deadline`.
+    pub fn new(stream: TcpStream, idle: Duration, deadline: Instant) -> Self {
+        Self {
+            stream,
+            idle,
+            deadline: Some(deadline),
+        }
+    }
+
+    /// From now on only each read's `idle` wait (once the hello came).
+    pub fn clear_deadline(&mut self) -> io::Result<()> {
+        self.deadline = None;
+        self.stream.set_read_timeout(Some(self.idle))
+    }
+
+    /// The socket (e.g. to shut it down).
+    pub fn get_ref(&self) -> &TcpStream {
+        &self.stream
+    }
+}
+
+impl Read for TimedStream {
+    fn read(&mut self, out: &mut [u8]) -> io::Result<usize> {
+        if let Some(deadline) = self.deadline {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Err(io::Error::new(
+                    io::ErrorKind::TimedOut,
+                    "the time to open the connection is over",
+                ));
+            }
+            // Past the hello the socket keeps `idle` (clear_deadline).
+            self.stream.set_read_timeout(Some(left.min(self.idle)))?;
+        }
+        self.stream.read(out)
     }
 }
 
