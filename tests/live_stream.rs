@@ -18,6 +18,7 @@ use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::Command;
 
+use skelfuse::formats::output_set::{check_output_set, OutputSet, RunInfo};
 use skelfuse::live::engine::{recorded_arrivals, Engine, FusedFrame};
 use skelfuse::live::ingest::{Event, LiveSession};
 use skelfuse::live::protocol::{parse_line, push_line, recorded_messages, Mark, Message};
@@ -203,6 +204,19 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
     let dir = simulated(tmp.path(), "session", 3, 6.0, 3.0);
     let recorded = tmp.path().join("recorded");
     let live_out = tmp.path().join("live");
+    // An earlier run's complete set in --out, with files this run does not
+    // write, and a temporary file a killed run left.
+    let mut earlier = OutputSet::begin(&live_out).expect("an earlier set");
+    for name in ["angles.csv", "report.json", "kinect_skeleton.csv"] {
+        std::fs::write(earlier.file(name), "an earlier run's").expect("write");
+    }
+    earlier
+        .finish(&RunInfo {
+            input: dir.clone(),
+            options: serde_json::Value::Null,
+        })
+        .expect("sealed");
+    std::fs::write(live_out.join(".skelfuse-k1LLed.part"), "half").expect("write");
     let (mut live, addresses, out) = start_live_with(
         &dir.join("session.toml"),
         &recorded,
@@ -285,6 +299,16 @@ fn skelfuse_send_streams_a_session_into_skelfuse_live_which_records_and_fuses_it
         assert!(same, "{name}");
     }
     assert!(live_out.join("skeleton.csv").is_file());
+    // One set: this run's files, its manifest, nothing of the earlier run.
+    let set = check_output_set(&live_out).expect("a complete set");
+    let names: Vec<&str> = set.files.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(names, ["angles.csv", "skeleton.csv"]);
+    let mut present: Vec<String> = std::fs::read_dir(&live_out)
+        .expect("list")
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .collect();
+    present.sort();
+    assert_eq!(present, ["angles.csv", "manifest.json", "skeleton.csv"]);
     let eval = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
         .arg("eval")
         .arg(live_out.join("angles.csv"))

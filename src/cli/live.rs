@@ -16,6 +16,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 
 use skelfuse::formats::angles_csv::write_angles_csv;
+use skelfuse::formats::output_set::{OutputSet, RunInfo};
 use skelfuse::formats::skeleton_csv::write_skeleton_csv;
 use skelfuse::fusion::step::InstantAngles;
 use skelfuse::live::engine::FusedFrame;
@@ -314,7 +315,16 @@ pub fn run(args: Args) -> Result<()> {
     // The recording first: a failing --out must not cost it.
     let recorded = record(&mut live);
     if let Some(out) = &args.out {
-        if let Err(e) = write_fused(&kept, out) {
+        let run = RunInfo {
+            input: args.manifest.clone(),
+            options: serde_json::json!({
+                "listen": args.listen,
+                "record": args.record,
+                "calibrate_at": args.calibrate_at,
+                "no_auth": args.no_auth,
+            }),
+        };
+        if let Err(e) = write_fused(&kept, out, &run) {
             if let Err(r) = &recorded {
                 eprintln!("error: {r:#}");
             }
@@ -666,22 +676,28 @@ fn say_up_to(count: usize, what: &str) {
     }
 }
 
-/// What was fused live, as `fuse` writes its angles and skeleton.
-fn write_fused(frames: &[FusedFrame], out: &Path) -> Result<()> {
+/// What was fused live, as `fuse` writes its angles and skeleton, as one
+/// output set (manifest.json last: a folder that held an earlier run's
+/// outputs is not left a mix of the two).
+fn write_fused(frames: &[FusedFrame], out: &Path, run: &RunInfo) -> Result<()> {
     if frames.is_empty() {
         println!("nothing fused: {} not written", out.display());
         return Ok(());
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut set = OutputSet::begin(out)?;
     let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
     let angles: Vec<InstantAngles> = frames.iter().map(|f| f.angles).collect();
     write_angles_csv(
-        &out.join("angles.csv"),
+        &set.file("angles.csv"),
         &angle_table(times.clone(), &angles),
     )?;
     let poses: Vec<Pose> = frames.iter().map(|f| f.pose).collect();
-    write_skeleton_csv(&out.join("skeleton.csv"), &times, &poses)?;
-    println!("live results: {} (angles.csv, skeleton.csv)", out.display());
+    write_skeleton_csv(&set.file("skeleton.csv"), &times, &poses)?;
+    set.finish(run)?;
+    println!(
+        "live results: {} (angles.csv, skeleton.csv, manifest.json)",
+        out.display()
+    );
     Ok(())
 }
 
