@@ -1,8 +1,9 @@
 //! `skelfuse fuse` killed (SIGKILL, no chance to clean up) while it works
 //! on a real shared session, then run again: the folder it leaves is one
 //! complete set (manifest.json's sizes and hashes match every file), with
-//! no temporary file and none of the earlier run's files it did not write.
-//! Needs ../shared; skips with a message without it.
+//! no temporary file and none of the earlier run's files it did not write
+//! (needs ../shared; skips with a message without it). And `view` warns of
+//! a folder that is no complete set, rather than show a mix of two runs.
 
 use std::fs;
 use std::path::Path;
@@ -113,4 +114,92 @@ fn a_run_killed_mid_write_is_told_apart_and_the_next_run_leaves_one_complete_set
     expected.extend(["notes.txt".to_string(), MANIFEST.to_string()]);
     expected.sort();
     assert_eq!(present, expected);
+}
+
+/// `skelfuse view` on `dir` until it says where it serves: its stderr so
+/// far (it is stopped then).
+fn view_warnings(dir: &Path) -> String {
+    use std::io::{BufRead, BufReader, Read};
+    let mut view = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+        .arg("view")
+        .arg(dir)
+        .args(["--port", "0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(view.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with("viewer: http://"), "{first:?}");
+    let _ = view.kill();
+    view.wait().unwrap();
+    let mut stderr = String::new();
+    view.stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut stderr)
+        .unwrap();
+    stderr
+}
+
+#[test]
+fn view_says_when_a_folder_is_not_one_complete_set() {
+    use skelfuse::formats::output_set::{OutputSet, RunInfo};
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("fused");
+    let times: Vec<f64> = (0..20).map(|k| k as f64 * 0.1).collect();
+    let pose = skelfuse::skeleton::Pose::from_positions(
+        [nalgebra::Vector3::new(0.0, 1.0, 2.0); skelfuse::skeleton::Joint::COUNT],
+    );
+    let angles = skelfuse::eval::angles::AngleSeries {
+        time_s: times.clone(),
+        columns: skelfuse::session::REFERENCE_COLUMNS
+            .iter()
+            .map(|c| (c.to_string(), vec![10.0; times.len()]))
+            .collect(),
+    };
+    let mut set = OutputSet::begin(&out).unwrap();
+    skelfuse::formats::skeleton_csv::write_skeleton_csv(
+        &set.file("skeleton.csv"),
+        &times,
+        &vec![pose; times.len()],
+    )
+    .unwrap();
+    skelfuse::formats::angles_csv::write_angles_csv(&set.file("angles.csv"), &angles).unwrap();
+    set.finish(&RunInfo {
+        input: tmp.path().join("session"),
+        options: serde_json::Value::Null,
+    })
+    .unwrap();
+    assert_eq!(view_warnings(&out), "", "a complete set");
+
+    // A later run's angles.csv beside the first's skeleton.csv.
+    skelfuse::formats::angles_csv::write_angles_csv(
+        &out.join("angles.csv"),
+        &skelfuse::eval::angles::AngleSeries {
+            columns: angles
+                .columns
+                .iter()
+                .map(|(n, v)| (n.clone(), v.iter().map(|x| x + 1.0).collect()))
+                .collect(),
+            ..angles.clone()
+        },
+    )
+    .unwrap();
+    let warned = view_warnings(&out);
+    assert!(
+        warned.starts_with("warning: ")
+            && warned.contains("angles.csv does not match manifest.json")
+            && warned.contains("may mix files of different runs"),
+        "{warned}"
+    );
+    // A killed run's folder: no manifest.
+    fs::remove_file(out.join(MANIFEST)).unwrap();
+    let warned = view_warnings(&out);
+    assert!(
+        warned.contains("no manifest.json: the run that wrote this folder did not finish"),
+        "{warned}"
+    );
 }

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use anyhow::{bail, Context, Result};
 use clap::Args as ClapArgs;
 
+use skelfuse::formats::output_set::check_output_set;
 use skelfuse::live::engine::{recorded_arrivals, Engine};
 use skelfuse::live::recording::{FusedOutput, RecordingOptions};
 use skelfuse::live::server::{LiveFeed, ViewServer};
@@ -63,6 +64,13 @@ pub fn run(args: Args) -> Result<()> {
         rate_hz: args.rate_hz,
     };
     let output = FusedOutput::read(&args.fused, &options)?;
+    // A run killed half-way leaves its new files beside an earlier run's
+    // (and no manifest): shown together they would pass for one result.
+    if let Err(incomplete) = check_output_set(&args.fused) {
+        eprintln!(
+            "warning: {incomplete}; what is shown may mix files of different runs (fuse it again)"
+        );
+    }
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
     let session = serde_json::to_vec(&output.recording(layout.clone(), args.speed, args.rate_hz))
         .context("shaping the session for the viewer")?;
