@@ -14,6 +14,7 @@ use skelfuse::live::recording::{FusedOutput, RecordingOptions};
 use skelfuse::live::server::{LiveFeed, ViewServer};
 use skelfuse::live::{Pace, RateLimit, Replay, ViewFrame, ViewLayout};
 use skelfuse::pipeline::{calibrate, FuseOptions};
+use skelfuse::results::output_set::check_output_set;
 use skelfuse::session::{read_session, Session, REFERENCE_COLUMNS};
 
 /// Replay `fuse`'s output in a browser, in 3D, seeking anywhere: open the
@@ -63,6 +64,13 @@ pub fn run(args: Args) -> Result<()> {
         rate_hz: args.rate_hz,
     };
     let output = FusedOutput::read(&args.fused, &options)?;
+    // A run killed half-way leaves its new files beside an earlier run's
+    // (and no manifest): shown together they would pass for one result.
+    if let Err(incomplete) = check_output_set(&args.fused) {
+        eprintln!(
+            "warning: {incomplete}; what is shown may mix files of different runs (fuse it again)"
+        );
+    }
     let layout = ViewLayout::new(REFERENCE_COLUMNS.iter().map(|c| c.to_string()).collect());
     let session = serde_json::to_vec(&output.recording(layout.clone(), args.speed, args.rate_hz))
         .context("shaping the session for the viewer")?;
