@@ -171,8 +171,10 @@ pub fn run(args: Args) -> Result<()> {
         idle: Duration::from_secs_f64(args.idle_s),
         max_line_bytes: args.max_line_bytes,
         max_connections: args.max_connections,
+        taken: AtomicUsize::new(0),
     };
-    receive(listener, marks, tx, Arc::new(link));
+    let link = Arc::new(link);
+    receive(listener, marks, tx, Arc::clone(&link));
     let mut counts = Counts::default();
     let mut said_at = f64::NEG_INFINITY;
     let mut limit = RateLimit::new(args.rate_hz);
@@ -236,7 +238,7 @@ pub fn run(args: Args) -> Result<()> {
                 }
                 owners.release(conn.id);
                 open -= 1;
-                if open == 0 {
+                if open == 0 && link.all_seen(seen) {
                     break;
                 }
                 continue;
@@ -385,6 +387,24 @@ struct Link {
     idle: Duration,
     max_line_bytes: usize,
     max_connections: usize,
+    /// Connections taken so far, counted by their readers before they are
+    /// handed to the session (and before a good hello is answered `ok`):
+    /// the session does not end while one of them is still on its way.
+    taken: AtomicUsize,
+}
+
+impl Link {
+    /// Counts a connection as taken; then it is handed to the session.
+    fn take(&self, conn: Conn, tx: &SyncSender<Input>) -> bool {
+        self.taken.fetch_add(1, Ordering::SeqCst);
+        tx.send(Input::Connected(conn)).is_ok()
+    }
+
+    /// Whether every connection taken has reached the session (`seen`):
+    /// else one, answered `ok`, is still on its way and may be sending.
+    fn all_seen(&self, seen: usize) -> bool {
+        self.taken.load(Ordering::SeqCst) == seen
+    }
 }
 
 /// Which connection a sensor's samples (or the camera's frames) come
@@ -511,7 +531,7 @@ fn read_connection(stream: TcpStream, conn: Conn, link: &Link, tx: &SyncSender<I
             return refuse(Refusal::NoHello.to_string());
         }
         Ok(Some(Line::TooLong { bytes })) => {
-            if tx.send(Input::Connected(conn)).is_ok() {
+            if link.take(conn, tx) {
                 let _ = tx.send(Input::TooLong {
                     conn,
                     line: 1,
@@ -522,8 +542,9 @@ fn read_connection(stream: TcpStream, conn: Conn, link: &Link, tx: &SyncSender<I
             return;
         }
         Ok(None) => {
-            let _ = tx.send(Input::Connected(conn));
-            let _ = tx.send(Input::Closed(conn, Closing::Closed));
+            if link.take(conn, tx) {
+                let _ = tx.send(Input::Closed(conn, Closing::Closed));
+            }
             return;
         }
         Err(e) if is_timeout(&e) => {
@@ -546,11 +567,13 @@ fn read_connection(stream: TcpStream, conn: Conn, link: &Link, tx: &SyncSender<I
             refuse(refusal.to_string());
         }
         Ok(true) => {
-            // Known to the session before the client hears `ok`: else
-            // another bridge closing in between could end the session
-            // while this one, taken, is about to send.
+            // Counted before the client hears `ok`: else another bridge
+            // closing in between could end the session while this one,
+            // taken, is about to send (and the queue may be full: the
+            // answer does not wait for it).
+            link.taken.fetch_add(1, Ordering::SeqCst);
+            answer(&mut writer, &format!("{ACCEPTED}\n"));
             if tx.send(Input::Connected(conn)).is_ok() {
-                answer(&mut writer, &format!("{ACCEPTED}\n"));
                 read_lines(lines, conn, 2, tx);
             }
         }
@@ -560,7 +583,7 @@ fn read_connection(stream: TcpStream, conn: Conn, link: &Link, tx: &SyncSender<I
                 line: 1,
                 bytes: first,
             };
-            if tx.send(Input::Connected(conn)).is_ok() && tx.send(first).is_ok() {
+            if link.take(conn, tx) && tx.send(first).is_ok() {
                 read_lines(lines, conn, 2, tx);
             }
         }
