@@ -15,10 +15,12 @@
 
 pub mod engine;
 pub mod ingest;
+pub mod intake;
 pub mod link;
 pub mod protocol;
 pub mod recorder;
 pub mod recording;
+pub mod run;
 pub mod server;
 
 use serde::Serialize;
