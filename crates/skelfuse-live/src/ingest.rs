@@ -78,7 +78,26 @@ pub enum Event {
     /// A calibration was asked for and could not be made (e.g. the jumps
     /// are not all there yet); the stream goes on being recorded, and a
     /// later `mark,calibrate` may try again.
-    CalibrationFailed(String),
+    CalibrationFailed(CalibrationFailure),
+}
+
+/// Why a calibration on the stream so far could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationFailure {
+    /// These sensors have sent nothing yet.
+    #[error("no samples yet from {}", .0.join(", "))]
+    Silent(Vec<String>),
+    /// The camera has sent nothing yet.
+    #[error("no camera frame yet")]
+    NoCameraFrame,
+    /// The offline calibration failed on the recording so far (say, the
+    /// jumps are not all there yet).
+    #[error(transparent)]
+    Calibration(#[from] FuseError),
+    /// The engine could not start from the calibration or take the
+    /// recorded samples.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
 }
 
 /// One live session.
@@ -309,24 +328,23 @@ impl LiveSession {
         }
     }
 
-    fn try_calibrate(&mut self) -> Result<Event, String> {
+    fn try_calibrate(&mut self) -> Result<Event, CalibrationFailure> {
         let silent = self.silent_sensors();
         if !silent.is_empty() {
-            return Err(format!("no samples yet from {}", silent.join(", ")));
+            return Err(CalibrationFailure::Silent(
+                silent.into_iter().map(str::to_string).collect(),
+            ));
         }
         if self.recording.kinect.is_empty() {
-            return Err("no camera frame yet".into());
+            return Err(CalibrationFailure::NoCameraFrame);
         }
-        let calibration =
-            calibrate(&self.recording, &self.options).map_err(|e: FuseError| e.to_string())?;
+        let calibration = calibrate(&self.recording, &self.options)?;
         let reference_time_s = calibration.reference_time_s;
-        let mut engine = Engine::new(calibration).map_err(|e| e.to_string())?;
+        let mut engine = Engine::new(calibration)?;
         for &arrival in &self.arrivals {
             // Each sample was checked to come after its stream's latest
             // when it was recorded, so the engine takes them all.
-            engine
-                .push_recorded(&self.recording, arrival)
-                .map_err(|e| e.to_string())?;
+            engine.push_recorded(&self.recording, arrival)?;
         }
         // Kept until here: a calibration that fails leaves them for the next.
         self.arrivals = Vec::new();
@@ -476,7 +494,8 @@ jumps = 5
         else {
             panic!("calibrated without a shank sample");
         };
-        assert_eq!(why, "no samples yet from RS");
+        assert!(matches!(&why, CalibrationFailure::Silent(s) if s == &["RS"]));
+        assert_eq!(why.to_string(), "no samples yet from RS");
         assert!(s.calibration().is_none());
         assert!(s.finish().is_empty(), "nothing fused before a calibration");
     }
