@@ -23,6 +23,7 @@ use crate::export::opensim::{
     MotCoordinates, SensorOrientations,
 };
 use crate::report::bland_altman::{plot_bland_altman_png, Agreement, AgreementPanel};
+use crate::report::findings::{finding_notes, motion_start_words};
 use crate::report::html::{write_report_html, Figure};
 use crate::report::plot::panel_title;
 use crate::report::plot::{flexion_panels, plot_angles_png, Marker, PlotOptions};
@@ -237,7 +238,7 @@ pub fn fuse_folder(
                 AngleSeries::from(reference.clone()),
                 &VelocitySettings::default(),
             );
-            let report = evaluate(&output, &reference, session_dir)?;
+            let report = evaluate(&session, &output, &reference, session_dir)?;
             Some((reference, report))
         }
         None => None,
@@ -739,9 +740,10 @@ fn write_opensim(
 /// The paper's Table 1 for this session: fused and Kinect against the
 /// reference over the motion after the jumps.
 fn evaluate(
+    session: &Session,
     output: &FuseOutput,
     reference: &AngleSeries,
-    session: &Path,
+    session_dir: &Path,
 ) -> Result<Report, FusedError> {
     let options = ScoreOptions {
         interval: Some(output.motion_s),
@@ -749,7 +751,7 @@ fn evaluate(
     };
     let mut report = Report::new(format!(
         "{}: joint angles against the reference",
-        session_name(session)
+        session_name(session_dir)
     ));
     report.motion_s = Some(output.motion_s);
     report.stand_s = Some(output.reference.interval_s);
@@ -782,11 +784,13 @@ fn evaluate(
         "Scored interval",
         vec![format!(
             "{:.3}..{:.3} s (session clock): {}",
-            output.motion_s.0, output.motion_s.1, output.motion_after
+            output.motion_s.0,
+            output.motion_s.1,
+            motion_start_words(output.motion_start)
         )],
     );
-    for (heading, lines) in &output.notes {
-        report.add_note(heading.clone(), lines.clone());
+    for (heading, lines) in finding_notes(&output.findings, session, output) {
+        report.add_note(heading, lines);
     }
     Ok(report)
 }

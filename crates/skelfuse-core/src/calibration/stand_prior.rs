@@ -10,7 +10,7 @@
 use nalgebra::{Unit, UnitQuaternion, Vector3};
 
 use crate::angles::flexion_deg;
-use crate::skeleton::{Joint, HINGE_JOINTS};
+use crate::skeleton::{HingeJoint, Joint, HINGE_JOINTS};
 
 /// What people do in a neutral stand, and how much to trust each source.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,8 +35,19 @@ impl Default for StandPrior {
     }
 }
 
+/// One joint's stand angle before and after the stand prior.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StandAngle {
+    /// The joint.
+    pub joint: HingeJoint,
+    /// As the skeleton showed it, degrees.
+    pub measured_deg: f64,
+    /// After the prior, degrees.
+    pub target_deg: f64,
+}
+
 /// The reference skeleton with each knee and elbow set to its posterior
-/// stand angle; returns a line per joint for the report.
+/// stand angle; returns each joint's angle before and after.
 ///
 /// `flexion_axes` gives, per joint in the order right knee, left knee,
 /// right elbow, left elbow, the joint's hinge axis in the skeleton's frame
@@ -49,8 +60,8 @@ pub fn apply_stand_prior(
     positions: &mut [Vector3<f64>; Joint::COUNT],
     prior: &StandPrior,
     flexion_axes: &[Option<Vector3<f64>>; 4],
-) -> Vec<String> {
-    let mut lines = Vec::new();
+) -> Vec<StandAngle> {
+    let mut angles = Vec::new();
     for (joint, axis) in HINGE_JOINTS.into_iter().zip(flexion_axes) {
         let (p, d) = (joint.proximal.bone(), joint.distal.bone());
         let upper = positions[p.distal.index()] - positions[p.proximal.index()];
@@ -75,9 +86,13 @@ pub fn apply_stand_prior(
         let turn = UnitQuaternion::from_axis_angle(&axis, (target - measured).to_radians());
         let end = positions[d.proximal.index()] + turn * lower;
         shift_subtree(positions, d.distal, end - positions[d.distal.index()]);
-        lines.push(format!("{}: stand angle {measured:.1}° in the skeleton, {target:.1}° with the neutral-stand prior", joint.name));
+        angles.push(StandAngle {
+            joint,
+            measured_deg: measured,
+            target_deg: target,
+        });
     }
-    lines
+    angles
 }
 
 /// The angle from `upper` to `lower` about `axis`, in the plane across it,

@@ -6,10 +6,14 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+use super::findings::{
+    BoneFinding, DriftCorrection, FittedBone, HingeFinding, HingeMounting, HingeSensor,
+    MountingPriorFinding,
+};
 use super::{felt_on_plank, motion_start_s, FuseOptions, HingeAxes, SensorTrack};
 use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
 use crate::calibration::hinge::{hinge_axes, mounting_rotation, HingeFit, HingeSettings};
-use crate::calibration::mounting_prior::{MountingPosterior, MountingPrior};
+use crate::calibration::mounting_prior::MountingPrior;
 use crate::fusion::camera_aid::{estimate_correction, CameraAidPass, CameraAidSettings, Sighting};
 use crate::fusion::LIMBS;
 use crate::session::Session;
@@ -101,9 +105,9 @@ pub(super) fn place_fitted_bones(
     stand: &[Vector3<f64>; Joint::COUNT],
     mounting_prior: Option<&MountingPrior>,
     symmetric: bool,
-) -> ([Vector3<f64>; Joint::COUNT], Vec<String>) {
+) -> ([Vector3<f64>; Joint::COUNT], Vec<BoneFinding>) {
     let mut positions = *stand;
-    let mut lines = Vec::new();
+    let mut found = Vec::new();
     let fitted_length = |segment: Segment| {
         fits.iter()
             .find(|f| f.segment == segment)
@@ -134,67 +138,38 @@ pub(super) fn place_fitted_bones(
                 if let Some(posterior) = &posterior {
                     direction = posterior.direction;
                 }
-                lines.push(format!(
-                    "{segment} ({}): bone {:.1}° off the sensor's x axis (the tilt part of its mounting misalignment), length {:.3} m, camera offset {:.0} mm, {} of {} frames, spread {:.1}°, {:.1}° from the stand's bone",
-                    tracks[*sensor].name,
-                    fit.direction.angle(&Vector3::x()).to_degrees(),
-                    fit.length_m,
-                    fit.camera_offset_m.norm() * 1000.0,
-                    fit.used,
-                    fit.offered,
-                    fit.spread_deg,
-                    (at_reference[*sensor] * fit.direction).angle(&stand_bone).to_degrees()
-                ));
-                if let Some(post) = posterior {
-                    lines.push(describe_mounting_prior(
-                        &tracks[*sensor].name,
-                        &post,
-                        axis.is_some(),
-                    ));
-                }
                 let length = length_of(*segment, fit.length_m);
-                if length != fit.length_m {
-                    lines.push(format!(
-                        "  {}: length {length:.3} m, the mean with the other side's ({:+.0} mm)",
-                        tracks[*sensor].name,
-                        (length - fit.length_m) * 1000.0
-                    ));
-                }
+                found.push(BoneFinding::Fitted(FittedBone {
+                    segment: *segment,
+                    sensor: tracks[*sensor].name.clone(),
+                    off_x_deg: fit.direction.angle(&Vector3::x()).to_degrees(),
+                    length_m: fit.length_m,
+                    camera_offset_m: fit.camera_offset_m.norm(),
+                    used: fit.used,
+                    offered: fit.offered,
+                    spread_deg: fit.spread_deg,
+                    from_stand_deg: (at_reference[*sensor] * fit.direction)
+                        .angle(&stand_bone)
+                        .to_degrees(),
+                    mounting_prior: posterior.map(|post| MountingPriorFinding {
+                        used: post.used,
+                        camera_from_nominal_deg: post.camera_from_nominal_deg,
+                        camera_sd_deg: post.camera_sd_deg,
+                        prior_weight: post.prior_weight,
+                        on_hinge: axis.is_some(),
+                    }),
+                    symmetric_length_m: (length != fit.length_m).then_some(length),
+                }));
                 at_reference[*sensor] * direction * length
             }
             None => {
-                lines.push(format!(
-                    "{segment}: too few confident frames, the stand's bone kept"
-                ));
+                found.push(BoneFinding::StandKept { segment: *segment });
                 stand_bone
             }
         };
         positions[bone.distal.index()] = positions[bone.proximal.index()] + vector;
     }
-    (positions, lines)
-}
-
-/// The report's line on what the mounting prior did to one arm bone.
-fn describe_mounting_prior(sensor: &str, post: &MountingPosterior, on_hinge: bool) -> String {
-    let plane = if on_hinge {
-        " about its hinge axis"
-    } else {
-        ""
-    };
-    if post.used {
-        format!(
-            "  {sensor}: mounting prior: the camera's bone {:+.1}° from the sensor's x axis{plane} (camera spread {:.1}° for this length), turned {:.1}° toward x (prior weight {:.2})",
-            post.camera_from_nominal_deg,
-            post.camera_sd_deg,
-            post.camera_from_nominal_deg.abs() * post.prior_weight,
-            post.prior_weight
-        )
-    } else {
-        format!(
-            "  {sensor}: mounting prior not used: the camera's bone is {:+.1}° from the sensor's x axis{plane}, too far for a sensor mounted along its bone; the camera's fit kept",
-            post.camera_from_nominal_deg
-        )
-    }
+    (positions, found)
 }
 
 /// A knee's or elbow's functional hinge axis, fitted from its two sensors'
@@ -268,49 +243,48 @@ impl JointHinge {
     }
 }
 
-/// A line per hinge joint (its fit) and per sensor on it (the mounting
-/// from the fitted bone and the hinge axis).
-pub(super) fn describe_hinges(
+/// Each hinge joint's fit, and per sensor on it the mounting from the
+/// fitted bone and the hinge axis.
+pub(super) fn hinge_findings(
     hinges: &[JointHinge],
     fits: &[LimbFit],
     tracks: &[SensorTrack],
-) -> Vec<String> {
-    let mut lines = Vec::new();
-    for hinge in hinges {
-        let fit = &hinge.fit;
-        lines.push(format!(
-            "{}: hinge fit over {} samples, residual {:.3} rad/s, weakest excitation {:.2} rad/s: {}",
-            hinge.joint.name,
-            fit.used,
-            fit.residual_rms_rad_s,
-            fit.observability.weakest_rad_s,
-            if hinge.trusted() { "used" } else { "not trusted, not used" }
-        ));
-        for (sensor, axis) in [
-            (hinge.proximal, fit.proximal_axis),
-            (hinge.distal, fit.distal_axis),
-        ] {
-            let bone = fits
-                .iter()
-                .find(|f| f.sensor == sensor)
-                .and_then(|f| f.fit.as_ref());
-            let mounting =
-                bone.map(|b| mounting_rotation(&on_hinge_plane(&b.direction, &axis), &axis));
-            let name = &tracks[sensor].name;
-            lines.push(match mounting {
-                Some(Ok(m)) => format!(
-                    "  {name}: axis ({:.3}, {:.3}, {:.3}) in the sensor frame; mounting {:.1}° off the nominal (sensor x along the bone, z medial), bone {:.1}° from the axis before projection",
-                    axis.x, axis.y, axis.z, m.misalignment_deg,
-                    bone.map_or(f64::NAN, |b| b.direction.angle(&axis).to_degrees())
-                ),
-                _ => format!(
-                    "  {name}: axis ({:.3}, {:.3}, {:.3}) in the sensor frame; no fitted bone, so no mounting",
-                    axis.x, axis.y, axis.z
-                ),
-            });
-        }
-    }
-    lines
+) -> Vec<HingeFinding> {
+    hinges
+        .iter()
+        .map(|hinge| {
+            let fit = &hinge.fit;
+            let sensor = |sensor: usize, axis: Vector3<f64>| {
+                let bone = fits
+                    .iter()
+                    .find(|f| f.sensor == sensor)
+                    .and_then(|f| f.fit.as_ref());
+                let mounting = bone.and_then(|b| {
+                    let m = mounting_rotation(&on_hinge_plane(&b.direction, &axis), &axis).ok()?;
+                    Some(HingeMounting {
+                        misalignment_deg: m.misalignment_deg,
+                        bone_from_axis_deg: b.direction.angle(&axis).to_degrees(),
+                    })
+                });
+                HingeSensor {
+                    sensor: tracks[sensor].name.clone(),
+                    axis,
+                    mounting,
+                }
+            };
+            HingeFinding {
+                joint: hinge.joint,
+                used: fit.used,
+                residual_rms_rad_s: fit.residual_rms_rad_s,
+                weakest_rad_s: fit.observability.weakest_rad_s,
+                trusted: hinge.trusted(),
+                sensors: [
+                    sensor(hinge.proximal, fit.proximal_axis),
+                    sensor(hinge.distal, fit.distal_axis),
+                ],
+            }
+        })
+        .collect()
 }
 
 /// Each hinge joint's axis in the camera frame at the reference instant,
@@ -380,8 +354,8 @@ pub(super) fn correct_drift(
     fits: &[LimbFit],
     kinect: &[KinectFrame],
     aid: CameraAid,
-) -> (Vec<String>, bool) {
-    let mut lines = Vec::new();
+) -> (Vec<DriftCorrection>, bool) {
+    let mut found = Vec::new();
     let mut applied = false;
     for LimbFit {
         segment,
@@ -413,26 +387,22 @@ pub(super) fn correct_drift(
             },
         );
         let (rms, take) = (correction.rms_deg(), correction.rms_deg() > aid.min_deg);
-        let verdict = match take {
-            true => "applied".to_owned(),
-            false => format!(
-                "within the camera's own spread ({:.0}°), not applied",
-                aid.min_deg
-            ),
-        };
         if take {
             track.track = correction.apply(&track.track);
             applied = true;
         }
-        lines.push(format!(
-            "{} ({segment}): {} camera frames used, {} left out by the gates, correction RMS {rms:.1}°, largest {:.1}°: {verdict}",
-            track.name,
-            correction.used,
-            correction.rejected,
-            correction.max_deg()
-        ));
+        found.push(DriftCorrection {
+            sensor: track.name.clone(),
+            segment: *segment,
+            used: correction.used,
+            rejected: correction.rejected,
+            rms_deg: rms,
+            max_deg: correction.max_deg(),
+            applied: take,
+            min_deg: aid.min_deg,
+        });
     }
-    (lines, applied)
+    (found, applied)
 }
 
 /// An observation is used only where the sensor's orientation is sampled

@@ -3,13 +3,14 @@
 //! one plank frame and the camera (2.3), take the reference skeleton from the
 //! stand and rotate its bones hierarchically (2.4, eq. 5-6), and compute the
 //! joint angles (3.2, eq. 7). [`fuse`] reads as that list; each step lives in
-//! the module that owns it, and each reports what it noticed in [`Notes`].
+//! the module that owns it, and each reports what it found as typed [`findings`].
 
+pub mod findings;
 pub mod gait;
 mod limbs;
 
 use limbs::{
-    correct_drift, describe_hinges, fit_hinges, fit_limb_bones, flexion_axes, place_fitted_bones,
+    correct_drift, fit_hinges, fit_limb_bones, flexion_axes, hinge_findings, place_fitted_bones,
     CameraAid, JointHinge,
 };
 
@@ -43,11 +44,15 @@ use crate::orientation::{orient_all, vqf, FilterSettings};
 use crate::session::{Session, StandPose, SyncMethod};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
 use crate::sync::motion::{
-    motion_drifts, synchronise_by_motion, CoarseSettings, MotionClocks, MotionDevice, MotionDrift,
-    MotionRequest, MotionSettings, MAX_DRIFT_STD_ERROR,
+    motion_drifts, synchronise_by_motion, CoarseSettings, MotionDevice, MotionRequest,
+    MotionSettings,
 };
 use crate::sync::{
     synchronise, ClockFit, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
+};
+use findings::{
+    BridgedHole, CameraOnly, CameraTie, Finding, GyroBias, HeadingBreak, MotionStart, PlankSource,
+    PlankTie, ReanchorBasis, Reanchored, SensorHoles, SensorTie, TorsoPath,
 };
 
 /// Choices of the run, with their units (serialised into an output
@@ -298,9 +303,6 @@ pub enum FuseError {
     },
 }
 
-/// What the steps noticed, for the report: one heading per step.
-pub type Notes = Vec<(String, Vec<String>)>;
-
 /// Everything `fuse` computes.
 #[derive(Debug, Clone)]
 pub struct FuseOutput {
@@ -327,10 +329,10 @@ pub struct FuseOutput {
     pub reference: ReferencePose,
     /// The motion after the jumps, session clock: what the report scores.
     pub motion_s: (f64, f64),
-    /// What the scored motion follows, in words for the report.
-    pub motion_after: &'static str,
-    /// What the steps noticed, for the report: one heading per step with its lines.
-    pub notes: Notes,
+    /// What the scored motion follows.
+    pub motion_start: MotionStart,
+    /// What each step found, in the order the steps ran.
+    pub findings: Vec<Finding>,
     /// What the fusion over time started from: the live engine, built
     /// from it, fuses the same instants sample by sample.
     pub calibration: Calibration,
@@ -438,7 +440,7 @@ struct Calibrated {
     at_reference: Vec<UnitQuaternion<f64>>,
     reference_positions: [Vector3<f64>; Joint::COUNT],
     hinge_axes: Vec<HingeAxes>,
-    notes: Notes,
+    findings: Vec<Finding>,
 }
 
 impl Calibrated {
@@ -489,15 +491,15 @@ pub fn fuse(
         reference,
         at_reference,
         reference_positions,
-        mut notes,
+        mut findings,
         ..
     } = calibrated;
     let torso_path = match options.torso_fusion {
         true => fused_torso_path(session, &tracks, &kinect, rest),
         false => None,
     };
-    if let Some((_, lines)) = &torso_path {
-        notes.push(("Torso path".into(), lines.clone()));
+    if let Some((_, path)) = &torso_path {
+        findings.push(Finding::TorsoPath(path.clone()));
     }
     progress("fusing the skeleton");
     let times = output_times(session, &tracks);
@@ -513,7 +515,7 @@ pub fn fuse(
     let angles = with_velocities(angles, &VelocitySettings::default());
     let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
     let orientations = sample_orientations(&times, &tracks, options);
-    let (motion_s, motion_after) = motion_interval_s(session, &sync, &times, options);
+    let (motion_s, motion_start) = motion_interval_s(session, &sync, &times, options);
     Ok(FuseOutput {
         angles,
         kinect_angles,
@@ -524,8 +526,8 @@ pub fn fuse(
         sensor_times_s,
         reference,
         motion_s,
-        motion_after,
-        notes,
+        motion_start,
+        findings,
         calibration,
     })
 }
@@ -537,17 +539,15 @@ fn calibrate_session(
     options: &FuseOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Calibrated, FuseError> {
-    let mut notes = Notes::new();
+    let mut findings = vec![Finding::Synchronisation];
     progress("synchronising clocks by the jumps");
     let sync = synchronise_session(session)?;
-    notes.push(("Synchronisation".into(), describe_sync(&sync)));
-    if let Some(motion) = &sync.motion {
-        notes.push((
-            "Clocks over the whole recording".into(),
-            describe_motion(motion, &sync.clock),
-        ));
+    if sync.motion.is_some() {
+        findings.push(Finding::MotionClocks);
     }
-    notes.extend(set_aside_note(session));
+    if session.imus.iter().any(|s| !s.set_aside.is_empty()) {
+        findings.push(Finding::SetAside);
+    }
     let sensor_times_s = session_times(session, &sync);
     let times = &sensor_times_s;
     let plank_to_kinect = session.manifest.calibration.plank_to_kinect;
@@ -578,43 +578,42 @@ fn calibrate_session(
     progress("orienting the sensors");
     let (earth_tracks, holes) = orient_sensors(session, times.clone(), &gyro_bias, options);
     if holes.iter().any(|h| !h.is_empty()) {
-        notes.push((
-            "Short holes bridged".into(),
-            describe_holes(session, &sync, &holes),
-        ));
+        findings.push(Finding::HolesBridged(bridged_holes(session, &sync, &holes)));
     }
     progress("aligning to the plank and the camera");
-    let (
-        heading,
-        Aligned {
-            tracks,
-            to_camera,
-            notes: mut plank_notes,
-        },
-    ) = match (plank_to_kinect, plank) {
-        (Some(q), Some(plank)) => ("Plank frame", align_to_camera(earth_tracks, q, plank)?),
-        _ => (
-            "Sensors tied to the camera (no plank)",
-            tie_without_plank(earth_tracks, &kinect, reference.interval_s.0)?,
-        ),
+    let Aligned {
+        tracks,
+        to_camera,
+        mut finding,
+    } = match (plank_to_kinect, plank) {
+        (Some(q), Some(plank)) => align_to_camera(earth_tracks, q, plank)?,
+        _ => tie_without_plank(earth_tracks, &kinect, reference.interval_s.0)?,
     };
     if options.plank_gyro_bias {
-        if plank.is_none() {
-            plank_notes.push(format!(
-                "gyro biases measured over the stand {:.3}..{:.3} s",
-                rest.0, rest.1
-            ));
+        let bias = GyroBias {
+            over_stand_s: plank.is_none().then_some(rest),
+            sensors: tracks
+                .iter()
+                .zip(&gyro_bias)
+                .map(|(t, b)| (t.name.clone(), *b))
+                .collect(),
+        };
+        match &mut finding {
+            Finding::Plank(p) => p.gyro_bias = Some(bias),
+            Finding::CameraTie(t) => t.gyro_bias = Some(bias),
+            _ => {}
         }
-        plank_notes.extend(describe_gyro_bias(&tracks, &gyro_bias));
     }
-    notes.push((heading.into(), plank_notes));
-    notes.push(("Reference skeleton".into(), describe_reference(&reference)));
-    notes.extend(missing_segments_note(&tracks, options.sensor_max_gap_s));
+    findings.push(finding);
+    findings.push(Finding::Reference);
+    if let Some(f) = camera_only(&tracks, options.sensor_max_gap_s) {
+        findings.push(f);
+    }
     let mut tracks = tracks;
     if options.recover_dropouts {
         let drop_out_s = filter_settings(options, session.manifest.imu.rate_hz).max_gap_s();
         let hole_ends = uncertain_hole_ends(times, &holes);
-        let lines = recover_headings(
+        let recovered = recover_headings(
             &mut tracks,
             &kinect,
             &hinges,
@@ -622,8 +621,8 @@ fn calibrate_session(
             drop_out_s,
             &hole_ends,
         );
-        if !lines.is_empty() {
-            notes.push(("Recovery after radio drop-outs".into(), lines));
+        if !recovered.is_empty() {
+            findings.push(Finding::DropoutRecovery(recovered));
         }
     }
     let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
@@ -637,9 +636,9 @@ fn calibrate_session(
                 pass,
                 min_deg: options.camera_aid_min_deg,
             };
-            let (lines, applied) =
+            let (corrections, applied) =
                 correct_drift(session, rest, &mut tracks, &fitted_bones, &kinect, aid);
-            notes.push(("Drift correction from the camera".into(), lines));
+            findings.push(Finding::DriftCorrection(corrections));
             if applied {
                 // The bones again, now seen through the corrected orientations.
                 fitted_bones = fit_limb_bones(&tracks, &kinect);
@@ -647,12 +646,15 @@ fn calibrate_session(
         }
     }
     if !hinges.is_empty() {
-        let lines = describe_hinges(&hinges, &fitted_bones, &tracks);
-        notes.push(("Hinge axes and sensor mounting".into(), lines));
+        findings.push(Finding::Hinges(hinge_findings(
+            &hinges,
+            &fitted_bones,
+            &tracks,
+        )));
     }
     let at_reference = orientations_at(&tracks, reference.time_s(), options)?;
     if options.fit_bones {
-        let (fitted, lines) = place_fitted_bones(
+        let (fitted, bones) = place_fitted_bones(
             &fitted_bones,
             &hinges,
             &tracks,
@@ -662,7 +664,7 @@ fn calibrate_session(
             options.symmetric_bones,
         );
         reference_positions = fitted;
-        notes.push(("Bone calibration".into(), lines));
+        findings.push(Finding::BoneCalibration(bones));
     }
     let upright = session
         .manifest
@@ -671,8 +673,8 @@ fn calibrate_session(
         .is_some_and(StandPose::is_upright_extended);
     if options.stand_prior && upright {
         let axes = flexion_axes(&hinges, &at_reference);
-        let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
-        notes.push(("Neutral-stand prior".into(), lines));
+        let angles = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
+        findings.push(Finding::StandPrior(angles));
     }
     Ok(Calibrated {
         sync,
@@ -686,19 +688,19 @@ fn calibrate_session(
         at_reference,
         reference_positions,
         hinge_axes: hinges.iter().filter_map(JointHinge::trusted_axes).collect(),
-        notes,
+        findings,
     })
 }
 
 /// Where the motion starts, session clock: a while after the first jump
 /// window's last landing; without jumps (`method = "motion"`) a while
 /// after the manifest's stand; minus infinity without either. With what
-/// it follows, for the report.
+/// it follows.
 fn motion_start_s(
     session: &Session,
     sync: &SyncResult,
     options: &FuseOptions,
-) -> (f64, &'static str) {
+) -> (f64, MotionStart) {
     let landing = match sync.windows.first() {
         Some(w) if !w.is_empty() => sync.landings_session_s.get(w.end - 1).copied(),
         _ => sync.landings_session_s.last().copied(),
@@ -707,16 +709,13 @@ fn motion_start_s(
     match (landing, stand) {
         (Some(l), _) => (
             l + options.motion_after_landing_s,
-            "the motion after the last jump landing",
+            MotionStart::AfterLastLanding,
         ),
         (None, Some(end)) => (
             end + options.motion_after_landing_s,
-            "the motion after the stand (no jumps)",
+            MotionStart::AfterStand,
         ),
-        (None, None) => (
-            f64::NEG_INFINITY,
-            "the whole recording (no jumps, no stand given)",
-        ),
+        (None, None) => (f64::NEG_INFINITY, MotionStart::WholeRecording),
     }
 }
 
@@ -728,7 +727,7 @@ fn motion_interval_s(
     sync: &SyncResult,
     times: &[f64],
     options: &FuseOptions,
-) -> ((f64, f64), &'static str) {
+) -> ((f64, f64), MotionStart) {
     let landing = |i: usize| sync.landings_session_s.get(i).copied();
     let (start, after) = motion_start_s(session, sync, options);
     let last = times.last().copied().unwrap_or(0.0);
@@ -872,76 +871,22 @@ pub fn sync_request(session: &Session) -> SyncRequest<'_> {
     }
 }
 
-fn describe_gyro_bias(tracks: &[SensorTrack], bias: &[Vector3<f64>]) -> Vec<String> {
-    tracks
-        .iter()
-        .zip(bias)
-        .map(|(t, b)| {
-            let deg = b.map(f64::to_degrees);
-            format!(
-                "{}: gyro bias {:.3} °/s removed ({:.3}, {:.3}, {:.3})",
-                t.name,
-                deg.norm(),
-                deg.x,
-                deg.y,
-                deg.z
-            )
-        })
-        .collect()
-}
-
-/// At most this many set-aside readings are listed per sensor; the rest are
-/// counted.
-const SET_ASIDE_LISTED: usize = 10;
-
-/// The report's note on the readings past a device's full scale, which the
-/// reader made gaps: each by file, line and column.
-fn set_aside_note(session: &Session) -> Option<(String, Vec<String>)> {
-    let mut lines = Vec::new();
-    for sensor in session.imus.iter().filter(|s| !s.set_aside.is_empty()) {
-        let file = sensor.series.path.display();
-        for s in sensor.set_aside.iter().take(SET_ASIDE_LISTED) {
-            let (what, unit) = match s.column.starts_with("acc") {
-                true => ("accelerometer", "m/s²"),
-                false => ("gyroscope", "rad/s"),
-            };
-            let value = match s.value.abs() < 1e6 {
-                true => format!("{}", s.value),
-                false => format!("{:e}", s.value),
-            };
-            lines.push(format!(
-                "{file} line {}, column {}: {value} {unit} is past the sensor's full scale: the sample's {what} taken as a gap",
-                s.line, s.column,
-            ));
-        }
-        if sensor.set_aside.len() > SET_ASIDE_LISTED {
-            lines.push(format!(
-                "{file}: {} more readings past the full scale",
-                sensor.set_aside.len() - SET_ASIDE_LISTED
-            ));
-        }
-    }
-    (!lines.is_empty()).then(|| ("Impossible readings set aside".to_string(), lines))
-}
-
-/// The report's note on the segments that follow the camera alone.
 /// A sensor whose recording ends this much before the last one's is named
 /// in the report, seconds: devices stopped by hand end a fraction of a
 /// second apart, a sensor that died mid-session much earlier.
 const EARLY_STOP_NOTE_S: f64 = 1.0;
 
-fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(String, Vec<String>)> {
-    let without: Vec<&str> = Segment::ALL
+/// The segments that follow the camera alone: those without a sensor,
+/// and those whose sensor stopped early or has gaps too long to bridge.
+fn camera_only(tracks: &[SensorTrack], max_gap_s: f64) -> Option<Finding> {
+    let without: Vec<Segment> = Segment::ALL
         .iter()
         .filter(|s| !tracks.iter().any(|t| t.segment == **s))
-        .map(|s| s.as_str())
+        .copied()
         .collect();
-    let mut lines = Vec::new();
+    let mut entries = Vec::new();
     if !without.is_empty() {
-        lines.push(format!(
-            "{} follow the Kinect alone (its smoothed joints)",
-            without.join(", ")
-        ));
+        entries.push(CameraOnly::NoSensor(without));
     }
     let session_end = tracks
         .iter()
@@ -950,12 +895,12 @@ fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(Stri
     for track in tracks {
         if let Some(&end) = track.track.time_s.last() {
             if session_end - end > EARLY_STOP_NOTE_S {
-                lines.push(format!(
-                    "{} ({}): its recording stops at {end:.2} s, {:.2} s before the last sensor's: the segment follows the Kinect from there",
-                    track.name,
-                    track.segment,
-                    session_end - end
-                ));
+                entries.push(CameraOnly::StopsEarly {
+                    sensor: track.name.clone(),
+                    segment: track.segment,
+                    end_s: end,
+                    before_last_s: session_end - end,
+                });
             }
         }
         let gaps: Vec<f64> = track
@@ -966,21 +911,17 @@ fn missing_segments_note(tracks: &[SensorTrack], max_gap_s: f64) -> Option<(Stri
             .filter(|&d| d > max_gap_s)
             .collect();
         if !gaps.is_empty() {
-            lines.push(format!(
-                "{} ({}): {} longer than {:.2} s, {:.2} s in all, longest {:.2} s: the segment follows the Kinect there",
-                track.name,
-                track.segment,
-                match gaps.len() {
-                    1 => "1 gap".to_string(),
-                    n => format!("{n} gaps"),
-                },
-                max_gap_s,
-                gaps.iter().sum::<f64>(),
-                gaps.iter().copied().fold(0.0, f64::max)
-            ));
+            entries.push(CameraOnly::Gaps {
+                sensor: track.name.clone(),
+                segment: track.segment,
+                count: gaps.len(),
+                longer_than_s: max_gap_s,
+                total_s: gaps.iter().sum::<f64>(),
+                longest_s: gaps.iter().copied().fold(0.0, f64::max),
+            });
         }
     }
-    (!lines.is_empty()).then(|| ("Segments without a working sensor".to_string(), lines))
+    (!entries.is_empty()).then_some(Finding::CameraOnly(entries))
 }
 
 /// The session's clocks synchronised by its jumps, with the default
@@ -1092,119 +1033,6 @@ fn refine_clocks_by_motion(session: &Session, sync: &mut SyncResult) {
     sync.motion = Some(motion);
 }
 
-/// One line per device: its map, its residuals, what it noticed.
-fn describe_sync(sync: &SyncResult) -> Vec<String> {
-    let mut lines = vec![format!(
-        "{} jump landings on the clock sensor {} at {} s",
-        sync.landings_session_s.len(),
-        sync.clock,
-        sync.landings_session_s
-            .iter()
-            .map(|t| format!("{t:.3}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    )];
-    let found = sync.landings_session_s.len();
-    if found < sync.jumps_announced {
-        lines.push(format!(
-            "the manifest announces {} jumps; the clock sensor shows {found}: the others are matched to these, a jump missed or not made is left out",
-            sync.jumps_announced
-        ));
-    }
-    let describe = |name: &str, map: &ClockMap, rms_s: f64| {
-        format!(
-            "{name}: session = {:.6} s + {:.9} × own (drift {:.1} ppm), RMS residual {:.2} ms",
-            map.offset_s,
-            map.rate,
-            map.drift_ppm(),
-            rms_s * 1e3
-        )
-    };
-    for s in &sync.sensors {
-        lines.push(describe(
-            &format!("sensor {}", s.name),
-            &s.map,
-            s.fit.rms_residual_s,
-        ));
-    }
-    if let Some(k) = &sync.kinect {
-        lines.push(describe("Kinect", &k.map, k.fit.rms_residual_s));
-    }
-    lines.extend(
-        sync.warnings()
-            .into_iter()
-            .map(|(device, w)| format!("{device}: {w}")),
-    );
-    lines
-}
-
-/// One line per device: the drift the motion showed, its standard error,
-/// the windows behind it, and whether the map took it.
-fn describe_motion(motion: &MotionClocks, clock: &str) -> Vec<String> {
-    let s = &motion.settings;
-    let anchor = match motion.offsets_fitted {
-        true => "offsets and drifts fitted about the middle of the recording",
-        false => "anchored at the jumps",
-    };
-    let mut lines = vec![format!(
-        "each sensor's bone speed (gyro) against the camera's view of the bone, and its accelerometer norm against the clock sensor's and its parent segment's, in {:.0} s windows every {:.0} s; {anchor} at {:.3} s",
-        s.window_s, s.step_s, motion.anchor_s
-    )];
-    if motion.offsets_fitted {
-        lines.push("no jumps: the offsets rest on the motion alone, and carry the few milliseconds by which one body part's signal leads another's".to_owned());
-    }
-    if !motion.camera_pinned {
-        lines.push(format!(
-            "the evidence does not pin the camera's drift against the clock sensor (standard error over {:.0} ppm or too few windows): no rate was changed",
-            MAX_DRIFT_STD_ERROR * 1e6
-        ));
-    }
-    let describe = |label: &str, d: &MotionDrift| {
-        let evidence = d.line.map_or_else(
-            || format!("{} windows against the camera", d.windows),
-            |l| {
-                format!(
-                    "{} of {} windows against the camera over {:.0} s, residual {:.1} ms",
-                    l.used,
-                    d.windows,
-                    l.span_s,
-                    l.rms_residual_s * 1e3
-                )
-            },
-        );
-        let offset = match motion.offsets_fitted {
-            true => format!(
-                ", offset {:+.1} ± {:.1} ms",
-                -d.offset_error_s * 1e3,
-                d.offset_std_error_s * 1e3
-            ),
-            false => String::new(),
-        };
-        let verdict = match (d.applied, d.slope_std_error.is_finite()) {
-            (true, _) => "applied".to_owned(),
-            (false, true) if d.slope_std_error > MAX_DRIFT_STD_ERROR => format!(
-                "not applied: the evidence is thin (standard error over {:.0} ppm)",
-                MAX_DRIFT_STD_ERROR * 1e6
-            ),
-            (false, true) => "not applied: the jumps pin it better".to_owned(),
-            (false, false) => "not observable".to_owned(),
-        };
-        format!(
-            "{label}: drift {:+.2} ± {:.2} ppm{offset} ({evidence}): {verdict}",
-            -d.slope * 1e6,
-            d.slope_std_error * 1e6,
-        )
-    };
-    for d in &motion.sensors {
-        lines.push(match d.name == clock {
-            true => format!("sensor {}: the session clock", d.name),
-            false => describe(&format!("sensor {}", d.name), d),
-        });
-    }
-    lines.push(describe("Kinect", &motion.kinect));
-    lines
-}
-
 fn sensor_clock(sync: &SyncResult, name: &str) -> ClockMap {
     // Every sensor of the session was in the request, so each has a map;
     // the identity is only what the clock sensor itself gets.
@@ -1234,9 +1062,9 @@ pub fn session_times(session: &Session, sync: &SyncResult) -> Vec<Vec<f64>> {
 fn plank_interval(
     session: &Session,
     times: &[Vec<f64>],
-) -> Result<((f64, f64), &'static str), FuseError> {
+) -> Result<((f64, f64), PlankSource), FuseError> {
     if let Some(p) = session.manifest.calibration.plank {
-        return Ok(((p.start_s, p.end_s), "manifest"));
+        return Ok(((p.start_s, p.end_s), PlankSource::Manifest));
     }
     let sensors: Vec<(&[f64], &[ImuSample])> = times
         .iter()
@@ -1245,7 +1073,7 @@ fn plank_interval(
         .collect();
     let found =
         detect_plank(&sensors, &PlankDetection::default()).ok_or(FuseError::NoPlankInterval)?;
-    Ok((found, "detected"))
+    Ok((found, PlankSource::Detected))
 }
 
 /// Each sensor's gyroscope bias, rad/s: its mean rate while it lay still on
@@ -1363,39 +1191,26 @@ fn uncertain_hole_ends(times: &[Vec<f64>], holes: &[Vec<Hole>]) -> Vec<Vec<f64>>
 }
 
 /// The report's lines on the holes bridged, with their session times.
-fn describe_holes(session: &Session, sync: &SyncResult, holes: &[Vec<Hole>]) -> Vec<String> {
+/// Each sensor's bridged holes, their starts on the session clock.
+fn bridged_holes(session: &Session, sync: &SyncResult, holes: &[Vec<Hole>]) -> Vec<SensorHoles> {
     session
         .imus
         .iter()
         .zip(holes)
         .filter(|(_, list)| !list.is_empty())
         .map(|(recording, list)| {
-            let name = &recording.name;
-            let clock = sensor_clock(sync, name);
-            let shown: Vec<String> = list
-                .iter()
-                .take(SET_ASIDE_LISTED)
-                .map(|h| {
-                    format!(
-                        "{:.3} s ({:.0} ms, ±{:.1}°)",
-                        clock.to_session(h.start_s),
-                        (h.end_s - h.start_s) * 1000.0,
-                        h.uncertainty_rad.to_degrees()
-                    )
-                })
-                .collect();
-            let more = list.len().saturating_sub(SET_ASIDE_LISTED);
-            let tail = if more > 0 {
-                format!(" and {more} more")
-            } else {
-                String::new()
-            };
-            format!(
-                "{name}: {} hole{} bridged by the rate interpolated through it: {}{tail}",
-                list.len(),
-                if list.len() == 1 { "" } else { "s" },
-                shown.join(", ")
-            )
+            let clock = sensor_clock(sync, &recording.name);
+            SensorHoles {
+                sensor: recording.name.clone(),
+                holes: list
+                    .iter()
+                    .map(|h| BridgedHole {
+                        start_s: clock.to_session(h.start_s),
+                        duration_s: h.end_s - h.start_s,
+                        uncertainty_rad: h.uncertainty_rad,
+                    })
+                    .collect(),
+            }
         })
         .collect()
 }
@@ -1410,13 +1225,13 @@ fn recover_headings(
     trusted_from_s: f64,
     drop_out_s: f64,
     uncertain_hole_ends_s: &[Vec<f64>],
-) -> Vec<String> {
+) -> Vec<Reanchored> {
     let settings = ReanchorSettings::default();
     let breaks = |k: usize| Breaks {
         drop_out_s,
         uncertain_hole_ends_s: &uncertain_hole_ends_s[k],
     };
-    let mut lines = Vec::new();
+    let mut found = Vec::new();
     for (k, sensor) in tracks.iter_mut().enumerate() {
         let done = reanchor_headings(
             &mut sensor.track,
@@ -1427,12 +1242,8 @@ fn recover_headings(
             &settings,
         );
         for r in done {
-            let by = format!("{} camera sightings", r.sightings);
-            let what = format!(
-                "after {}: tilt re-run both ways, heading",
-                break_cause(&uncertain_hole_ends_s[k], &r)
-            );
-            lines.push(reanchor_line(sensor, &r, &what, &by));
+            let after = break_cause(&uncertain_hole_ends_s[k], &r);
+            found.push(reanchored(sensor, &r, after, ReanchorBasis::Camera));
         }
     }
     // Then each sensor of a knee or an elbow onto its partner's heading
@@ -1458,19 +1269,15 @@ fn recover_headings(
                 &settings,
             );
             for r in done {
-                let by = format!(
-                    "{} samples of {}'s hinge axis",
-                    r.sightings, tracks[other].name
-                );
-                let what = format!(
-                    "after {}: then heading",
-                    break_cause(&uncertain_hole_ends_s[this], &r)
-                );
-                lines.push(reanchor_line(&tracks[this], &r, &what, &by));
+                let after = break_cause(&uncertain_hole_ends_s[this], &r);
+                let onto = ReanchorBasis::Hinge {
+                    partner: tracks[other].name.clone(),
+                };
+                found.push(reanchored(&tracks[this], &r, after, onto));
             }
         }
     }
-    lines
+    found
 }
 
 /// Sensor `this` to change and sensor `other` to read, two different ones.
@@ -1490,26 +1297,29 @@ fn track_and_partner(
 }
 
 /// What broke the heading before a re-anchored stretch.
-fn break_cause(uncertain_hole_ends_s: &[f64], r: &Reanchor) -> &'static str {
+fn break_cause(uncertain_hole_ends_s: &[f64], r: &Reanchor) -> HeadingBreak {
     match uncertain_hole_ends_s.contains(&r.start_s) {
-        true => "a bridged hole",
-        false => "a drop-out",
+        true => HeadingBreak::BridgedHole,
+        false => HeadingBreak::DropOut,
     }
 }
 
-/// One report line of the drop-out recovery.
-fn reanchor_line(sensor: &SensorTrack, r: &Reanchor, what: &str, by: &str) -> String {
-    let result = match r.turn_deg {
-        Some(turn) => format!("turned by {turn:.1}° from {by}"),
-        None => format!("left as it was ({by}: too few or too vertical to tell)"),
-    };
-    format!(
-        "{} ({}): {:.2}–{:.2} s {what} {result}",
-        sensor.name,
-        sensor.segment.as_str(),
-        r.start_s,
-        r.end_s
-    )
+/// One re-anchored stretch, for the findings.
+fn reanchored(
+    sensor: &SensorTrack,
+    r: &Reanchor,
+    after: HeadingBreak,
+    onto: ReanchorBasis,
+) -> Reanchored {
+    Reanchored {
+        sensor: sensor.name.clone(),
+        segment: sensor.segment,
+        interval_s: (r.start_s, r.end_s),
+        after,
+        onto,
+        sightings: r.sightings,
+        turn_deg: r.turn_deg,
+    }
 }
 
 /// The sensors in the camera frame.
@@ -1517,7 +1327,8 @@ struct Aligned {
     tracks: Vec<SensorTrack>,
     /// Each sensor's filter earth frame → camera.
     to_camera: Vec<UnitQuaternion<f64>>,
-    notes: Vec<String>,
+    /// How they were tied ([`Finding::Plank`] or [`Finding::CameraTie`]).
+    finding: Finding,
 }
 
 /// Paper 2.3: each filter's earth frame tied to the camera through the
@@ -1525,15 +1336,11 @@ struct Aligned {
 fn align_to_camera(
     tracks: Vec<SensorTrack>,
     plank_to_kinect: UnitQuaternion<f64>,
-    (plank, how): ((f64, f64), &str),
+    (plank, source): ((f64, f64), PlankSource),
 ) -> Result<Aligned, FuseError> {
     // The filter's tilt settles during the first part of the plank; its
     // second half is the steadiest estimate of the plank orientation.
     let (start_s, end_s) = (0.5 * (plank.0 + plank.1), plank.1);
-    let mut notes = vec![format!(
-        "plank interval {:.3}..{:.3} s ({how}), averaged over its second half",
-        plank.0, plank.1
-    )];
     let aligned = tracks
         .into_iter()
         .map(|mut sensor| {
@@ -1557,14 +1364,16 @@ fn align_to_camera(
         .collect::<Result<Vec<_>, FuseError>>()?;
     let (aligned, to_camera): (Vec<SensorTrack>, Vec<UnitQuaternion<f64>>) =
         aligned.into_iter().unzip();
-    notes.push(format!(
-        "{} sensors tied to the camera by plank_to_kinect",
-        aligned.len()
-    ));
+    let finding = Finding::Plank(PlankTie {
+        interval_s: plank,
+        source,
+        sensors: aligned.len(),
+        gyro_bias: None,
+    });
     Ok(Aligned {
         tracks: aligned,
         to_camera,
-        notes,
+        finding,
     })
 }
 
@@ -1595,22 +1404,27 @@ fn tie_without_plank(
         heading: ReanchorSettings::default(),
     };
     let ties = tie_to_camera(&inputs, kinect, &settings)?;
-    let mut notes = vec![format!(
-        "no plank step: each sensor's frame tied to the camera from the camera's view of its segment from {from_s:.3} s on (the spec's mounting convention, the vertical shared by all)"
-    )];
+    let mut sensors = Vec::with_capacity(tracks.len());
     let mut to_camera = Vec::with_capacity(tracks.len());
     for (sensor, tie) in tracks.iter_mut().zip(&ties) {
-        notes.push(format!(
-            "{} ({}): {} sightings, residual {:.1}° RMS (strap misalignment and camera noise)",
-            sensor.name, sensor.segment, tie.sightings, tie.residual_deg
-        ));
+        sensors.push(SensorTie {
+            sensor: sensor.name.clone(),
+            segment: sensor.segment,
+            sightings: tie.sightings,
+            residual_deg: tie.residual_deg,
+        });
         turn_track(sensor, tie.earth_to_camera);
         to_camera.push(tie.earth_to_camera);
     }
+    let finding = Finding::CameraTie(CameraTie {
+        from_s,
+        sensors,
+        gyro_bias: None,
+    });
     Ok(Aligned {
         tracks,
         to_camera,
-        notes,
+        finding,
     })
 }
 
@@ -1659,26 +1473,6 @@ fn choose_reference(
         }
     };
     Ok(reference_pose(kinect, interval)?)
-}
-
-fn describe_reference(reference: &ReferencePose) -> Vec<String> {
-    let (start, end) = reference.interval_s;
-    let mut lines = vec![format!(
-        "median of the Kinect joints over {start:.3}..{end:.3} s (session clock)"
-    )];
-    lines.extend(
-        Joint::ALL
-            .iter()
-            .map(|j| (j, reference.joints[j.index()]))
-            .map(|(j, r)| {
-                format!(
-                    "{j}: {} frames, spread {:.1} mm",
-                    r.frames,
-                    r.spread_m * 1000.0
-                )
-            }),
-    );
-    lines
 }
 
 /// Every sensor's orientation at `t` (the reference instant).
@@ -1817,7 +1611,7 @@ fn fused_torso_path(
     tracks: &[SensorTrack],
     kinect: &[KinectFrame],
     plank: (f64, f64),
-) -> Option<(PositionTrack, Vec<String>)> {
+) -> Option<(PositionTrack, TorsoPath)> {
     let index = tracks.iter().position(|t| t.segment == Segment::Torso)?;
     let track = &tracks[index].track;
     let samples = &session.imus[index].series.samples;
@@ -1841,15 +1635,14 @@ fn fused_torso_path(
         })
         .collect();
     let path = fuse_torso(&accelerations, &sightings, &TorsoSettings::default());
-    let lines = vec![format!(
-        "torso joint from sensor {}'s acceleration and the camera (Kalman + RTS): {} camera frames used, {} left out by the gate; gravity on the plank {:.3} m/s²",
-        tracks[index].name,
-        path.used,
-        path.rejected,
-        gravity.norm()
-    )];
+    let finding = TorsoPath {
+        sensor: tracks[index].name.clone(),
+        used: path.used,
+        rejected: path.rejected,
+        gravity_m_s2: gravity.norm(),
+    };
     let track = PositionTrack::from_samples(path.time_s.into_iter().zip(path.position));
-    Some((track, lines))
+    Some((track, finding))
 }
 
 /// The rows of angles as the table of a fused run (angles.csv's columns:

@@ -5,6 +5,7 @@
 //! [`skeleton_figure`]) and the study's summary ([`study`]).
 
 pub mod bland_altman;
+pub mod findings;
 pub mod html;
 pub mod plot;
 pub mod session;
