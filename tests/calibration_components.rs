@@ -1,4 +1,4 @@
-//! Issue 5's component tests with a known answer on the shared sessions:
+//! Calibration components against a known answer on the shared sessions:
 //! each sensor's gyroscope bias as the plank measures it against the
 //! simulator's true bias (truth.json), and each fitted hinge's bones.
 
@@ -6,7 +6,7 @@ use skelfuse::calibration::plank::gyro_bias_at_rest;
 use skelfuse::pipeline::{session_times, synchronise_session};
 use skelfuse::session::{read_session, shared_session_dir};
 
-/// The issue's bound for a recovered gyro bias, °/s.
+/// How close a recovered gyro bias must be to the true one, °/s.
 const BIAS_TOLERANCE_DPS: f64 = 0.1;
 
 #[test]

@@ -32,7 +32,7 @@ use std::path::{Path, PathBuf};
 const LOW_MARGIN_M: f64 = 0.01;
 const HIGH_MARGIN_M: f64 = 0.05;
 const FLOOR_WINDOW_S: f64 = 1.5;
-/// The target for every IC.
+/// How close every detected initial contact must be to the truth's, s.
 const IC_TOLERANCE_S: f64 = 0.020;
 /// A detection further than this from every truth contact is a false one.
 const MATCH_S: f64 = 0.1;

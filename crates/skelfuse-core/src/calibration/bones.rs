@@ -195,7 +195,7 @@ mod tests {
 
     #[test]
     fn an_outlier_frame_changes_nothing() {
-        // Issue 5: a gross Kinect outlier (a 40 cm jump of a joint) among
+        // A gross Kinect outlier (a 40 cm jump of a joint) among
         // ordinary frames is gated out and leaves the fit as it was.
         let truth = Vector3::new(0.97, -0.1, 0.2).normalize() * 0.4;
         let offset = Vector3::new(0.01, 0.02, -0.01);

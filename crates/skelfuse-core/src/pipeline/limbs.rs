@@ -71,9 +71,9 @@ fn confident_bones(
 
 /// Below this knee flexion the Kinect's knee is not trusted for the thigh
 /// and shank bones, degrees. Near full extension the tracker cannot tell
-/// which way the knee bends and often bends it backwards by 5–15° (the
-/// issue's measurements; Kinect v1/v2 skeletons are known to hyperextend
-/// the knee in a stand), which tilts both bones the wrong way; bent knees
+/// which way the knee bends and often bends it backwards by 5–15°
+/// (measured on the shared sessions; Kinect v1/v2 skeletons are known to
+/// hyperextend the knee in a stand), which tilts both bones the wrong way; bent knees
 /// have no such ambiguity. Frames of a straight leg are plenty in any
 /// recording, so leaving them out costs little.
 const STRAIGHT_KNEE_DEG: f64 = 25.0;
