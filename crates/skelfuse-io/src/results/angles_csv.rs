@@ -13,6 +13,7 @@ use std::io::{self, Write};
 use std::path::Path;
 
 use crate::atomic::{write_atomically, WriteError};
+use crate::results::numbers::push_shortest;
 use crate::session::reference_csv::read_reference_csv;
 use crate::session::SessionError;
 use skelfuse_core::eval::angles::AngleSeries;
@@ -38,7 +39,7 @@ fn write_rows(out: &mut dyn Write, series: &AngleSeries) -> io::Result<()> {
         line.clear();
         // Formatting into the line, not through a String per number: the
         // files have hundreds of thousands of numbers.
-        push_display(&mut line, t);
+        push_shortest(&mut line, *t);
         for (name, values) in &series.columns {
             line.push(',');
             push_value(&mut line, name, values[row])?;
@@ -66,15 +67,9 @@ fn push_value(line: &mut String, column: &str, v: f64) -> io::Result<()> {
         return Err(invalid(format!("column {column}: {v} is not finite")));
     }
     if !v.is_nan() {
-        push_display(line, &v);
+        push_shortest(line, v);
     }
     Ok(())
-}
-
-fn push_display(line: &mut String, v: &f64) {
-    use std::fmt::Write as _;
-    // Writing into a String cannot fail.
-    let _ = write!(line, "{v}");
 }
 
 fn invalid(message: impl ToString) -> io::Error {

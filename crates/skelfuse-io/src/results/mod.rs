@@ -9,6 +9,7 @@ pub mod angles_csv;
 pub mod events_csv;
 pub mod filled_csv;
 pub mod grid;
+pub mod numbers;
 pub mod output_set;
 pub mod quaternion_csv;
 pub mod skeleton_csv;

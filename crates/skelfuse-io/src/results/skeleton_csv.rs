@@ -6,6 +6,7 @@ use std::io::{self, Write};
 use std::path::Path;
 
 use crate::atomic::{write_atomically, WriteError};
+use crate::results::numbers::{push_fixed6, push_shortest};
 use crate::session::csv_table::{expect_header, CsvTable};
 use crate::session::SessionError;
 use skelfuse_core::skeleton::{Joint, Pose};
@@ -47,11 +48,6 @@ pub fn push_joint_fields(
     }
 }
 
-fn push_shortest(line: &mut String, v: f64) {
-    use std::fmt::Write as _;
-    let _ = write!(line, "{v}");
-}
-
 /// Writes one row per pose, atomically.
 pub fn write_skeleton_csv(path: &Path, time_s: &[f64], poses: &[Pose]) -> Result<(), WriteError> {
     write_atomically(path, |out| write_rows(out, time_s, poses))
@@ -70,11 +66,7 @@ fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result
                 .joints
                 .map(|p| p.filter(|p| p.iter().all(|c| c.is_finite()))),
         };
-        push_joint_fields(&mut line, &known, |line, c| {
-            use std::fmt::Write as _;
-            // Into the line, not through a String per number.
-            let _ = write!(line, "{c:.6}");
-        });
+        push_joint_fields(&mut line, &known, push_fixed6);
         writeln!(out, "{line}")?;
     }
     Ok(())
