@@ -100,7 +100,7 @@ pub fn push_fixed6(line: &mut String, v: f64) {
     // millionth of a unit; a fraction that far from one half cannot round
     // the other way than the exact product does.
     let fraction = scaled.abs().fract();
-    if !(scaled.abs() < 4.0e15) || (fraction - 0.5).abs() < 1e-6 {
+    if !scaled.is_finite() || scaled.abs() >= 4.0e15 || (fraction - 0.5).abs() < 1e-6 {
         let _ = write!(line, "{v:.6}");
         return;
     }
