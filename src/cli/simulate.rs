@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use skelfuse::formats::asf_amc::read_asf_amc;
 use skelfuse::formats::bvh::read_bvh;
 use skelfuse::formats::session_writer::truth_dir;
+use skelfuse::session::StandPose;
 use skelfuse::sim::{write_simulator, Preset, SimSettings, Simulator};
 
 /// Simulate a session (IMUs, Kinect, reference angles, truth) from real
@@ -31,7 +32,7 @@ pub struct Args {
     /// Seed of every random draw: the same seed gives the same files.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Sensor and camera model: clean, realistic, hard or wireless (realistic
+    /// Sensor and camera model: clean, realistic, hard, wireless or varied (realistic devices on subjects with their own stand angles, carrying angle and proportions); wireless: realistic
     /// sensors streaming over a radio that drops out for seconds).
     #[arg(long, default_value = "realistic", value_parser = parse_preset)]
     preset: Preset,
@@ -39,6 +40,18 @@ pub struct Args {
     /// cross-fades); default: the clip once, or whole loops up to 20 s.
     #[arg(long)]
     duration: Option<f64>,
+    /// The pose held in the stand: neutral (relaxed), or n-pose (knees and
+    /// elbows held straight on purpose; written as `stand_pose = "n-pose"`)
+    #[arg(long, default_value = "neutral", value_parser = parse_stand_pose)]
+    stand_pose: StandPose,
+}
+
+fn parse_stand_pose(s: &str) -> Result<StandPose, String> {
+    match s {
+        "neutral" => Ok(StandPose::Neutral),
+        "n-pose" => Ok(StandPose::NPose),
+        _ => Err(format!("'{s}' is not a stand pose (neutral, n-pose)")),
+    }
 }
 
 fn parse_preset(s: &str) -> Result<Preset, String> {
@@ -58,6 +71,7 @@ pub fn run(args: Args) -> Result<()> {
         preset: args.preset,
         seed: args.seed,
         duration_s: args.duration,
+        stand_pose: args.stand_pose,
         ..SimSettings::default()
     };
     let sim = Simulator::new(&clip, &settings)

@@ -99,25 +99,30 @@ pub enum Preset {
     /// Realistic devices streaming over a radio: every sensor loses its
     /// link for a while, once or more, during the motion.
     Wireless,
+    /// Realistic devices on a varied population of subjects: stand angles,
+    /// carrying angle and segment lengths drawn per seed.
+    Varied,
 }
 
 impl Preset {
-    /// All presets, in the order clean, realistic, hard, wireless.
-    pub const ALL: [Preset; 4] = [
+    /// All presets, in the order clean, realistic, hard, wireless, varied.
+    pub const ALL: [Preset; 5] = [
         Preset::Clean,
         Preset::Realistic,
         Preset::Hard,
         Preset::Wireless,
+        Preset::Varied,
     ];
 
-    /// The preset's name on the command line: `clean`, `realistic`, `hard` or
-    /// `wireless`.
+    /// The preset's name on the command line: `clean`, `realistic`, `hard`,
+    /// `wireless` or `varied`.
     pub const fn as_str(self) -> &'static str {
         match self {
             Preset::Clean => "clean",
             Preset::Realistic => "realistic",
             Preset::Hard => "hard",
             Preset::Wireless => "wireless",
+            Preset::Varied => "varied",
         }
     }
 }
@@ -135,7 +140,9 @@ impl std::str::FromStr for Preset {
         Preset::ALL
             .into_iter()
             .find(|p| p.as_str() == s)
-            .ok_or_else(|| format!("'{s}' is not a preset (clean, realistic, hard, wireless)"))
+            .ok_or_else(|| {
+                format!("'{s}' is not a preset (clean, realistic, hard, wireless, varied)")
+            })
     }
 }
 
@@ -154,6 +161,10 @@ pub struct SimSettings {
     pub imu_rate_hz: f64,
     /// Nominal camera rate (the real frames vary about it).
     pub kinect_rate_hz: f64,
+    /// The pose held in the stand: `Neutral` (relaxed), or `NPose` (knees
+    /// and elbows held straight on purpose, drawn from the n-pose ranges of
+    /// [`presets::SubjectParams`]).
+    pub stand_pose: StandPose,
 }
 
 impl Default for SimSettings {
@@ -164,6 +175,7 @@ impl Default for SimSettings {
             duration_s: None,
             imu_rate_hz: 256.0,
             kinect_rate_hz: 30.0,
+            stand_pose: StandPose::Neutral,
         }
     }
 }
@@ -376,7 +388,7 @@ impl Simulator {
                 plank: Some(self.session_interval(plank)),
                 plank_to_kinect: Some(self.scenario.plank_to_kinect),
                 stand: Some(self.session_interval(stand)),
-                stand_pose: Some(StandPose::Neutral),
+                stand_pose: Some(self.scenario.settings.stand_pose),
             },
             sync: SyncConfig {
                 method: SyncMethod::Jumps,
@@ -510,15 +522,46 @@ impl Simulator {
                 "left_elbow_flexion_deg": a.left_elbow,
             })
         };
-        let stand_pose = json!({
-            "mode": "neutral",
+        // Flexion about each elbow's hinge (the forearm's z, the axis it
+        // turns about in the motion), signed, apart from the carrying angle
+        // that the included angle of reference.csv holds too.
+        let hinge_flexion = |t: f64| {
+            let b = sc.body_at(t);
+            let signed = |ua: usize, fa: usize| {
+                let axis = b.rot[fa] * nalgebra::Vector3::z();
+                let across = |v: nalgebra::Vector3<f64>| v - axis * axis.dot(&v);
+                let (u, l) = (
+                    across(b.rot[ua] * nalgebra::Vector3::x()),
+                    across(b.rot[fa] * nalgebra::Vector3::x()),
+                );
+                // Flexion brings the forearm ahead of the upper arm.
+                let sign = u.cross(&sc.forward).dot(&axis).signum();
+                (u.cross(&l).dot(&axis) * sign)
+                    .atan2(u.dot(&l))
+                    .to_degrees()
+            };
+            json!({
+                "right_elbow_deg": signed(body::R_UPPER_ARM, body::R_FOREARM),
+                "left_elbow_deg": signed(body::L_UPPER_ARM, body::L_FOREARM),
+            })
+        };
+        let npose = sc.settings.stand_pose == StandPose::NPose;
+        let mut stand_pose = json!({
+            "mode": if npose { "n-pose" } else { "neutral" },
             "drawn_deg": sc.neutral,
             "blend_in_s": sc.blend_in_s,
             "blend_out_s": sc.blend_out_s,
             "reference_at_stand_deg": angles(0.5 * (tl.stand.0 + tl.stand.1)),
             "reference_at_end_stand_deg": angles(0.5 * (tl.end_stand.0 + tl.end_stand.1)),
-            "manifest_key": "calibration.stand_pose = \"neutral\"",
+            "manifest_key": if npose { "calibration.stand_pose = \"n-pose\"" } else { "calibration.stand_pose = \"neutral\"" },
         });
+        // Only the drawn subjects have these, so the other presets' truth
+        // files stay as they were.
+        if sc.neutral.right_elbow_carrying_deg.is_some() {
+            stand_pose["hinge_flexion_at_stand_deg"] =
+                hinge_flexion(0.5 * (tl.stand.0 + tl.stand.1));
+            stand_pose["subject"] = json!(sc.subject);
+        }
         let jumps: Vec<serde_json::Value> = sc
             .jumps
             .iter()

@@ -55,7 +55,8 @@ use super::Preset;
 /// Seconds, metres and degrees as the names say.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Params {
-    /// The preset's name: `realistic`, `clean`, `hard` or `wireless`.
+    /// The preset's name: `realistic`, `clean`, `hard`, `wireless` or
+    /// `varied`.
     pub name: &'static str,
     /// The protocol's timing and the subject's placement before the camera.
     pub timeline: TimelineParams,
@@ -67,6 +68,11 @@ pub struct Params {
     pub mounting: MountingParams,
     /// The inertial sensors' errors and clocks.
     pub imu: ImuParams,
+    /// A varied population of subjects (stand angles apart from the carrying
+    /// angle, segment lengths), drawn from its own random stream; `None`:
+    /// the clip's own subject and the `neutral_stand` draws.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub subjects: Option<SubjectParams>,
     /// The camera's errors, frame timing and clock.
     pub kinect: KinectParams,
 }
@@ -145,6 +151,62 @@ pub struct NeutralParams {
     /// Standard deviation of the trunk's sideways tilt, degrees (normal,
     /// limited to ±2 SD).
     pub trunk_roll_sd_deg: f64,
+}
+
+/// How subjects differ, drawn once per seed from the `subject` random
+/// stream (so a preset without it keeps its draws); degrees and ratios.
+///
+/// # Sources
+///
+/// - Carrying angle (the forearm's valgus from the upper arm in the frontal
+///   plane, elbow extended): 5–15° between adults (MedlinePlus / A.D.A.M.
+///   Medical Encyclopedia, "Carrying angle", article 002316; Zampagni et al.,
+///   J. Shoulder Elbow Surg. 17(1), 2008; the session format's n-pose note).
+///   It is out of the hinge plane, so it is not flexion.
+/// - Knee at a relaxed stand: near straight, from slight flexion to a few
+///   degrees of hyperextension; a standing hyperextension beyond 5° is what
+///   studies of genu recurvatum call the condition (e.g. J. Sport Rehabil.
+///   9(1):15, 2000, groups by standing knee-extension angle).
+/// - Elbow flexion about its hinge at a relaxed stand, arms hanging: a few
+///   degrees up to about 15° (the flexors' resting tone). No population
+///   measurement was found; the range brackets the other presets' stand
+///   and the straight elbow.
+/// - Held straight on purpose (`stand_pose = "n-pose"`): the joint at its
+///   extension end range, 0 to a few degrees beyond straight in lax joints.
+/// - Segment lengths: in proportion to stature (Drillis, Contini &
+///   Bluestein, Artificial Limbs 8(1), 1964; Winter, "Biomechanics and Motor
+///   Control of Human Movement", table 4.1), scaled as a whole (stature)
+///   and per segment (proportions differ between people by a few percent),
+///   both sides alike.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SubjectParams {
+    /// Knee flexion at a relaxed stand, degrees (negative: hyperextended).
+    pub knee_flexion_deg: [f64; 2],
+    /// Elbow flexion about its hinge at a relaxed stand, degrees.
+    pub elbow_flexion_deg: [f64; 2],
+    /// Knee flexion held straight on purpose (n-pose), degrees.
+    pub npose_knee_flexion_deg: [f64; 2],
+    /// Elbow flexion held straight on purpose (n-pose), degrees.
+    pub npose_elbow_flexion_deg: [f64; 2],
+    /// Carrying angle, degrees, per side.
+    pub carrying_angle_deg: [f64; 2],
+    /// Every length times this (the subject's stature against the clip's).
+    pub stature_scale: [f64; 2],
+    /// Each limb segment's length further times this (both sides alike).
+    pub segment_scale: [f64; 2],
+}
+
+/// The varied subjects of the `varied` preset, and the n-pose of any preset.
+pub fn varied_subjects() -> SubjectParams {
+    SubjectParams {
+        knee_flexion_deg: [-5.0, 6.0],
+        elbow_flexion_deg: [0.0, 15.0],
+        npose_knee_flexion_deg: [-5.0, 1.0],
+        npose_elbow_flexion_deg: [-5.0, 2.0],
+        carrying_angle_deg: [5.0, 15.0],
+        stature_scale: [0.94, 1.06],
+        segment_scale: [0.96, 1.04],
+    }
 }
 
 /// The jumps after the stand that synchronise the sensors with the camera.
@@ -360,6 +422,7 @@ impl Params {
             Preset::Clean => clean(),
             Preset::Hard => hard(),
             Preset::Wireless => wireless(),
+            Preset::Varied => varied(),
         }
     }
 }
@@ -482,6 +545,7 @@ fn realistic() -> Params {
             smoothing_alpha: 0.5,
             fov_deg: [57.0, 43.0],
         },
+        subjects: None,
     }
 }
 
@@ -587,5 +651,15 @@ fn wireless() -> Params {
     p.name = "wireless";
     p.imu.dropouts = [1, 3];
     p.imu.dropout_s = [0.3, 2.5];
+    p
+}
+
+/// Realistic devices on a varied population: each seed draws its own stand
+/// angles (knee and elbow flexion, and a carrying angle apart from them),
+/// stature and segment proportions ([`SubjectParams`]).
+fn varied() -> Params {
+    let mut p = realistic();
+    p.name = "varied";
+    p.subjects = Some(varied_subjects());
     p
 }

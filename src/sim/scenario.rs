@@ -44,6 +44,7 @@ use super::rig::{ClipRig, ANKLE_HEIGHT_M};
 use super::rng::Rng;
 use super::signal::{axis_angle, bump, frame_from_xz, quintic_hermite, slerp, smoothstep5};
 use super::{SimError, SimSettings, SENSORS};
+use crate::session::StandPose;
 use crate::skeleton::{Joint, Segment};
 
 /// Standard gravity, m/s².
@@ -234,7 +235,8 @@ pub struct NeutralDraw {
     /// Left elbow flexion, degrees (0: straight).
     pub left_elbow_deg: f64,
     /// Direction of the right elbow's bend from straight forward toward lateral
-    /// (carrying angle), degrees.
+    /// (carrying angle), degrees; unused when `right_elbow_carrying_deg` is
+    /// drawn (then `right_elbow_deg` is flexion about the hinge alone).
     pub right_elbow_lateral_dir_deg: f64,
     /// Direction of the left elbow's bend from straight forward toward lateral
     /// (carrying angle), degrees.
@@ -260,6 +262,100 @@ pub struct NeutralDraw {
     /// Trunk tilt about the body's forward axis, degrees (positive: toward the
     /// subject's right).
     pub trunk_roll_deg: f64,
+    /// Right carrying angle: the forearm turned outward (valgus) from the
+    /// upper arm's hinge plane after its flexion, degrees; `None`: the bend
+    /// of `right_elbow_deg` toward `right_elbow_lateral_dir_deg` instead.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub right_elbow_carrying_deg: Option<f64>,
+    /// Left carrying angle, degrees (see `right_elbow_carrying_deg`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub left_elbow_carrying_deg: Option<f64>,
+}
+
+/// The subject's proportions as drawn ([`super::presets::SubjectParams`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SubjectDraw {
+    /// Every length of the clip's subject times this.
+    pub stature_scale: f64,
+    /// Upper arm, forearm, thigh and shank lengths further times these.
+    pub segment_scale: [f64; 4],
+}
+
+/// The stand angles and proportions of a varied subject, from the `subject`
+/// stream; `None` for a preset without [`super::presets::SubjectParams`] in a
+/// neutral stand (its draws stay as they were).
+fn draw_subject(
+    params: &Params,
+    settings: &SimSettings,
+    neutral: &mut NeutralDraw,
+) -> Option<SubjectDraw> {
+    let npose = settings.stand_pose == StandPose::NPose;
+    let sp = match &params.subjects {
+        Some(sp) => sp.clone(),
+        None if npose => super::presets::varied_subjects(),
+        None => return None,
+    };
+    let mut rng = Rng::stream(settings.seed, "subject");
+    let (knee, elbow) = if npose {
+        (sp.npose_knee_flexion_deg, sp.npose_elbow_flexion_deg)
+    } else {
+        (sp.knee_flexion_deg, sp.elbow_flexion_deg)
+    };
+    neutral.right_knee_deg = rng.within(knee);
+    neutral.left_knee_deg = rng.within(knee);
+    neutral.right_elbow_deg = rng.within(elbow);
+    neutral.left_elbow_deg = rng.within(elbow);
+    neutral.right_elbow_lateral_dir_deg = 0.0;
+    neutral.left_elbow_lateral_dir_deg = 0.0;
+    neutral.right_elbow_carrying_deg = Some(rng.within(sp.carrying_angle_deg));
+    neutral.left_elbow_carrying_deg = Some(rng.within(sp.carrying_angle_deg));
+    let stature_scale = rng.within(sp.stature_scale);
+    let segment_scale = std::array::from_fn(|_| rng.within(sp.segment_scale));
+    // The n-pose of a preset without varied subjects keeps the clip's
+    // proportions: only what the stand asks for changes.
+    params.subjects.as_ref().map(|_| SubjectDraw {
+        stature_scale,
+        segment_scale,
+    })
+}
+
+/// The clip's subject scaled to `draw`; the motion's root scaled by the
+/// legs' change (about the clip's floor), so that the feet stay on it.
+fn scaled_rig(rig: &ClipRig, draw: &SubjectDraw) -> ClipRig {
+    let mut out = rig.clone();
+    let s = draw.stature_scale;
+    let d = &mut out.dims;
+    for h in &mut d.hips {
+        *h *= s;
+    }
+    d.torso *= s;
+    d.neck_length *= s;
+    for sh in &mut d.shoulders {
+        *sh *= s;
+    }
+    d.head *= s;
+    let segments = [
+        [R_UPPER_ARM, L_UPPER_ARM],
+        [R_FOREARM, L_FOREARM],
+        [R_THIGH, L_THIGH],
+        [R_SHANK, L_SHANK],
+    ];
+    for (pair, k) in segments.iter().zip(draw.segment_scale) {
+        for &b in pair {
+            d.lengths[b] *= s * k;
+        }
+    }
+    let leg =
+        |d: &Dims| d.length(R_THIGH) + d.length(R_SHANK) + d.length(L_THIGH) + d.length(L_SHANK);
+    let k = leg(&out.dims) / leg(&rig.dims);
+    for f in &mut out.frames {
+        f.root = Vector3::new(
+            f.root.x * k,
+            rig.floor_y + (f.root.y - rig.floor_y) * k,
+            f.root.z * k,
+        );
+    }
+    out
 }
 
 /// Quiet-stance sway: a small tilt of the whole body about the ankles.
@@ -295,6 +391,8 @@ pub struct Scenario {
     pub blend_out_s: f64,
     /// The neutral stand's joint angles as drawn.
     pub neutral: NeutralDraw,
+    /// The subject's proportions, when the preset varies them.
+    pub subject: Option<SubjectDraw>,
     neutral_start: LocalPose,
     neutral_end: LocalPose,
     sway: Sway,
@@ -362,7 +460,7 @@ impl Scenario {
         ];
         let trunk_pitch = limited(ns.trunk_pitch_sd_deg);
         let trunk_roll = limited(ns.trunk_roll_sd_deg);
-        let neutral = NeutralDraw {
+        let mut neutral = NeutralDraw {
             right_knee_deg: rng.within(ns.knee_deg),
             left_knee_deg: rng.within(ns.knee_deg),
             right_elbow_deg: rng.within(ns.elbow_deg),
@@ -379,7 +477,12 @@ impl Scenario {
             left_shoulder_abduction_deg: rng.within(ns.shoulder_abduction_deg),
             trunk_pitch_deg: trunk_pitch,
             trunk_roll_deg: trunk_roll,
+            right_elbow_carrying_deg: None,
+            left_elbow_carrying_deg: None,
         };
+        let subject = draw_subject(&params, settings, &mut neutral);
+        let scaled = subject.as_ref().map(|d| scaled_rig(rig, d));
+        let rig = scaled.as_ref().unwrap_or(rig);
         let mut neutral_start = neutral_pose(&rig.dims, &neutral, forward, spot, floor_y)?;
         // Far enough for the camera to see the head and the feet in the stand.
         let stand = forward_state(&rig.dims, &neutral_start);
@@ -591,6 +694,7 @@ impl Scenario {
         );
         Ok(Scenario {
             dims: rig.dims.clone(),
+            subject,
             params,
             settings: settings.clone(),
             motion,
@@ -887,7 +991,7 @@ fn neutral_pose(
     g[HEAD] = g[CHEST];
     for (side, lateral) in [(0usize, -l), (1, l)] {
         let medial = -lateral;
-        let (hip_flex, hip_abd, knee, sh_flex, sh_abd, elbow, elbow_dir) = if side == 0 {
+        let (hip_flex, hip_abd, knee, sh_flex, sh_abd, elbow, elbow_dir, carrying) = if side == 0 {
             (
                 draw.right_hip_flexion_deg,
                 draw.right_hip_abduction_deg,
@@ -896,6 +1000,7 @@ fn neutral_pose(
                 draw.right_shoulder_abduction_deg,
                 draw.right_elbow_deg,
                 draw.right_elbow_lateral_dir_deg,
+                draw.right_elbow_carrying_deg,
             )
         } else {
             (
@@ -906,6 +1011,7 @@ fn neutral_pose(
                 draw.left_shoulder_abduction_deg,
                 draw.left_elbow_deg,
                 draw.left_elbow_lateral_dir_deg,
+                draw.left_elbow_carrying_deg,
             )
         };
         let (thigh, shank, ua, fa) = if side == 0 {
@@ -920,9 +1026,28 @@ fn neutral_pose(
         g[shank] = frame(d_sh, medial)?;
         let d_ua = (-u + f * deg(sh_flex).tan() + lateral * deg(sh_abd).tan()).normalize();
         g[ua] = tilt * frame(d_ua, medial)?;
-        let bend = f * deg(elbow_dir).cos() + lateral * deg(elbow_dir).sin();
-        let bend = (bend - d_ua * d_ua.dot(&bend)).normalize();
-        let d_fa = d_ua * deg(elbow).cos() + bend * deg(elbow).sin();
+        let d_fa = match carrying {
+            // Flexion about the upper arm's hinge (its medial axis: the
+            // forearm turns forward), then the carrying angle out of that
+            // plane, toward lateral: the two are separate quantities.
+            Some(c) => {
+                let hinge = (medial - d_ua * d_ua.dot(&medial)).normalize();
+                let across = hinge.cross(&d_ua);
+                let ahead = if across.dot(&f) < 0.0 {
+                    -across
+                } else {
+                    across
+                };
+                let flexed = d_ua * deg(elbow).cos() + ahead * deg(elbow).sin();
+                let outward = (lateral - flexed * flexed.dot(&lateral)).normalize();
+                flexed * deg(c).cos() + outward * deg(c).sin()
+            }
+            None => {
+                let bend = f * deg(elbow_dir).cos() + lateral * deg(elbow_dir).sin();
+                let bend = (bend - d_ua * d_ua.dot(&bend)).normalize();
+                d_ua * deg(elbow).cos() + bend * deg(elbow).sin()
+            }
+        };
         g[fa] = tilt * frame(d_fa, medial)?;
     }
     let at_origin = forward(dims, &LocalPose::from_globals(Vector3::zeros(), &g));
