@@ -1,36 +1,97 @@
-//! The neutral stand as a prior on the reference skeleton (spec:
-//! `stand_pose = "neutral"`: upright, arms hanging, knees and elbows nearly
-//! straight). The camera's knee and elbow angles in a still stand are off by
-//! several degrees (joint centres placed centimetres wrong, knees bent the
-//! wrong way near full extension), while people stand with their knees
-//! nearly straight and their elbows at the carrying angle. Each stand angle
-//! is the precision-weighted mean of what the skeleton shows and what people
-//! do, and the distal bone is turned within its plane to that angle.
+//! The stand as a prior on the reference skeleton (spec: `stand_pose =
+//! "neutral"`: upright, arms hanging, knees and elbows nearly straight;
+//! `"n-pose"`: knees and elbows held straight on purpose). The camera's knee
+//! and elbow angles in a still stand are off by several degrees (joint
+//! centres placed centimetres wrong, knees bent the wrong way near full
+//! extension), while people stand with their knees nearly straight and
+//! their elbows slightly flexed. Each stand angle is the precision-weighted
+//! mean of what the skeleton shows and what people do, and the distal bone
+//! is turned to that angle.
+//!
+//! Two angles of the elbow must not be mixed: its flexion about the hinge,
+//! and the carrying angle (the forearm's valgus, 5–15° in adults, out of the
+//! hinge plane). With a fitted hinge axis the prior is on the flexion
+//! alone; without one, on the included angle between the bones, which holds
+//! both.
 
 use nalgebra::{Unit, UnitQuaternion, Vector3};
 
 use crate::angles::flexion_deg;
 use crate::skeleton::{Joint, HINGE_JOINTS};
 
-/// What people do in a neutral stand, and how much to trust each source.
+/// What people do in the stand, and how much to trust each source; degrees,
+/// as (mean, spread between people).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StandPrior {
-    /// Knee flexion in a relaxed upright stand, degrees, and its spread
-    /// between people (slight flexion or hyperextension of a few degrees).
+    /// Knee flexion at the stand (slight flexion or a few degrees of
+    /// hyperextension), signed about the hinge.
     pub knee_deg: (f64, f64),
-    /// Elbow angle between the bone axes with the arms hanging: the carrying
-    /// angle, about 10–15° in adults (Zampagni et al. 2008), and its spread.
+    /// The knee's included angle between the bone axes, where no hinge is
+    /// known: unsigned, so a hyperextended knee reads positive too.
+    pub knee_included_deg: (f64, f64),
+    /// Elbow flexion about its hinge at the stand: the resting tone of the
+    /// flexors keeps a hanging elbow a few degrees flexed; not the carrying
+    /// angle, which is out of the hinge plane.
     pub elbow_deg: (f64, f64),
+    /// The elbow's included angle between the bone axes, where no hinge is
+    /// known: flexion and the carrying angle together (about 10–15°,
+    /// Zampagni et al. 2008).
+    pub elbow_included_deg: (f64, f64),
     /// Spread of the skeleton's own stand angle, degrees.
     pub measured_sd_deg: f64,
+    /// What the report calls it.
+    pub name: &'static str,
 }
+
+/// How far the recording's own stand angle (the camera's bones, fitted
+/// over the session, on the hinge plane, weighed against the mounting) is
+/// from the truth: 3.6–5.0° rms per joint over 24 simulated subjects of
+/// the `varied` preset (docs/accuracy.md). The camera's joint centres are
+/// biased by 1–4 cm in their segments' frames, which a bone fit cannot tell
+/// from the bone's direction (2–9° on a 25 cm forearm), so this is a floor
+/// of the recording, not of the fit.
+pub const MEASURED_SD_DEG: f64 = 4.5;
 
 impl Default for StandPrior {
     fn default() -> Self {
+        Self::neutral()
+    }
+}
+
+impl StandPrior {
+    /// The relaxed stand (`stand_pose = "neutral"`): knees 2° ± 2° (nearly
+    /// straight), and the elbows at 11° ± 3° both about the hinge and as
+    /// the included angle. The included angle is the carrying angle with a
+    /// little flexion (Zampagni et al. 2008). About the hinge, people's
+    /// flexion at a relaxed stand is smaller (a few degrees to about 15°;
+    /// the simulated populations centre near 8°), but the recording reads
+    /// the elbow's stand angle 2–3° less flexed than it is on average
+    /// (docs/accuracy.md), and 8° ± 4.5° with the skeleton's measured 4.5°
+    /// cost the long simulated walks' and the kick's elbows more than it
+    /// gained elsewhere; until that bias is found, the neutral stand keeps
+    /// these values, with which its sessions fuse as they did.
+    pub fn neutral() -> Self {
         Self {
             knee_deg: (2.0, 2.0),
+            knee_included_deg: (2.0, 2.0),
             elbow_deg: (11.0, 3.0),
+            elbow_included_deg: (11.0, 3.0),
             measured_sd_deg: 4.0,
+            name: "neutral-stand prior",
+        }
+    }
+
+    /// Knees and elbows held straight on purpose (`stand_pose = "n-pose"`):
+    /// at the extension end range, straight or a few degrees beyond in lax
+    /// joints; the included elbow angle is then the carrying angle.
+    pub fn n_pose() -> Self {
+        Self {
+            knee_deg: (-1.5, 2.0),
+            knee_included_deg: (2.0, 1.5),
+            elbow_deg: (-1.5, 2.0),
+            elbow_included_deg: (10.0, 3.0),
+            measured_sd_deg: MEASURED_SD_DEG,
+            name: "n-pose prior",
         }
     }
 }
@@ -60,10 +121,11 @@ pub fn apply_stand_prior(
             Some(a) => signed_flexion_deg(&upper, &lower, &a),
             None => flexion_deg(upper, lower),
         };
-        let (mean, sd) = if joint.knee {
-            prior.knee_deg
-        } else {
-            prior.elbow_deg
+        let (mean, sd) = match (joint.knee, hinge.is_some()) {
+            (true, true) => prior.knee_deg,
+            (true, false) => prior.knee_included_deg,
+            (false, true) => prior.elbow_deg,
+            (false, false) => prior.elbow_included_deg,
         };
         let (w_prior, w_measured) = (sd.powi(-2), prior.measured_sd_deg.powi(-2));
         let target = (mean * w_prior + measured * w_measured) / (w_prior + w_measured);
@@ -75,7 +137,10 @@ pub fn apply_stand_prior(
         let turn = UnitQuaternion::from_axis_angle(&axis, (target - measured).to_radians());
         let end = positions[d.proximal.index()] + turn * lower;
         shift_subtree(positions, d.distal, end - positions[d.distal.index()]);
-        lines.push(format!("{}: stand angle {measured:.1}° in the skeleton, {target:.1}° with the neutral-stand prior", joint.name));
+        lines.push(format!(
+            "{}: stand angle {measured:.1}° in the skeleton, {target:.1}° with the {}",
+            joint.name, prior.name
+        ));
     }
     lines
 }
@@ -146,5 +211,35 @@ mod tests {
         assert_relative_eq!(flexion_deg(thigh, shank), 0.8, epsilon = 1e-9);
         assert!(shank.z > 0.0, "bent forward now: {shank:?}");
         assert_relative_eq!(shank.norm(), 0.42, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn with_a_hinge_the_elbow_prior_is_flexion_not_the_carrying_angle() {
+        // Right elbow, upper arm down, forearm 6° forward about −x; the
+        // n-pose prior (−1.5° ± 2) against the skeleton's 6° (± 4.5) gives
+        // (−1.5·4.5² + 6·2²) / (4.5² + 2²) = −0.2629°: a little beyond
+        // straight, bent back about the hinge (the carrying angle's 10° is
+        // not used with a hinge).
+        let mut p = [Vector3::new(0.0, 1.0, 2.5); Joint::COUNT];
+        p[Joint::RightShoulder.index()] = Vector3::new(0.2, 1.4, 2.5);
+        p[Joint::RightElbow.index()] = Vector3::new(0.2, 1.1, 2.5);
+        let a = 6f64.to_radians();
+        p[Joint::RightHand.index()] =
+            p[Joint::RightElbow.index()] + Vector3::new(0.0, -a.cos(), a.sin()) * 0.26;
+        let axis = -Vector3::x();
+        apply_stand_prior(
+            &mut p,
+            &StandPrior::n_pose(),
+            &[None, None, Some(axis), None],
+        );
+        let upper = p[Joint::RightElbow.index()] - p[Joint::RightShoulder.index()];
+        let lower = p[Joint::RightHand.index()] - p[Joint::RightElbow.index()];
+        assert_relative_eq!(
+            flexion_deg(upper, lower),
+            (1.5 * 20.25 - 24.0) / 24.25,
+            epsilon = 1e-9
+        );
+        assert!(lower.z < 0.0, "bent back: {lower:?}");
+        assert_relative_eq!(lower.norm(), 0.26, epsilon = 1e-12);
     }
 }

@@ -92,8 +92,8 @@ pub struct FuseOptions {
     /// (smoothed, without lag, bridging short losses) instead of the
     /// camera's joint alone.
     pub torso_fusion: bool,
-    /// With `stand_pose = "neutral"`, pull the reference knees and elbows
-    /// toward how people stand.
+    /// With `stand_pose = "neutral"` or `"n-pose"`, pull the reference
+    /// knees and elbows toward how people hold that stand.
     pub stand_prior: bool,
     /// Weigh each arm bone's camera fit against the protocol's mounting
     /// (sensor x along the bone; `calibration::mounting_prior`; needs
@@ -577,15 +577,15 @@ fn calibrate_session(
         reference_positions = fitted;
         notes.push(("Bone calibration".into(), lines));
     }
-    let upright = session
-        .manifest
-        .calibration
-        .stand_pose
-        .is_some_and(StandPose::is_upright_extended);
-    if options.stand_prior && upright {
+    let prior = match session.manifest.calibration.stand_pose {
+        Some(StandPose::Neutral) => Some((StandPrior::neutral(), "Neutral-stand prior")),
+        Some(StandPose::NPose) => Some((StandPrior::n_pose(), "N-pose prior")),
+        None => None,
+    };
+    if let (true, Some((prior, heading))) = (options.stand_prior, prior) {
         let axes = flexion_axes(&hinges, &at_reference);
-        let lines = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
-        notes.push(("Neutral-stand prior".into(), lines));
+        let lines = apply_stand_prior(&mut reference_positions, &prior, &axes);
+        notes.push((heading.into(), lines));
     }
     Ok(Calibrated {
         sync,
