@@ -86,7 +86,7 @@ fn findings_name_the_missing_segment_and_agree_with_themselves() {
                     assert!(d.max_deg >= d.rms_deg, "{d:?}");
                 }
             }
-            Finding::StandPrior(angles) => {
+            Finding::StandPrior { angles, .. } => {
                 assert_eq!(angles.len(), 4);
                 let prior = StandPrior::default();
                 for a in angles {

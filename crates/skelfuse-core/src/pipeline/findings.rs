@@ -9,6 +9,7 @@
 use nalgebra::Vector3;
 
 pub use crate::calibration::stand_prior::StandAngle;
+use crate::session::StandPose;
 use crate::skeleton::{HingeJoint, Segment};
 
 /// One step's findings.
@@ -42,8 +43,14 @@ pub enum Finding {
     Hinges(Vec<HingeFinding>),
     /// Each limb bone as fitted over the session.
     BoneCalibration(Vec<BoneFinding>),
-    /// The stand's knee and elbow angles pulled toward how people stand.
-    StandPrior(Vec<StandAngle>),
+    /// The stand's knee and elbow angles pulled toward how people hold
+    /// the manifest's stand pose.
+    StandPrior {
+        /// The stand pose whose prior was applied.
+        pose: StandPose,
+        /// Each joint's angle before and after.
+        angles: Vec<StandAngle>,
+    },
     /// The torso joint fused from the torso sensor and the camera.
     TorsoPath(TorsoPath),
 }

@@ -97,8 +97,8 @@ pub struct FuseOptions {
     /// (smoothed, without lag, bridging short losses) instead of the
     /// camera's joint alone.
     pub torso_fusion: bool,
-    /// With `stand_pose = "neutral"`, pull the reference knees and elbows
-    /// toward how people stand.
+    /// With `stand_pose = "neutral"` or `"n-pose"`, pull the reference
+    /// knees and elbows toward how people hold that stand.
     pub stand_prior: bool,
     /// Weigh each arm bone's camera fit against the protocol's mounting
     /// (sensor x along the bone; `calibration::mounting_prior`; needs
@@ -666,15 +666,15 @@ fn calibrate_session(
         reference_positions = fitted;
         findings.push(Finding::BoneCalibration(bones));
     }
-    let upright = session
-        .manifest
-        .calibration
-        .stand_pose
-        .is_some_and(StandPose::is_upright_extended);
-    if options.stand_prior && upright {
+    let prior = match session.manifest.calibration.stand_pose {
+        Some(pose @ StandPose::Neutral) => Some((StandPrior::neutral(), pose)),
+        Some(pose @ StandPose::NPose) => Some((StandPrior::n_pose(), pose)),
+        None => None,
+    };
+    if let (true, Some((prior, pose))) = (options.stand_prior, prior) {
         let axes = flexion_axes(&hinges, &at_reference);
-        let angles = apply_stand_prior(&mut reference_positions, &StandPrior::default(), &axes);
-        findings.push(Finding::StandPrior(angles));
+        let angles = apply_stand_prior(&mut reference_positions, &prior, &axes);
+        findings.push(Finding::StandPrior { pose, angles });
     }
     Ok(Calibrated {
         sync,

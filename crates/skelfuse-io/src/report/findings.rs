@@ -8,7 +8,7 @@ use skelfuse_core::pipeline::findings::{
     ReanchorBasis, Reanchored, SensorHoles, StandAngle, TorsoPath,
 };
 use skelfuse_core::pipeline::FuseOutput;
-use skelfuse_core::session::Session;
+use skelfuse_core::session::{Session, StandPose};
 use skelfuse_core::skeleton::Joint;
 use skelfuse_core::sync::motion::{MotionClocks, MotionDrift, MAX_DRIFT_STD_ERROR};
 use skelfuse_core::sync::{ClockMap, SyncResult};
@@ -59,10 +59,16 @@ pub fn finding_notes(
                     "Bone calibration",
                     bones.iter().flat_map(bone_lines).collect(),
                 ),
-                Finding::StandPrior(joints) => (
-                    "Neutral-stand prior",
-                    joints.iter().map(stand_line).collect(),
-                ),
+                Finding::StandPrior { pose, angles } => {
+                    let (heading, prior) = match pose {
+                        StandPose::Neutral => ("Neutral-stand prior", "neutral-stand prior"),
+                        StandPose::NPose => ("N-pose prior", "n-pose prior"),
+                    };
+                    (
+                        heading,
+                        angles.iter().map(|a| stand_line(a, prior)).collect(),
+                    )
+                }
                 Finding::TorsoPath(path) => ("Torso path", vec![torso_line(path)]),
             };
             Some((heading.to_string(), lines))
@@ -486,9 +492,9 @@ fn mounting_prior_line(sensor: &str, post: &MountingPriorFinding) -> String {
     }
 }
 
-fn stand_line(s: &StandAngle) -> String {
+fn stand_line(s: &StandAngle, prior: &str) -> String {
     format!(
-        "{}: stand angle {:.1}° in the skeleton, {:.1}° with the neutral-stand prior",
+        "{}: stand angle {:.1}° in the skeleton, {:.1}° with the {prior}",
         s.joint.name, s.measured_deg, s.target_deg
     )
 }
