@@ -37,6 +37,8 @@ fn simulate(minutes: f64, dir: &Path) {
 }
 
 /// Wall seconds and peak resident memory (MB) of `skelfuse fuse` on `dir`.
+// The child is reaped by wait4 (for its rusage), which clippy cannot see.
+#[allow(clippy::zombie_processes)]
 fn fuse_in_child(dir: &Path, out: &Path) -> (f64, f64) {
     let start = Instant::now();
     let child = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
