@@ -1,18 +1,15 @@
 //! `skelfuse bridge`: a device's live stream turned into `skelfuse live`'s
-//! protocol. `bridge ximu3`: x-IMU3 devices sending over UDP (each to its
-//! own port, as the x-IMU3 GUI sets them up), ASCII or binary.
+//! protocol (`live::bridge`). `bridge ximu3`: x-IMU3 devices sending over
+//! UDP, each to its own port.
 
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::net::UdpSocket;
-use std::sync::mpsc::{channel, RecvTimeoutError, Sender};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args as ClapArgs, Subcommand};
 
-use skelfuse::devices::ximu3_stream::{decode, split_messages, DataMessage};
-use skelfuse::imu::ImuSample;
-use skelfuse::live::protocol::{push_line, Message};
+use skelfuse::live::bridge::forward_ximu3;
 
 #[derive(ClapArgs)]
 pub struct Args {
@@ -49,23 +46,11 @@ pub fn run(args: Args) -> Result<()> {
     }
 }
 
-/// A decoded inertial sample, or a message that could not be read, by
-/// device.
-enum Received {
-    Sample(usize, ImuSample),
-    Other,
-    Bad(usize, String),
-}
-
-/// A message that could not be decoded is reported up to this many times.
-const REPORTED: usize = 10;
-
 fn ximu3(args: Ximu3Args) -> Result<()> {
     if !(args.idle_s.is_finite() && args.idle_s > 0.0) {
         bail!("--idle-s must be > 0, got {}", args.idle_s);
     }
-    let mut names = Vec::new();
-    let (tx, rx) = channel();
+    let mut devices = Vec::new();
     for spec in &args.devices {
         let Some((addr, name)) = spec.rsplit_once('=') else {
             bail!("--device {spec:?}: expected ADDR=NAME, e.g. 0.0.0.0:9001=RS");
@@ -75,92 +60,24 @@ fn ximu3(args: Ximu3Args) -> Result<()> {
         }
         let socket = UdpSocket::bind(addr).with_context(|| format!("listening on {addr}"))?;
         println!("ximu3: {name} on {}", socket.local_addr()?);
-        let index = names.len();
-        names.push(name.to_string());
-        let tx = tx.clone();
-        std::thread::spawn(move || receive(&socket, index, &tx));
+        devices.push((socket, name.to_string()));
     }
-    drop(tx);
+    let names: Vec<String> = devices.iter().map(|(_, n)| n.clone()).collect();
     let stream = args.auth.connect(&args.to)?;
     let mut out = BufWriter::new(stream);
-    let mut forwarded = vec![0usize; names.len()];
-    let (mut other, mut bad) = (0usize, 0usize);
     let idle = Duration::from_secs_f64(args.idle_s);
-    let mut started: Option<Instant> = None;
-    let mut line = String::with_capacity(128);
-    loop {
-        let received = match rx.recv_timeout(if started.is_some() {
-            idle
-        } else {
-            Duration::from_secs(3600)
-        }) {
-            Ok(r) => r,
-            Err(RecvTimeoutError::Timeout) => break,
-            Err(RecvTimeoutError::Disconnected) => break,
-        };
-        started.get_or_insert_with(Instant::now);
-        match received {
-            Received::Sample(device, sample) => {
-                line.clear();
-                push_line(
-                    &mut line,
-                    &Message::Imu {
-                        sensor: names[device].clone(),
-                        sample,
-                        has_mag: false,
-                    },
-                );
-                out.write_all(line.as_bytes()).context("sending")?;
-                forwarded[device] += 1;
-            }
-            Received::Other => other += 1,
-            Received::Bad(device, why) => {
-                bad += 1;
-                if bad <= REPORTED {
-                    eprintln!("{}: {why}", names[device]);
-                }
-            }
-        }
-        // Lines leave at once: the engine waits for every sensor.
-        out.flush().context("sending")?;
-    }
-    out.flush().context("sending")?;
+    let forwarded =
+        forward_ximu3(devices, &mut out, idle, &super::live::Terminal).context("sending")?;
     let counts: Vec<String> = names
         .iter()
-        .zip(&forwarded)
+        .zip(&forwarded.samples)
         .map(|(n, c)| format!("{n} {c}"))
         .collect();
     println!(
-        "ximu3: forwarded {} inertial samples; {other} other messages left out, {bad} unreadable",
-        counts.join(", ")
+        "ximu3: forwarded {} inertial samples; {} other messages left out, {} unreadable",
+        counts.join(", "),
+        forwarded.other,
+        forwarded.unreadable
     );
     Ok(())
-}
-
-/// Datagrams of one device, decoded, until the receiver has gone.
-fn receive(socket: &UdpSocket, device: usize, tx: &Sender<Received>) {
-    let mut buffer = vec![0u8; 65_536];
-    let mut pending: Vec<u8> = Vec::new();
-    loop {
-        let Ok(len) = socket.recv(&mut buffer) else {
-            return;
-        };
-        // A message may in principle span datagrams: keep the unended rest.
-        pending.extend_from_slice(&buffer[..len]);
-        let (messages, rest) = split_messages(&pending);
-        let decoded: Vec<Received> = messages
-            .into_iter()
-            .map(|m| match decode(m) {
-                Ok(DataMessage::Inertial(sample)) => Received::Sample(device, sample),
-                Ok(DataMessage::Other(_)) => Received::Other,
-                Err(e) => Received::Bad(device, e.to_string()),
-            })
-            .collect();
-        pending = rest.to_vec();
-        for r in decoded {
-            if tx.send(r).is_err() {
-                return;
-            }
-        }
-    }
 }

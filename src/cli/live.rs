@@ -179,7 +179,7 @@ pub fn run(args: Args) -> Result<()> {
 }
 
 /// `skelfuse live` says what happens on the terminal.
-struct Terminal;
+pub(super) struct Terminal;
 
 impl Console for Terminal {
     fn say(&self, text: &str) {

@@ -1,18 +1,20 @@
 //! Live: the fusion engine fed sample by sample ([`engine`], computing each
 //! instant with the offline pipeline's own step), the stream a device
-//! bridge sends ([`protocol`]: rows of the session files, one a line), a
-//! live session that records that stream, calibrates on the protocol's
-//! prefix and fuses the rest ([`ingest`]), and the browser view
-//! ([`server`]): the fused skeleton and its joint angles streamed as
+//! bridge sends ([`protocol`]: rows of the session files, one a line; the
+//! x-IMU3 bridge, [`bridge`]), the stream port that takes connections with
+//! their token and bounds them ([`intake`], [`link`]), a live session that
+//! records that stream ([`recorder`]), calibrates on the protocol's prefix
+//! and fuses the rest ([`ingest`]), the run that ties them together for
+//! `skelfuse live` ([`run`]), and the browser view ([`server`],
+//! [`recording`]): the fused skeleton and its joint angles streamed as
 //! Server-Sent Events to a page that draws them, from a fused session
-//! replayed at its recorded pace (`skelfuse view OUT`), from the engine fed
-//! a raw session in real time (`skelfuse view SESSION --live`) or from a
-//! stream (`skelfuse live`, fed by device bridges such as `skelfuse bridge
-//! ximu3`, whose decoding is `devices::ximu3_stream`).
+//! replayed (`skelfuse view OUT`), from the engine fed a raw session in real
+//! time (`skelfuse view SESSION --live`) or from a stream (`skelfuse live`).
 
 // Every public item says what it is (CI denies warnings).
 #![warn(missing_docs)]
 
+pub mod bridge;
 pub mod engine;
 pub mod ingest;
 pub mod intake;
