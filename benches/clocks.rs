@@ -7,38 +7,20 @@
 //! the whole of `fuse` in memory, against which the motion's share is
 //! read: (jump_and_motion_sync - jump_sync) / fuse_full.
 
-use std::path::Path;
-
 use criterion::{criterion_group, criterion_main, Criterion};
 
-use skelfuse::mocap::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
 use skelfuse::pipeline::{fuse, sync_request, synchronise_session, FuseOptions};
 use skelfuse::session::read_session;
-use skelfuse::sim::{write_session, Preset, SimSettings};
-use skelfuse::sync::{synchronise, SyncSettings};
+use skelfuse::sim::Preset;
+use support::simulate_kick;
 
-fn twenty_minutes(dir: &Path) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/mocap");
-    let clip = read_asf_amc_with(
-        root.join("11.asf"),
-        root.join("11_01.amc"),
-        Units::Detect,
-        CMU_FRAME_TIME_S,
-    )
-    .expect("bundled clip");
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed: 4,
-        duration_s: Some(1200.0),
-        ..SimSettings::default()
-    };
-    write_session(&clip, &settings, dir, &|_| {}).expect("simulated session");
-}
+mod support;
+use skelfuse::sync::{synchronise, SyncSettings};
 
 fn bench(c: &mut Criterion) {
     let dir = tempfile::tempdir().expect("temp dir");
     let session_dir = dir.path().join("twenty");
-    twenty_minutes(&session_dir);
+    simulate_kick(&session_dir, Preset::Realistic, 4, 1200.0);
     let session = read_session(&session_dir).expect("session");
     let mut group = c.benchmark_group("twenty_minutes");
     group.sample_size(10);

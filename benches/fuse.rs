@@ -20,34 +20,18 @@ use skelfuse::imu::ImuSample;
 use skelfuse::live::engine::{recorded_arrivals, Engine};
 use skelfuse::live::ingest::LiveSession;
 use skelfuse::live::protocol::{parse_line, push_line, recorded_messages};
-use skelfuse::mocap::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
 use skelfuse::orientation::madgwick::{self, orient_session};
 use skelfuse::pipeline::{calibrate, fuse, FuseOptions};
 use skelfuse::results::angles_csv::write_angles_csv;
 use skelfuse::results::skeleton_csv::write_skeleton_csv;
 use skelfuse::session::read_session;
-use skelfuse::sim::{write_session, Preset, SimSettings};
+use skelfuse::sim::Preset;
+use support::simulate_kick;
+
+mod support;
 
 fn demo_session(dir: &Path) {
-    simulated_demo(dir, Preset::Realistic);
-}
-
-fn simulated_demo(dir: &Path, preset: Preset) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/mocap");
-    let clip = read_asf_amc_with(
-        root.join("11.asf"),
-        root.join("11_01.amc"),
-        Units::Detect,
-        CMU_FRAME_TIME_S,
-    )
-    .expect("bundled clip");
-    let settings = SimSettings {
-        preset,
-        seed: 1,
-        duration_s: Some(20.0),
-        ..SimSettings::default()
-    };
-    write_session(&clip, &settings, dir, &|_| {}).expect("simulated session");
+    simulate_kick(dir, Preset::Realistic, 1, 20.0);
 }
 
 fn bench(c: &mut Criterion) {
@@ -71,7 +55,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| fuse(&session, &FuseOptions::default(), &mut |_| {}).expect("fuse"))
     });
     let wireless_dir = dir.path().join("kick_wireless");
-    simulated_demo(&wireless_dir, Preset::Wireless);
+    simulate_kick(&wireless_dir, Preset::Wireless, 1, 20.0);
     let wireless = read_session(&wireless_dir).expect("wireless session");
     group.bench_function("fuse_full_wireless", |b| {
         b.iter(|| fuse(&wireless, &FuseOptions::default(), &mut |_| {}).expect("fuse"))

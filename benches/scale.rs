@@ -13,28 +13,12 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
-use skelfuse::mocap::asf_amc::{read_asf_amc_with, Units, CMU_FRAME_TIME_S};
 use skelfuse::orientation::madgwick::{self, orient_session};
 use skelfuse::session::read_session;
-use skelfuse::sim::{write_session, Preset, SimSettings};
+use skelfuse::sim::Preset;
+use support::simulate_kick;
 
-fn simulate(minutes: f64, dir: &Path) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/mocap");
-    let clip = read_asf_amc_with(
-        root.join("11.asf"),
-        root.join("11_01.amc"),
-        Units::Detect,
-        CMU_FRAME_TIME_S,
-    )
-    .expect("bundled clip");
-    let settings = SimSettings {
-        preset: Preset::Realistic,
-        seed: 4,
-        duration_s: Some(minutes * 60.0),
-        ..SimSettings::default()
-    };
-    write_session(&clip, &settings, dir, &|_| {}).expect("simulated session");
-}
+mod support;
 
 /// Wall seconds and peak resident memory (MB) of `skelfuse fuse` on `dir`.
 // The child is reaped by wait4 (for its rusage), which clippy cannot see.
@@ -91,7 +75,7 @@ fn main() {
     for minutes in sizes {
         let dir = tempfile::tempdir().expect("temp dir");
         let session_dir = dir.path().join("session");
-        simulate(minutes, &session_dir);
+        simulate_kick(&session_dir, Preset::Realistic, 4, minutes * 60.0);
         let session = read_session(&session_dir).expect("session");
         let recordings: Vec<&[_]> = session
             .imus
