@@ -11,7 +11,7 @@ use clap::Args as ClapArgs;
 use skelfuse::eval::angles::{score, AngleSeries, ColumnScore, ScoreOptions};
 use skelfuse::report::session::{write_report_json, Report};
 use skelfuse::results::angles_csv::read_angles_csv;
-use skelfuse::session::reference_csv::REFERENCE_COLUMNS;
+use skelfuse::session::REFERENCE_COLUMNS;
 
 /// Score estimated joint angles against a gold standard. The estimate is
 /// resampled linearly onto the reference times; gaps (empty or NaN) on

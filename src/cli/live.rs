@@ -148,7 +148,7 @@ pub fn run(args: Args) -> Result<()> {
     let stopper = run.stopper();
     ctrlc::set_handler(move || stopper.stop()).context("setting the Ctrl-C handler")?;
     // What was written up to a failure stays for `fuse`.
-    let ended = run.run(&mut live, &feed, &settings, &Terminal)?;
+    let fused = run.run(&mut live, &feed, &Terminal)?;
     // The recording first: a failing --out must not cost it.
     let recorded = record(&mut live, &Terminal).map_err(anyhow::Error::from);
     if let Some(out) = &args.out {
@@ -161,14 +161,14 @@ pub fn run(args: Args) -> Result<()> {
                 "no_auth": args.no_auth,
             }),
         };
-        if let Err(e) = write_fused(&ended.fused, out, &run, &Terminal) {
+        if let Err(e) = write_fused(&fused, out, &run, &Terminal) {
             if let Err(r) = &recorded {
                 eprintln!("error: {r:#}");
             }
             return Err(e.into());
         }
     }
-    if !ended.calibrated {
+    if live.calibration().is_none() {
         // Both failures are the user's to know.
         if let Err(e) = &recorded {
             eprintln!("error: {e:#}");

@@ -17,7 +17,7 @@ use skelfuse::report::session::Report;
 use skelfuse::report::study::{write_study_csv, write_study_markdown, StudyOutcome};
 use skelfuse::results::output_set::{OutputSet, RunInfo};
 
-use skelfuse::fused::{fuse_folder, EventRequest, Exports};
+use skelfuse::fused::{fuse_folder, session_name, EventRequest, Exports};
 
 use super::fuse::ExportArgs;
 
@@ -75,7 +75,7 @@ pub fn run(args: Args) -> Result<()> {
         sessions
             .par_iter()
             .map(|dir| {
-                let name = folder_name(dir);
+                let name = session_name(dir);
                 let result = fuse_folder(
                     dir,
                     &args.out.join(&name),
@@ -154,12 +154,6 @@ fn session_folders(dir: &Path) -> Result<Vec<PathBuf>> {
         );
     }
     Ok(found)
-}
-
-fn folder_name(dir: &Path) -> String {
-    dir.file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| dir.display().to_string())
 }
 
 /// The report's angle and velocity scores; velocity methods are named

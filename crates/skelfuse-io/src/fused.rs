@@ -334,14 +334,12 @@ pub fn fuse_folder(
     if let Some(mot) = &mot {
         write_opensim(&mut set, &session, &output, mot, &frame_in(LabAxes::YUp))?;
     }
+    let name = session_name(session_dir);
     let comparison = report.as_ref().map(|(reference, _)| reference);
     let skeletons_png = plot_skeletons_png(
         &set.file("skeletons.png"),
         &skeleton_panels(&output, comparison),
-        &format!(
-            "{}: fused and Kinect skeletons at chosen instants",
-            session_name(session_dir)
-        ),
+        &format!("{name}: fused and Kinect skeletons at chosen instants"),
         (1800, 1250),
     )?;
     let Some((reference, mut report)) = report else {
@@ -385,10 +383,7 @@ pub fn fuse_folder(
         ("reference", &reference),
     ];
     let plot = PlotOptions {
-        title: Some(format!(
-            "{}: fused vs Kinect vs reference",
-            session_name(session_dir)
-        )),
+        title: Some(format!("{name}: fused vs Kinect vs reference")),
         markers: events
             .as_ref()
             .map(|(rows, _)| event_markers(rows, (from, to), &session))
@@ -399,10 +394,7 @@ pub fn fuse_folder(
     let bland_altman_png = plot_bland_altman_png(
         &set.file("bland_altman.png"),
         &agreement_panels(&output, &reference, &report),
-        &format!(
-            "{}: agreement with the reference (Bland–Altman)",
-            session_name(session_dir)
-        ),
+        &format!("{name}: agreement with the reference (Bland–Altman)"),
         (1600, 1000),
     )?;
     let figures = [
@@ -795,7 +787,8 @@ fn evaluate(
     Ok(report)
 }
 
-fn session_name(path: &Path) -> String {
+/// A session's name in titles and tables: its folder's name.
+pub fn session_name(path: &Path) -> String {
     path.file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| path.display().to_string())

@@ -101,6 +101,7 @@ pub struct LiveRun {
     tx: SyncSender<Input>,
     inputs: Receiver<Input>,
     link: Arc<Link>,
+    settings: RunSettings,
 }
 
 /// Ends a run as a closed stream would (for a Ctrl-C handler).
@@ -112,14 +113,6 @@ impl Stopper {
     pub fn stop(&self) {
         let _ = self.0.send(Input::Stop);
     }
-}
-
-/// How a run ended, once the stream was over.
-pub struct Ended {
-    /// The frames fused (with [`RunSettings::keep_fused`]; else empty).
-    pub fused: Vec<FusedFrame>,
-    /// Whether the session was calibrated (and so fused).
-    pub calibrated: bool,
 }
 
 impl LiveRun {
@@ -138,7 +131,12 @@ impl LiveRun {
             settings.max_connections,
         ));
         receive(listener, marks, tx.clone(), Arc::clone(&link));
-        Self { tx, inputs, link }
+        Self {
+            tx,
+            inputs,
+            link,
+            settings: *settings,
+        }
     }
 
     /// What ends the run from outside.
@@ -147,15 +145,20 @@ impl LiveRun {
     }
 
     /// Runs the session until the stream ends: every connection that came
-    /// has closed, or a stop. A failure to record stops it early.
+    /// has closed, or a stop. A failure to record stops it early. Returns
+    /// the frames fused (with [`RunSettings::keep_fused`]; else none).
     pub fn run(
         self,
         live: &mut LiveSession,
         feed: &LiveFeed,
-        settings: &RunSettings,
         console: &dyn Console,
-    ) -> Result<Ended, LiveRunError> {
-        let LiveRun { tx, inputs, link } = self;
+    ) -> Result<Vec<FusedFrame>, LiveRunError> {
+        let LiveRun {
+            tx,
+            inputs,
+            link,
+            settings,
+        } = self;
         // The run's own sender would keep the queue open for good.
         drop(tx);
         let mut counts = Counts::default();
@@ -311,10 +314,7 @@ impl LiveRun {
         if let Some(e) = failed {
             return Err(e.into());
         }
-        Ok(Ended {
-            fused: kept,
-            calibrated: live.calibration().is_some(),
-        })
+        Ok(kept)
     }
 }
 

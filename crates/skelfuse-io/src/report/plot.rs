@@ -18,7 +18,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::atomic::{write_atomically, WriteError};
-use crate::session::reference_csv::REFERENCE_COLUMNS;
+use crate::session::REFERENCE_COLUMNS;
 use skelfuse_core::eval::angles::AngleSeries;
 
 pub(super) const FONT: &str = "sans-serif";

@@ -79,7 +79,7 @@ fn invalid(message: impl ToString) -> io::Error {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::session::reference_csv::REFERENCE_COLUMNS;
+    use crate::session::REFERENCE_COLUMNS;
 
     fn four(time_s: Vec<f64>, f: impl Fn(usize, usize) -> f64) -> AngleSeries {
         let columns = REFERENCE_COLUMNS

@@ -37,7 +37,7 @@ pub const IMU_COLUMNS: [&str; 7] = [
 /// The optional magnetometer columns, which follow [`IMU_COLUMNS`].
 pub const MAG_COLUMNS: [&str; 3] = ["mag_x", "mag_y", "mag_z"];
 
-pub use skelfuse_core::session::imu_series::*;
+use skelfuse_core::session::imu_series::*;
 
 /// A series read from `path`; a file without samples is an error.
 pub fn series_from_samples(

@@ -26,7 +26,7 @@ use nalgebra::{Quaternion, UnitQuaternion};
 use serde::Deserialize;
 use toml::Spanned;
 
-pub use skelfuse_core::session::manifest::*;
+use skelfuse_core::session::manifest::*;
 
 use super::error::SessionError;
 

@@ -15,7 +15,7 @@ use std::path::Path;
 use super::csv_table::CsvTable;
 use super::error::SessionError;
 
-pub use skelfuse_core::session::reference::*;
+use skelfuse_core::session::reference::*;
 
 /// Reads a reference.csv file.
 pub fn read_reference_csv(path: &Path) -> Result<ReferenceAngles, SessionError> {
