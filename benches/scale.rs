@@ -7,7 +7,10 @@
 //!
 //! `cargo bench --bench scale` runs every size (several minutes: the
 //! 60-minute session alone is 1.8 GB to simulate); `SKELFUSE_SCALE_MINUTES=1,5`
-//! picks sizes. The table goes to stdout.
+//! picks sizes. `SKELFUSE_SCALE_BEFORE=/path/to/skelfuse` also runs another
+//! build of the command (an earlier version) on the same sessions, just
+//! before this one, and adds its figures and the ratio of the two. The
+//! table goes to stdout.
 
 use std::path::Path;
 use std::process::Command;
@@ -23,9 +26,9 @@ mod support;
 /// Wall seconds and peak resident memory (MB) of `skelfuse fuse` on `dir`.
 // The child is reaped by wait4 (for its rusage), which clippy cannot see.
 #[allow(clippy::zombie_processes)]
-fn fuse_in_child(dir: &Path, out: &Path) -> (f64, f64) {
+fn fuse_in_child(binary: &Path, dir: &Path, out: &Path) -> (f64, f64) {
     let start = Instant::now();
-    let child = Command::new(env!("CARGO_BIN_EXE_skelfuse"))
+    let child = Command::new(binary)
         .arg("fuse")
         .arg(dir)
         .arg("--out")
@@ -70,8 +73,18 @@ fn main() {
         .split(',')
         .filter_map(|s| s.trim().parse().ok())
         .collect();
-    println!("| motion | IMU samples | `fuse` wall | peak memory | outputs | baseline (Madgwick, 9 sensors) | `fuse` / baseline |");
-    println!("|---|---|---|---|---|---|---|");
+    let ours = Path::new(env!("CARGO_BIN_EXE_skelfuse"));
+    let before = std::env::var_os("SKELFUSE_SCALE_BEFORE").map(std::path::PathBuf::from);
+    match before {
+        Some(_) => {
+            println!("| motion | IMU samples | `fuse` wall | peak memory | outputs | baseline (Madgwick, 9 sensors) | `fuse` / baseline | before: wall | before: peak memory | wall / before | memory / before |");
+            println!("|---|---|---|---|---|---|---|---|---|---|---|");
+        }
+        None => {
+            println!("| motion | IMU samples | `fuse` wall | peak memory | outputs | baseline (Madgwick, 9 sensors) | `fuse` / baseline |");
+            println!("|---|---|---|---|---|---|---|");
+        }
+    }
     for minutes in sizes {
         let dir = tempfile::tempdir().expect("temp dir");
         let session_dir = dir.path().join("session");
@@ -89,12 +102,27 @@ fn main() {
         std::hint::black_box(orientations);
         drop(session);
         let out = dir.path().join("out");
-        let (wall, peak_mb) = fuse_in_child(&session_dir, &out);
-        println!(
+        // The earlier build first, its outputs removed before ours run, so
+        // both write into the same empty folder on the same disk.
+        let earlier = before.as_ref().map(|binary| {
+            let figures = fuse_in_child(binary, &session_dir, &out);
+            std::fs::remove_dir_all(&out).expect("remove the earlier outputs");
+            figures
+        });
+        let (wall, peak_mb) = fuse_in_child(ours, &session_dir, &out);
+        print!(
             "| {minutes} min | {samples} | {wall:.2} s | {peak_mb:.0} MB | {:.0} MB | {:.1} ms | {:.0}× |",
             folder_mb(&out),
             baseline * 1e3,
             wall / baseline
         );
+        if let Some((before_wall, before_mb)) = earlier {
+            print!(
+                " {before_wall:.2} s | {before_mb:.0} MB | {:.2}× | {:.2}× |",
+                wall / before_wall,
+                peak_mb / before_mb
+            );
+        }
+        println!();
     }
 }

@@ -11,7 +11,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use skelfuse::events::EventSettings;
 use skelfuse::fused::{fuse_folder, EventRequest, Exports, FrameChoice, Progress};
 use skelfuse::fusion::camera_aid::CameraAidPass;
-use skelfuse::pipeline::{FilterChoice, FuseOptions, OptionsError};
+use skelfuse::pipeline::{FilterChoice, FuseOptions, OptionsError, STAGES};
 
 /// Fuse a session (the paper's method): writes angles.csv, kinect_angles.csv,
 /// skeleton.csv, kinect_skeleton.csv, orientations.csv (camera frame), skeletons.png
@@ -259,10 +259,14 @@ impl From<&ExportArgs> for Exports {
     }
 }
 
-/// The stages of one session's fusion, for a user watching one session.
+/// Units of the bar per step: a step's own progress moves it within them.
+const BAR_UNITS_PER_STEP: u64 = 100;
+
+/// The stages of one session's fusion and the writing, for a user
+/// watching one session.
 pub fn progress_bar() -> ProgressBar {
-    let bar = ProgressBar::new(7);
-    if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}") {
+    let bar = ProgressBar::new((STAGES as u64 + 1) * BAR_UNITS_PER_STEP);
+    if let Ok(style) = ProgressStyle::with_template("{bar:30} {percent:>3}% {msg}") {
         bar.set_style(style);
     }
     bar
@@ -270,12 +274,24 @@ pub fn progress_bar() -> ProgressBar {
 
 /// `progress` for [`fuse_folder`] on `bar`, cleared when the set is written.
 pub fn show_on(bar: &ProgressBar) -> impl FnMut(Progress<'_>) + '_ {
+    // Where the current step starts on the bar.
+    let mut step_start = 0;
+    let mut steps = 0;
     move |p| match p {
         Progress::Reading(dir) => bar.set_message(format!("reading {}", dir.display())),
         Progress::Stage(stage) => {
-            bar.inc(1);
+            step_start = steps.min(STAGES as u64) * BAR_UNITS_PER_STEP;
+            steps += 1;
             bar.set_message(stage.to_string());
+            bar.set_position(step_start);
         }
-        Progress::Writing => bar.set_message("writing results"),
+        Progress::Within(done) => {
+            bar.set_position(step_start + (done.clamp(0.0, 1.0) * BAR_UNITS_PER_STEP as f64) as u64)
+        }
+        Progress::Writing => {
+            step_start = STAGES as u64 * BAR_UNITS_PER_STEP;
+            bar.set_message("writing results");
+            bar.set_position(step_start);
+        }
     }
 }

@@ -4,7 +4,8 @@
 //! the camera and the bones ([`calibration`]), the skeleton ([`skeleton`])
 //! and its fusion over time ([`fusion`]), joint angles ([`angles`]), key
 //! events ([`events`]), scoring against a gold standard ([`eval`]) and the
-//! steps in order ([`pipeline`]). The recorded session is data
+//! steps in order ([`pipeline`]), long per-instant work on every core
+//! ([`parallel`]). The recorded session is data
 //! ([`session`]); reading it from files is `skelfuse-io`'s. Nothing here
 //! opens a file, a socket or the terminal.
 //!
@@ -31,6 +32,7 @@ pub mod events;
 pub mod fusion;
 pub mod imu;
 pub mod orientation;
+pub mod parallel;
 pub mod pipeline;
 pub mod rng;
 pub mod session;

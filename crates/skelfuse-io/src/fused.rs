@@ -8,7 +8,6 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion};
-use rayon::prelude::*;
 
 use crate::atomic::WriteError;
 use crate::export::bvh::{
@@ -47,6 +46,7 @@ use skelfuse_core::events::EventSettings;
 use skelfuse_core::pipeline::gait::{ball_contact_rows, gait_event_rows, session_gait};
 use skelfuse_core::pipeline::{
     fuse, session_events, with_velocities, EventRow, FuseError, FuseOptions, FuseOutput,
+    Progress as Step,
 };
 use skelfuse_core::skeleton::{Pose, Segment};
 
@@ -55,8 +55,11 @@ use skelfuse_core::skeleton::{Pose, Segment};
 pub enum Progress<'a> {
     /// Reading the session folder.
     Reading(&'a Path),
-    /// A step of the method starts (seven in all).
+    /// A step of the method starts ([`skelfuse_core::pipeline::STAGES`]
+    /// at most).
     Stage(&'a str),
+    /// The share of the current step (or of the writing) done, 0 to 1.
+    Within(f64),
     /// Writing the result set.
     Writing,
 }
@@ -223,8 +226,9 @@ pub fn fuse_folder(
     let session = read_session(session_dir)?;
     // A misspelt sensor is refused before the fusion's work.
     let impact_sensors = events.map(|e| e.impact_sensors(&session)).transpose()?;
-    let output = fuse(&session, options, &mut |stage| {
-        progress(Progress::Stage(stage))
+    let output = fuse(&session, options, &mut |step| match step {
+        Step::Stage(stage) => progress(Progress::Stage(stage)),
+        Step::Within(done) => progress(Progress::Within(done)),
     })
     .map_err(|source| FusedError::Fuse {
         dir: session_dir.to_path_buf(),
@@ -318,7 +322,7 @@ pub fn fuse_folder(
         .transpose()?;
     progress(Progress::Writing);
     let mut set = OutputSet::begin(out)?;
-    write_outputs(&mut set, &output)?;
+    write_outputs(&mut set, &output, progress)?;
     if let Some((rows, _)) = &events {
         write_events_csv(&set.file("events.csv"), rows)?;
     }
@@ -336,13 +340,18 @@ pub fn fuse_folder(
     }
     let name = session_name(session_dir);
     let comparison = report.as_ref().map(|(reference, _)| reference);
-    let skeletons_png = plot_skeletons_png(
-        &set.file("skeletons.png"),
-        &skeleton_panels(&output, comparison),
-        &format!("{name}: fused and Kinect skeletons at chosen instants"),
-        (1800, 1250),
-    )?;
+    let panels = skeleton_panels(&output, comparison);
+    let skeletons_path = set.file("skeletons.png");
+    let skeletons = || {
+        plot_skeletons_png(
+            &skeletons_path,
+            &panels,
+            &format!("{name}: fused and Kinect skeletons at chosen instants"),
+            (1800, 1250),
+        )
+    };
     let Some((reference, mut report)) = report else {
+        skeletons()?;
         set.finish(&run)?;
         return Ok(None);
     };
@@ -390,13 +399,24 @@ pub fn fuse_folder(
             .unwrap_or_default(),
         ..PlotOptions::default()
     };
-    let angles_png = plot_angles_png(&set.file("angles.png"), &flexion_panels(&sources), &plot)?;
-    let bland_altman_png = plot_bland_altman_png(
-        &set.file("bland_altman.png"),
-        &agreement_panels(&output, &reference, &report),
-        &format!("{name}: agreement with the reference (Bland–Altman)"),
-        (1600, 1000),
-    )?;
+    let (angles_path, bland_altman_path) = (set.file("angles.png"), set.file("bland_altman.png"));
+    // Each figure is a long session's every point drawn on its own canvas:
+    // drawn side by side.
+    let (skeletons_png, (angles_png, bland_altman_png)) = rayon::join(skeletons, || {
+        rayon::join(
+            || plot_angles_png(&angles_path, &flexion_panels(&sources), &plot),
+            || {
+                plot_bland_altman_png(
+                    &bland_altman_path,
+                    &agreement_panels(&output, &reference, &report),
+                    &format!("{name}: agreement with the reference (Bland–Altman)"),
+                    (1600, 1000),
+                )
+            },
+        )
+    });
+    let (skeletons_png, angles_png, bland_altman_png) =
+        (skeletons_png?, angles_png?, bland_altman_png?);
     let figures = [
         Figure {
             caption: "Figure 2: fused, Kinect and reference joint angles over the scored motion",
@@ -544,7 +564,11 @@ fn event_markers(rows: &[EventRow], (from, to): (f64, f64), session: &Session) -
         .collect()
 }
 
-fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<(), FusedError> {
+fn write_outputs(
+    set: &mut OutputSet,
+    output: &FuseOutput,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<(), FusedError> {
     let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) = output
         .kinect
         .iter()
@@ -559,16 +583,38 @@ fn write_outputs(set: &mut OutputSet, output: &FuseOutput) -> Result<(), FusedEr
     ]
     .map(|name| set.file(name));
     // The CSVs are most of a long session's writing, and independent of
-    // one another: written side by side, on every core.
-    type Job<'a> = Box<dyn Fn() -> Result<(), WriteError> + Send + Sync + 'a>;
-    let jobs: [Job<'_>; 5] = [
+    // one another: written side by side (each one's rows on every core),
+    // each said done as it is.
+    type Job<'a> = Box<dyn FnOnce() -> Result<(), WriteError> + Send + 'a>;
+    let jobs: Vec<Job<'_>> = vec![
         Box::new(|| write_angles_csv(&angles, &output.angles)),
         Box::new(|| write_angles_csv(&kinect_angles, &output.kinect_angles)),
         Box::new(|| write_angles_csv(&orientations, &output.orientations)),
         Box::new(|| write_skeleton_csv(&skeleton, &output.angles.time_s, &output.skeleton)),
         Box::new(|| write_skeleton_csv(&kinect_skeleton, &kinect_times, &kinect_poses)),
     ];
-    jobs.par_iter().try_for_each(|job| job())?;
+    let total = jobs.len();
+    let mut results = std::thread::scope(|scope| {
+        let (done, finished) = std::sync::mpsc::channel();
+        for (k, job) in jobs.into_iter().enumerate() {
+            let done = done.clone();
+            scope.spawn(move || done.send((k, job())));
+        }
+        drop(done);
+        finished
+            .iter()
+            .enumerate()
+            .map(|(count, result)| {
+                progress(Progress::Within((count + 1) as f64 / total as f64));
+                result
+            })
+            .collect::<Vec<_>>()
+    });
+    // The first file's error, as one after the other would say it.
+    results.sort_by_key(|(k, _)| *k);
+    for (_, result) in results {
+        result?;
+    }
     Ok(())
 }
 

@@ -14,7 +14,9 @@ use super::{felt_on_plank, motion_start_s, FuseOptions, HingeAxes, SensorTrack};
 use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
 use crate::calibration::hinge::{hinge_axes, mounting_rotation, HingeFit, HingeSettings};
 use crate::calibration::mounting_prior::MountingPrior;
-use crate::fusion::camera_aid::{estimate_correction, CameraAidPass, CameraAidSettings, Sighting};
+use crate::fusion::camera_aid::{
+    estimate_correction, CameraAidPass, CameraAidSettings, Correction, Sighting,
+};
 use crate::fusion::LIMBS;
 use crate::session::Session;
 use crate::skeleton::{HingeJoint, Joint, KinectFrame, Segment, Side, HINGE_JOINTS};
@@ -31,8 +33,10 @@ pub(super) struct LimbFit {
 /// Every limb with a sensor, its bone's direction in the sensor frame fitted
 /// over every confident camera frame of the session ([`fit_bone`]).
 pub(super) fn fit_limb_bones(tracks: &[SensorTrack], kinect: &[KinectFrame]) -> Vec<LimbFit> {
+    use rayon::prelude::*;
+    // One fit per limb over the whole session: the limbs side by side.
     LIMBS
-        .iter()
+        .par_iter()
         .filter_map(|&segment| {
             let sensor = tracks.iter().position(|t| t.segment == segment)?;
             let observations: Vec<(UnitQuaternion<f64>, Vector3<f64>)> =
@@ -203,8 +207,9 @@ pub(super) fn fit_hinges(
         ..HingeSettings::default()
     };
     let sensor_of = |segment| session.imus.iter().position(|r| r.segment == segment);
+    use rayon::prelude::*;
     HINGE_JOINTS
-        .iter()
+        .par_iter()
         .filter_map(|&joint| {
             let (proximal, distal) = (sensor_of(joint.proximal)?, sensor_of(joint.distal)?);
             let fit = hinge_axes(
@@ -355,37 +360,41 @@ pub(super) fn correct_drift(
     kinect: &[KinectFrame],
     aid: CameraAid,
 ) -> (Vec<DriftCorrection>, bool) {
+    use rayon::prelude::*;
+    // Each limb has its own sensor (one per segment), so the limbs'
+    // corrections are independent: estimated side by side, then applied.
+    let estimated: Vec<(usize, Correction)> = fits
+        .par_iter()
+        .filter_map(|limb| {
+            let fit = limb.fit.as_ref()?;
+            let sightings: Vec<Sighting> = confident_bones(kinect, limb.segment)
+                .map(|(time_s, d)| Sighting {
+                    time_s,
+                    bone_m: d - fit.camera_offset_m,
+                })
+                .collect();
+            // Heading only: correcting the tilt too made every joint worse on
+            // the measured sessions (docs/accuracy.md), the accelerometer holds it better.
+            let heading_only = felt_on_plank(session, &tracks[limb.sensor], limb.sensor, plank)
+                .and_then(|g| g.try_normalize(1e-9));
+            let correction = estimate_correction(
+                &tracks[limb.sensor].track,
+                &(fit.direction * fit.length_m),
+                &sightings,
+                MAX_GAP_FOR_FIT_S,
+                aid.pass,
+                &CameraAidSettings {
+                    heading_only,
+                    ..CameraAidSettings::default()
+                },
+            );
+            Some((limb.sensor, correction))
+        })
+        .collect();
     let mut found = Vec::new();
     let mut applied = false;
-    for LimbFit {
-        segment,
-        sensor,
-        fit,
-    } in fits
-    {
-        let Some(fit) = fit else { continue };
-        let sightings: Vec<Sighting> = confident_bones(kinect, *segment)
-            .map(|(time_s, d)| Sighting {
-                time_s,
-                bone_m: d - fit.camera_offset_m,
-            })
-            .collect();
-        // Heading only: correcting the tilt too made every joint worse on
-        // the measured sessions (docs/accuracy.md), the accelerometer holds it better.
-        let heading_only = felt_on_plank(session, &tracks[*sensor], *sensor, plank)
-            .and_then(|g| g.try_normalize(1e-9));
-        let track = &mut tracks[*sensor];
-        let correction = estimate_correction(
-            &track.track,
-            &(fit.direction * fit.length_m),
-            &sightings,
-            MAX_GAP_FOR_FIT_S,
-            aid.pass,
-            &CameraAidSettings {
-                heading_only,
-                ..CameraAidSettings::default()
-            },
-        );
+    for (sensor, correction) in estimated {
+        let track = &mut tracks[sensor];
         let (rms, take) = (correction.rms_deg(), correction.rms_deg() > aid.min_deg);
         if take {
             track.track = correction.apply(&track.track);
@@ -393,7 +402,7 @@ pub(super) fn correct_drift(
         }
         found.push(DriftCorrection {
             sensor: track.name.clone(),
-            segment: *segment,
+            segment: track.segment,
             used: correction.used,
             rejected: correction.rejected,
             rms_deg: rms,

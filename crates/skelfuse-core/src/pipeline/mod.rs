@@ -41,6 +41,7 @@ use crate::imu::ImuSample;
 use crate::orientation::bridge::{bridge_holes, Bridged, Hole};
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf, FilterSettings};
+use crate::parallel;
 use crate::session::{Session, StandPose, SyncMethod};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
 use crate::sync::motion::{
@@ -473,11 +474,25 @@ impl Calibrated {
     }
 }
 
+/// How far [`fuse`] has got, for a progress display.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Progress<'a> {
+    /// A step of the method starts ([`STAGES`] in all, not every one on
+    /// every session), named for the user.
+    Stage(&'a str),
+    /// The share of the current step done, 0 to 1: said by the steps that
+    /// take long on a long session.
+    Within(f64),
+}
+
+/// The most steps [`fuse`] announces with [`Progress::Stage`].
+pub const STAGES: usize = 7;
+
 /// The paper's method on one session.
 pub fn fuse(
     session: &Session,
     options: &FuseOptions,
-    progress: &mut dyn FnMut(&str),
+    progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<FuseOutput, FuseError> {
     options.validate()?;
     let calibrated = calibrate_session(session, options, progress)?;
@@ -501,20 +516,26 @@ pub fn fuse(
     if let Some((_, path)) = &torso_path {
         findings.push(Finding::TorsoPath(path.clone()));
     }
-    progress("fusing the skeleton");
+    progress(Progress::Stage("fusing the skeleton"));
     let times = output_times(session, &tracks);
-    let (skeleton, angles) = fuse_over_time(
-        &times,
-        &tracks,
-        &at_reference,
-        &reference_positions,
-        &kinect,
-        torso_path.as_ref().map(|(path, _)| path),
+    let OverTime {
+        skeleton,
+        angles,
+        orientations,
+    } = fuse_over_time(
+        &OverTimeInput {
+            times: &times,
+            tracks: &tracks,
+            at_reference: &at_reference,
+            reference_positions: &reference_positions,
+            kinect: &kinect,
+            torso_path: torso_path.as_ref().map(|(path, _)| path),
+        },
         options,
-    )?;
+        progress,
+    );
     let angles = with_velocities(angles, &VelocitySettings::default());
     let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
-    let orientations = sample_orientations(&times, &tracks, options);
     let (motion_s, motion_start) = motion_interval_s(session, &sync, &times, options);
     Ok(FuseOutput {
         angles,
@@ -537,10 +558,10 @@ pub fn fuse(
 fn calibrate_session(
     session: &Session,
     options: &FuseOptions,
-    progress: &mut dyn FnMut(&str),
+    progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Calibrated, FuseError> {
     let mut findings = vec![Finding::Synchronisation];
-    progress("synchronising clocks by the jumps");
+    progress(Progress::Stage("synchronising clocks by the jumps"));
     let sync = synchronise_session(session)?;
     if sync.motion.is_some() {
         findings.push(Finding::MotionClocks);
@@ -558,7 +579,7 @@ fn calibrate_session(
         true => fit_hinges(session, times, &sync, options),
         false => Vec::new(),
     };
-    progress("taking the reference skeleton");
+    progress(Progress::Stage("taking the reference skeleton"));
     let kinect = kinect_on_session_clock(session, &sync);
     let first_landing = sync
         .landings_session_s
@@ -575,12 +596,12 @@ fn calibrate_session(
         true => plank_gyro_bias(session, times, rest),
         false => vec![Vector3::zeros(); session.imus.len()],
     };
-    progress("orienting the sensors");
+    progress(Progress::Stage("orienting the sensors"));
     let (earth_tracks, holes) = orient_sensors(session, times.clone(), &gyro_bias, options);
     if holes.iter().any(|h| !h.is_empty()) {
         findings.push(Finding::HolesBridged(bridged_holes(session, &sync, &holes)));
     }
-    progress("aligning to the plank and the camera");
+    progress(Progress::Stage("aligning to the plank and the camera"));
     let Aligned {
         tracks,
         to_camera,
@@ -628,10 +649,10 @@ fn calibrate_session(
     let mut reference_positions = Joint::ALL.map(|j| reference.position(j));
     let mut fitted_bones = Vec::new();
     if options.fit_bones {
-        progress("fitting the bones over the session");
+        progress(Progress::Stage("fitting the bones over the session"));
         fitted_bones = fit_limb_bones(&tracks, &kinect);
         if let Some(pass) = options.camera_aid {
-            progress("correcting drift from the camera");
+            progress(Progress::Stage("correcting drift from the camera"));
             let aid = CameraAid {
                 pass,
                 min_deg: options.camera_aid_min_deg,
@@ -811,9 +832,12 @@ pub const KINECT_VELOCITY: VelocitySettings = VelocitySettings {
 /// Appends `<name>_velocity_dps` for every `<name>_deg` column: its time
 /// derivative by the zero-lag differentiator of [`crate::angles::velocity`].
 pub fn with_velocities(mut series: AngleSeries, settings: &VelocitySettings) -> AngleSeries {
+    use rayon::prelude::*;
+    // Each column's derivative is its own pass over the session: the
+    // columns side by side.
     let velocities: Vec<(String, Vec<f64>)> = series
         .columns
-        .iter()
+        .par_iter()
         .filter_map(|(name, values)| {
             let stem = name.strip_suffix("_deg")?;
             Some((
@@ -824,31 +848,6 @@ pub fn with_velocities(mut series: AngleSeries, settings: &VelocitySettings) -> 
         .collect();
     series.columns.extend(velocities);
     series
-}
-
-fn sample_orientations(
-    times: &[f64],
-    tracks: &[SensorTrack],
-    options: &FuseOptions,
-) -> AngleSeries {
-    let mut columns = Vec::with_capacity(4 * tracks.len());
-    for sensor in tracks {
-        let q: Vec<Option<UnitQuaternion<f64>>> = times
-            .iter()
-            .map(|&t| sensor.track.at(t, options.sensor_max_gap_s))
-            .collect();
-        for (k, part) in ["qw", "qx", "qy", "qz"].iter().enumerate() {
-            let values = q
-                .iter()
-                .map(|q| q.map_or(f64::NAN, |q| q.coords[(k + 3) % 4]))
-                .collect();
-            columns.push((format!("{}_{part}", sensor.name), values));
-        }
-    }
-    AngleSeries {
-        time_s: times.to_vec(),
-        columns,
-    }
 }
 
 /// What the synchronisation needs from a session: every sensor, the clock
@@ -1534,16 +1533,52 @@ fn clock_track(session: &Session, tracks: &[SensorTrack]) -> Option<usize> {
 /// torso whose sensor is absent or dead ([`CameraJoints::with_torso_max_gap`]).
 const TORSO_ROTATION_MAX_GAP_S: f64 = 2.0;
 
+/// Equations 5-6 at every output instant: the poses, their angles, and
+/// each sensor's orientation there (orientations.csv's columns).
+struct OverTime {
+    skeleton: Vec<Pose>,
+    angles: AngleSeries,
+    orientations: AngleSeries,
+}
+
+/// One block of instants, fused on a thread.
+#[derive(Default)]
+struct FusedBlock {
+    poses: Vec<Pose>,
+    angles: Vec<InstantAngles>,
+    /// Every sensor's orientation per instant, instant-major.
+    orientations: Vec<Option<UnitQuaternion<f64>>>,
+}
+
+/// Instants fused per block: a few thousand, so a wave of blocks on every
+/// core is a few megabytes.
+const INSTANTS_PER_BLOCK: usize = 4096;
+
+/// What the fusion over time starts from: the output instants, the
+/// calibrated tracks and reference skeleton, the camera, the torso path.
+struct OverTimeInput<'a> {
+    times: &'a [f64],
+    tracks: &'a [SensorTrack],
+    at_reference: &'a [UnitQuaternion<f64>],
+    reference_positions: &'a [Vector3<f64>; Joint::COUNT],
+    kinect: &'a [KinectFrame],
+    torso_path: Option<&'a PositionTrack>,
+}
+
 /// Equations 5-6 at every output instant, and the angles of the result.
 fn fuse_over_time(
-    times: &[f64],
-    tracks: &[SensorTrack],
-    at_reference: &[UnitQuaternion<f64>],
-    reference_positions: &[Vector3<f64>; Joint::COUNT],
-    kinect: &[KinectFrame],
-    torso_path: Option<&PositionTrack>,
+    input: &OverTimeInput<'_>,
     options: &FuseOptions,
-) -> Result<(Vec<Pose>, AngleSeries), FuseError> {
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> OverTime {
+    let &OverTimeInput {
+        times,
+        tracks,
+        at_reference,
+        reference_positions,
+        kinect,
+        torso_path,
+    } = input;
     let camera = CameraJoints::new(kinect, options.torso_max_gap_s)
         .with_torso_max_gap(TORSO_ROTATION_MAX_GAP_S);
     // The fused path has a sample at every torso-sensor sample; a gap
@@ -1558,22 +1593,80 @@ fn fuse_over_time(
         at_reference,
         reference_positions,
     };
-    let mut poses = Vec::with_capacity(times.len());
-    let mut rows = Vec::with_capacity(times.len());
-    for &t in times {
-        let now: Vec<Option<UnitQuaternion<f64>>> = tracks
-            .iter()
-            .map(|s| s.track.at(t, options.sensor_max_gap_s))
-            .collect();
-        let fused = step.fuse(
-            &now,
-            |segment| camera.motion(segment, t, reference_positions),
-            torso_at(t),
-        );
-        rows.push(fused.angles);
-        poses.push(fused.pose);
+    let mut skeleton = Vec::with_capacity(times.len());
+    let mut angle_columns: Vec<(String, Vec<f64>)> = angle_column_names()
+        .into_iter()
+        .map(|name| (name, Vec::with_capacity(times.len())))
+        .collect();
+    let mut orientation_columns: Vec<(String, Vec<f64>)> = tracks
+        .iter()
+        .flat_map(|sensor| ["qw", "qx", "qy", "qz"].map(|part| format!("{}_{part}", sensor.name)))
+        .map(|name| (name, Vec::with_capacity(times.len())))
+        .collect();
+    // Every instant is fused from the tracks alone, independent of the
+    // others: blocks of instants on every core, appended in order. Each
+    // sensor's orientation is looked up once per instant, for the fusion
+    // and for orientations.csv alike.
+    let fused = parallel::in_waves::<_, std::convert::Infallible, _, _>(
+        times.len(),
+        INSTANTS_PER_BLOCK,
+        FusedBlock::default,
+        |range, block| {
+            block.poses.clear();
+            block.angles.clear();
+            block.orientations.clear();
+            for &t in &times[range] {
+                let first = block.orientations.len();
+                block.orientations.extend(
+                    tracks
+                        .iter()
+                        .map(|s| s.track.at(t, options.sensor_max_gap_s)),
+                );
+                let fused = step.fuse(
+                    &block.orientations[first..],
+                    |segment| camera.motion(segment, t, reference_positions),
+                    torso_at(t),
+                );
+                block.poses.push(fused.pose);
+                block.angles.push(fused.angles);
+            }
+            Ok(())
+        },
+        |range, block| {
+            progress(Progress::Within(range.end as f64 / times.len() as f64));
+            skeleton.append(&mut block.poses);
+            for row in &block.angles {
+                for ((_, column), value) in angle_columns.iter_mut().zip(row.values()) {
+                    column.push(value);
+                }
+            }
+            for now in block.orientations.chunks(tracks.len().max(1)) {
+                for (k, q) in now.iter().enumerate() {
+                    for part in 0..4 {
+                        // nalgebra keeps (i, j, k, w); the columns are w, x, y, z.
+                        let value = q.map_or(f64::NAN, |q| q.coords[(part + 3) % 4]);
+                        orientation_columns[4 * k + part].1.push(value);
+                    }
+                }
+            }
+            Ok(())
+        },
+    );
+    match fused {
+        Ok(()) => {}
+        Err(never) => match never {},
     }
-    Ok((poses, angle_table(times.to_vec(), &rows)))
+    OverTime {
+        skeleton,
+        angles: AngleSeries {
+            time_s: times.to_vec(),
+            columns: angle_columns,
+        },
+        orientations: AngleSeries {
+            time_s: times.to_vec(),
+            columns: orientation_columns,
+        },
+    }
 }
 
 /// The specific force sensor `index` felt on the plank, mean, in the camera
@@ -1649,12 +1742,16 @@ fn fused_torso_path(
 /// the four flexions, then the equation-7 angles); the live engine's
 /// frames go through it too.
 pub fn angle_table(time_s: Vec<f64>, rows: &[InstantAngles]) -> AngleSeries {
-    let rows: Vec<Vec<f64>> = rows.iter().map(InstantAngles::values).collect();
-    let columns = angle_column_names()
+    let names = angle_column_names();
+    let mut columns: Vec<(String, Vec<f64>)> = names
         .into_iter()
-        .enumerate()
-        .map(|(k, name)| (name, rows.iter().map(|row| row[k]).collect()))
+        .map(|name| (name, Vec::with_capacity(rows.len())))
         .collect();
+    for row in rows {
+        for ((_, column), value) in columns.iter_mut().zip(row.values()) {
+            column.push(value);
+        }
+    }
     AngleSeries { time_s, columns }
 }
 

@@ -218,21 +218,30 @@ pub fn synchronise(
     }
     let landings: Vec<f64> = reference.iter().map(|l| l.time_s).collect();
     let mids: Vec<f64> = reference.iter().map(Landing::mid_flight_s).collect();
-    let sensors = req
-        .sensors
-        .iter()
-        .map(|s| {
-            if s.name == clock.name {
-                Ok(clock_sensor_sync(s.name, &reference))
-            } else {
-                sync_sensor(s, &landings, &windows, req.jumps, settings)
-            }
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let kinect = req
-        .kinect
-        .map(|frames| sync_kinect(frames, &mids, &windows, req.jumps, settings))
-        .transpose()?;
+    use rayon::prelude::*;
+    // Each device's landings are searched in its own whole recording: the
+    // devices side by side. Errors are kept in sensor order, so the one
+    // reported is the first sensor's, as one after the other would.
+    let (sensors, kinect) = rayon::join(
+        || {
+            req.sensors
+                .par_iter()
+                .map(|s| {
+                    if s.name == clock.name {
+                        Ok(clock_sensor_sync(s.name, &reference))
+                    } else {
+                        sync_sensor(s, &landings, &windows, req.jumps, settings)
+                    }
+                })
+                .collect::<Vec<_>>()
+        },
+        || {
+            req.kinect
+                .map(|frames| sync_kinect(frames, &mids, &windows, req.jumps, settings))
+        },
+    );
+    let sensors = sensors.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let kinect = kinect.transpose()?;
     Ok(SyncResult {
         clock: clock.name.to_owned(),
         jumps_announced: req.jumps,

@@ -14,6 +14,7 @@ use std::path::Path;
 
 use crate::atomic::{write_atomically, WriteError};
 use crate::results::numbers::push_shortest;
+use crate::results::rows;
 use crate::session::reference_csv::read_reference_csv;
 use crate::session::SessionError;
 use skelfuse_core::eval::angles::AngleSeries;
@@ -34,20 +35,17 @@ pub fn write_angles_csv(path: &Path, series: &AngleSeries) -> Result<(), WriteEr
 fn write_rows(out: &mut dyn Write, series: &AngleSeries) -> io::Result<()> {
     series.check().map_err(invalid)?;
     write_header(out, series)?;
-    let mut line = String::new();
-    for (row, t) in series.time_s.iter().enumerate() {
-        line.clear();
-        // Formatting into the line, not through a String per number: the
-        // files have hundreds of thousands of numbers.
-        push_shortest(&mut line, *t);
+    // Formatting into the block's text, not through a String per number:
+    // the files have hundreds of thousands of numbers.
+    rows::write_rows(out, series.time_s.len(), |row, line| {
+        push_shortest(line, series.time_s[row]);
         for (name, values) in &series.columns {
             line.push(',');
-            push_value(&mut line, name, values[row])?;
+            push_value(line, name, values[row])?;
         }
         line.push('\n');
-        out.write_all(line.as_bytes())?;
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 fn write_header(out: &mut dyn Write, series: &AngleSeries) -> io::Result<()> {

@@ -2,7 +2,7 @@
 //! joint angles ([`angles_csv`]), skeletons ([`skeleton_csv`]), events
 //! ([`events_csv`]), orientations ([`quaternion_csv`]), gap-filled columns
 //! for tools that cannot take gaps ([`filled_csv`]), the output instants
-//! ([`grid`]), and the run's manifest that seals them as one set
+//! ([`grid`]), numbers and rows written fast ([`numbers`], [`rows`]), and the run's manifest that seals them as one set
 //! ([`output_set`]).
 
 pub mod angles_csv;
@@ -12,4 +12,5 @@ pub mod grid;
 pub mod numbers;
 pub mod output_set;
 pub mod quaternion_csv;
+pub mod rows;
 pub mod skeleton_csv;

@@ -36,7 +36,16 @@ pub fn push_shortest(line: &mut String, v: f64) {
         None => (false, mantissa),
     };
     let (whole, fraction) = mantissa.split_once('.').unwrap_or((mantissa, ""));
-    let digits: String = [whole, fraction].concat();
+    // The significant digits without the point: ryu writes at most 17.
+    let mut digits = [0u8; 24];
+    let count = whole.len() + fraction.len();
+    if count > digits.len() {
+        let _ = write!(line, "{v}");
+        return;
+    }
+    digits[..whole.len()].copy_from_slice(whole.as_bytes());
+    digits[whole.len()..count].copy_from_slice(fraction.as_bytes());
+    let digits = std::str::from_utf8(&digits[..count]).unwrap_or_default();
     // Where the decimal point falls, counted in digits from the left.
     let point = whole.len() as i32 + exponent;
     if negative {
@@ -44,15 +53,25 @@ pub fn push_shortest(line: &mut String, v: f64) {
     }
     if point <= 0 {
         line.push_str("0.");
-        line.extend(std::iter::repeat_n('0', (-point) as usize));
-        line.push_str(&digits);
+        push_zeros(line, (-point) as usize);
+        line.push_str(digits);
     } else if point as usize >= digits.len() {
-        line.push_str(&digits);
-        line.extend(std::iter::repeat_n('0', point as usize - digits.len()));
+        line.push_str(digits);
+        push_zeros(line, point as usize - digits.len());
     } else {
         line.push_str(&digits[..point as usize]);
         line.push('.');
         line.push_str(&digits[point as usize..]);
+    }
+}
+
+fn push_zeros(line: &mut String, count: usize) {
+    const ZEROS: &str = "0000000000000000000000000000000000000000";
+    let mut left = count;
+    while left > 0 {
+        let n = left.min(ZEROS.len());
+        line.push_str(&ZEROS[..n]);
+        left -= n;
     }
 }
 
@@ -84,9 +103,16 @@ fn may_tie(v: f64) -> bool {
         return false;
     }
     let decimals = -lowest;
-    // Significant digits of the exact expansion, give or take one.
-    let significant = decimals as f64 + a.log10().floor() + 1.0;
-    significant <= 20.0
+    // Significant digits of the exact expansion, give or take one:
+    // decimals + floor(log10 a) + 1. a < 2^(highest bit + 1), so
+    // log10 a is below (highest bit + 1) · log10 2; the bound (a
+    // multiplication, not a logarithm per number) can only overstate the
+    // digits' count by one, which sends a borderline value to the
+    // standard library, never the other way.
+    let highest_bit = scale + 63 - mantissa.leading_zeros() as i32;
+    let log10_bound = (f64::from(highest_bit + 1) * std::f64::consts::LOG10_2).ceil();
+    let significant = f64::from(decimals) + log10_bound + 1.0;
+    significant <= 22.0
 }
 
 /// Appends `v` exactly as `format!("{v:.6}")` would (the exact binary value
@@ -108,7 +134,15 @@ pub fn push_fixed6(line: &mut String, v: f64) {
     if v.is_sign_negative() {
         line.push('-');
     }
-    let _ = write!(line, "{}.{:06}", units / 1_000_000, units % 1_000_000);
+    line.push_str(itoa::Buffer::new().format(units / 1_000_000));
+    // The six decimals, leading zeros kept, without the formatting machinery.
+    let mut decimals = *b".000000";
+    let mut rest = units % 1_000_000;
+    for d in decimals[1..].iter_mut().rev() {
+        *d = b'0' + (rest % 10) as u8;
+        rest /= 10;
+    }
+    line.push_str(std::str::from_utf8(&decimals).unwrap_or_default());
 }
 
 #[cfg(test)]

@@ -23,6 +23,7 @@ use std::fs;
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -177,16 +178,20 @@ impl OutputSet {
     /// Seals the set: earlier skelfuse files this run did not write are
     /// removed, other strangers named stale, and the manifest written last.
     pub fn finish(self, run: &RunInfo) -> Result<OutputManifest, OutputSetError> {
-        let mut files = Vec::with_capacity(self.written.len());
-        for name in &self.written {
-            let path = self.dir.join(name);
-            let (bytes, sha256) = hash_file(&path).map_err(io(&path, "cannot read back"))?;
-            files.push(OutputFile {
-                name: name.clone(),
-                bytes,
-                sha256,
-            });
-        }
+        // Hashing reads every output back: the large files side by side.
+        let files = self
+            .written
+            .par_iter()
+            .map(|name| {
+                let path = self.dir.join(name);
+                let (bytes, sha256) = hash_file(&path).map_err(io(&path, "cannot read back"))?;
+                Ok(OutputFile {
+                    name: name.clone(),
+                    bytes,
+                    sha256,
+                })
+            })
+            .collect::<Result<Vec<_>, OutputSetError>>()?;
         let mut stale = Vec::new();
         for name in file_names(&self.dir).map_err(io(&self.dir, "cannot list"))? {
             if name == MANIFEST || name == EARLIER || self.written.contains(&name) {

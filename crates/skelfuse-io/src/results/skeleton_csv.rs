@@ -7,6 +7,7 @@ use std::path::Path;
 
 use crate::atomic::{write_atomically, WriteError};
 use crate::results::numbers::{push_fixed6, push_shortest};
+use crate::results::rows;
 use crate::session::csv_table::{expect_header, CsvTable};
 use crate::session::SessionError;
 use skelfuse_core::skeleton::{Joint, Pose};
@@ -55,21 +56,20 @@ pub fn write_skeleton_csv(path: &Path, time_s: &[f64], poses: &[Pose]) -> Result
 
 fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result<()> {
     writeln!(out, "{}", header())?;
-    let mut line = String::new();
-    for (t, pose) in time_s.iter().zip(poses) {
-        line.clear();
-        push_shortest(&mut line, *t);
+    let rows_count = time_s.len().min(poses.len());
+    rows::write_rows(out, rows_count, |row, line| {
+        push_shortest(line, time_s[row]);
         // A joint with any non-finite coordinate is left empty as a whole,
         // not written as `NaN`: readers of this file take empty as unknown.
         let known = Pose {
-            joints: pose
+            joints: poses[row]
                 .joints
                 .map(|p| p.filter(|p| p.iter().all(|c| c.is_finite()))),
         };
-        push_joint_fields(&mut line, &known, push_fixed6);
-        writeln!(out, "{line}")?;
-    }
-    Ok(())
+        push_joint_fields(line, &known, push_fixed6);
+        line.push('\n');
+        Ok(())
+    })
 }
 
 /// Reads a skeleton.csv back: the times and a pose per row. A joint with
