@@ -46,7 +46,7 @@ fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("session");
     group.sample_size(10);
     group.bench_function("orient_nine_sensors", |b| {
-        b.iter(|| orient_session(madgwick::Settings::default(), &recordings))
+        b.iter(|| orient_session(madgwick::Settings::default(), recordings.iter().copied()))
     });
     group.bench_function("fuse_paper", |b| {
         b.iter(|| fuse(&session, &FuseOptions::paper(), &mut |_| {}).expect("fuse"))

@@ -71,10 +71,16 @@ fn filters(c: &mut Criterion) {
         .expect("thread pool");
     group.bench_function(
         BenchmarkId::new("madgwick_6d", "nine_in_lanes_one_core"),
-        |b| b.iter(|| one_core.install(|| orient_session(madgwick::Settings::default(), &session))),
+        |b| {
+            b.iter(|| {
+                one_core.install(|| {
+                    orient_session(madgwick::Settings::default(), session.iter().copied())
+                })
+            })
+        },
     );
     group.bench_function(BenchmarkId::new("madgwick_6d", "nine_in_lanes"), |b| {
-        b.iter(|| orient_session(madgwick::Settings::default(), &session))
+        b.iter(|| orient_session(madgwick::Settings::default(), session.iter().copied()))
     });
     group.finish();
 }

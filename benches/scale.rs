@@ -84,7 +84,8 @@ fn main() {
             .collect();
         let samples: usize = recordings.iter().map(|r| r.len()).sum();
         let start = Instant::now();
-        let orientations = orient_session(madgwick::Settings::default(), &recordings);
+        let orientations =
+            orient_session(madgwick::Settings::default(), recordings.iter().copied());
         let baseline = start.elapsed().as_secs_f64();
         std::hint::black_box(orientations);
         drop(session);

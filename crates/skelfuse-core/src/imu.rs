@@ -2,6 +2,9 @@
 //! magnetometer) reading in the sensor frame. Shared by the readers that make
 //! samples and the filters that consume them.
 
+use std::ops::Range;
+use std::slice;
+
 use nalgebra::Vector3;
 
 /// One IMU reading in the sensor frame.
@@ -33,7 +36,99 @@ impl ImuSample {
         self.mag = Some(mag);
         self
     }
+
+    /// The same sample with a constant gyroscope bias, rad/s, taken out of
+    /// its rate.
+    pub fn without_gyro_bias(self, bias: &Vector3<f64>) -> Self {
+        Self {
+            gyr: self.gyr - bias,
+            ..self
+        }
+    }
 }
+
+/// A recording read with a gyroscope bias taken out of each sample as it
+/// is read ([`ImuSample::without_gyro_bias`]): a long session's samples
+/// are then held once, not once raw and once corrected.
+#[derive(Debug, Clone, Copy)]
+pub struct Unbiased<'a> {
+    samples: &'a [ImuSample],
+    gyro_bias: Vector3<f64>,
+}
+
+impl<'a> Unbiased<'a> {
+    /// `samples` less `gyro_bias`, rad/s (zero: the samples as they are).
+    pub fn new(samples: &'a [ImuSample], gyro_bias: Vector3<f64>) -> Self {
+        Self { samples, gyro_bias }
+    }
+
+    /// How many samples.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// Whether there is no sample.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// The samples in `range`, with the same bias; panics out of bounds,
+    /// as slicing does.
+    pub fn slice(&self, range: Range<usize>) -> Self {
+        Self {
+            samples: &self.samples[range],
+            ..*self
+        }
+    }
+
+    /// The corrected samples in order.
+    pub fn iter(&self) -> UnbiasedIter<'a> {
+        UnbiasedIter {
+            samples: self.samples.iter(),
+            gyro_bias: self.gyro_bias,
+        }
+    }
+}
+
+impl<'a> IntoIterator for Unbiased<'a> {
+    type Item = ImuSample;
+    type IntoIter = UnbiasedIter<'a>;
+
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
+}
+
+/// The samples of an [`Unbiased`] recording, corrected one by one.
+#[derive(Debug, Clone)]
+pub struct UnbiasedIter<'a> {
+    samples: slice::Iter<'a, ImuSample>,
+    gyro_bias: Vector3<f64>,
+}
+
+impl Iterator for UnbiasedIter<'_> {
+    type Item = ImuSample;
+
+    fn next(&mut self) -> Option<ImuSample> {
+        let s = self.samples.next()?;
+        Some(s.without_gyro_bias(&self.gyro_bias))
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        self.samples.size_hint()
+    }
+}
+
+impl DoubleEndedIterator for UnbiasedIter<'_> {
+    fn next_back(&mut self) -> Option<ImuSample> {
+        let s = self.samples.next_back()?;
+        Some(s.without_gyro_bias(&self.gyro_bias))
+    }
+}
+
+impl ExactSizeIterator for UnbiasedIter<'_> {}
+
+impl std::iter::FusedIterator for UnbiasedIter<'_> {}
 
 /// The sampling rate, Hz, from the median step between the samples' times:
 /// robust to the missing samples that make the mean step wrong.
@@ -72,5 +167,35 @@ mod tests {
         let rate = median_rate_hz(&samples).unwrap();
         assert!((rate - 100.0).abs() < 1e-9, "{rate}");
         assert_eq!(median_rate_hz(&samples[..1]), None);
+    }
+
+    #[test]
+    fn unbiased_samples_are_the_corrected_copy_both_ways() {
+        let samples: Vec<_> = (0..5)
+            .map(|k| {
+                let k = k as f64;
+                ImuSample::new(
+                    0.01 * k,
+                    Vector3::new(k, 0.0, 9.81),
+                    Vector3::new(0.1 * k, -k, 0.3),
+                )
+                .with_mag(Vector3::new(20.0, k, -40.0))
+            })
+            .collect();
+        let bias = Vector3::new(0.013, -0.002, 0.0071);
+        let copy: Vec<ImuSample> = samples
+            .iter()
+            .map(|s| ImuSample {
+                gyr: s.gyr - bias,
+                ..*s
+            })
+            .collect();
+        let view = Unbiased::new(&samples, bias);
+        assert_eq!(view.len(), 5);
+        assert_eq!(view.iter().collect::<Vec<_>>(), copy);
+        let back: Vec<ImuSample> = view.slice(1..4).iter().rev().collect();
+        assert_eq!(back, copy[1..4].iter().rev().copied().collect::<Vec<_>>());
+        let raw: Vec<ImuSample> = Unbiased::new(&samples, Vector3::zeros()).iter().collect();
+        assert_eq!(raw, samples);
     }
 }

@@ -21,19 +21,108 @@
 //! constant and a linear rate disagree, so that a caller can re-anchor the
 //! orientation after a hole that may have been bridged badly.
 
+use std::borrow::Borrow;
+
 use nalgebra::Vector3;
 
 use crate::imu::ImuSample;
 
-/// A recording with its holes filled, and where the real samples are.
-#[derive(Debug, Clone, PartialEq)]
+/// A recording's holes with the synthetic samples that fill them; the
+/// recording itself is not copied ([`Bridged::fill`] puts the two together
+/// as they are read).
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Bridged {
-    /// The recording's samples with synthetic ones in its holes, in time order.
-    pub samples: Vec<ImuSample>,
-    /// `samples[real[i]]` is the recording's sample `i`.
-    pub real: Vec<usize>,
     /// The holes filled, in time order.
     pub holes: Vec<Hole>,
+    /// `synthetic[k]` fills `holes[k]`, in time order: the samples to feed
+    /// the filter before the recording's sample `holes[k].after`.
+    pub synthetic: Vec<Vec<ImuSample>>,
+}
+
+impl Bridged {
+    /// The recording (`real`, its samples in order) with the synthetic
+    /// samples in its holes, in time order.
+    pub fn fill<I: Iterator<Item = ImuSample>>(&self, real: I) -> Filled<'_, I> {
+        Filled {
+            real,
+            next_real: 0,
+            holes: &self.holes,
+            synthetic: &self.synthetic,
+            pending: [].iter(),
+            synthetic_left: self.synthetic.iter().map(Vec::len).sum(),
+        }
+    }
+
+    /// `per_sample`, one value for each sample [`Bridged::fill`] gives,
+    /// reduced to those of the recording's own samples, in place.
+    pub fn keep_real<T>(&self, per_sample: &mut Vec<T>) {
+        // Where each hole's synthetic samples sit in the filled order.
+        let mut fills =
+            self.holes
+                .iter()
+                .zip(&self.synthetic)
+                .scan(0, |before, (hole, synthetic)| {
+                    let start = hole.after + *before;
+                    *before += synthetic.len();
+                    Some(start..start + synthetic.len())
+                });
+        let mut fill = fills.next();
+        let mut at = 0;
+        per_sample.retain(|_| {
+            while fill.as_ref().is_some_and(|f| at >= f.end) {
+                fill = fills.next();
+            }
+            let synthetic = fill.as_ref().is_some_and(|f| f.contains(&at));
+            at += 1;
+            !synthetic
+        });
+    }
+}
+
+/// A recording's samples with synthetic ones in its holes, from
+/// [`Bridged::fill`].
+#[derive(Debug, Clone)]
+pub struct Filled<'a, I> {
+    real: I,
+    /// The index, in the recording, of the next real sample.
+    next_real: usize,
+    /// The holes still ahead, with their synthetic samples.
+    holes: &'a [Hole],
+    synthetic: &'a [Vec<ImuSample>],
+    /// The current hole's synthetic samples not yet given.
+    pending: std::slice::Iter<'a, ImuSample>,
+    /// All synthetic samples not yet given, `pending`'s included.
+    synthetic_left: usize,
+}
+
+impl<I: Iterator<Item = ImuSample>> Iterator for Filled<'_, I> {
+    type Item = ImuSample;
+
+    fn next(&mut self) -> Option<ImuSample> {
+        loop {
+            if let Some(s) = self.pending.next() {
+                self.synthetic_left -= 1;
+                return Some(*s);
+            }
+            match (self.holes.split_first(), self.synthetic.split_first()) {
+                (Some((hole, holes)), Some((synthetic, rest))) if hole.after == self.next_real => {
+                    self.pending = synthetic.iter();
+                    self.holes = holes;
+                    self.synthetic = rest;
+                }
+                _ => break,
+            }
+        }
+        let s = self.real.next()?;
+        self.next_real += 1;
+        Some(s)
+    }
+
+    fn size_hint(&self) -> (usize, Option<usize>) {
+        let (low, high) = self.real.size_hint();
+        let more = self.synthetic_left;
+        (low + more, high.and_then(|h| h.checked_add(more)))
+    }
 }
 
 /// One hole filled.
@@ -121,27 +210,23 @@ impl HoleBridge {
     }
 }
 
-/// Every hole of `samples` filled by a [`HoleBridge`]; `None` when there is
-/// none (the recording is used as it is).
-pub fn bridge_holes(samples: &[ImuSample], step_s: f64, max_hole_s: f64) -> Option<Bridged> {
+/// Every hole of `samples` (a recording's samples in order) filled by a
+/// [`HoleBridge`]; `None` when there is none (the recording is used as it
+/// is).
+pub fn bridge_holes<S: Borrow<ImuSample>>(
+    samples: impl IntoIterator<Item = S>,
+    step_s: f64,
+    max_hole_s: f64,
+) -> Option<Bridged> {
     let mut bridge = HoleBridge::new(step_s, max_hole_s);
-    let mut out: Option<Bridged> = None;
-    for (i, sample) in samples.iter().enumerate() {
-        if let Some((hole, synthetic)) = bridge.before(sample) {
-            let bridged = out.get_or_insert_with(|| Bridged {
-                samples: samples[..i].to_vec(),
-                real: (0..i).collect(),
-                holes: Vec::new(),
-            });
-            bridged.holes.push(Hole { after: i, ..hole });
-            bridged.samples.extend(synthetic);
-        }
-        if let Some(bridged) = out.as_mut() {
-            bridged.real.push(bridged.samples.len());
-            bridged.samples.push(*sample);
+    let mut out = Bridged::default();
+    for (i, sample) in samples.into_iter().enumerate() {
+        if let Some((hole, synthetic)) = bridge.before(sample.borrow()) {
+            out.holes.push(Hole { after: i, ..hole });
+            out.synthetic.push(synthetic);
         }
     }
-    out
+    (!out.holes.is_empty()).then_some(out)
 }
 
 /// The cubic Hermite curve through the edges' rates with their slopes.
@@ -191,15 +276,40 @@ mod tests {
             0.5 * 0.11 * 0.11 * 10f64.sqrt(),
             epsilon = 1e-12
         );
-        assert_eq!(bridged.samples.len(), 20);
-        for (i, &j) in bridged.real.iter().enumerate() {
-            assert_eq!(bridged.samples[j], samples[i]);
-        }
-        for s in &bridged.samples {
+        let filled: Vec<ImuSample> = bridged.fill(samples.iter().copied()).collect();
+        assert_eq!(filled.len(), 20);
+        assert_eq!(
+            bridged.fill(samples.iter().copied()).size_hint(),
+            (20, Some(20))
+        );
+        assert!(filled.windows(2).all(|w| w[0].time_s < w[1].time_s));
+        for s in &filled {
             assert_relative_eq!(s.gyr, rate(s.time_s), epsilon = 1e-9);
         }
-        let synthetic = &bridged.samples[bridged.real[4] + 1];
+        let synthetic = &filled[5];
         assert!(synthetic.acc.iter().all(|v| v.is_nan()));
+        let mut kept = filled.clone();
+        bridged.keep_real(&mut kept);
+        assert_eq!(kept, samples);
+    }
+
+    /// Holes next to each other, at the second sample and before the last:
+    /// the synthetic samples go where the recording lacks them, and only
+    /// they are taken out again.
+    #[test]
+    fn holes_at_the_edges_are_filled_and_taken_out_in_order() {
+        let times = [0.0, 0.05, 0.06, 0.1, 0.11, 0.2];
+        let samples: Vec<ImuSample> = times.iter().map(|&t| sample(t, Vector3::x())).collect();
+        let bridged = bridge_holes(&samples, 0.01, 0.25).unwrap();
+        let after: Vec<usize> = bridged.holes.iter().map(|h| h.after).collect();
+        assert_eq!(after, [1, 3, 5]);
+        let filled: Vec<ImuSample> = bridged.fill(samples.iter().copied()).collect();
+        let steps: Vec<f64> = filled.iter().map(|s| s.time_s).collect();
+        assert_eq!(filled.len(), 21, "{steps:?}");
+        assert!(steps.windows(2).all(|w| w[1] - w[0] < 0.0101), "{steps:?}");
+        let mut kept = filled;
+        bridged.keep_real(&mut kept);
+        assert_eq!(kept, samples);
     }
 
     #[test]

@@ -21,6 +21,9 @@
 //!   re-initialised from that sample's accelerometer, keeping the current
 //!   heading (6-axis) or taking the magnetometer's (MARG).
 
+use std::borrow::Borrow;
+use std::iter::Fuse;
+
 use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 use super::{OrientationFilter, StepReport};
@@ -203,15 +206,25 @@ fn step(
 /// chains stepped in one inlined loop overlap. Samples that need more than
 /// the plain 6-axis step (first sample, gaps, bad data, magnetometer) go
 /// through [`Madgwick::update`] lane by lane, so the result is the same as
-/// filtering each sensor alone. Returns each sensor's orientations, one per
-/// sample.
-pub fn orient_session(
+/// filtering each sensor alone. Each recording is its samples in order,
+/// borrowed or made as they are read. Returns each sensor's orientations,
+/// one per sample.
+pub fn orient_session<R>(
     settings: Settings,
-    recordings: &[&[ImuSample]],
-) -> Vec<Vec<UnitQuaternion<f64>>> {
+    recordings: impl IntoIterator<Item = R>,
+) -> Vec<Vec<UnitQuaternion<f64>>>
+where
+    R: IntoIterator,
+    R::Item: Borrow<ImuSample>,
+    R::IntoIter: Send,
+{
     use rayon::prelude::*;
-    recordings
-        .par_chunks(LANES)
+    let mut streams: Vec<Fuse<R::IntoIter>> = recordings
+        .into_iter()
+        .map(|r| r.into_iter().fuse())
+        .collect();
+    streams
+        .par_chunks_mut(LANES)
         .flat_map_iter(|group| orient_lanes(settings, group))
         .collect()
 }
@@ -221,22 +234,47 @@ pub fn orient_session(
 /// seldom sends the whole group down the slow path.
 const LANES: usize = 4;
 
-fn orient_lanes(settings: Settings, group: &[&[ImuSample]]) -> Vec<Vec<UnitQuaternion<f64>>> {
+fn orient_lanes<I>(settings: Settings, group: &mut [I]) -> Vec<Vec<UnitQuaternion<f64>>>
+where
+    I: Iterator,
+    I::Item: Borrow<ImuSample>,
+{
     let mut filters: Vec<Madgwick> = group.iter().map(|_| Madgwick::new(settings)).collect();
-    let mut out: Vec<Vec<UnitQuaternion<f64>>> =
-        group.iter().map(|r| Vec::with_capacity(r.len())).collect();
-    let common = group.iter().map(|r| r.len()).min().unwrap_or(0);
-    for i in 0..common {
+    let mut out: Vec<Vec<UnitQuaternion<f64>>> = group
+        .iter()
+        .map(|r| Vec::with_capacity(r.size_hint().0))
+        .collect();
+    let lanes = group.len().min(LANES);
+    if lanes == 0 {
+        return out;
+    }
+    loop {
+        let mut round = [None; LANES];
+        for (slot, recording) in round.iter_mut().zip(group.iter_mut()) {
+            *slot = recording.next().map(|s| *s.borrow());
+        }
+        if round[..lanes].iter().any(Option::is_none) {
+            // A recording ended: the others' samples of this round go
+            // through their filters alone, as their rest does below.
+            for ((filter, s), orientations) in filters.iter_mut().zip(round).zip(&mut out) {
+                if let Some(s) = s {
+                    filter.update(&s);
+                    orientations.push(filter.quaternion());
+                }
+            }
+            break;
+        }
+        // Every lane's sample, in the lanes' order.
+        let samples = round.iter().flatten();
         let mut steps = [0.0; LANES];
         let all_plain = filters
             .iter()
-            .zip(group)
+            .zip(samples.clone())
             .zip(&mut steps)
-            .all(|((f, r), dt)| f.plain_step(&r[i]).map(|d| *dt = d).is_some());
+            .all(|((f, s), dt)| f.plain_step(s).map(|d| *dt = d).is_some());
         match all_plain {
             true => {
-                for ((filter, recording), dt) in filters.iter_mut().zip(group).zip(steps) {
-                    let s = &recording[i];
+                for ((filter, s), dt) in filters.iter_mut().zip(samples).zip(steps) {
                     filter.q = step(
                         filter.q,
                         &s.gyr,
@@ -249,8 +287,8 @@ fn orient_lanes(settings: Settings, group: &[&[ImuSample]]) -> Vec<Vec<UnitQuate
                 }
             }
             false => {
-                for (filter, recording) in filters.iter_mut().zip(group) {
-                    filter.update(&recording[i]);
+                for (filter, s) in filters.iter_mut().zip(samples) {
+                    filter.update(s);
                 }
             }
         }
@@ -260,8 +298,8 @@ fn orient_lanes(settings: Settings, group: &[&[ImuSample]]) -> Vec<Vec<UnitQuate
     }
     // Recordings of unequal length: the rest of each, one filter at a time.
     for ((filter, recording), orientations) in filters.iter_mut().zip(group).zip(&mut out) {
-        for s in &recording[common..] {
-            filter.update(s);
+        for s in recording {
+            filter.update(s.borrow());
             orientations.push(filter.quaternion());
         }
     }
@@ -616,7 +654,7 @@ mod tests {
             .map(|seed| recording(seed, 1500 + 40 * seed as usize))
             .collect();
         let views: Vec<&[ImuSample]> = recordings.iter().map(|r| &r[..]).collect();
-        let together = orient_session(Settings::default(), &views);
+        let together = orient_session(Settings::default(), views);
         for (recording, got) in recordings.iter().zip(&together) {
             let mut alone = Madgwick::new(Settings::default());
             let expected = crate::orientation::orient_all(&mut alone, recording);

@@ -11,6 +11,8 @@ pub mod bridge;
 pub mod madgwick;
 pub mod vqf;
 
+use std::borrow::Borrow;
+
 use nalgebra::UnitQuaternion;
 
 use crate::imu::ImuSample;
@@ -71,15 +73,16 @@ impl FilterSettings {
     }
 }
 
-/// Runs a filter over a whole recording: one orientation per sample.
-pub fn orient_all(
+/// Runs a filter over a whole recording (its samples in order, borrowed or
+/// made as they are read): one orientation per sample.
+pub fn orient_all<S: Borrow<ImuSample>>(
     filter: &mut dyn OrientationFilter,
-    samples: &[ImuSample],
+    samples: impl IntoIterator<Item = S>,
 ) -> Vec<UnitQuaternion<f64>> {
     samples
-        .iter()
+        .into_iter()
         .map(|s| {
-            filter.update(s);
+            filter.update(s.borrow());
             filter.quaternion()
         })
         .collect()

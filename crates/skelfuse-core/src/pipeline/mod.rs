@@ -37,7 +37,7 @@ use crate::fusion::dropouts::{
 use crate::fusion::step::{angle_column_names, FusionStep, InstantAngles};
 use crate::fusion::torso::{fuse_torso, TorsoAcceleration, TorsoSettings, TorsoSighting};
 use crate::fusion::track::{PositionTrack, RotationTrack};
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, Unbiased};
 use crate::orientation::bridge::{bridge_holes, Bridged, Hole};
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf, FilterSettings};
@@ -1097,54 +1097,41 @@ fn orient_sensors(
     gyro_bias: &[Vector3<f64>],
     options: &FuseOptions,
 ) -> (Vec<SensorTrack>, Vec<Vec<Hole>>) {
-    let corrected: Vec<Vec<ImuSample>> = session
+    use rayon::prelude::*;
+    // Corrected as they are read: a copy would hold the session twice.
+    let unbiased: Vec<Unbiased> = session
         .imus
         .iter()
         .zip(gyro_bias)
-        .map(|(r, bias)| {
-            r.series
-                .samples
-                .iter()
-                .map(|s| ImuSample {
-                    gyr: s.gyr - bias,
-                    ..*s
-                })
-                .collect()
-        })
+        .map(|(r, bias)| Unbiased::new(&r.series.samples, *bias))
         .collect();
     let filter = filter_settings(options, session.manifest.imu.rate_hz);
     let step_s = 1.0 / session.manifest.imu.rate_hz;
-    let bridged: Vec<Option<Bridged>> = corrected
+    let bridged: Vec<Bridged> = unbiased
         .iter()
-        .map(|samples| bridge_holes(samples, step_s, filter.max_gap_s()))
+        .map(|samples| bridge_holes(samples.iter(), step_s, filter.max_gap_s()).unwrap_or_default())
         .collect();
-    let filtered: Vec<&[ImuSample]> = corrected
+    let filled = bridged
         .iter()
-        .zip(&bridged)
-        .map(|(real, b)| b.as_ref().map_or(&real[..], |b| &b.samples[..]))
-        .collect();
+        .zip(&unbiased)
+        .map(|(b, samples)| b.fill(samples.iter()));
     let mut orientations = match filter {
-        FilterSettings::Madgwick(settings) => orient_session(settings, &filtered),
-        FilterSettings::Vqf(settings) => {
-            use rayon::prelude::*;
-            filtered
-                .par_iter()
-                .map(|samples| orient_all(&mut vqf::Vqf::new(settings), samples))
-                .collect()
-        }
+        FilterSettings::Madgwick(settings) => orient_session(settings, filled),
+        FilterSettings::Vqf(settings) => filled
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|samples| orient_all(&mut vqf::Vqf::new(settings), samples))
+            .collect(),
     };
     let mut holes = Vec::new();
-    for (rotation, b) in orientations.iter_mut().zip(&bridged) {
-        if let Some(b) = b {
-            *rotation = b.real.iter().map(|&j| rotation[j]).collect();
-        }
-        holes.push(b.as_ref().map_or_else(Vec::new, |b| b.holes.clone()));
+    for (rotation, b) in orientations.iter_mut().zip(bridged) {
+        b.keep_real(rotation);
+        holes.push(b.holes);
     }
     if options.recover_dropouts {
-        use rayon::prelude::*;
         orientations
             .par_iter_mut()
-            .zip(corrected.par_iter())
+            .zip(unbiased.par_iter())
             .zip(holes.par_iter())
             .for_each(|((rotation, samples), holes)| {
                 let ends: Vec<f64> = uncertain(holes).map(|h| h.end_s).collect();
@@ -1152,7 +1139,7 @@ fn orient_sensors(
                     drop_out_s: filter.max_gap_s(),
                     uncertain_hole_ends_s: &ends,
                 };
-                retilt_after_gaps(samples, rotation, &filter, &breaks);
+                retilt_after_gaps(*samples, rotation, &filter, &breaks);
             });
     }
     let tracks = session

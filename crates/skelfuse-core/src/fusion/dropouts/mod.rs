@@ -52,7 +52,7 @@ use std::ops::Range;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::track::RotationTrack;
-use crate::imu::ImuSample;
+use crate::imu::{ImuSample, Unbiased};
 use crate::orientation::{orient_all, FilterSettings};
 use crate::skeleton::{Joint, KinectFrame, Segment};
 
@@ -109,18 +109,19 @@ const TILT_SETTLE_S: f64 = 4.0;
 /// a drop-out in `forward` (the filter's run over the whole recording, one
 /// per sample, earth frame) with the blend of two fresh passes of the same
 /// filter over the stretch, forward and backward, on the heading `forward`
-/// held. Returns the stretches mended.
+/// held. `samples` are the ones the filter ran on, its gyroscope bias
+/// taken out. Returns the stretches mended.
 pub fn retilt_after_gaps(
-    samples: &[ImuSample],
+    samples: Unbiased<'_>,
     forward: &mut [UnitQuaternion<f64>],
     filter: &FilterSettings,
     breaks: &Breaks<'_>,
 ) -> Vec<Range<usize>> {
     let n = samples.len().min(forward.len());
-    let times: Vec<f64> = samples[..n].iter().map(|s| s.time_s).collect();
+    let times: Vec<f64> = samples.iter().take(n).map(|s| s.time_s).collect();
     let stretches = stretches_after(&times, breaks);
     for stretch in &stretches {
-        let part = &samples[stretch.clone()];
+        let part = samples.slice(stretch.clone());
         let weights = forward_weights(&times[stretch.clone()]);
         let mut fresh = filter.build();
         fresh.settle();
@@ -148,19 +149,15 @@ pub fn retilt_after_gaps(
 /// The filter run from the stretch's last sample to its first: time
 /// reversed and the rates negated, which is the same motion played
 /// backward. Returned in the samples' order.
-fn backward_pass(samples: &[ImuSample], filter: &FilterSettings) -> Vec<UnitQuaternion<f64>> {
-    let reversed: Vec<ImuSample> = samples
-        .iter()
-        .rev()
-        .map(|s| ImuSample {
-            time_s: -s.time_s,
-            gyr: -s.gyr,
-            ..*s
-        })
-        .collect();
+fn backward_pass(samples: Unbiased<'_>, filter: &FilterSettings) -> Vec<UnitQuaternion<f64>> {
+    let reversed = samples.iter().rev().map(|s| ImuSample {
+        time_s: -s.time_s,
+        gyr: -s.gyr,
+        ..s
+    });
     let mut pass = filter.build();
     pass.settle();
-    let mut backward = orient_all(pass.as_mut(), &reversed);
+    let mut backward = orient_all(pass.as_mut(), reversed);
     backward.reverse();
     backward
 }
@@ -502,7 +499,7 @@ mod tests {
         let resumed = tilt_error(&estimate[800], &truth[800]);
         assert!(resumed > 20.0, "the drop-out left {resumed:.1}°");
         let mended = retilt_after_gaps(
-            &samples,
+            Unbiased::new(&samples, Vector3::zeros()),
             &mut estimate,
             &filter,
             &Breaks::drop_outs(filter.max_gap_s()),
