@@ -241,10 +241,7 @@ impl Engine {
         }
         // The filter runs on the sensor's own clock, as offline: it needs
         // only time differences, and its rate is the sensor's own.
-        let corrected = ImuSample {
-            gyr: sample.gyr - calibration.gyro_bias,
-            ..*sample
-        };
+        let corrected = sample.without_gyro_bias(&calibration.gyro_bias);
         if let Some((_, synthetic)) = state.bridge.before(&corrected) {
             for s in &synthetic {
                 state.filter.update(s);
