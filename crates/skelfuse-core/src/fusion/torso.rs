@@ -83,8 +83,11 @@ pub struct TorsoPath {
     pub rejected: usize,
 }
 
-/// A filter state of one axis: (position, velocity, bias) and covariance.
-type State = (Vector3<f64>, Matrix3<f64>);
+/// The filters' state at one instant: each axis's (position, velocity,
+/// bias), and their covariance. The three filters share one: it depends on
+/// the steps and on which camera frames were used, never on the values,
+/// and a frame is used on every axis or none.
+type State = ([Vector3<f64>; 3], Matrix3<f64>);
 
 /// The torso's path from the accelerations (time order) and the camera's
 /// sightings (time order). Empty when either is empty.
@@ -102,26 +105,22 @@ pub fn fuse_torso(
     let gate = settings.gate_sigmas.powi(2);
     // Start at the first frame, at rest, with a loose velocity and bias.
     let start_cov = Matrix3::from_diagonal(&Vector3::new(r, 1.0, 1.0));
-    let mut states: [State; 3] =
-        std::array::from_fn(|k| (Vector3::new(first.position[k], 0.0, 0.0), start_cov));
-    let mut priors: Vec<[State; 3]> = Vec::with_capacity(accelerations.len());
-    let mut posteriors: Vec<[State; 3]> = Vec::with_capacity(accelerations.len());
-    let mut transitions: Vec<Matrix3<f64>> = Vec::with_capacity(accelerations.len());
-    let mut last_used: Vec<Option<f64>> = Vec::with_capacity(accelerations.len());
+    let mut state: State = (
+        std::array::from_fn(|k| Vector3::new(first.position[k], 0.0, 0.0)),
+        start_cov,
+    );
+    // Only the posteriors are kept: the smoother predicts each prior
+    // again from the posterior before it, the same arithmetic as here.
+    let mut posteriors: Vec<State> = Vec::with_capacity(accelerations.len());
+    // The used frames' times, one entry for each run of samples that last
+    // saw the same frame.
+    let mut used_times: Vec<f64> = Vec::new();
     let mut next_sighting = sightings.partition_point(|s| s.time_s < first_acc.time_s);
     let mut previous: Option<&TorsoAcceleration> = None;
     let mut used_at: Option<f64> = None;
     for sample in accelerations {
-        let dt = previous.map_or(0.0, |p| (sample.time_s - p.time_s).max(0.0));
-        let acc = previous.map_or(sample.acc, |p| (p.acc + sample.acc) * 0.5);
-        let f = Matrix3::new(1.0, dt, -0.5 * dt * dt, 0.0, 1.0, -dt, 0.0, 0.0, 1.0);
-        let q = process_noise(dt, settings);
-        for (k, (x, p)) in states.iter_mut().enumerate() {
-            *x = f * *x + Vector3::new(0.5 * dt * dt, dt, 0.0) * acc[k];
-            *p = f * *p * f.transpose() + q;
-        }
-        priors.push(states);
-        transitions.push(f);
+        state = predict(&state, previous, sample, settings).1;
+        let (x, p) = &mut state;
         // Camera frames up to this sample correct it (at most one sample
         // early, 4 ms at 256 Hz, well inside the camera's own jitter).
         while let Some(seen) = sightings.get(next_sighting) {
@@ -129,48 +128,57 @@ pub fn fuse_torso(
                 break;
             }
             next_sighting += 1;
-            let innovations: Vec<(f64, f64)> = states
-                .iter()
-                .enumerate()
-                .map(|(k, (x, p))| {
-                    (
-                        seen.position[k] - (h * x)[0],
-                        (h * p * h.transpose())[0] + r,
-                    )
-                })
-                .collect();
-            let distance: f64 = innovations.iter().map(|(y, s)| y * y / s).sum();
+            let s = (h * *p * h.transpose())[0] + r;
+            let innovations: [f64; 3] = std::array::from_fn(|k| seen.position[k] - (h * x[k])[0]);
+            let distance: f64 = innovations.iter().map(|y| y * y / s).sum();
             // The three axes' squared normalised innovations, summed,
             // against the gate on each.
             if !distance.is_finite() || distance > gate * 3.0 {
                 path.rejected += 1;
                 continue;
             }
-            for ((x, p), (y, s)) in states.iter_mut().zip(&innovations) {
-                let gain = *p * h.transpose() / *s;
-                *x += gain * *y;
-                let keep = Matrix3::identity() - gain * h;
-                *p = keep * *p * keep.transpose() + gain * gain.transpose() * r;
+            let gain = *p * h.transpose() / s;
+            for (x, y) in x.iter_mut().zip(innovations) {
+                *x += gain * y;
             }
+            let keep = Matrix3::identity() - gain * h;
+            *p = keep * *p * keep.transpose() + gain * gain.transpose() * r;
             path.used += 1;
             used_at = Some(seen.time_s);
         }
-        posteriors.push(states);
-        last_used.push(used_at);
+        posteriors.push(state);
+        if let Some(t) = used_at {
+            if used_times.last() != Some(&t) {
+                used_times.push(t);
+            }
+        }
         previous = Some(sample);
     }
-    let smoothed = smooth(&priors, &posteriors, &transitions);
-    let used_times: Vec<f64> = last_used.iter().flatten().copied().collect();
     path.time_s = accelerations.iter().map(|a| a.time_s).collect();
-    path.position = smoothed
-        .iter()
-        .zip(&path.time_s)
-        .map(|(s, &t)| {
-            near_a_frame(&used_times, t, settings.bridge_s)
-                .then(|| Vector3::new(s[0].0[0], s[1].0[0], s[2].0[0]))
-        })
-        .collect();
+    let mut position = vec![None; accelerations.len()];
+    smooth(&posteriors, accelerations, settings, |k, (x, _)| {
+        position[k] = near_a_frame(&used_times, path.time_s[k], settings.bridge_s)
+            .then(|| Vector3::new(x[0][0], x[1][0], x[2][0]));
+    });
+    path.position = position;
     path
+}
+
+/// One step of the filters from the state at the sample before
+/// (`previous`; `None` at the first sample) to `sample`: the transition
+/// and the prior.
+fn predict(
+    (x, p): &State,
+    previous: Option<&TorsoAcceleration>,
+    sample: &TorsoAcceleration,
+    settings: &TorsoSettings,
+) -> (Matrix3<f64>, State) {
+    let dt = previous.map_or(0.0, |p| (sample.time_s - p.time_s).max(0.0));
+    let acc = previous.map_or(sample.acc, |p| (p.acc + sample.acc) * 0.5);
+    let f = Matrix3::new(1.0, dt, -0.5 * dt * dt, 0.0, 1.0, -dt, 0.0, 0.0, 1.0);
+    let q = process_noise(dt, settings);
+    let x = std::array::from_fn(|k| f * x[k] + Vector3::new(0.5 * dt * dt, dt, 0.0) * acc[k]);
+    (f, (x, f * *p * f.transpose() + q))
 }
 
 /// Process noise of one step: white acceleration error integrated over
@@ -191,29 +199,41 @@ fn process_noise(dt: f64, settings: &TorsoSettings) -> Matrix3<f64> {
     )
 }
 
-/// Rauch–Tung–Striebel backward over every axis.
+/// Rauch–Tung–Striebel backward over every axis: gives `each` the
+/// smoothed state of every sample, last first. `posteriors` are the
+/// filters' at each of `accelerations`.
 fn smooth(
-    priors: &[[State; 3]],
-    posteriors: &[[State; 3]],
-    transitions: &[Matrix3<f64>],
-) -> Vec<[State; 3]> {
-    let mut smoothed = posteriors.to_vec();
-    for k in (0..posteriors.len().saturating_sub(1)).rev() {
-        for axis in 0..3 {
-            let (x, p) = posteriors[k][axis];
-            let (x_prior, p_prior) = priors[k + 1][axis];
-            let Some(inverse) = p_prior.try_inverse() else {
-                continue;
-            };
-            let gain = p * transitions[k + 1].transpose() * inverse;
-            let (x_next, p_next) = smoothed[k + 1][axis];
-            smoothed[k][axis] = (
-                x + gain * (x_next - x_prior),
-                p + gain * (p_next - p_prior) * gain.transpose(),
-            );
-        }
+    posteriors: &[State],
+    accelerations: &[TorsoAcceleration],
+    settings: &TorsoSettings,
+    mut each: impl FnMut(usize, &State),
+) {
+    let Some((last, before)) = posteriors.split_last() else {
+        return;
+    };
+    let mut next = *last;
+    each(before.len(), &next);
+    for (k, posterior) in before.iter().enumerate().rev() {
+        let (f, (x_prior, p_prior)) = predict(
+            posterior,
+            Some(&accelerations[k]),
+            &accelerations[k + 1],
+            settings,
+        );
+        let (x, p) = posterior;
+        next = match p_prior.try_inverse() {
+            Some(inverse) => {
+                let gain = p * f.transpose() * inverse;
+                let (x_next, p_next) = next;
+                (
+                    std::array::from_fn(|axis| x[axis] + gain * (x_next[axis] - x_prior[axis])),
+                    p + gain * (p_next - p_prior) * gain.transpose(),
+                )
+            }
+            None => *posterior,
+        };
+        each(k, &next);
     }
-    smoothed
 }
 
 /// Whether a used frame lies within `bridge_s` of `t` (`times` sorted).
