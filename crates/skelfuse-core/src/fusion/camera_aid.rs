@@ -142,15 +142,16 @@ impl Correction {
 
     /// The track with every orientation corrected.
     pub fn apply(&self, track: &RotationTrack) -> RotationTrack {
-        let rotation = track
-            .time_s
-            .iter()
-            .zip(&track.rotation)
-            .map(|(&t, r)| UnitQuaternion::from_scaled_axis(self.at(t)) * r)
-            .collect();
-        RotationTrack {
-            time_s: track.time_s.clone(),
-            rotation,
+        let mut corrected = track.clone();
+        self.apply_in_place(&mut corrected);
+        corrected
+    }
+
+    /// Every orientation of `track` corrected where it is, as
+    /// [`Correction::apply`] without a second track.
+    pub fn apply_in_place(&self, track: &mut RotationTrack) {
+        for (&t, r) in track.time_s.iter().zip(&mut track.rotation) {
+            *r = UnitQuaternion::from_scaled_axis(self.at(t)) * *r;
         }
     }
 

@@ -388,7 +388,7 @@ pub(super) fn correct_drift(
         );
         let (rms, take) = (correction.rms_deg(), correction.rms_deg() > aid.min_deg);
         if take {
-            track.track = correction.apply(&track.track);
+            correction.apply_in_place(&mut track.track);
             applied = true;
         }
         found.push(DriftCorrection {
