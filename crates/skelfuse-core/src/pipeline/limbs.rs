@@ -397,7 +397,7 @@ pub(super) fn correct_drift(
         let track = &mut tracks[sensor];
         let (rms, take) = (correction.rms_deg(), correction.rms_deg() > aid.min_deg);
         if take {
-            track.track = correction.apply(&track.track);
+            correction.apply_in_place(&mut track.track);
             applied = true;
         }
         found.push(DriftCorrection {
