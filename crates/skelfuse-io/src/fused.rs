@@ -320,6 +320,14 @@ pub fn fuse_folder(
         .opensim
         .then(|| mot_coordinates(&output.angles))
         .transpose()?;
+    // The samples are most of a long session's memory, and nothing from
+    // here on reads them: only each sensor's name and segment are kept.
+    let sensors: Vec<(String, Segment)> = session
+        .imus
+        .iter()
+        .map(|r| (r.name.clone(), r.segment))
+        .collect();
+    drop(session);
     progress(Progress::Writing);
     let mut set = OutputSet::begin(out)?;
     write_outputs(&mut set, &output, progress)?;
@@ -336,7 +344,7 @@ pub fn fuse_folder(
         })?;
     }
     if let Some(mot) = &mot {
-        write_opensim(&mut set, &session, &output, mot, &frame_in(LabAxes::YUp))?;
+        write_opensim(&mut set, &sensors, &output, mot, &frame_in(LabAxes::YUp))?;
     }
     let name = session_name(session_dir);
     let comparison = report.as_ref().map(|(reference, _)| reference);
@@ -381,10 +389,14 @@ pub fn fuse_folder(
     write_report_json(&set.file("report.json"), &report)?;
     // Figure 2 shows the scored motion, where the comparison means something.
     let (from, to) = output.motion_s;
+    // Only the flexions it draws: the other columns would be a second copy
+    // of most of a long session's angles.
     let (fused, kinect, reference) = (
-        output.angles.between(from, to),
-        output.kinect_angles.between(from, to),
-        reference.between(from, to),
+        output.angles.between_only(from, to, &REFERENCE_COLUMNS),
+        output
+            .kinect_angles
+            .between_only(from, to, &REFERENCE_COLUMNS),
+        reference.between_only(from, to, &REFERENCE_COLUMNS),
     );
     let sources = [
         ("fused", &fused),
@@ -395,7 +407,7 @@ pub fn fuse_folder(
         title: Some(format!("{name}: fused vs Kinect vs reference")),
         markers: events
             .as_ref()
-            .map(|(rows, _)| event_markers(rows, (from, to), &session))
+            .map(|(rows, _)| event_markers(rows, (from, to), &sensors))
             .unwrap_or_default(),
         ..PlotOptions::default()
     };
@@ -542,9 +554,13 @@ fn agreement_panels(
 
 /// Events as plot markers on the flexion panel of the joint their sensor's
 /// segment moves; events of the torso sensor on every panel.
-fn event_markers(rows: &[EventRow], (from, to): (f64, f64), session: &Session) -> Vec<Marker> {
+fn event_markers(
+    rows: &[EventRow],
+    (from, to): (f64, f64),
+    sensors: &[(String, Segment)],
+) -> Vec<Marker> {
     let panel = |sensor: &str| {
-        let segment = session.imus.iter().find(|r| r.name == sensor)?.segment;
+        let segment = sensors.iter().find(|(name, _)| name == sensor)?.1;
         let joint = match segment {
             Segment::RightShank | Segment::RightThigh => "right knee",
             Segment::LeftShank | Segment::LeftThigh => "left knee",
@@ -728,7 +744,7 @@ fn export_notes(
 /// and elbow coordinates, the orientations under OpenSense's IMU names.
 fn write_opensim(
     set: &mut OutputSet,
-    session: &Session,
+    sensors: &[(String, Segment)],
     output: &FuseOutput,
     mot: &MotCoordinates,
     frame: &ExportFrame,
@@ -750,11 +766,10 @@ fn write_opensim(
     write_filled_csv(&set.file("fused_angles_filled.csv"), &runs, |k| {
         mot.time_s[k]
     })?;
-    let sensors: Vec<SensorOrientations<'_>> = session
-        .imus
+    let sensors: Vec<SensorOrientations<'_>> = sensors
         .iter()
-        .filter_map(|r| {
-            let part = |p: &str| output.orientations.column(&format!("{}_{p}", r.name));
+        .filter_map(|(name, segment)| {
+            let part = |p: &str| output.orientations.column(&format!("{name}_{p}"));
             let (w, x, y, z) = (part("qw")?, part("qx")?, part("qy")?, part("qz")?);
             let rotation = (0..time_s.len())
                 .map(|k| {
@@ -766,7 +781,7 @@ fn write_opensim(
                 })
                 .collect();
             Some(SensorOrientations {
-                name: opensense_imu_name(r.segment),
+                name: opensense_imu_name(*segment),
                 rotation,
             })
         })

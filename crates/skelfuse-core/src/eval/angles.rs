@@ -75,6 +75,16 @@ impl AngleSeries {
 
     /// The rows with times in [from, to] seconds.
     pub fn between(&self, from: f64, to: f64) -> AngleSeries {
+        self.between_where(from, to, |_| true)
+    }
+
+    /// [`AngleSeries::between`] of the named columns alone (those the
+    /// series has, in its own order).
+    pub fn between_only(&self, from: f64, to: f64, columns: &[&str]) -> AngleSeries {
+        self.between_where(from, to, |name| columns.contains(&name))
+    }
+
+    fn between_where(&self, from: f64, to: f64, wanted: impl Fn(&str) -> bool) -> AngleSeries {
         let keep: Vec<usize> = (0..self.time_s.len())
             .filter(|&i| (from..=to).contains(&self.time_s[i]))
             .collect();
@@ -83,6 +93,7 @@ impl AngleSeries {
             columns: self
                 .columns
                 .iter()
+                .filter(|(name, _)| wanted(name))
                 .map(|(name, values)| {
                     (
                         name.clone(),
@@ -211,12 +222,58 @@ pub struct ColumnScore {
 /// equal to a sample's gives that sample's value even next to a gap.
 /// `times` must be strictly increasing (irregular steps allowed).
 pub fn resample_linear(times: &[f64], values: &[f64], at: &[f64]) -> Vec<f64> {
-    at.iter().map(|&x| interpolate(times, values, x)).collect()
+    let mut series = Interpolated::new(times, values);
+    at.iter().map(|&x| series.at(x)).collect()
 }
 
-fn interpolate(times: &[f64], values: &[f64], x: f64) -> f64 {
+/// A series read by linear interpolation at times that mostly increase
+/// (the reference's, a lag's): the bracketing sample is found by moving
+/// on from the last one, not by a search over the whole session each
+/// time; the same sample a search finds, so the same value.
+struct Interpolated<'a> {
+    times: &'a [f64],
+    values: &'a [f64],
+    /// The first sample at or after the last time read.
+    next: usize,
+}
+
+impl<'a> Interpolated<'a> {
+    fn new(times: &'a [f64], values: &'a [f64]) -> Self {
+        let n = times.len().min(values.len());
+        Self {
+            times: &times[..n],
+            values: &values[..n],
+            next: 0,
+        }
+    }
+
+    fn at(&mut self, x: f64) -> f64 {
+        let times = self.times;
+        // Forward steps while they stay short; a jump back or far ahead
+        // (or a NaN time) is a search.
+        let mut i = self.next;
+        let onward = i == 0 || times[i - 1] < x;
+        if !onward {
+            i = times.partition_point(|&t| t < x);
+        } else {
+            let mut steps = 0;
+            while i < times.len() && times[i] < x {
+                i += 1;
+                steps += 1;
+                if steps == 64 {
+                    i = i + times[i..].partition_point(|&t| t < x);
+                    break;
+                }
+            }
+        }
+        self.next = i;
+        interpolate_at(times, self.values, i, x)
+    }
+}
+
+/// The interpolation at `x` given `i`, the first sample at or after it.
+fn interpolate_at(times: &[f64], values: &[f64], i: usize, x: f64) -> f64 {
     let n = times.len().min(values.len());
-    let i = times[..n].partition_point(|&t| t < x);
     if i == n {
         return f64::NAN;
     }
@@ -340,11 +397,12 @@ fn paired(
     lag_s: f64,
 ) -> Vec<(f64, f64)> {
     let (from, to) = interval.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+    let mut estimate = Interpolated::new(est_t, est_v);
     ref_t
         .iter()
         .zip(ref_v)
         .filter(|(&t, r)| t >= from && t <= to && !r.is_nan())
-        .map(|(&t, &r)| (interpolate(est_t, est_v, t + lag_s), r))
+        .map(|(&t, &r)| (estimate.at(t + lag_s), r))
         .filter(|(e, _)| !e.is_nan())
         .collect()
 }
@@ -721,7 +779,45 @@ mod tests {
         assert_eq!(parabola_vertex(1.0, 0.0, 1.0), None);
     }
 
+    /// Interpolation found by a search over the whole series each time:
+    /// what reading it from a moving cursor must give.
+    fn searched(times: &[f64], values: &[f64], x: f64) -> f64 {
+        let i = times.partition_point(|&t| t < x);
+        interpolate_at(times, values, i, x)
+    }
+
     proptest::proptest! {
+        #[test]
+        fn the_cursor_reads_what_a_search_reads(
+            steps in proptest::collection::vec(0.001f64..0.5, 1..300),
+            gaps in proptest::collection::vec(proptest::bool::weighted(0.1), 300),
+            queries in proptest::collection::vec(-1.0f64..160.0, 1..400),
+            sorted in proptest::bool::ANY,
+        ) {
+            let times: Vec<f64> = steps.iter().scan(0.0, |t, s| { *t += s; Some(*t) }).collect();
+            let values: Vec<f64> = times
+                .iter()
+                .zip(&gaps)
+                .map(|(t, gap)| if *gap { f64::NAN } else { (t * 3.0).sin() })
+                .collect();
+            // Increasing queries (a reference's times), or any order, with
+            // sample times themselves and NaN among them.
+            let mut at = queries.clone();
+            at.extend(times.iter().step_by(7));
+            at.push(f64::NAN);
+            if sorted {
+                at.sort_by(f64::total_cmp);
+            }
+            let read = resample_linear(&times, &values, &at);
+            for (x, got) in at.iter().zip(read) {
+                let want = searched(&times, &values, *x);
+                proptest::prop_assert!(
+                    got.to_bits() == want.to_bits(),
+                    "at {}: {} vs {}", x, got, want
+                );
+            }
+        }
+
         #[test]
         fn scores_never_panic_and_stay_in_range(
             values in proptest::collection::vec(-1e3f64..1e3, 2..40),

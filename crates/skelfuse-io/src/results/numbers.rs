@@ -103,16 +103,22 @@ fn may_tie(v: f64) -> bool {
         return false;
     }
     let decimals = -lowest;
-    // Significant digits of the exact expansion, give or take one:
-    // decimals + floor(log10 a) + 1. a < 2^(highest bit + 1), so
-    // log10 a is below (highest bit + 1) · log10 2; the bound (a
-    // multiplication, not a logarithm per number) can only overstate the
-    // digits' count by one, which sends a borderline value to the
-    // standard library, never the other way.
-    let highest_bit = scale + 63 - mantissa.leading_zeros() as i32;
-    let log10_bound = (f64::from(highest_bit + 1) * std::f64::consts::LOG10_2).ceil();
-    let significant = f64::from(decimals) + log10_bound + 1.0;
-    significant <= 22.0
+    // Significant digits of the exact expansion: decimals + floor(log10 a)
+    // + 1. a < 2^n (n: its bits above the binary point), so floor(log10 a)
+    // is at most floor(n · log10 2); the bound (a multiplication, not a
+    // logarithm per number) overstates the digits by at most two, which
+    // only sends a borderline value to the standard library: ties need
+    // 18 digits or fewer, the test allows 22.
+    let bits_above = scale + 64 - mantissa.leading_zeros() as i32;
+    // floor(n · log10 2) or just above it, in integers: 1234/4096 and
+    // 1233/4096 bracket log10 2 (0.30103), above it for positive n and
+    // below it, so nearer zero, for negative n.
+    let log10_bound = match bits_above >= 0 {
+        true => (bits_above * 1234) >> 12,
+        false => (bits_above * 1233) >> 12,
+    };
+    let significant = decimals + log10_bound + 1;
+    significant <= 22
 }
 
 /// Appends `v` exactly as `format!("{v:.6}")` would (the exact binary value
