@@ -248,6 +248,43 @@ fn demo_runs_the_whole_method_on_the_bundled_clip() {
     {
         assert!(*fused < kinect, "{joint}: fused {fused} vs Kinect {kinect}");
     }
+    fuse_says_each_steps_time(&out.join("kick_cmu11_01"), &dir.path().join("timed"));
+}
+
+/// `fuse --timings`: one line per step, in the order the steps run, each
+/// a time no longer than the whole run took.
+fn fuse_says_each_steps_time(session: &Path, out: &Path) {
+    let start = std::time::Instant::now();
+    let run = skelfuse(&[
+        "fuse",
+        session.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--timings",
+    ]);
+    let whole_s = start.elapsed().as_secs_f64();
+    assert!(run.status.success(), "{}", stderr(&run));
+    let steps: Vec<(f64, String)> = stderr(&run)
+        .lines()
+        .filter_map(|line| {
+            let (seconds, step) = line.trim().split_once(" s  ")?;
+            Some((seconds.parse().ok()?, step.to_string()))
+        })
+        .collect();
+    let names: Vec<&str> = steps.iter().map(|(_, name)| name.as_str()).collect();
+    assert_eq!(names.first(), Some(&"reading the session"), "{names:?}");
+    assert_eq!(names.last(), Some(&"writing results"), "{names:?}");
+    for step in [
+        "synchronising clocks by the jumps",
+        "orienting the sensors",
+        "fusing the skeleton",
+    ] {
+        assert!(names.contains(&step), "{step} not in {names:?}");
+    }
+    let sum: f64 = steps.iter().map(|(s, _)| s).sum();
+    assert!(steps.iter().all(|(s, _)| *s >= 0.0));
+    assert!(sum <= whole_s, "steps {sum} s, the run {whole_s} s");
+    assert!(out.join("manifest.json").is_file());
 }
 
 /// A chosen impact sensor the session does not have is named in the

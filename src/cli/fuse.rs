@@ -3,6 +3,7 @@
 //! gold standard.
 
 use std::path::PathBuf;
+use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args as ClapArgs;
@@ -97,6 +98,10 @@ pub struct Args {
     /// sides truly differ, e.g. a leg-length inequality).
     #[arg(long)]
     asymmetric_bones: bool,
+    /// Print each step's wall time to stderr as it ends (where a long
+    /// session's time goes).
+    #[arg(long)]
+    timings: bool,
     #[command(flatten)]
     exports: ExportArgs,
 }
@@ -186,14 +191,20 @@ pub fn run(args: Args) -> Result<()> {
         kick: args.kick,
     });
     let bar = progress_bar();
+    let mut show = show_on(&bar);
+    let mut timings = StepTimings::new(args.timings);
     fuse_folder(
         &args.session,
         &args.out,
         &options,
         events.as_ref(),
         &Exports::from(&args.exports),
-        &mut show_on(&bar),
+        &mut |p| {
+            timings.see(&p, &bar);
+            show(p)
+        },
     )?;
+    timings.end(&bar);
     bar.finish_and_clear();
     eprintln!("{} -> {}", args.session.display(), args.out.display());
     Ok(())
@@ -255,6 +266,40 @@ impl From<&ExportArgs> for Exports {
                 FrameArg::Lab => FrameChoice::Lab,
                 FrameArg::Camera => FrameChoice::Camera,
             },
+        }
+    }
+}
+
+/// `--timings`: each step's wall time, said when the next one starts.
+struct StepTimings {
+    on: bool,
+    step: Option<(String, Instant)>,
+}
+
+impl StepTimings {
+    fn new(on: bool) -> Self {
+        Self { on, step: None }
+    }
+
+    fn see(&mut self, progress: &Progress<'_>, bar: &ProgressBar) {
+        let name = match progress {
+            Progress::Reading(_) => "reading the session",
+            Progress::Stage(stage) => stage,
+            Progress::Writing => "writing results",
+            Progress::Within(_) => return,
+        };
+        self.say(bar);
+        self.step = Some((name.to_string(), Instant::now()));
+    }
+
+    fn end(&mut self, bar: &ProgressBar) {
+        self.say(bar);
+        self.step = None;
+    }
+
+    fn say(&self, bar: &ProgressBar) {
+        if let (true, Some((name, start))) = (self.on, &self.step) {
+            bar.suspend(|| eprintln!("{:8.3} s  {name}", start.elapsed().as_secs_f64()));
         }
     }
 }
