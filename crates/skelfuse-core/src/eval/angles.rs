@@ -295,18 +295,21 @@ fn interpolate_at(times: &[f64], values: &[f64], i: usize, x: f64) -> f64 {
 /// ignores a constant offset and a gain, so a calibration offset (which
 /// `mean_offset_deg` reports separately) cannot pull the lag the way it
 /// would pull an RMSE criterion.
-pub fn score<S: AsRef<str>>(
+pub fn score<S: AsRef<str> + Sync>(
     estimate: &AngleSeries,
     reference: &AngleSeries,
     columns: &[S],
     options: &ScoreOptions,
 ) -> Result<Vec<ColumnScore>, ScoreError> {
+    use rayon::prelude::*;
     let invalid = |side| move |source| ScoreError::InvalidSeries { side, source };
     estimate.check().map_err(invalid(Side::Estimate))?;
     reference.check().map_err(invalid(Side::Reference))?;
     check_options(options)?;
-    columns
-        .iter()
+    // Each column (with its lag search) is a pass over the whole session:
+    // the columns side by side, their errors kept in column order.
+    let scores: Vec<Result<ColumnScore, ScoreError>> = columns
+        .par_iter()
         .map(|name| {
             let name = name.as_ref();
             let missing = |side| ScoreError::MissingColumn {
@@ -326,7 +329,8 @@ pub fn score<S: AsRef<str>>(
                 options,
             ))
         })
-        .collect()
+        .collect();
+    scores.into_iter().collect()
 }
 
 fn check_options(options: &ScoreOptions) -> Result<(), ScoreError> {

@@ -24,8 +24,11 @@ impl CameraJoints {
     /// From frames on the session clock; drop-outs longer than `max_gap_s`
     /// are not bridged.
     pub fn new(frames: &[KinectFrame], max_gap_s: f64) -> Self {
+        use rayon::prelude::*;
+        // Each joint's track is smoothed over the whole session on its own:
+        // the joints side by side.
         let tracks = Joint::ALL
-            .iter()
+            .par_iter()
             .map(|&joint| {
                 let raw = PositionTrack::from_samples(
                     frames.iter().map(|f| (f.time_s, f.position(joint))),

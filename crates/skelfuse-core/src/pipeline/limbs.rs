@@ -391,15 +391,26 @@ pub(super) fn correct_drift(
             Some((limb.sensor, correction))
         })
         .collect();
+    let taken = |correction: &Correction| correction.rms_deg() > aid.min_deg;
+    // Each taken correction turns its own sensor's track: side by side too.
+    let mut by_sensor: Vec<Option<&Correction>> = vec![None; tracks.len()];
+    for (sensor, correction) in &estimated {
+        by_sensor[*sensor] = taken(correction).then_some(correction);
+    }
+    tracks
+        .par_iter_mut()
+        .zip(by_sensor)
+        .for_each(|(track, correction)| {
+            if let Some(correction) = correction {
+                correction.apply_in_place(&mut track.track);
+            }
+        });
     let mut found = Vec::new();
     let mut applied = false;
     for (sensor, correction) in estimated {
-        let track = &mut tracks[sensor];
-        let (rms, take) = (correction.rms_deg(), correction.rms_deg() > aid.min_deg);
-        if take {
-            correction.apply_in_place(&mut track.track);
-            applied = true;
-        }
+        let track = &tracks[sensor];
+        let (rms, take) = (correction.rms_deg(), taken(&correction));
+        applied |= take;
         found.push(DriftCorrection {
             sensor: track.name.clone(),
             segment: track.segment,
