@@ -534,6 +534,9 @@ pub fn fuse(
         options,
         progress,
     );
+    // The tracks (an orientation per sample) are done with: let go before
+    // the velocity columns are added, so the two are never held together.
+    drop((tracks, torso_path));
     let angles = with_velocities(angles, &VelocitySettings::default());
     let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
     let (motion_s, motion_start) = motion_interval_s(session, &sync, &times, options);
