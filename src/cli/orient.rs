@@ -49,7 +49,7 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--max-gap-s must be > 0, got {}", args.max_gap_s);
     }
     let series = read_imu_csv(&args.imu_csv)?;
-    if args.mag && !series.has_mag {
+    if args.mag && !series.has_mag() {
         bail!(
             "{}: --mag asks for the magnetometer, but the file has no mag_x,mag_y,mag_z columns",
             args.imu_csv.display()
@@ -82,8 +82,8 @@ pub fn run(args: Args) -> Result<()> {
     let mut filter = settings.build();
     let mut tally = Tally::default();
     let mut rotations = Vec::with_capacity(series.samples.len());
-    for sample in &series.samples {
-        tally.add(filter.update(sample));
+    for (sample, mag) in series.with_mag() {
+        tally.add(filter.update_with_mag(sample, mag.as_ref()));
         rotations.push(filter.quaternion());
     }
     let times: Vec<f64> = series.samples.iter().map(|s| s.time_s).collect();

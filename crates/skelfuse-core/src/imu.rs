@@ -1,13 +1,20 @@
-//! The inertial sample: one timestamped accelerometer + gyroscope (+ optional
-//! magnetometer) reading in the sensor frame. Shared by the readers that make
-//! samples and the filters that consume them.
+//! The inertial sample: one timestamped accelerometer + gyroscope reading in
+//! the sensor frame. Shared by the readers that make samples and the filters
+//! that consume them.
+//!
+//! The magnetometer is not part of the sample: the method is 6-axis, most
+//! files have no magnetometer, and a session holds millions of samples, so
+//! a sensor's readings are kept beside its samples only when its file has
+//! them (`session::ImuSeries::mag`) and handed to the filters' MARG path
+//! next to the sample they belong to.
 
 use std::ops::Range;
 use std::slice;
 
 use nalgebra::Vector3;
 
-/// One IMU reading in the sensor frame.
+/// One IMU reading in the sensor frame (the magnetometer, when there is
+/// one, is kept beside it: see the module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuSample {
     /// Seconds on the sensor's own clock.
@@ -16,25 +23,12 @@ pub struct ImuSample {
     pub acc: Vector3<f64>,
     /// Angular rate, rad/s.
     pub gyr: Vector3<f64>,
-    /// Magnetic field, microtesla, when the sensor has one.
-    pub mag: Option<Vector3<f64>>,
 }
 
 impl ImuSample {
-    /// A 6-axis sample (no magnetometer).
+    /// A sample from its time, accelerometer and gyroscope.
     pub fn new(time_s: f64, acc: Vector3<f64>, gyr: Vector3<f64>) -> Self {
-        Self {
-            time_s,
-            acc,
-            gyr,
-            mag: None,
-        }
-    }
-
-    /// The same sample with a magnetometer reading.
-    pub fn with_mag(mut self, mag: Vector3<f64>) -> Self {
-        self.mag = Some(mag);
-        self
+        Self { time_s, acc, gyr }
     }
 
     /// The same sample with a constant gyroscope bias, rad/s, taken out of
@@ -45,6 +39,17 @@ impl ImuSample {
             ..self
         }
     }
+}
+
+/// How a magnetometer column kept beside the samples marks a row without a
+/// reading: a vector with a NaN component carries no field direction, so it
+/// cannot be taken for a reading.
+pub const NO_MAG_READING: Vector3<f64> = Vector3::new(f64::NAN, f64::NAN, f64::NAN);
+
+/// A magnetometer column's entry as a reading: `None` for a missing one
+/// (any NaN component, as [`NO_MAG_READING`]).
+pub fn mag_reading(stored: &Vector3<f64>) -> Option<Vector3<f64>> {
+    (!stored.iter().any(|v| v.is_nan())).then_some(*stored)
 }
 
 /// A recording read with a gyroscope bias taken out of each sample as it
@@ -158,6 +163,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_sample_is_seven_numbers() {
+        // A long session holds millions of samples: a magnetometer field
+        // or padding here would grow every one of them.
+        assert_eq!(std::mem::size_of::<ImuSample>(), 56);
+    }
+
+    #[test]
+    fn a_missing_mag_reading_is_any_nan_component() {
+        let field = Vector3::new(20.0, -3.5, 40.25);
+        assert_eq!(mag_reading(&field), Some(field));
+        assert_eq!(mag_reading(&NO_MAG_READING), None);
+        assert_eq!(mag_reading(&Vector3::new(1.0, f64::NAN, 3.0)), None);
+    }
+
+    #[test]
     fn median_rate_ignores_missing_samples() {
         let times = [0.0, 0.01, 0.02, 0.05, 0.06, 0.07, 0.2];
         let samples: Vec<_> = times
@@ -179,7 +199,6 @@ mod tests {
                     Vector3::new(k, 0.0, 9.81),
                     Vector3::new(0.1 * k, -k, 0.3),
                 )
-                .with_mag(Vector3::new(20.0, k, -40.0))
             })
             .collect();
         let bias = Vector3::new(0.013, -0.002, 0.0071);

@@ -292,7 +292,7 @@ pub fn fuse_folder(
                     .imus
                     .iter()
                     .zip(&output.sensor_times_s)
-                    .flat_map(|(r, t)| imu_channels(&r.name, t, &r.series.samples))
+                    .flat_map(|(r, t)| imu_channels(&r.name, t, &r.series))
                     .collect(),
                 false => Vec::new(),
             };

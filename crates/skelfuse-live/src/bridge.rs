@@ -82,6 +82,7 @@ pub fn forward_ximu3(
                         sensor: names[device].clone(),
                         sample,
                         has_mag: false,
+                        mag: None,
                     },
                 );
                 out.write_all(line.as_bytes())?;

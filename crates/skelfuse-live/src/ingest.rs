@@ -15,6 +15,7 @@
 
 use std::path::Path;
 
+use skelfuse_core::imu::NO_MAG_READING;
 use skelfuse_core::pipeline::{calibrate, Calibration, FuseError, FuseOptions};
 use skelfuse_io::session::{ImuSeries, KinectFrame, Manifest, SensorRecording, Session};
 
@@ -129,7 +130,7 @@ impl LiveSession {
                 series: ImuSeries {
                     path: dir.join(&config.file),
                     samples: Vec::new(),
-                    has_mag: false,
+                    mag: None,
                 },
                 set_aside: Vec::new(),
             })
@@ -223,6 +224,7 @@ impl LiveSession {
                 sensor,
                 sample,
                 has_mag,
+                mag,
             } => {
                 let index = self.sensor_index(&sensor)?;
                 let series = &mut self.recording.imus[index].series;
@@ -232,10 +234,19 @@ impl LiveSession {
                     series.samples.last().map(|s| s.time_s),
                 )?;
                 series.samples.push(sample);
-                series.has_mag |= has_mag;
+                // The column starts with the first sample that has mag
+                // fields, the earlier ones missing their reading.
+                if has_mag && series.mag.is_none() {
+                    series.mag = Some(vec![NO_MAG_READING; series.samples.len() - 1]);
+                }
+                if let Some(column) = &mut series.mag {
+                    column.push(mag.unwrap_or(NO_MAG_READING));
+                }
                 let position = series.samples.len() - 1;
                 if let Some(recorder) = &mut self.recorder {
-                    recorder.imu(index, &sample, has_mag).map_err(recording)?;
+                    recorder
+                        .imu(index, &sample, has_mag, mag.as_ref())
+                        .map_err(recording)?;
                 }
                 self.fuse_or_keep(Arrival::Imu {
                     sensor: index,
@@ -315,6 +326,9 @@ impl LiveSession {
         }
         for imu in &mut self.recording.imus {
             keep_last(&mut imu.series.samples);
+            if let Some(column) = &mut imu.series.mag {
+                keep_last(column);
+            }
         }
         keep_last(&mut self.recording.kinect);
     }
@@ -454,6 +468,7 @@ jumps = 5
             sensor: sensor.into(),
             sample: ImuSample::new(t, Vector3::new(0.0, 0.0, 9.81), Vector3::zeros()),
             has_mag: false,
+            mag: None,
         }
     }
 

@@ -36,10 +36,12 @@ pub enum Message {
     Imu {
         /// The sensor's name, as the manifest gives it.
         sensor: String,
-        /// The sample, time on the sensor's own clock, acc in m/s², gyr in rad/s, mag in µT.
+        /// The sample, time on the sensor's own clock, acc in m/s², gyr in rad/s.
         sample: ImuSample,
         /// Whether the line carried the three magnetometer fields (empty ones included).
         has_mag: bool,
+        /// The magnetometer reading, µT, when the line carried a whole one.
+        mag: Option<Vector3<f64>>,
     },
     /// A camera frame (boxed: 15 joints are ten times an IMU sample).
     Kinect(Box<KinectFrame>),
@@ -173,17 +175,16 @@ fn parse_imu(rest: &str) -> Result<Message, String> {
             value(first + 2)?,
         ))
     };
-    let mut sample = ImuSample::new(time(fields[0], name(0))?, vector(1)?, vector(4)?);
-    if has_mag {
-        let mag = vector(7)?;
-        if mag.iter().all(|v| v.is_finite()) {
-            sample = sample.with_mag(mag);
-        }
-    }
+    let sample = ImuSample::new(time(fields[0], name(0))?, vector(1)?, vector(4)?);
+    let mag = match has_mag {
+        true => Some(vector(7)?).filter(|mag| mag.iter().all(|v| v.is_finite())),
+        false => None,
+    };
     Ok(Message::Imu {
         sensor: sensor.to_string(),
         sample,
         has_mag,
+        mag,
     })
 }
 
@@ -232,11 +233,12 @@ pub fn push_line(out: &mut String, message: &Message) {
             sensor,
             sample,
             has_mag,
+            mag,
         } => {
             out.push_str("imu,");
             out.push_str(sensor);
             out.push(',');
-            push_imu_row(out, sample, *has_mag);
+            push_imu_row(out, sample, *has_mag, mag.as_ref());
         }
         Message::Kinect(frame) => {
             out.push_str("kinect,");
@@ -260,7 +262,8 @@ pub fn recorded_message(session: &Session, arrival: Arrival) -> Option<Message> 
             Some(Message::Imu {
                 sensor: recording.name.clone(),
                 sample: *recording.series.samples.get(sample)?,
-                has_mag: recording.series.has_mag,
+                has_mag: recording.series.has_mag(),
+                mag: recording.series.mag_at(sample),
             })
         }
         Arrival::Kinect { frame } => session
@@ -319,24 +322,32 @@ mod tests {
             sensor,
             sample,
             has_mag,
+            mag,
         }) = parse("imu,RS,19.128906,0.0862,0.1293,10.0016,-0.00639,,nan\r\n").unwrap()
         else {
             panic!("not an IMU message");
         };
         assert_eq!(sensor, "RS");
         assert!(!has_mag);
+        assert_eq!(mag, None);
         assert_eq!(sample.time_s, 19.128906);
         assert_eq!(sample.acc, Vector3::new(0.0862, 0.1293, 10.0016));
         assert_eq!(sample.gyr.x, -0.00639);
         assert!(sample.gyr.y.is_nan() && sample.gyr.z.is_nan());
-        let Some(Message::Imu {
-            sample, has_mag, ..
-        }) = parse("imu,T,1,0,0,9.8,0,0,0,1.5,16,-42").unwrap()
+        let Some(Message::Imu { has_mag, mag, .. }) =
+            parse("imu,T,1,0,0,9.8,0,0,0,1.5,16,-42").unwrap()
         else {
             panic!("not an IMU message");
         };
         assert!(has_mag);
-        assert_eq!(sample.mag, Some(Vector3::new(1.5, 16.0, -42.0)));
+        assert_eq!(mag, Some(Vector3::new(1.5, 16.0, -42.0)));
+        let Some(Message::Imu { has_mag, mag, .. }) =
+            parse("imu,T,1,0,0,9.8,0,0,0,1.5,,-42").unwrap()
+        else {
+            panic!("not an IMU message");
+        };
+        assert!(has_mag);
+        assert_eq!(mag, None);
     }
 
     #[test]
@@ -399,8 +410,7 @@ mod tests {
             3.25,
             Vector3::new(0.1, -9.81, 0.02),
             Vector3::new(1.5, -0.25, 0.0),
-        )
-        .with_mag(Vector3::new(20.0, -3.5, 40.25));
+        );
         let mut joints = [KinectJoint {
             position: None,
             confidence: 0.0,
@@ -414,6 +424,13 @@ mod tests {
                 sensor: "LF".into(),
                 sample,
                 has_mag: true,
+                mag: Some(Vector3::new(20.0, -3.5, 40.25)),
+            },
+            Message::Imu {
+                sensor: "LF".into(),
+                sample,
+                has_mag: true,
+                mag: None,
             },
             Message::Kinect(Box::new(KinectFrame {
                 time_s: 8.0,

@@ -14,6 +14,7 @@ use std::io::{self, BufWriter, Write};
 use std::path::{Component, Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use nalgebra::Vector3;
 use skelfuse_core::imu::ImuSample;
 use skelfuse_io::atomic::WriteError;
 use skelfuse_io::session::kinect_csv::kinect_columns;
@@ -155,15 +156,17 @@ impl Recorder {
         &self.dir
     }
 
-    /// Appends sensor `index`'s sample. Its file's columns are those of its
-    /// first sample: later samples with a magnetometer in a file without
-    /// one lose it; without one in a file with one, are written empty
-    /// (missing), as the files say it.
+    /// Appends sensor `index`'s sample with its magnetometer reading
+    /// (`has_mag`: the sample came with mag fields; `mag`: their reading).
+    /// Its file's columns are those of its first sample: later samples with
+    /// a magnetometer in a file without one lose it; without one in a file
+    /// with one, are written empty (missing), as the files say it.
     pub fn imu(
         &mut self,
         index: usize,
         sample: &ImuSample,
         has_mag: bool,
+        mag: Option<&Vector3<f64>>,
     ) -> Result<(), WriteError> {
         let Some(stream) = self.imus.get_mut(index) else {
             return Ok(());
@@ -173,7 +176,7 @@ impl Recorder {
         }
         let with_mag = stream.has_mag;
         self.row.clear();
-        push_imu_row(&mut self.row, sample, with_mag);
+        push_imu_row(&mut self.row, sample, with_mag, mag);
         self.row.push('\n');
         stream.append(
             || {
@@ -287,7 +290,7 @@ mod tests {
             })
             .collect();
         for s in &samples {
-            recorder.imu(0, s, false).expect("row");
+            recorder.imu(0, s, false, None).expect("row");
         }
         let frame = one_joint_frame(0.02);
         recorder.kinect(&frame).expect("row");
@@ -314,7 +317,7 @@ mod tests {
         let live = LiveSession::new(declared, &dir, FuseOptions::default());
         let mut recorder = Recorder::create(&dir, live.recording(), &[]).expect("create");
         let at_rest = ImuSample::new(0.0, Vector3::new(0.0, 0.0, 9.81), Vector3::zeros());
-        recorder.imu(0, &at_rest, false).expect("row");
+        recorder.imu(0, &at_rest, false, None).expect("row");
         recorder.kinect(&one_joint_frame(0.0)).expect("row");
         // Declared, RS makes the folder no session: its file never came.
         assert!(read_session(&dir).is_err());

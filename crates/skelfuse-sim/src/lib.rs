@@ -722,7 +722,7 @@ pub fn simulate(clip: &MotionClip, settings: &SimSettings) -> Result<Simulated, 
             series: ImuSeries {
                 path: PathBuf::from(format!("imu/{name}.csv")),
                 samples,
-                has_mag: false,
+                mag: None,
             },
             // The device model saturates at its full scale: nothing lies past it.
             set_aside: Vec::new(),
@@ -835,7 +835,7 @@ pub fn write_simulator(
                 Job::Imu(i) => {
                     let mut stream = sim.imu_stream(i);
                     let path = dir.join(&manifest.imu.sensors[SENSORS[i].0].file);
-                    writer::write_imu_csv(&path, counted(stream.by_ref(), progress), false)?;
+                    writer::write_imu_csv(&path, counted(stream.by_ref(), progress))?;
                     Ok(JobOut::Imu(
                         i,
                         stream.errors().clone(),

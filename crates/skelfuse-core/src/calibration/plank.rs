@@ -270,7 +270,6 @@ mod tests {
                     time_s: k as f64 / 256.0,
                     acc: Vector3::new(0.0, 0.0, 9.81),
                     gyr,
-                    mag: None,
                 }
             })
             .collect();

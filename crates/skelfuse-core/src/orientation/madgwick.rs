@@ -83,13 +83,20 @@ impl Madgwick {
     /// One step of equation 1 over an explicit `dt` (seconds), the sample's
     /// timestamp unused: for callers that keep time themselves, such as the
     /// cross-check against a peer implementation fed the same steps.
-    pub fn advance(&mut self, sample: &ImuSample, dt: f64) -> StepReport {
+    /// `mag`: the magnetometer reading taken with the sample, µT, as for
+    /// [`OrientationFilter::update_with_mag`].
+    pub fn advance(
+        &mut self,
+        sample: &ImuSample,
+        mag: Option<&Vector3<f64>>,
+        dt: f64,
+    ) -> StepReport {
         let mut report = StepReport::default();
         if !(is_finite(&sample.gyr) && dt.is_finite() && dt > 0.0) {
             report.skipped = true;
             return report;
         }
-        let (acc, mag) = self.references(sample, &mut report);
+        let (acc, mag) = self.references(sample, mag, &mut report);
         report.acc_ignored = acc.is_none();
         self.q = step(
             self.q,
@@ -107,11 +114,12 @@ impl Madgwick {
     fn references(
         &self,
         sample: &ImuSample,
+        mag: Option<&Vector3<f64>>,
         report: &mut StepReport,
     ) -> (Option<Vector3<f64>>, Option<Vector3<f64>>) {
         let acc = usable(&sample.acc);
         let mag = if self.settings.use_magnetometer {
-            let mag = sample.mag.as_ref().and_then(usable);
+            let mag = mag.and_then(usable);
             report.mag_ignored = mag.is_none();
             mag
         } else {
@@ -120,12 +128,12 @@ impl Madgwick {
         (acc, mag)
     }
 
-    fn initialise(&mut self, sample: &ImuSample) -> StepReport {
+    fn initialise(&mut self, sample: &ImuSample, mag: Option<&Vector3<f64>>) -> StepReport {
         let mut report = StepReport {
             initialised: true,
             ..StepReport::default()
         };
-        let (acc, mag) = self.references(sample, &mut report);
+        let (acc, mag) = self.references(sample, mag, &mut report);
         self.q = match self.settings.initial {
             Some(q) => q.into_inner(),
             None => {
@@ -136,12 +144,12 @@ impl Madgwick {
         report
     }
 
-    fn reset_after_gap(&mut self, sample: &ImuSample) -> StepReport {
+    fn reset_after_gap(&mut self, sample: &ImuSample, mag: Option<&Vector3<f64>>) -> StepReport {
         let mut report = StepReport {
             gap_reset: true,
             ..StepReport::default()
         };
-        match self.references(sample, &mut report) {
+        match self.references(sample, mag, &mut report) {
             (Some(acc), mag) => {
                 self.q = reinitialise_after_gap(UnitQuaternion::new_unchecked(self.q), acc, mag)
                     .into_inner();
@@ -311,7 +319,7 @@ impl OrientationFilter for Madgwick {
         UnitQuaternion::new_unchecked(self.q)
     }
 
-    fn update(&mut self, sample: &ImuSample) -> StepReport {
+    fn update_with_mag(&mut self, sample: &ImuSample, mag: Option<&Vector3<f64>>) -> StepReport {
         if !is_finite(&sample.gyr) || !sample.time_s.is_finite() {
             return StepReport {
                 skipped: true,
@@ -320,7 +328,7 @@ impl OrientationFilter for Madgwick {
         }
         let Some(last) = self.last_time_s else {
             self.last_time_s = Some(sample.time_s);
-            return self.initialise(sample);
+            return self.initialise(sample, mag);
         };
         let dt = sample.time_s - last;
         if dt <= 0.0 {
@@ -331,9 +339,9 @@ impl OrientationFilter for Madgwick {
         }
         self.last_time_s = Some(sample.time_s);
         if dt > self.settings.max_gap_s {
-            return self.reset_after_gap(sample);
+            return self.reset_after_gap(sample, mag);
         }
-        self.advance(sample, dt)
+        self.advance(sample, mag, dt)
     }
 }
 
@@ -597,8 +605,8 @@ mod tests {
             ..Settings::default()
         });
         for k in 0..20000 {
-            let s = ImuSample::new(k as f64 / 256.0, acc, Vector3::zeros()).with_mag(mag);
-            filter.update(&s);
+            let s = ImuSample::new(k as f64 / 256.0, acc, Vector3::zeros());
+            filter.update_with_mag(&s, Some(&mag));
         }
         // Within the 2·β·dt limit cycle of the normalised gradient step.
         let error = angle_between(&filter.quaternion(), &truth);
@@ -674,9 +682,10 @@ mod tests {
             let mut t = 0.0;
             for (dt, acc, gyr, poison) in steps {
                 t += dt;
-                let mut s = ImuSample::new(t, Vector3::from(acc), Vector3::from(gyr)).with_mag(Vector3::from(acc).yxz());
+                let mut s = ImuSample::new(t, Vector3::from(acc), Vector3::from(gyr));
+                let mag = Vector3::from(acc).yxz();
                 if poison { s.acc.x = f64::NAN; }
-                filter.update(&s);
+                filter.update_with_mag(&s, Some(&mag));
                 let q = filter.quaternion();
                 proptest::prop_assert!(q.coords.iter().all(|c| c.is_finite()));
                 proptest::prop_assert!((q.norm() - 1.0).abs() < 1e-9);

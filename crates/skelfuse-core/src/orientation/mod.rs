@@ -13,14 +13,20 @@ pub mod vqf;
 
 use std::borrow::Borrow;
 
-use nalgebra::UnitQuaternion;
+use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::imu::ImuSample;
 
 /// A filter that turns IMU samples, one at a time, into an orientation.
 pub trait OrientationFilter {
-    /// Feed one sample; returns what the filter noticed.
-    fn update(&mut self, sample: &ImuSample) -> StepReport;
+    /// Feed one sample without a magnetometer reading; returns what the
+    /// filter noticed.
+    fn update(&mut self, sample: &ImuSample) -> StepReport {
+        self.update_with_mag(sample, None)
+    }
+    /// Feed one sample with the magnetometer reading taken with it, µT
+    /// (`None`: none). A filter set up without magnetometer ignores it.
+    fn update_with_mag(&mut self, sample: &ImuSample, mag: Option<&Vector3<f64>>) -> StepReport;
     /// The current orientation, sensor to earth.
     fn quaternion(&self) -> UnitQuaternion<f64>;
     /// From the next sample on, pull the tilt in fast for a while, as after
@@ -83,6 +89,22 @@ pub fn orient_all<S: Borrow<ImuSample>>(
         .into_iter()
         .map(|s| {
             filter.update(s.borrow());
+            filter.quaternion()
+        })
+        .collect()
+}
+
+/// [`orient_all`] with each sample's magnetometer reading beside it (as
+/// [`ImuSeries::with_mag`](crate::session::ImuSeries::with_mag) gives
+/// them), for a filter's MARG path.
+pub fn orient_all_with_mag<S: Borrow<ImuSample>>(
+    filter: &mut dyn OrientationFilter,
+    samples: impl IntoIterator<Item = (S, Option<Vector3<f64>>)>,
+) -> Vec<UnitQuaternion<f64>> {
+    samples
+        .into_iter()
+        .map(|(s, mag)| {
+            filter.update_with_mag(s.borrow(), mag.as_ref());
             filter.quaternion()
         })
         .collect()

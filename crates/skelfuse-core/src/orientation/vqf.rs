@@ -137,7 +137,7 @@ impl Vqf {
 }
 
 impl OrientationFilter for Vqf {
-    fn update(&mut self, sample: &ImuSample) -> StepReport {
+    fn update_with_mag(&mut self, sample: &ImuSample, mag: Option<&Vector3<f64>>) -> StepReport {
         let mut report = StepReport::default();
         let gyr = sample.gyr;
         if !gyr.iter().all(|c| c.is_finite()) || !sample.time_s.is_finite() {
@@ -175,7 +175,7 @@ impl OrientationFilter for Vqf {
             None => report.acc_ignored = true,
         }
         if self.settings.use_magnetometer {
-            match sample.mag.as_ref().and_then(usable) {
+            match mag.and_then(usable) {
                 Some(mag) => self.inner.update_mag(mag),
                 None => report.mag_ignored = true,
             }
@@ -247,7 +247,10 @@ mod tests {
         settings.use_magnetometer = true;
         let mut filter = Vqf::new(settings);
         for k in 0..6000 {
-            filter.update(&ImuSample::new(k as f64 / 100.0, acc, Vector3::zeros()).with_mag(mag));
+            filter.update_with_mag(
+                &ImuSample::new(k as f64 / 100.0, acc, Vector3::zeros()),
+                Some(&mag),
+            );
         }
         assert!(filter.quaternion().angle_to(&truth) < 1e-3);
     }

@@ -3,7 +3,9 @@
 
 use std::path::PathBuf;
 
-use crate::imu::ImuSample;
+use nalgebra::Vector3;
+
+use crate::imu::{mag_reading, ImuSample};
 
 /// A device's full scale, in the file's units; a reading whose magnitude
 /// exceeds it by more than [`FULL_SCALE_HEADROOM`] is set aside.
@@ -57,12 +59,34 @@ pub struct ImuSeries {
     pub path: PathBuf,
     /// Samples in file order; times strictly increase, on the sensor's clock.
     pub samples: Vec<ImuSample>,
-    /// Whether the file has `mag_*` columns. Individual samples may still
-    /// have `mag: None` where the reading was missing.
-    pub has_mag: bool,
+    /// The magnetometer, µT, when the file has `mag_*` columns: one entry
+    /// per sample, [`crate::imu::NO_MAG_READING`] where a row's reading is
+    /// missing. `None` for a file without the columns, so that the common
+    /// 6-axis recording costs nothing for it.
+    pub mag: Option<Vec<Vector3<f64>>>,
 }
 
 impl ImuSeries {
+    /// Whether the file has `mag_*` columns.
+    pub fn has_mag(&self) -> bool {
+        self.mag.is_some()
+    }
+
+    /// Sample `index`'s magnetometer reading: `None` without the columns,
+    /// where the reading is missing, or out of bounds.
+    pub fn mag_at(&self, index: usize) -> Option<Vector3<f64>> {
+        self.mag.as_ref()?.get(index).and_then(mag_reading)
+    }
+
+    /// The samples in order, each with its magnetometer reading (`None`
+    /// as [`Self::mag_at`]): what the filters' MARG path takes.
+    pub fn with_mag(&self) -> impl ExactSizeIterator<Item = (&ImuSample, Option<Vector3<f64>>)> {
+        self.samples
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s, self.mag_at(i)))
+    }
+
     /// Time of the first and last sample (files never have zero rows).
     pub fn time_span(&self) -> Option<(f64, f64)> {
         Some((self.samples.first()?.time_s, self.samples.last()?.time_s))

@@ -69,7 +69,7 @@ impl DeviceRecording {
     /// format `skelfuse orient` writes. Returns the files written.
     pub fn write_to(&self, dir: &Path) -> Result<Vec<std::path::PathBuf>, WriteError> {
         let imu = dir.join(format!("{}.csv", self.name));
-        write_imu_csv(&imu, self.series.samples.iter().copied(), false)?;
+        write_imu_csv(&imu, self.series.samples.iter().copied())?;
         let mut written = vec![imu];
         let known: Vec<(f64, nalgebra::UnitQuaternion<f64>)> = self
             .orientation

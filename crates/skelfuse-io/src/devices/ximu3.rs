@@ -125,7 +125,7 @@ pub fn read_inertial_from_reader<R: Read>(
         let acc = table.vector_within([4, 5, 6], MAX_ACC_G, "g")? * STANDARD_GRAVITY;
         samples.push(ImuSample::new(us * 1e-6, acc, gyr));
     }
-    crate::session::series_from_samples(path, samples, false)
+    crate::session::series_from_samples(path, samples, None)
 }
 
 fn read_quaternions(path: &Path) -> Result<QuaternionSeries, SessionError> {

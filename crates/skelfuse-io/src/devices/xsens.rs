@@ -94,7 +94,7 @@ pub fn read_xsens_from_reader<R: Read>(
             orientation.rotation.push(source.read(&table)?);
         }
     }
-    let series = crate::session::series_from_samples(path, samples, false)?;
+    let series = crate::session::series_from_samples(path, samples, None)?;
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())

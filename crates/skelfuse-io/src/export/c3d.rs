@@ -62,7 +62,8 @@ use nalgebra::Vector3;
 
 use skelfuse_core::eval::angles::AngleSeries;
 use skelfuse_core::events::EventKind;
-use skelfuse_core::imu::ImuSample;
+use skelfuse_core::imu::mag_reading;
+use skelfuse_core::session::ImuSeries;
 use skelfuse_core::pipeline::EventRow;
 use skelfuse_core::skeleton::{Joint, Pose, Side};
 
@@ -234,8 +235,9 @@ pub struct C3dAnalogChannel<'a> {
 pub fn imu_channels<'a>(
     name: &str,
     time_s: &'a [f64],
-    samples: &[ImuSample],
+    series: &ImuSeries,
 ) -> Vec<C3dAnalogChannel<'a>> {
+    let samples = &series.samples;
     let mut signals: Vec<(&str, &str, &str, Vec<Vector3<f64>>)> = vec![
         (
             "ACC",
@@ -250,7 +252,8 @@ pub fn imu_channels<'a>(
             samples.iter().map(|s| s.gyr).collect(),
         ),
     ];
-    if let Some(mag) = samples.iter().map(|s| s.mag).collect::<Option<Vec<_>>>() {
+    let readings = series.mag.as_ref();
+    if let Some(mag) = readings.and_then(|m| m.iter().map(mag_reading).collect::<Option<Vec<_>>>()) {
         signals.push(("MAG", "uT", "magnetic field", mag));
     }
     let mut channels = Vec::new();

@@ -8,8 +8,8 @@
 //! corrupt file, so an empty or `nan` acc/gyr/mag field is read as NaN and
 //! left to the filters (they take a gyro-only step on a bad accelerometer
 //! and skip a step on a bad gyroscope). A magnetometer reading with any NaN
-//! component becomes `mag: None` for that sample, since a partial field
-//! vector is unusable. What stays an error: text that is not a number
+//! component is a missing reading for that sample (the series' `mag` holds
+//! [`NO_MAG_READING`] there), since a partial field vector is unusable. What stays an error: text that is not a number
 //! (`abc`), an infinite value (no sensor reports one; it means a broken
 //! conversion), and any `time_s` that is empty, non-finite or not strictly
 //! after the previous row's.
@@ -27,7 +27,7 @@ use std::path::Path;
 use super::csv_table::{expect_header, CsvTable};
 use super::error::SessionError;
 use nalgebra::Vector3;
-use skelfuse_core::imu::ImuSample;
+use skelfuse_core::imu::{ImuSample, NO_MAG_READING};
 
 /// The required columns, in order.
 pub const IMU_COLUMNS: [&str; 7] = [
@@ -39,11 +39,13 @@ pub const MAG_COLUMNS: [&str; 3] = ["mag_x", "mag_y", "mag_z"];
 
 use skelfuse_core::session::imu_series::*;
 
-/// A series read from `path`; a file without samples is an error.
+/// A series read from `path`, with the magnetometer column beside the
+/// samples when the file has one (see [`ImuSeries::mag`]); a file without
+/// samples is an error.
 pub fn series_from_samples(
     path: &Path,
     samples: Vec<ImuSample>,
-    has_mag: bool,
+    mag: Option<Vec<Vector3<f64>>>,
 ) -> Result<ImuSeries, SessionError> {
     if samples.is_empty() {
         return Err(SessionError::NoRows {
@@ -53,7 +55,7 @@ pub fn series_from_samples(
     Ok(ImuSeries {
         path: path.to_path_buf(),
         samples,
-        has_mag,
+        mag,
     })
 }
 
@@ -93,6 +95,7 @@ fn read_imu_csv_with<R: Read>(
     let has_mag = check_header(path, table.header())?;
 
     let mut samples = Vec::new();
+    let mut mag = has_mag.then(Vec::new);
     let mut set_aside = Vec::new();
     let mut previous = None;
     while table.next_row()? {
@@ -115,16 +118,16 @@ fn read_imu_csv_with<R: Read>(
                 *vector = Vector3::repeat(f64::NAN);
             }
         }
-        let mut sample = ImuSample::new(t, acc, gyr);
-        if has_mag {
-            let mag = table.vector_or_gap([7, 8, 9])?;
-            if !mag.iter().any(|v| v.is_nan()) {
-                sample = sample.with_mag(mag);
-            }
+        samples.push(ImuSample::new(t, acc, gyr));
+        if let Some(mag) = &mut mag {
+            let reading = table.vector_or_gap([7, 8, 9])?;
+            mag.push(match reading.iter().any(|v| v.is_nan()) {
+                true => NO_MAG_READING,
+                false => reading,
+            });
         }
-        samples.push(sample);
     }
-    Ok((series_from_samples(path, samples, has_mag)?, set_aside))
+    Ok((series_from_samples(path, samples, mag)?, set_aside))
 }
 
 /// Accepts exactly the 7 required columns, or those plus the 3 `mag_*`;
@@ -187,12 +190,13 @@ mod tests {
             "{HEAD}\n12.003906,0.132,-0.081,9.802,0.0012,-0.0031,0.0007\n12.0078,0,0,9.81,0,0,0\n"
         ))
         .unwrap();
-        assert!(!s.has_mag);
+        assert!(!s.has_mag());
+        assert_eq!(s.mag, None);
         assert_eq!(s.samples.len(), 2);
         assert_eq!(s.samples[0].time_s, 12.003906);
         assert_eq!(s.samples[0].acc, Vector3::new(0.132, -0.081, 9.802));
         assert_eq!(s.samples[0].gyr, Vector3::new(0.0012, -0.0031, 0.0007));
-        assert_eq!(s.samples[0].mag, None);
+        assert_eq!(s.mag_at(0), None);
         assert_eq!(s.time_span(), Some((12.003906, 12.0078)));
         assert_eq!(s.path, Path::new("imu/RA.csv"));
     }
@@ -200,8 +204,9 @@ mod tests {
     #[test]
     fn reads_nine_axis_rows() {
         let s = read(&format!("{HEAD9}\n0,0,0,9.8,0,0,0,1.5,16,-42\n")).unwrap();
-        assert!(s.has_mag);
-        assert_eq!(s.samples[0].mag, Some(Vector3::new(1.5, 16.0, -42.0)));
+        assert!(s.has_mag());
+        assert_eq!(s.mag_at(0), Some(Vector3::new(1.5, 16.0, -42.0)));
+        assert_eq!(s.mag_at(1), None);
     }
 
     #[test]
@@ -212,9 +217,10 @@ mod tests {
         .unwrap();
         assert!(s.samples[0].acc.x.is_nan());
         assert!(s.samples[0].gyr.x.is_nan());
-        assert_eq!(s.samples[0].mag, Some(Vector3::new(1.0, 2.0, 3.0)));
-        assert_eq!(s.samples[1].mag, None);
-        assert_eq!(s.samples[2].mag, None);
+        assert_eq!(s.mag_at(0), Some(Vector3::new(1.0, 2.0, 3.0)));
+        assert_eq!(s.mag_at(1), None);
+        assert_eq!(s.mag_at(2), None);
+        assert_eq!(s.mag.as_ref().map(Vec::len), Some(3));
         assert_eq!(s.gap_count(), 1);
     }
 
@@ -377,9 +383,9 @@ mod tests {
             return;
         }
         let s = read_imu_csv(&path).unwrap();
-        assert!(s.has_mag);
+        assert!(s.has_mag());
         assert!(s.samples.len() > 40_000, "{}", s.samples.len());
-        assert!(s.samples.iter().all(|x| x.mag.is_some()));
+        assert!(s.with_mag().all(|(_, mag)| mag.is_some()));
         // 285.714 Hz, as its README says.
         let (t0, t1) = s.time_span().unwrap();
         let rate = (s.samples.len() - 1) as f64 / (t1 - t0);

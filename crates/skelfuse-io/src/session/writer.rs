@@ -17,11 +17,12 @@ use std::path::{Path, PathBuf};
 
 use crate::atomic::{write_atomically, WriteError};
 use crate::session::{
-    kinect_columns, Manifest, Session, StandPose, SyncMethod, DEFAULT_ACC_RANGE_G,
+    kinect_columns, ImuSeries, Manifest, Session, StandPose, SyncMethod, DEFAULT_ACC_RANGE_G,
     DEFAULT_GYR_RANGE_DPS, FORMAT, IMU_COLUMNS, KINECT_FILE, MAG_COLUMNS, MANIFEST_FILE,
     REFERENCE_FILE,
 };
 use skelfuse_core::eval::angles::AngleSeries;
+use nalgebra::Vector3;
 use skelfuse_core::imu::ImuSample;
 use skelfuse_core::skeleton::KinectFrame;
 
@@ -191,11 +192,36 @@ pub fn write_manifest(
     write_atomically(path, |out| out.write_all(text.as_bytes()))
 }
 
-/// Writes an IMU CSV (`time_s,acc_*,gyr_*[,mag_*]`); times must strictly
+/// Writes a 6-axis IMU CSV (`time_s,acc_*,gyr_*`); times must strictly
 /// increase.
-pub fn write_imu_csv<I>(path: &Path, samples: I, has_mag: bool) -> Result<(), WriteError>
+pub fn write_imu_csv<I>(path: &Path, samples: I) -> Result<(), WriteError>
 where
     I: IntoIterator<Item = ImuSample>,
+{
+    write_imu_rows(path, samples.into_iter().map(|s| (s, None)), false)
+}
+
+/// Writes a 9-axis IMU CSV (`time_s,acc_*,gyr_*,mag_*`): each sample with
+/// its magnetometer reading, µT (`None`: the row's mag fields empty);
+/// times must strictly increase.
+pub fn write_marg_csv<I>(path: &Path, rows: I) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = (ImuSample, Option<Vector3<f64>>)>,
+{
+    write_imu_rows(path, rows, true)
+}
+
+/// Writes `series` as it was read: with the `mag_*` columns when it has them.
+pub fn write_imu_series(path: &Path, series: &ImuSeries) -> Result<(), WriteError> {
+    match series.has_mag() {
+        true => write_marg_csv(path, series.with_mag().map(|(s, mag)| (*s, mag))),
+        false => write_imu_csv(path, series.samples.iter().copied()),
+    }
+}
+
+fn write_imu_rows<I>(path: &Path, rows: I, has_mag: bool) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = (ImuSample, Option<Vector3<f64>>)>,
 {
     write_atomically(path, |out| {
         let mut header: Vec<&str> = IMU_COLUMNS.to_vec();
@@ -205,10 +231,10 @@ where
         writeln!(out, "{}", header.join(","))?;
         let mut line = String::with_capacity(96);
         let mut previous = f64::NEG_INFINITY;
-        for s in samples {
+        for (s, mag) in rows {
             check_increasing("IMU", s.time_s, &mut previous)?;
             line.clear();
-            push_imu_row(&mut line, &s, has_mag);
+            push_imu_row(&mut line, &s, has_mag, mag.as_ref());
             line.push('\n');
             out.write_all(line.as_bytes())?;
         }
@@ -217,8 +243,14 @@ where
 }
 
 /// Appends one IMU CSV row (no line end): the file's and the live
-/// stream's (`live::protocol`) numbers are the same text.
-pub fn push_imu_row(line: &mut String, s: &ImuSample, has_mag: bool) {
+/// stream's (`live::protocol`) numbers are the same text. With `has_mag`
+/// the row has the three magnetometer fields: `mag`'s reading, or empty.
+pub fn push_imu_row(
+    line: &mut String,
+    s: &ImuSample,
+    has_mag: bool,
+    mag: Option<&Vector3<f64>>,
+) {
     push_fixed(line, s.time_s, 6);
     for v in s.acc.iter() {
         line.push(',');
@@ -231,7 +263,7 @@ pub fn push_imu_row(line: &mut String, s: &ImuSample, has_mag: bool) {
     if has_mag {
         for k in 0..3 {
             line.push(',');
-            if let Some(m) = s.mag {
+            if let Some(m) = mag {
                 push_fixed(line, m[k], 4);
             }
         }
@@ -349,11 +381,7 @@ pub fn write_session(dir: &Path, session: &Session, comments: &[String]) -> Resu
             .get(&rec.name)
             .map(|c| c.file.clone())
             .unwrap_or_else(|| PathBuf::from(format!("imu/{}.csv", rec.name)));
-        write_imu_csv(
-            &dir.join(file),
-            rec.series.samples.iter().copied(),
-            rec.series.has_mag,
-        )?;
+        write_imu_series(&dir.join(file), &rec.series)?;
     }
     write_kinect_csv(&dir.join(KINECT_FILE), session.kinect.iter().cloned())?;
     if let Some(r) = &session.reference {

@@ -484,7 +484,6 @@ mod tests {
                     time_s: t,
                     gyr: w,
                     acc: q.inverse() * Vector3::new(0.0, 0.0, 9.81),
-                    mag: None,
                 });
                 truth.push(q);
             }
