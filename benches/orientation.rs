@@ -16,8 +16,9 @@ use skelfuse::orientation::madgwick::{self, Madgwick};
 use skelfuse::orientation::vqf::{self, Vqf};
 use skelfuse::orientation::OrientationFilter;
 use skelfuse::session::imu_csv::read_imu_csv;
+use skelfuse::session::ImuSeries;
 
-fn trial() -> (PathBuf, Vec<ImuSample>) {
+fn trial() -> (PathBuf, ImuSeries) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let full = root.join("../shared/data/broad/07_undisturbed_fast_rotation_B/imu.csv");
     let path = if full.exists() {
@@ -26,7 +27,7 @@ fn trial() -> (PathBuf, Vec<ImuSample>) {
         root.join("tests/fixtures/broad_excerpt/imu.csv")
     };
     let series = read_imu_csv(&path).expect("benchmark data readable");
-    (path, series.samples)
+    (path, series)
 }
 
 fn run<F: OrientationFilter>(filter: &mut F, samples: &[ImuSample]) -> f64 {
@@ -38,8 +39,19 @@ fn run<F: OrientationFilter>(filter: &mut F, samples: &[ImuSample]) -> f64 {
     acc
 }
 
+/// [`run`] with each sample's magnetometer reading beside it.
+fn run_marg<F: OrientationFilter>(filter: &mut F, series: &ImuSeries) -> f64 {
+    let mut acc = 0.0;
+    for (s, mag) in series.with_mag() {
+        filter.update_with_mag(s, mag.as_ref());
+        acc += filter.quaternion().w;
+    }
+    acc
+}
+
 fn filters(c: &mut Criterion) {
-    let (path, samples) = trial();
+    let (path, series) = trial();
+    let samples = &series.samples;
     eprintln!(
         "benchmark data: {} ({} samples)",
         path.display(),
@@ -49,7 +61,7 @@ fn filters(c: &mut Criterion) {
     group.throughput(Throughput::Elements(samples.len() as u64));
     group.sample_size(20);
     group.bench_function(BenchmarkId::new("madgwick_6d", "one_filter"), |b| {
-        b.iter(|| run(&mut Madgwick::new(madgwick::Settings::default()), &samples))
+        b.iter(|| run(&mut Madgwick::new(madgwick::Settings::default()), samples))
     });
     group.bench_function(BenchmarkId::new("madgwick_9d", "one_filter"), |b| {
         let settings = madgwick::Settings {
@@ -57,10 +69,10 @@ fn filters(c: &mut Criterion) {
             use_magnetometer: true,
             ..madgwick::Settings::default()
         };
-        b.iter(|| run(&mut Madgwick::new(settings), &samples))
+        b.iter(|| run_marg(&mut Madgwick::new(settings), &series))
     });
     group.bench_function(BenchmarkId::new("vqf_6d", "one_filter"), |b| {
-        b.iter(|| run(&mut Vqf::new(vqf::Settings::new(285.714)), &samples))
+        b.iter(|| run(&mut Vqf::new(vqf::Settings::new(285.714)), samples))
     });
     const SENSORS: usize = 9;
     let session: Vec<&[ImuSample]> = vec![&samples[..]; SENSORS];

@@ -8,7 +8,7 @@ use nalgebra::UnitQuaternion;
 use skelfuse::eval::orientation::{orientation_errors, pair_by_row};
 use skelfuse::imu::median_rate_hz;
 use skelfuse::orientation::vqf::enu_to_nwu;
-use skelfuse::orientation::{madgwick, orient_all, vqf, FilterSettings};
+use skelfuse::orientation::{madgwick, orient_all_with_mag, vqf, FilterSettings};
 use skelfuse::results::quaternion_csv::read_quaternion_csv;
 use skelfuse::session::{read_imu_csv, shared_data_dir, skip_without_shared};
 
@@ -93,14 +93,16 @@ fn check(
     };
     for (trial, expected) in TRIALS.iter().zip(peer) {
         let dir = shared.join("data/broad").join(trial);
-        let samples = read_imu_csv(&dir.join("imu.csv")).expect("imu").samples;
+        let series = read_imu_csv(&dir.join("imu.csv")).expect("imu");
+        let samples = &series.samples;
         let truth = read_quaternion_csv(&dir.join("truth.csv")).expect("truth");
-        let rate = median_rate_hz(&samples).expect("rate");
+        let rate = median_rate_hz(samples).expect("rate");
         let mut filter = settings(rate).build();
-        let estimate: Vec<Option<UnitQuaternion<f64>>> = orient_all(filter.as_mut(), &samples)
-            .into_iter()
-            .map(Some)
-            .collect();
+        let estimate: Vec<Option<UnitQuaternion<f64>>> =
+            orient_all_with_mag(filter.as_mut(), series.with_mag())
+                .into_iter()
+                .map(Some)
+                .collect();
         let times: Vec<f64> = samples.iter().map(|s| s.time_s).collect();
         let paired = pair_by_row(
             (&times, &estimate),

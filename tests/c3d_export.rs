@@ -508,7 +508,12 @@ fn imu_channels_are_analog_data_labelled_with_units() {
             )
         })
         .collect();
-    let channels: Vec<C3dAnalogChannel<'_>> = imu_channels("RS", &sample_t, &samples);
+    let series = skelfuse::session::ImuSeries {
+        path: "imu/RS.csv".into(),
+        samples,
+        mag: None,
+    };
+    let channels: Vec<C3dAnalogChannel<'_>> = imu_channels("RS", &sample_t, &series);
     let content = C3dContent {
         analog: &channels,
         ..C3dContent::default()

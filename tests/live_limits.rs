@@ -411,12 +411,12 @@ fn killed_outright_live_leaves_the_recording_up_to_a_second_before() {
         let recorded: Vec<Message> = match copy.imus.iter().find(|r| r.name == key) {
             Some(r) => r
                 .series
-                .samples
-                .iter()
-                .map(|s| Message::Imu {
+                .with_mag()
+                .map(|(s, mag)| Message::Imu {
                     sensor: key.clone(),
                     sample: *s,
-                    has_mag: r.series.has_mag,
+                    has_mag: r.series.has_mag(),
+                    mag,
                 })
                 .collect(),
             None => copy

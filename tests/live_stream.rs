@@ -103,7 +103,12 @@ fn check_stream(label: &str, session: &Session, manifest: Manifest) -> [[f64; 4]
             "{label}: {}",
             got.name
         );
-        assert_eq!(got.series.has_mag, want.series.has_mag);
+        assert_eq!(got.series.has_mag(), want.series.has_mag());
+        assert!(got
+            .series
+            .with_mag()
+            .zip(want.series.with_mag())
+            .all(|((_, a), (_, b))| a == b));
     }
     assert!(
         (streamed.calibrated_at_s - mark_s).abs() < 0.05,

@@ -11,12 +11,11 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use skelfuse::imu::ImuSample;
 use skelfuse::orientation::madgwick::{initial_orientation, Madgwick, Settings};
 use skelfuse::orientation::vqf::{self, enu_to_nwu, Vqf};
 use skelfuse::orientation::OrientationFilter;
 use skelfuse::session::shared_data_dir;
-use skelfuse::session::{read_imu_csv, skip_without_shared};
+use skelfuse::session::{read_imu_csv, skip_without_shared, ImuSeries};
 
 /// ahrs and we evaluate the same expressions in a different order; the
 /// difference stays at rounding level: measured at most 1.3e-13 over the
@@ -95,7 +94,7 @@ fn assert_agrees(
 /// exactly zero gyro sample leaves q unchanged (ahrs returns early there;
 /// that is ahrs's quirk, reproduced here and not in our filter).
 fn madgwick_like_ahrs(
-    samples: &[ImuSample],
+    series: &ImuSeries,
     beta: f64,
     mag: bool,
     q0: UnitQuaternion<f64>,
@@ -106,27 +105,29 @@ fn madgwick_like_ahrs(
         initial: Some(q0),
         ..Settings::default()
     });
-    filter.update(&samples[0]);
+    let samples = &series.samples;
+    filter.update_with_mag(&samples[0], series.mag_at(0).as_ref());
     let mut out = vec![filter.quaternion()];
-    for pair in samples.windows(2) {
+    for (k, pair) in samples.windows(2).enumerate() {
         if pair[1].gyr != Vector3::zeros() {
-            filter.advance(&pair[1], pair[1].time_s - pair[0].time_s);
+            let mag = series.mag_at(k + 1);
+            filter.advance(&pair[1], mag.as_ref(), pair[1].time_s - pair[0].time_s);
         }
         out.push(filter.quaternion());
     }
     out
 }
 
-fn vqf_run(samples: &[ImuSample], ts: f64, mag: bool) -> Vec<UnitQuaternion<f64>> {
+fn vqf_run(series: &ImuSeries, ts: f64, mag: bool) -> Vec<UnitQuaternion<f64>> {
     let mut settings = vqf::Settings::new(1.0 / ts);
     settings.use_magnetometer = mag;
     let mut filter = Vqf::new(settings);
     // The peer's 9D output is in VQF's ENU earth frame; ours is NWU.
     let to_enu = enu_to_nwu().inverse();
-    samples
-        .iter()
-        .map(|s| {
-            filter.update(s);
+    series
+        .with_mag()
+        .map(|(s, reading)| {
+            filter.update_with_mag(s, reading.as_ref());
             if mag {
                 to_enu * filter.quaternion()
             } else {
@@ -136,15 +137,14 @@ fn vqf_run(samples: &[ImuSample], ts: f64, mag: bool) -> Vec<UnitQuaternion<f64>
         .collect()
 }
 
-fn excerpt() -> Vec<ImuSample> {
-    read_imu_csv(&fixtures().join("broad_excerpt/imu.csv"))
-        .expect("excerpt")
-        .samples
+fn excerpt() -> ImuSeries {
+    read_imu_csv(&fixtures().join("broad_excerpt/imu.csv")).expect("excerpt")
 }
 
 #[test]
 fn madgwick_6d_matches_ahrs_on_the_excerpt() {
-    let samples = excerpt();
+    let series = excerpt();
+    let samples = &series.samples;
     let peer = read_peer(&fixtures().join("peers/excerpt_madgwick6d.csv"));
     // Our own initialisation from the first accelerometer sample is ahrs's
     // acc2q: roll, pitch from gravity, yaw zero.
@@ -154,22 +154,22 @@ fn madgwick_6d_matches_ahrs_on_the_excerpt() {
         "q0 {q0:?} vs {:?}",
         peer[0].1
     );
-    let ours = madgwick_like_ahrs(&samples, 0.033, false, q0);
+    let ours = madgwick_like_ahrs(&series, 0.033, false, q0);
     assert_agrees(&ours, &peer, MADGWICK_TOLERANCE, "madgwick 6D excerpt");
 }
 
 #[test]
 fn madgwick_9d_matches_ahrs_on_the_excerpt() {
-    let samples = excerpt();
+    let series = excerpt();
     let peer = read_peer(&fixtures().join("peers/excerpt_madgwick9d.csv"));
     // ahrs's ecompass builds the same North-West-Up frame from acc and mag.
-    let q0 = initial_orientation(Some(samples[0].acc), samples[0].mag);
+    let q0 = initial_orientation(Some(series.samples[0].acc), series.mag_at(0));
     assert!(
         distance(&q0, &peer[0].1) < 1e-12,
         "q0 {q0:?} vs {:?}",
         peer[0].1
     );
-    let ours = madgwick_like_ahrs(&samples, 0.041, true, peer[0].1);
+    let ours = madgwick_like_ahrs(&series, 0.041, true, peer[0].1);
     assert_agrees(&ours, &peer, MADGWICK_TOLERANCE, "madgwick 9D excerpt");
 }
 
@@ -208,7 +208,7 @@ const TRIALS: [(&str, &str); 5] = [
     ("31", "31_disturbed_stationary_magnet_D"),
 ];
 
-fn for_each_trial(check: impl Fn(&str, &[ImuSample])) {
+fn for_each_trial(check: impl Fn(&str, &ImuSeries)) {
     let Some(shared) = shared_data_dir() else {
         skip_without_shared(
             "../shared/data/broad not found (set SKELFUSE_SHARED); the excerpt tests still ran",
@@ -216,19 +216,18 @@ fn for_each_trial(check: impl Fn(&str, &[ImuSample])) {
         return;
     };
     for (prefix, folder) in TRIALS {
-        let samples = read_imu_csv(&shared.join("data/broad").join(folder).join("imu.csv"))
-            .expect("trial")
-            .samples;
-        check(prefix, &samples);
+        let series =
+            read_imu_csv(&shared.join("data/broad").join(folder).join("imu.csv")).expect("trial");
+        check(prefix, &series);
     }
 }
 
 #[test]
 fn madgwick_matches_ahrs_over_whole_trials() {
-    for_each_trial(|prefix, samples| {
+    for_each_trial(|prefix, series| {
         for (name, beta, mag) in [("madgwick6d", 0.033, false), ("madgwick9d", 0.041, true)] {
             let peer = read_peer(&fixtures().join(format!("peers/{prefix}_{name}.csv")));
-            let ours = madgwick_like_ahrs(samples, beta, mag, peer[0].1);
+            let ours = madgwick_like_ahrs(series, beta, mag, peer[0].1);
             assert_agrees(
                 &ours,
                 &peer,
@@ -241,10 +240,10 @@ fn madgwick_matches_ahrs_over_whole_trials() {
 
 #[test]
 fn vqf_matches_the_vqf_package_over_whole_trials() {
-    for_each_trial(|prefix, samples| {
+    for_each_trial(|prefix, series| {
         for (name, mag) in [("vqf6d", false), ("vqf9d", true)] {
             let peer = read_peer(&fixtures().join(format!("peers/{prefix}_{name}.csv")));
-            let ours = vqf_run(samples, TRIAL_TS, mag);
+            let ours = vqf_run(series, TRIAL_TS, mag);
             assert_agrees(
                 &ours,
                 &peer,

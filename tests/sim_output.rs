@@ -46,7 +46,7 @@ fn sim_the_written_session_reads_back_with_its_manifest() {
         let (t0, t1) = rec.series.time_span().unwrap();
         let rate = (rec.series.samples.len() - 1) as f64 / (t1 - t0);
         assert!((rate - 256.0).abs() < 2.0, "{name}: {rate} Hz");
-        assert!(!rec.series.has_mag);
+        assert!(!rec.series.has_mag());
     }
     assert_eq!(session.sensor_for(Segment::Torso).unwrap().name, "T");
     assert!(session.kinect.len() > 500);

@@ -473,6 +473,34 @@ jumps = 5
     }
 
     #[test]
+    fn a_mag_column_starts_with_the_first_sample_that_has_one() {
+        let mut s = live();
+        let field = Vector3::new(20.0, -3.5, 40.25);
+        let with = |t: f64, mag: Option<Vector3<f64>>| match imu("T", t) {
+            Message::Imu { sensor, sample, .. } => Message::Imu {
+                sensor,
+                sample,
+                has_mag: true,
+                mag,
+            },
+            other => other,
+        };
+        for message in [
+            imu("T", 1.0),
+            with(1.01, Some(field)),
+            with(1.02, None),
+            imu("T", 1.03),
+        ] {
+            s.push(message).expect("taken");
+        }
+        let series = &s.recording().imus[0].series;
+        assert_eq!(series.mag.as_ref().map(Vec::len), Some(4));
+        let mags: Vec<_> = (0..4).map(|i| series.mag_at(i)).collect();
+        assert_eq!(mags, [None, Some(field), None, None]);
+        assert!(!s.recording().imus[1].series.has_mag());
+    }
+
+    #[test]
     fn samples_are_recorded_in_session_order_and_bad_ones_refused() {
         let mut s = live();
         assert!(s.push(imu("RS", 1.0)).expect("taken").is_none());

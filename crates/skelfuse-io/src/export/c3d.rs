@@ -63,8 +63,8 @@ use nalgebra::Vector3;
 use skelfuse_core::eval::angles::AngleSeries;
 use skelfuse_core::events::EventKind;
 use skelfuse_core::imu::mag_reading;
-use skelfuse_core::session::ImuSeries;
 use skelfuse_core::pipeline::EventRow;
+use skelfuse_core::session::ImuSeries;
 use skelfuse_core::skeleton::{Joint, Pose, Side};
 
 /// The angle pseudo-points: label, then the angles.csv columns of x, y, z.
@@ -253,7 +253,8 @@ pub fn imu_channels<'a>(
         ),
     ];
     let readings = series.mag.as_ref();
-    if let Some(mag) = readings.and_then(|m| m.iter().map(mag_reading).collect::<Option<Vec<_>>>()) {
+    if let Some(mag) = readings.and_then(|m| m.iter().map(mag_reading).collect::<Option<Vec<_>>>())
+    {
         signals.push(("MAG", "uT", "magnetic field", mag));
     }
     let mut channels = Vec::new();

@@ -193,8 +193,8 @@ mod tests {
             [Segment::Torso, Segment::RightThigh, Segment::RightShank]
         );
         assert_eq!(s.clock_sensor().map(|r| r.name.as_str()), Some("T"));
-        assert!(s.sensor("T").unwrap().series.has_mag);
-        assert!(!s.sensor_for(Segment::RightShank).unwrap().series.has_mag);
+        assert!(s.sensor("T").unwrap().series.has_mag());
+        assert!(!s.sensor_for(Segment::RightShank).unwrap().series.has_mag());
         assert_eq!(s.sensor_for(Segment::LeftShank), None);
         // The thigh file has one drop-out row with empty fields.
         assert_eq!(s.sensor("RT").unwrap().series.gap_count(), 1);
@@ -294,7 +294,7 @@ mod tests {
             for seg in Segment::ALL {
                 let rec = s.sensor_for(seg).unwrap();
                 assert!(rec.series.samples.len() > 10_000, "{name} {}", rec.name);
-                assert!(!rec.series.has_mag);
+                assert!(!rec.series.has_mag());
                 // ~256 Hz with a few missing samples.
                 let (t0, t1) = rec.series.time_span().unwrap();
                 let rate = (rec.series.samples.len() - 1) as f64 / (t1 - t0);

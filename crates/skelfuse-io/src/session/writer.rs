@@ -21,8 +21,8 @@ use crate::session::{
     DEFAULT_GYR_RANGE_DPS, FORMAT, IMU_COLUMNS, KINECT_FILE, MAG_COLUMNS, MANIFEST_FILE,
     REFERENCE_FILE,
 };
-use skelfuse_core::eval::angles::AngleSeries;
 use nalgebra::Vector3;
+use skelfuse_core::eval::angles::AngleSeries;
 use skelfuse_core::imu::ImuSample;
 use skelfuse_core::skeleton::KinectFrame;
 
@@ -245,12 +245,7 @@ where
 /// Appends one IMU CSV row (no line end): the file's and the live
 /// stream's (`live::protocol`) numbers are the same text. With `has_mag`
 /// the row has the three magnetometer fields: `mag`'s reading, or empty.
-pub fn push_imu_row(
-    line: &mut String,
-    s: &ImuSample,
-    has_mag: bool,
-    mag: Option<&Vector3<f64>>,
-) {
+pub fn push_imu_row(line: &mut String, s: &ImuSample, has_mag: bool, mag: Option<&Vector3<f64>>) {
     push_fixed(line, s.time_s, 6);
     for v in s.acc.iter() {
         line.push(',');
@@ -415,5 +410,31 @@ mod tests {
         for x in [0.1234567, -2.5, 1e-9, 987.654321] {
             assert_eq!(f(x, 6), format!("{x:.6}").replace("-0.000000", "0.000000"));
         }
+    }
+
+    #[test]
+    fn imu_files_with_and_without_mag_columns_write_back_as_read() {
+        let nine = "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z,mag_x,mag_y,mag_z\n\
+                    12.003906,0.00000,-0.02000,9.81000,0.000000,-0.002130,0.001060,1.5000,16.2000,-42.7000\n\
+                    12.007812,0.00840,-0.01080,9.82000,0.001000,-0.002130,0.001060,,,\n\
+                    12.011719,0.00910,0.00830,9.83000,0.002000,-0.002130,0.001060,1.5200,-16.2000,42.7000\n";
+        let six = "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n\
+                   0.500000,0.00000,0.00000,9.81000,0.000000,0.000000,0.000000\n";
+        let tmp = tempfile::tempdir().unwrap();
+        for (name, text, has_mag) in [("nine.csv", nine, true), ("six.csv", six, false)] {
+            let series = crate::session::read_imu_csv_from_reader(text.as_bytes(), name).unwrap();
+            assert_eq!(series.has_mag(), has_mag);
+            let path = tmp.path().join(name);
+            write_imu_series(&path, &series).unwrap();
+            assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+            let back = crate::session::read_imu_csv(&path).unwrap();
+            assert_eq!(back.samples, series.samples);
+            assert_eq!(back.mag.is_some(), has_mag);
+            assert!((0..series.samples.len()).all(|i| back.mag_at(i) == series.mag_at(i)));
+        }
+        let series = crate::session::read_imu_csv_from_reader(nine.as_bytes(), "nine.csv").unwrap();
+        assert_eq!(series.mag_at(0), Some(Vector3::new(1.5, 16.2, -42.7)));
+        assert_eq!(series.mag_at(1), None);
+        assert_eq!(series.mag_at(2), Some(Vector3::new(1.52, -16.2, 42.7)));
     }
 }
