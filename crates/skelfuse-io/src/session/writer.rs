@@ -17,10 +17,11 @@ use std::path::{Path, PathBuf};
 
 use crate::atomic::{write_atomically, WriteError};
 use crate::session::{
-    kinect_columns, Manifest, Session, StandPose, SyncMethod, DEFAULT_ACC_RANGE_G,
+    kinect_columns, ImuSeries, Manifest, Session, StandPose, SyncMethod, DEFAULT_ACC_RANGE_G,
     DEFAULT_GYR_RANGE_DPS, FORMAT, IMU_COLUMNS, KINECT_FILE, MAG_COLUMNS, MANIFEST_FILE,
     REFERENCE_FILE,
 };
+use nalgebra::Vector3;
 use skelfuse_core::eval::angles::AngleSeries;
 use skelfuse_core::imu::ImuSample;
 use skelfuse_core::skeleton::KinectFrame;
@@ -191,11 +192,36 @@ pub fn write_manifest(
     write_atomically(path, |out| out.write_all(text.as_bytes()))
 }
 
-/// Writes an IMU CSV (`time_s,acc_*,gyr_*[,mag_*]`); times must strictly
+/// Writes a 6-axis IMU CSV (`time_s,acc_*,gyr_*`); times must strictly
 /// increase.
-pub fn write_imu_csv<I>(path: &Path, samples: I, has_mag: bool) -> Result<(), WriteError>
+pub fn write_imu_csv<I>(path: &Path, samples: I) -> Result<(), WriteError>
 where
     I: IntoIterator<Item = ImuSample>,
+{
+    write_imu_rows(path, samples.into_iter().map(|s| (s, None)), false)
+}
+
+/// Writes a 9-axis IMU CSV (`time_s,acc_*,gyr_*,mag_*`): each sample with
+/// its magnetometer reading, µT (`None`: the row's mag fields empty);
+/// times must strictly increase.
+pub fn write_marg_csv<I>(path: &Path, rows: I) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = (ImuSample, Option<Vector3<f64>>)>,
+{
+    write_imu_rows(path, rows, true)
+}
+
+/// Writes `series` as it was read: with the `mag_*` columns when it has them.
+pub fn write_imu_series(path: &Path, series: &ImuSeries) -> Result<(), WriteError> {
+    match series.has_mag() {
+        true => write_marg_csv(path, series.with_mag().map(|(s, mag)| (*s, mag))),
+        false => write_imu_csv(path, series.samples.iter().copied()),
+    }
+}
+
+fn write_imu_rows<I>(path: &Path, rows: I, has_mag: bool) -> Result<(), WriteError>
+where
+    I: IntoIterator<Item = (ImuSample, Option<Vector3<f64>>)>,
 {
     write_atomically(path, |out| {
         let mut header: Vec<&str> = IMU_COLUMNS.to_vec();
@@ -205,10 +231,10 @@ where
         writeln!(out, "{}", header.join(","))?;
         let mut line = String::with_capacity(96);
         let mut previous = f64::NEG_INFINITY;
-        for s in samples {
+        for (s, mag) in rows {
             check_increasing("IMU", s.time_s, &mut previous)?;
             line.clear();
-            push_imu_row(&mut line, &s, has_mag);
+            push_imu_row(&mut line, &s, has_mag, mag.as_ref());
             line.push('\n');
             out.write_all(line.as_bytes())?;
         }
@@ -217,8 +243,9 @@ where
 }
 
 /// Appends one IMU CSV row (no line end): the file's and the live
-/// stream's (`live::protocol`) numbers are the same text.
-pub fn push_imu_row(line: &mut String, s: &ImuSample, has_mag: bool) {
+/// stream's (`live::protocol`) numbers are the same text. With `has_mag`
+/// the row has the three magnetometer fields: `mag`'s reading, or empty.
+pub fn push_imu_row(line: &mut String, s: &ImuSample, has_mag: bool, mag: Option<&Vector3<f64>>) {
     push_fixed(line, s.time_s, 6);
     for v in s.acc.iter() {
         line.push(',');
@@ -231,7 +258,7 @@ pub fn push_imu_row(line: &mut String, s: &ImuSample, has_mag: bool) {
     if has_mag {
         for k in 0..3 {
             line.push(',');
-            if let Some(m) = s.mag {
+            if let Some(m) = mag {
                 push_fixed(line, m[k], 4);
             }
         }
@@ -349,11 +376,7 @@ pub fn write_session(dir: &Path, session: &Session, comments: &[String]) -> Resu
             .get(&rec.name)
             .map(|c| c.file.clone())
             .unwrap_or_else(|| PathBuf::from(format!("imu/{}.csv", rec.name)));
-        write_imu_csv(
-            &dir.join(file),
-            rec.series.samples.iter().copied(),
-            rec.series.has_mag,
-        )?;
+        write_imu_series(&dir.join(file), &rec.series)?;
     }
     write_kinect_csv(&dir.join(KINECT_FILE), session.kinect.iter().cloned())?;
     if let Some(r) = &session.reference {
@@ -387,5 +410,31 @@ mod tests {
         for x in [0.1234567, -2.5, 1e-9, 987.654321] {
             assert_eq!(f(x, 6), format!("{x:.6}").replace("-0.000000", "0.000000"));
         }
+    }
+
+    #[test]
+    fn imu_files_with_and_without_mag_columns_write_back_as_read() {
+        let nine = "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z,mag_x,mag_y,mag_z\n\
+                    12.003906,0.00000,-0.02000,9.81000,0.000000,-0.002130,0.001060,1.5000,16.2000,-42.7000\n\
+                    12.007812,0.00840,-0.01080,9.82000,0.001000,-0.002130,0.001060,,,\n\
+                    12.011719,0.00910,0.00830,9.83000,0.002000,-0.002130,0.001060,1.5200,-16.2000,42.7000\n";
+        let six = "time_s,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n\
+                   0.500000,0.00000,0.00000,9.81000,0.000000,0.000000,0.000000\n";
+        let tmp = tempfile::tempdir().unwrap();
+        for (name, text, has_mag) in [("nine.csv", nine, true), ("six.csv", six, false)] {
+            let series = crate::session::read_imu_csv_from_reader(text.as_bytes(), name).unwrap();
+            assert_eq!(series.has_mag(), has_mag);
+            let path = tmp.path().join(name);
+            write_imu_series(&path, &series).unwrap();
+            assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+            let back = crate::session::read_imu_csv(&path).unwrap();
+            assert_eq!(back.samples, series.samples);
+            assert_eq!(back.mag.is_some(), has_mag);
+            assert!((0..series.samples.len()).all(|i| back.mag_at(i) == series.mag_at(i)));
+        }
+        let series = crate::session::read_imu_csv_from_reader(nine.as_bytes(), "nine.csv").unwrap();
+        assert_eq!(series.mag_at(0), Some(Vector3::new(1.5, 16.2, -42.7)));
+        assert_eq!(series.mag_at(1), None);
+        assert_eq!(series.mag_at(2), Some(Vector3::new(1.52, -16.2, 42.7)));
     }
 }
