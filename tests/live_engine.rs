@@ -82,7 +82,7 @@ fn compare(output: &FuseOutput, frames: &[FusedFrame]) -> Agreement {
         if frame.time_s < output.motion_s.0 {
             continue;
         }
-        let live = frame.angles.values();
+        let live: Vec<f64> = frame.angles.values().collect();
         for (j, _) in HINGE_JOINTS.iter().enumerate() {
             let eq7 = 4 + 3 * j;
             if !columns[eq7][k].is_finite() {

@@ -99,13 +99,14 @@ impl InstantAngles {
         }
     }
 
-    /// Every angle in [`angle_column_names`] order.
-    pub fn values(&self) -> Vec<f64> {
-        let mut out = self.flexion_deg.to_vec();
-        for joint in &self.joint {
-            out.extend(ANGLE_PARTS.iter().map(|(_, get)| get(joint)));
-        }
-        out
+    /// Every angle in [`angle_column_names`] order (no allocation: it
+    /// runs once per output instant).
+    pub fn values(&self) -> impl Iterator<Item = f64> + '_ {
+        self.flexion_deg.iter().copied().chain(
+            self.joint
+                .iter()
+                .flat_map(|joint| ANGLE_PARTS.iter().map(move |(_, get)| get(joint))),
+        )
     }
 }
 

@@ -1584,10 +1584,7 @@ fn fuse_over_time(
         reference_positions,
     };
     let mut skeleton = Vec::with_capacity(times.len());
-    let mut angle_columns: Vec<(String, Vec<f64>)> = angle_column_names()
-        .into_iter()
-        .map(|name| (name, Vec::with_capacity(times.len())))
-        .collect();
+    let mut angle_columns = empty_angle_columns(times.len());
     let mut orientation_columns: Vec<(String, Vec<f64>)> = tracks
         .iter()
         .flat_map(|sensor| ["qw", "qx", "qy", "qz"].map(|part| format!("{}_{part}", sensor.name)))
@@ -1597,7 +1594,7 @@ fn fuse_over_time(
     // others: blocks of instants on every core, appended in order. Each
     // sensor's orientation is looked up once per instant, for the fusion
     // and for orientations.csv alike.
-    let fused = parallel::in_waves::<_, std::convert::Infallible, _, _>(
+    let Ok(()) = parallel::in_waves::<_, std::convert::Infallible, _, _>(
         times.len(),
         INSTANTS_PER_BLOCK,
         FusedBlock::default,
@@ -1626,9 +1623,7 @@ fn fuse_over_time(
             progress(Progress::Within(range.end as f64 / times.len() as f64));
             skeleton.append(&mut block.poses);
             for row in &block.angles {
-                for ((_, column), value) in angle_columns.iter_mut().zip(row.values()) {
-                    column.push(value);
-                }
+                push_angle_row(&mut angle_columns, row);
             }
             for now in block.orientations.chunks(tracks.len().max(1)) {
                 for (k, q) in now.iter().enumerate() {
@@ -1642,10 +1637,6 @@ fn fuse_over_time(
             Ok(())
         },
     );
-    match fused {
-        Ok(()) => {}
-        Err(never) => match never {},
-    }
     OverTime {
         skeleton,
         angles: AngleSeries {
@@ -1732,17 +1723,26 @@ fn fused_torso_path(
 /// the four flexions, then the equation-7 angles); the live engine's
 /// frames go through it too.
 pub fn angle_table(time_s: Vec<f64>, rows: &[InstantAngles]) -> AngleSeries {
-    let names = angle_column_names();
-    let mut columns: Vec<(String, Vec<f64>)> = names
-        .into_iter()
-        .map(|name| (name, Vec::with_capacity(rows.len())))
-        .collect();
+    let mut columns = empty_angle_columns(rows.len());
     for row in rows {
-        for ((_, column), value) in columns.iter_mut().zip(row.values()) {
-            column.push(value);
-        }
+        push_angle_row(&mut columns, row);
     }
     AngleSeries { time_s, columns }
+}
+
+/// angles.csv's columns, empty, with room for `rows`.
+fn empty_angle_columns(rows: usize) -> Vec<(String, Vec<f64>)> {
+    angle_column_names()
+        .into_iter()
+        .map(|name| (name, Vec::with_capacity(rows)))
+        .collect()
+}
+
+/// One instant's angles appended to [`empty_angle_columns`]' columns.
+fn push_angle_row(columns: &mut [(String, Vec<f64>)], row: &InstantAngles) {
+    for ((_, column), value) in columns.iter_mut().zip(row.values()) {
+        column.push(value);
+    }
 }
 
 /// The four flexion angles straight from the camera, per frame.
