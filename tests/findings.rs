@@ -3,7 +3,8 @@
 //! manifest, the findings must name exactly that segment as following the
 //! camera, tie the other eight through the manifest's plank, and agree with
 //! themselves (a correction is applied exactly when its RMS is beyond the
-//! camera's spread; a stand angle moves toward the prior, never past it).
+//! camera's spread; a stand angle moves toward the prior, never past it;
+//! each joint with both sensors gets one heading, window by window).
 
 mod report_support;
 mod truth_support;
@@ -78,6 +79,7 @@ fn findings_name_the_missing_segment_and_agree_with_themselves() {
         "{entries:?}"
     );
 
+    let mut hinge_headings = 0;
     for f in findings {
         match f {
             Finding::DriftCorrection(sensors) => {
@@ -85,6 +87,20 @@ fn findings_name_the_missing_segment_and_agree_with_themselves() {
                     assert_eq!(d.applied, d.rms_deg > d.min_deg, "{d:?}");
                     assert!(d.max_deg >= d.rms_deg, "{d:?}");
                 }
+            }
+            Finding::HingeHeadings(joints) => {
+                // The left elbow has no forearm sensor: no hinge to share.
+                let names: Vec<&str> = joints.iter().map(|j| j.joint.name).collect();
+                assert_eq!(names, ["right knee", "left knee", "right elbow"]);
+                for j in joints {
+                    let h = &j.heading;
+                    let (low, high) = h.range_deg().expect("the axes showed the heading");
+                    let mean = h.mean_deg().expect("a mean");
+                    assert!(low <= mean && mean <= high && high - low < 10.0, "{j:?}");
+                    assert!(mean.abs() < 10.0 && h.instants > 1000, "{j:?}");
+                    assert_eq!(h.relative_deg.len(), h.windows, "{j:?}");
+                }
+                hinge_headings += 1;
             }
             Finding::StandPrior { angles, .. } => {
                 assert_eq!(angles.len(), 4);
@@ -106,5 +122,16 @@ fn findings_name_the_missing_segment_and_agree_with_themselves() {
             _ => {}
         }
     }
+    assert_eq!(hinge_headings, 1);
     assert!(matches!(findings.last(), Some(Finding::TorsoPath(_))));
+
+    let without = FuseOptions {
+        hinge_heading: false,
+        ..FuseOptions::default()
+    };
+    let output = fuse(&session, &without, &mut |_| {}).unwrap();
+    assert!(!output
+        .findings
+        .iter()
+        .any(|f| matches!(f, Finding::HingeHeadings(_))));
 }

@@ -110,6 +110,16 @@ fn compare(output: &FuseOutput, frames: &[FusedFrame]) -> Agreement {
     found
 }
 
+/// The default options but for the one heading per knee and elbow
+/// (`fusion::hinge_heading`): it is fitted window by window over the whole
+/// recording, which a live engine does not have.
+fn live_options() -> FuseOptions {
+    FuseOptions {
+        hinge_heading: false,
+        ..FuseOptions::default()
+    }
+}
+
 fn check(name: &str, session: &Session, options: &FuseOptions) -> Agreement {
     let output = fuse(session, options, &mut |_| {}).expect("fuse");
     let inputs = arrival_order(session, &output.calibration);
@@ -148,7 +158,7 @@ fn the_engine_gives_offline_angles_on_the_shared_sessions() {
         let session = read_session(&dir).expect("read session");
         // The default options fuse the torso path over the session, which
         // moves only positions; the paper's method runs Madgwick.
-        check(name, &session, &FuseOptions::default());
+        check(name, &session, &live_options());
         check(&format!("{name} paper"), &session, &FuseOptions::paper());
     }
 }
@@ -156,7 +166,7 @@ fn the_engine_gives_offline_angles_on_the_shared_sessions() {
 #[test]
 fn the_engine_gives_offline_angles_on_a_simulated_session() {
     let (_tmp, session) = simulated(5);
-    check("simulated", &session, &FuseOptions::default());
+    check("simulated", &session, &live_options());
     check("simulated paper", &session, &FuseOptions::paper());
 }
 
@@ -168,7 +178,7 @@ fn a_gap_gives_unknown_angles_as_offline_and_late_samples_change_nothing() {
     // offline and live are the same computation.
     let options = FuseOptions {
         recover_dropouts: false,
-        ..FuseOptions::default()
+        ..live_options()
     };
     let first = fuse(&session, &options, &mut |_| {}).expect("fuse");
     let motion = first.motion_s;

@@ -4,7 +4,8 @@
 //! end up to 100 ms apart, and without the camera aid the 6-axis headings
 //! wander by tens of degrees. Asserted: every device's clock map against
 //! the truth over the whole recording, and every joint's fused RMSE, on the
-//! synthetic walk always and on CMU 131_01 with the shared data.
+//! synthetic walk and CMU 11_01 always and on CMU 131_01 with the shared
+//! data.
 
 mod report_support;
 mod sim_support;
@@ -13,6 +14,7 @@ use std::path::Path;
 
 use report_support::{fuse_cli as fuse, read_report, scores};
 use sim_support::{shared_mocap, synthetic_clip};
+use skelfuse::mocap::asf_amc::read_asf_amc;
 use skelfuse::mocap::bvh::read_bvh;
 use skelfuse::mocap::clip::MotionClip;
 use skelfuse::pipeline::synchronise_session;
@@ -187,13 +189,14 @@ fn check(name: &str, clip: &MotionClip, seed: u64, minutes: f64, sync: Sync, bou
     }
 }
 
-// The bounds are what this version reaches with a margin, not yet the
-// 2° the project aims at: the elbows keep a constant offset from the
-// reference stand (the synthetic right elbow -7.0°, RMSE after it 0.5°;
-// CMU's -4.0°, 2.8°), and CMU's left thigh is out of the camera's sight
-// for long stretches (its heading then rests on the smoother alone).
-// Without jumps only CMU's walk is tested: its foot strikes time the
-// sensors against each other to 5-11 ms; the synthetic walk is smooth
+// The bounds are what this version reaches with a margin. Where they are
+// above the 2° the project aims at, what is left is a constant offset
+// from the reference stand (the synthetic right elbow -7.0°, RMSE after it
+// 0.5°; the hour's left knee -1.9° and right elbow -2.8°), or, without
+// jumps, the clocks: the foot strikes time the sensors against each other
+// to 5-11 ms, and a right elbow whose two sensors are 11 ms apart fails
+// its hinge fit (residual 0.89 rad/s) and keeps the camera's headings.
+// Without jumps only CMU's walk is tested: the synthetic walk is smooth
 // sines without impacts, whose accelerometer norms lead each other by
 // tens of milliseconds (measured: 95 ms between the widest two).
 #[test]
@@ -201,7 +204,7 @@ fn twenty_minutes_of_the_synthetic_walk() {
     let bounds = Bounds {
         spread_ms: 2.5,
         growth_ms: 2.5,
-        rmse_deg: [2.0, 2.5, 8.0, 2.5],
+        rmse_deg: [1.6, 1.8, 8.0, 2.5],
     };
     check(
         "synthetic",
@@ -211,6 +214,20 @@ fn twenty_minutes_of_the_synthetic_walk() {
         Sync::Jumps,
         bounds,
     );
+}
+
+/// CMU 11_01 (a kick), from the repository's assets: a second real motion
+/// that every clone has.
+#[test]
+fn twenty_minutes_of_cmu_11_01() {
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/mocap");
+    let clip = read_asf_amc(assets.join("11.asf"), assets.join("11_01.amc")).expect("11_01");
+    let bounds = Bounds {
+        spread_ms: 3.5,
+        growth_ms: 3.5,
+        rmse_deg: [0.8, 0.8, 3.0, 1.5],
+    };
+    check("cmu11_01", &clip, 4, MINUTES_20, Sync::Jumps, bounds);
 }
 
 /// CMU 131_01 from the shared data (`None`, said, without it).
@@ -228,7 +245,7 @@ fn twenty_minutes_of_cmu_131_01() {
     let bounds = Bounds {
         spread_ms: 3.5,
         growth_ms: 3.5,
-        rmse_deg: [1.5, 3.8, 5.8, 2.0],
+        rmse_deg: [1.0, 1.2, 2.3, 1.2],
     };
     check("cmu131_01", &clip, 4, MINUTES_20, Sync::Jumps, bounds);
 }
@@ -239,7 +256,7 @@ fn twenty_minutes_of_cmu_131_01_without_jumps() {
     let bounds = Bounds {
         spread_ms: 30.0,
         growth_ms: 3.5,
-        rmse_deg: [3.5, 4.5, 10.0, 2.0],
+        rmse_deg: [3.2, 4.5, 10.0, 1.6],
     };
     check("cmu131_01", &clip, 4, MINUTES_20, Sync::Motion, bounds);
 }
@@ -250,7 +267,7 @@ fn an_hour_of_cmu_131_01() {
     let bounds = Bounds {
         spread_ms: 3.5,
         growth_ms: 3.5,
-        rmse_deg: [2.2, 3.8, 3.8, 2.3],
+        rmse_deg: [1.0, 3.4, 3.4, 1.2],
     };
     check("cmu131_01_hour", &clip, 5, MINUTES_60, Sync::Jumps, bounds);
 }

@@ -49,9 +49,15 @@ pub struct Args {
     camera_aid: CameraAid,
     /// Do not fit the knees' and elbows' hinge axes (the fitted bones are
     /// then not held perpendicular to them, and the knees' stand prior
-    /// works in the plane of the bones).
+    /// works in the plane of the bones, and each segment keeps the
+    /// heading the camera gave it).
     #[arg(long)]
     no_hinge: bool,
+    /// Keep each knee's and elbow's two sensors on the headings the camera
+    /// gave each, instead of one heading for both through their hinge
+    /// axis.
+    #[arg(long)]
+    no_hinge_heading: bool,
     /// Take the torso joint from the camera alone (default: fused with the
     /// torso sensor's acceleration).
     #[arg(long)]
@@ -149,6 +155,7 @@ impl Args {
             stand_prior: base.stand_prior && !self.no_stand_prior,
             mounting_prior: base.mounting_prior && !self.no_mounting_prior,
             hinge_axes: base.hinge_axes && !self.no_hinge,
+            hinge_heading: base.hinge_heading && !self.no_hinge && !self.no_hinge_heading,
             torso_fusion: base.torso_fusion && !self.no_torso_fusion,
             recover_dropouts: base.recover_dropouts && !self.no_dropout_recovery,
             symmetric_bones: base.symmetric_bones && !self.asymmetric_bones,

@@ -14,6 +14,7 @@
 pub mod camera;
 pub mod camera_aid;
 pub mod dropouts;
+pub mod hinge_heading;
 pub mod step;
 pub mod torso;
 pub mod track;

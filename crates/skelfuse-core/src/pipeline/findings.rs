@@ -9,6 +9,7 @@
 use nalgebra::Vector3;
 
 pub use crate::calibration::stand_prior::StandAngle;
+use crate::fusion::hinge_heading::HingeHeading;
 use crate::session::StandPose;
 use crate::skeleton::{HingeJoint, Segment};
 
@@ -41,6 +42,9 @@ pub enum Finding {
     DriftCorrection(Vec<DriftCorrection>),
     /// Each knee's and elbow's hinge fit and its sensors' mounting.
     Hinges(Vec<HingeFinding>),
+    /// Each knee's and elbow's two sensors put on one heading through
+    /// their hinge axis.
+    HingeHeadings(Vec<HingeHeadingFinding>),
     /// Each limb bone as fitted over the session.
     BoneCalibration(Vec<BoneFinding>),
     /// The stand's knee and elbow angles pulled toward how people hold
@@ -225,6 +229,16 @@ pub struct DriftCorrection {
     pub applied: bool,
     /// The camera's own spread a correction must exceed, degrees.
     pub min_deg: f64,
+}
+
+/// One knee's or elbow's two sensors put on one heading
+/// (`fusion::hinge_heading`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HingeHeadingFinding {
+    /// The joint.
+    pub joint: HingeJoint,
+    /// The relative heading found window by window, and taken out.
+    pub heading: HingeHeading,
 }
 
 /// One knee's or elbow's hinge fit.

@@ -7,8 +7,8 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use super::findings::{
-    BoneFinding, DriftCorrection, FittedBone, HingeFinding, HingeMounting, HingeSensor,
-    MountingPriorFinding,
+    BoneFinding, DriftCorrection, FittedBone, HingeFinding, HingeHeadingFinding, HingeMounting,
+    HingeSensor, MountingPriorFinding,
 };
 use super::{felt_on_plank, motion_start_s, FuseOptions, HingeAxes, SensorTrack};
 use crate::calibration::bones::{fit_bone, BoneFit, BoneFitSettings};
@@ -17,6 +17,8 @@ use crate::calibration::mounting_prior::MountingPrior;
 use crate::fusion::camera_aid::{
     estimate_correction, CameraAidPass, CameraAidSettings, Correction, Sighting,
 };
+use crate::fusion::dropouts::ReanchorSettings;
+use crate::fusion::hinge_heading::share_hinge_heading;
 use crate::fusion::LIMBS;
 use crate::session::Session;
 use crate::skeleton::{HingeJoint, Joint, KinectFrame, Segment, Side, HINGE_JOINTS};
@@ -246,6 +248,60 @@ impl JointHinge {
         self.fit.observability.weakest_rad_s >= HINGE_MIN_EXCITATION_RAD_S
             && self.fit.residual_rms_rad_s <= HINGE_MAX_RESIDUAL_RAD_S
     }
+}
+
+/// The length of the windows a joint's relative heading is fitted over, s:
+/// some 30 strides or kicks, while the relative heading the camera aid
+/// leaves wanders over minutes (2–4° between the sixths of simulated 20-
+/// and 60-minute walks). Over the shared sessions and those walks, one
+/// window for the whole motion and windows of 120, 60, 30 and 15 s gave a
+/// mean flexion RMSE of 1.66, 1.57, 1.54, 1.52 and 1.51° (docs/recordings.md);
+/// shorter windows follow the camera's noise on short sessions.
+const HINGE_HEADING_WINDOW_S: f64 = 30.0;
+
+/// Each trusted knee's and elbow's two sensors put on one heading through
+/// their hinge axis, fitted over the motion (`window_s`, session clock)
+/// ([`share_hinge_heading`]); returns a line per joint.
+pub(super) fn share_hinge_headings(
+    hinges: &[JointHinge],
+    tracks: &mut [SensorTrack],
+    window_s: (f64, f64),
+) -> Vec<HingeHeadingFinding> {
+    hinges
+        .iter()
+        .filter(|h| h.trusted())
+        .filter_map(|hinge| {
+            let (proximal, distal) = two_mut(tracks, hinge.proximal, hinge.distal)?;
+            let heading = share_hinge_heading(
+                &mut proximal.track,
+                hinge.fit.proximal_axis,
+                &mut distal.track,
+                hinge.fit.distal_axis,
+                window_s,
+                HINGE_HEADING_WINDOW_S,
+                &ReanchorSettings::default(),
+            );
+            Some(HingeHeadingFinding {
+                joint: hinge.joint,
+                heading,
+            })
+        })
+        .collect()
+}
+
+/// Items `a` and `b` of `items` at once; `None` when they are one or
+/// either is out of range (`get_disjoint_mut` is newer than the MSRV).
+fn two_mut<T>(items: &mut [T], a: usize, b: usize) -> Option<(&mut T, &mut T)> {
+    if a == b || a.max(b) >= items.len() {
+        return None;
+    }
+    let (low, high) = items.split_at_mut(a.max(b));
+    let (first, second) = (&mut low[a.min(b)], &mut high[0]);
+    Some(if a < b {
+        (first, second)
+    } else {
+        (second, first)
+    })
 }
 
 /// Each hinge joint's fit, and per sensor on it the mounting from the

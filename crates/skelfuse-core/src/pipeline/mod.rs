@@ -11,7 +11,7 @@ mod limbs;
 
 use limbs::{
     correct_drift, fit_hinges, fit_limb_bones, flexion_axes, hinge_findings, place_fitted_bones,
-    CameraAid, JointHinge,
+    share_hinge_headings, CameraAid, JointHinge,
 };
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -94,6 +94,9 @@ pub struct FuseOptions {
     /// Fit the knees' and elbows' hinge axes from their sensors' rates and
     /// keep each fitted bone perpendicular to its hinge (needs `fit_bones`).
     pub hinge_axes: bool,
+    /// Put each knee's and elbow's two sensors on one heading through
+    /// their hinge axis (`fusion::hinge_heading`; needs `hinge_axes`).
+    pub hinge_heading: bool,
     /// The torso joint from the torso sensor's acceleration and the camera
     /// (smoothed, without lag, bridging short losses) instead of the
     /// camera's joint alone.
@@ -147,6 +150,7 @@ impl Default for FuseOptions {
             camera_aid: Some(CameraAidPass::Smoothed),
             camera_aid_min_deg: CameraAidSettings::default().sighting_sd_deg,
             hinge_axes: true,
+            hinge_heading: true,
             torso_fusion: true,
             recover_dropouts: true,
             symmetric_bones: true,
@@ -163,6 +167,7 @@ impl FuseOptions {
             fit_bones: false,
             camera_aid: None,
             hinge_axes: false,
+            hinge_heading: false,
             mounting_prior: false,
             symmetric_bones: false,
             ..self
@@ -206,12 +211,18 @@ impl FuseOptions {
             let needing = [
                 ("camera_aid", self.camera_aid.is_some()),
                 ("hinge_axes", self.hinge_axes),
+                ("hinge_heading", self.hinge_heading),
                 ("mounting_prior", self.mounting_prior),
                 ("symmetric_bones", self.symmetric_bones),
             ];
             if let Some((name, _)) = needing.into_iter().find(|(_, on)| *on) {
                 return Err(OptionsError::NeedsBoneFit { name });
             }
+        }
+        if self.hinge_heading && !self.hinge_axes {
+            return Err(OptionsError::NeedsHingeAxes {
+                name: "hinge_heading",
+            });
         }
         Ok(())
     }
@@ -225,6 +236,7 @@ impl FuseOptions {
             mounting_prior: false,
             camera_aid: None,
             hinge_axes: false,
+            hinge_heading: false,
             torso_fusion: false,
             recover_dropouts: false,
             symmetric_bones: false,
@@ -261,6 +273,15 @@ pub enum OptionsError {
     /// An option that works on the fitted bones, set with the bone fit off.
     #[error("option {name} works on the bones as fitted over the session: it needs fit_bones")]
     NeedsBoneFit {
+        /// The option's field name.
+        name: &'static str,
+    },
+    /// An option that works through the fitted hinge axes, set with the
+    /// hinge fit off.
+    #[error(
+        "option {name} works through the knees' and elbows' fitted hinge axes: it needs hinge_axes"
+    )]
+    NeedsHingeAxes {
         /// The option's field name.
         name: &'static str,
     },
@@ -419,9 +440,10 @@ pub fn filter_settings(options: &FuseOptions, rate_hz: f64) -> FilterSettings {
 
 /// The calibration of `fuse` on this session, with the same options: every
 /// step of it up to the reference skeleton, none of the per-instant work.
-/// With `camera_aid` on, the reference orientations are those of the
-/// corrected tracks, a correction the live engine does not make: its
-/// orientations then differ from `fuse`'s.
+/// With `camera_aid` on, or `hinge_heading`, the reference orientations
+/// are those of the corrected tracks, corrections the live engine does not
+/// make (both rest on the whole recording): its orientations then differ
+/// from `fuse`'s.
 pub fn calibrate(session: &Session, options: &FuseOptions) -> Result<Calibration, FuseError> {
     options.validate()?;
     Ok(calibrate_session(session, options, &mut |_| {})?.calibration(session, options))
@@ -654,6 +676,7 @@ fn calibrate_session(
     if options.fit_bones {
         progress(Progress::Stage("fitting the bones over the session"));
         fitted_bones = fit_limb_bones(&tracks, &kinect);
+        let mut turned = false;
         if let Some(pass) = options.camera_aid {
             progress(Progress::Stage("correcting drift from the camera"));
             let aid = CameraAid {
@@ -663,10 +686,17 @@ fn calibrate_session(
             let (corrections, applied) =
                 correct_drift(session, rest, &mut tracks, &fitted_bones, &kinect, aid);
             findings.push(Finding::DriftCorrection(corrections));
-            if applied {
-                // The bones again, now seen through the corrected orientations.
-                fitted_bones = fit_limb_bones(&tracks, &kinect);
-            }
+            turned |= applied;
+        }
+        if options.hinge_heading && !hinges.is_empty() {
+            let window = (motion_start_s(session, &sync, options).0, f64::INFINITY);
+            let shared = share_hinge_headings(&hinges, &mut tracks, window);
+            turned |= shared.iter().any(|h| h.heading.mean_deg().is_some());
+            findings.push(Finding::HingeHeadings(shared));
+        }
+        if turned {
+            // The bones again, now seen through the corrected orientations.
+            fitted_bones = fit_limb_bones(&tracks, &kinect);
         }
     }
     if !hinges.is_empty() {
@@ -1805,6 +1835,16 @@ mod tests {
         for (options, name) in cases {
             assert_eq!(options.validate(), Err(OptionsError::NeedsBoneFit { name }));
         }
+        let without_hinges = FuseOptions {
+            hinge_axes: false,
+            ..FuseOptions::default()
+        };
+        assert_eq!(
+            without_hinges.validate(),
+            Err(OptionsError::NeedsHingeAxes {
+                name: "hinge_heading"
+            })
+        );
     }
 
     #[test]

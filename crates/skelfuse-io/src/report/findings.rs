@@ -4,8 +4,8 @@
 use skelfuse_core::calibration::reference::ReferencePose;
 use skelfuse_core::pipeline::findings::{
     BoneFinding, CameraOnly, CameraTie, DriftCorrection, Finding, FittedBone, GyroBias,
-    HeadingBreak, HingeFinding, MotionStart, MountingPriorFinding, PlankSource, PlankTie,
-    ReanchorBasis, Reanchored, SensorHoles, StandAngle, TorsoPath,
+    HeadingBreak, HingeFinding, HingeHeadingFinding, MotionStart, MountingPriorFinding,
+    PlankSource, PlankTie, ReanchorBasis, Reanchored, SensorHoles, StandAngle, TorsoPath,
 };
 use skelfuse_core::pipeline::FuseOutput;
 use skelfuse_core::session::{Session, StandPose};
@@ -54,6 +54,10 @@ pub fn finding_notes(
                 Finding::Hinges(hinges) => (
                     "Hinge axes and sensor mounting",
                     hinges.iter().flat_map(hinge_lines).collect(),
+                ),
+                Finding::HingeHeadings(joints) => (
+                    "One heading per knee and elbow",
+                    joints.iter().map(hinge_heading_line).collect(),
                 ),
                 Finding::BoneCalibration(bones) => (
                     "Bone calibration",
@@ -433,6 +437,21 @@ fn hinge_lines(hinge: &HingeFinding) -> Vec<String> {
         });
     }
     lines
+}
+
+fn hinge_heading_line(h: &HingeHeadingFinding) -> String {
+    let (joint, proximal, distal) = (h.joint.name, h.joint.proximal, h.joint.distal);
+    let found = &h.heading;
+    match (found.mean_deg(), found.range_deg()) {
+        (Some(mean), Some((low, high))) => format!(
+            "{joint}: the {distal} sensor's heading {mean:+.1}° from the {proximal} sensor's through the hinge axis ({low:+.1}° to {high:+.1}° over {} of {} windows, {} instants); half taken from each",
+            found.relative_deg.len(), found.windows, found.instants
+        ),
+        _ => format!(
+            "{joint}: the hinge axis did not show the relative heading ({} instants off the vertical); each sensor kept its own",
+            found.instants
+        ),
+    }
 }
 
 fn bone_lines(bone: &BoneFinding) -> Vec<String> {

@@ -373,22 +373,44 @@ pub fn reanchor_on_hinge(
     breaks: &Breaks<'_>,
     settings: &ReanchorSettings,
 ) -> Vec<Reanchor> {
-    // 64 pairs a second at 256 Hz: far more than the fit needs.
-    const SAMPLE_STEP: usize = 4;
     stretches_after(&track.time_s, breaks)
         .into_iter()
         .map(|stretch| {
-            let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = stretch
-                .clone()
-                .step_by(SAMPLE_STEP)
-                .filter_map(|i| {
-                    let other = partner.at(track.time_s[i], settings.max_gap_s)?;
-                    Some((track.rotation[i] * axis, other * partner_axis))
-                })
-                .filter(|pair| off_vertical(pair, settings))
-                .collect();
+            let pairs = hinge_axis_pairs(
+                track,
+                axis,
+                partner,
+                partner_axis,
+                stretch.clone(),
+                settings,
+            );
             turn_stretch(track, stretch, &pairs, settings)
         })
+        .collect()
+}
+
+/// The hinge axis as `track` carries it (`axis`, its sensor frame) and as
+/// `partner` does at the same instants (`partner_axis`), camera frame, at
+/// every `SAMPLE_STEP`th sample of `samples`, where both are far enough from
+/// the vertical to show heading: the pairs [`heading_fit`] turns the one
+/// onto the other with.
+pub(crate) fn hinge_axis_pairs(
+    track: &RotationTrack,
+    axis: Vector3<f64>,
+    partner: &RotationTrack,
+    partner_axis: Vector3<f64>,
+    samples: Range<usize>,
+    settings: &ReanchorSettings,
+) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+    // 64 pairs a second at 256 Hz: far more than the fit needs.
+    const SAMPLE_STEP: usize = 4;
+    samples
+        .step_by(SAMPLE_STEP)
+        .filter_map(|i| {
+            let other = partner.at(track.time_s[i], settings.max_gap_s)?;
+            Some((track.rotation[i] * axis, other * partner_axis))
+        })
+        .filter(|pair| off_vertical(pair, settings))
         .collect()
 }
 
