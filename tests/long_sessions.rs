@@ -193,9 +193,10 @@ fn check(name: &str, clip: &MotionClip, seed: u64, minutes: f64, sync: Sync, bou
 // above the 2° the project aims at, what is left is a constant offset
 // from the reference stand (the synthetic right elbow -7.0°, RMSE after it
 // 0.5°; the hour's left knee -1.9° and right elbow -2.8°), or, without
-// jumps, the clocks: the foot strikes time the sensors against each other
-// to 5-11 ms, and a right elbow whose two sensors are 11 ms apart fails
-// its hinge fit (residual 0.89 rad/s) and keeps the camera's headings.
+// jumps, the clocks: the gyros through each knee and elbow put its two
+// sensors within 0.4 ms of each other, but the limbs rest on the foot
+// strikes the sensors share, which time them against each other to
+// 5-11 ms (the right leg 11 ms behind the chest).
 // Without jumps only CMU's walk is tested: the synthetic walk is smooth
 // sines without impacts, whose accelerometer norms lead each other by
 // tens of milliseconds (measured: 95 ms between the widest two).
@@ -254,9 +255,9 @@ fn twenty_minutes_of_cmu_131_01() {
 fn twenty_minutes_of_cmu_131_01_without_jumps() {
     let Some(clip) = cmu_131_01() else { return };
     let bounds = Bounds {
-        spread_ms: 30.0,
+        spread_ms: 20.0,
         growth_ms: 3.5,
-        rmse_deg: [3.2, 4.5, 10.0, 1.6],
+        rmse_deg: [3.0, 1.4, 2.8, 1.4],
     };
     check("cmu131_01", &clip, 4, MINUTES_20, Sync::Motion, bounds);
 }

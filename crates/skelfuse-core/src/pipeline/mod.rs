@@ -19,6 +19,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::angles::velocity::{derivative, VelocitySettings};
 use crate::angles::{FlexionAngles, FLEXION_COLUMNS};
 use crate::calibration::camera_tie::{tie_to_camera, TieError, TieInput, TieSettings};
+use crate::calibration::hinge::{hinge_axes, HingeSettings};
 use crate::calibration::mounting_prior::MountingPrior;
 use crate::calibration::plank::{
     all_still, detect_plank, earth_to_camera, gyro_bias_at_rest, mean_rotation, PlankDetection,
@@ -43,10 +44,10 @@ use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf, FilterSettings};
 use crate::parallel;
 use crate::session::{Session, StandPose, SyncMethod};
-use crate::skeleton::{Joint, KinectFrame, Pose, Segment};
+use crate::skeleton::{Joint, KinectFrame, Pose, Segment, HINGE_JOINTS};
 use crate::sync::motion::{
-    motion_drifts, synchronise_by_motion, CoarseSettings, MotionDevice, MotionRequest,
-    MotionSettings,
+    motion_drifts, synchronise_by_motion, CoarseSettings, HingeAxisPair, MotionDevice,
+    MotionRequest, MotionSettings,
 };
 use crate::sync::{
     synchronise, ClockFit, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
@@ -976,15 +977,47 @@ pub fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
             (ClockMap::IDENTITY, f64::INFINITY),
             anchor_s,
         );
+        // The gyros through each hinge compare best about the hinge's own
+        // axis, which a strap puts 3-10° off the sensor's z: fitted on the
+        // first clocks, the pairs are compared again about it.
         return synchronise_by_motion(
             &request,
             &MotionSettings::default(),
             &CoarseSettings::default(),
+            &|first| hinge_axes_on_clocks(session, first),
         );
     }
     let mut sync = synchronise(&sync_request(session), &SyncSettings::default())?;
     refine_clocks_by_motion(session, &mut sync);
     Ok(sync)
+}
+
+/// Each knee's and elbow's hinge axis (`calibration::hinge`) fitted on the
+/// session times of `sync`: by the distal sensor's index, the axis in its
+/// frame and in its parent's.
+fn hinge_axes_on_clocks(session: &Session, sync: &SyncResult) -> Vec<(usize, HingeAxisPair)> {
+    let times = session_times(session, sync);
+    let sensor_of = |segment| session.imus.iter().position(|r| r.segment == segment);
+    use rayon::prelude::*;
+    HINGE_JOINTS
+        .par_iter()
+        .filter_map(|joint| {
+            let (proximal, distal) = (sensor_of(joint.proximal)?, sensor_of(joint.distal)?);
+            let fit = hinge_axes(
+                &session.imus[proximal].series.samples,
+                &times[proximal],
+                &session.imus[distal].series.samples,
+                &times[distal],
+                &HingeSettings::default(),
+            )
+            .ok()?;
+            let axes = HingeAxisPair {
+                own: fit.distal_axis,
+                parent: fit.proximal_axis,
+            };
+            Some((distal, axes))
+        })
+        .collect()
 }
 
 /// What the motion's clocks need from a session, each device with its
@@ -1012,6 +1045,10 @@ fn motion_request<'a>(
                 rate_std_error,
                 bone: (bone.proximal, bone.distal),
                 parent,
+                hinge_with_parent: HINGE_JOINTS
+                    .iter()
+                    .any(|j| j.distal == r.segment)
+                    .then_some(HingeAxisPair::PROTOCOL),
             }
         })
         .collect();

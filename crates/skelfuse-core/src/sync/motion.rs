@@ -149,6 +149,34 @@ pub fn imu_speed_grid(
     })
 }
 
+/// How fast an IMU turns about anything but `axis` (unit, its frame),
+/// rad/s: for the two sensors of a knee or an elbow, each with the hinge
+/// axis in its own frame, one speed at every instant, whatever the joint
+/// does: the distal segment turns as the proximal one plus the flexion rate
+/// about the shared axis `a`, so `ω × a` is one vector for both, and its
+/// length is frame-free. The gyros themselves then time the two sensors
+/// against each other, sharper than the foot strikes their accelerometers
+/// share (which reach a thigh and a shank milliseconds apart).
+pub fn imu_off_hinge_speed(sample: &ImuSample, axis: &Vector3<f64>) -> f64 {
+    sample.gyr.cross(axis).norm()
+}
+
+/// The IMU's [`imu_off_hinge_speed`] on the grid.
+pub fn imu_off_hinge_grid(
+    samples: &[ImuSample],
+    map: &ClockMap,
+    axis: &Vector3<f64>,
+    span: GridSpan,
+    settings: &MotionSettings,
+) -> SpeedGrid {
+    imu_grid(samples, map, span, settings, settings.smooth_s, |s| {
+        s.gyr
+            .iter()
+            .all(|v| v.is_finite())
+            .then(|| imu_off_hinge_speed(s, axis))
+    })
+}
+
 /// The IMU's accelerometer norm on the grid, m/s²: frame-free like the
 /// bone speed, and what two sensors of one body share (each foot strike's
 /// shock, the body's bounce), so that two sensors' clocks can be compared
@@ -531,6 +559,28 @@ pub struct MotionDevice<'a> {
     pub bone: (Joint, Joint),
     /// The sensor on the segment this one hangs from, if any.
     pub parent: Option<&'a str>,
+    /// When this sensor and its parent's make a knee or an elbow (the
+    /// shanks and forearms), the hinge axis in each one's frame: their
+    /// gyros are then compared through it ([`imu_off_hinge_speed`]).
+    pub hinge_with_parent: Option<HingeAxisPair>,
+}
+
+/// A hinge axis as a distal sensor and its parent carry it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HingeAxisPair {
+    /// Unit axis in this (distal) sensor's frame.
+    pub own: Vector3<f64>,
+    /// Unit axis in the parent sensor's frame.
+    pub parent: Vector3<f64>,
+}
+
+impl HingeAxisPair {
+    /// The protocol's mounting: z along the hinge axis in both (spec,
+    /// sensor mounting), a strap's misalignment off it.
+    pub const PROTOCOL: Self = Self {
+        own: Vector3::new(0.0, 0.0, 1.0),
+        parent: Vector3::new(0.0, 0.0, 1.0),
+    };
 }
 
 /// What [`motion_drifts`] needs.
@@ -605,6 +655,9 @@ pub struct MotionClocks {
     /// Accelerometer norms compared: each sensor's against the clock
     /// sensor's and against its parent segment's sensor.
     pub shared_shocks: Vec<ShockLine>,
+    /// Gyros compared through a knee or an elbow: each shank's and
+    /// forearm's [`imu_off_hinge_speed`] against its parent segment's.
+    pub hinge_rates: Vec<ShockLine>,
     /// Whether the evidence ties the camera's drift to the session clock
     /// (the clock sensor's bone against the camera's, or another sensor's
     /// tied to the clock sensor by their shared shocks). Without it no
@@ -617,7 +670,8 @@ pub struct MotionClocks {
     pub settings: MotionSettings,
 }
 
-/// Two sensors' accelerometer norms compared over the recording.
+/// Two sensors' signals (accelerometer norms, or gyro rates through a
+/// hinge) compared over the recording.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShockLine {
     /// Indices into the request's sensors.
@@ -648,6 +702,20 @@ fn shock_pairs(req: &MotionRequest<'_>, clock: Option<usize>) -> Vec<(usize, usi
     pairs
 }
 
+/// The pairs whose gyros are compared through their hinge: each shank's or
+/// forearm's sensor, its parent segment's, and the axis in both.
+fn hinge_pairs(req: &MotionRequest<'_>) -> Vec<(usize, usize, HingeAxisPair)> {
+    let index = |name: &str| req.sensors.iter().position(|d| d.name == name);
+    req.sensors
+        .iter()
+        .enumerate()
+        .filter_map(|(k, d)| {
+            let axes = d.hinge_with_parent?;
+            Some((k, d.parent.and_then(index).filter(|&p| p != k)?, axes))
+        })
+        .collect()
+}
+
 /// One line of evidence: `slope(a) - slope(b) = value ± std_error`, where
 /// the devices are the unknowns' indices (0: the camera, k: sensor k - 1)
 /// and `None` is the clock sensor, whose slope is 0 by definition.
@@ -668,9 +736,23 @@ struct Relation {
 /// errors, so a sensor the camera sees poorly is held by its shocks and the
 /// camera by every sensor it sees.
 pub fn motion_drifts(req: &MotionRequest<'_>, settings: &MotionSettings) -> MotionClocks {
+    solve_motion(req, motion_evidence(req, settings), settings)
+}
+
+/// The lines of evidence of one request, before they are solved: each
+/// sensor's bone speed against the camera's (with the windows tried), the
+/// shocks its accelerometer shares, the gyros through its hinge.
+#[derive(Debug, Clone)]
+pub struct MotionEvidence {
+    camera_lines: Vec<(usize, Option<LagLine>)>,
+    shared_shocks: Vec<ShockLine>,
+    hinge_rates: Vec<ShockLine>,
+}
+
+/// Every line of evidence of `req` ([`motion_drifts`]' first half).
+pub fn motion_evidence(req: &MotionRequest<'_>, settings: &MotionSettings) -> MotionEvidence {
     let span = session_span(req);
     let clock = req.sensors.iter().position(|d| d.name == req.clock);
-    let unknown = |k: usize| (Some(k) != clock).then_some(k + 1);
     let camera_lines: Vec<(usize, Option<LagLine>)> = req
         .sensors
         .par_iter()
@@ -696,22 +778,86 @@ pub fn motion_drifts(req: &MotionRequest<'_>, settings: &MotionSettings) -> Moti
         .collect();
     let shared_shocks: Vec<ShockLine> = shock_pairs(req, clock)
         .into_par_iter()
-        .map(|(k, reference)| {
-            let lags = lag_track(
-                &acc[reference],
-                &acc[k],
-                req.anchor_s,
-                0.0,
+        .map(|(k, r)| {
+            pair_line(
+                req,
+                (k, r),
+                [&acc[k], &acc[r]],
                 settings.acc_min_correlation,
                 settings,
-            );
-            ShockLine {
-                sensor: k,
-                reference,
-                line: fit_lag_line(&lags, req.anchor_s),
-            }
+            )
         })
         .collect();
+    MotionEvidence {
+        camera_lines,
+        shared_shocks,
+        hinge_rates: hinge_rate_lines(req, settings),
+    }
+}
+
+/// The lags of sensor `k`'s signal (`grids[0]`) behind `reference`'s
+/// (`grids[1]`) over the recording, and their line.
+fn pair_line(
+    req: &MotionRequest<'_>,
+    (k, reference): (usize, usize),
+    grids: [&SpeedGrid; 2],
+    min_correlation: f64,
+    settings: &MotionSettings,
+) -> ShockLine {
+    let lags = lag_track(
+        grids[1],
+        grids[0],
+        req.anchor_s,
+        0.0,
+        min_correlation,
+        settings,
+    );
+    ShockLine {
+        sensor: k,
+        reference,
+        line: fit_lag_line(&lags, req.anchor_s),
+    }
+}
+
+/// Each shank's and forearm's gyro against its parent's through their
+/// hinge axes ([`imu_off_hinge_speed`]).
+fn hinge_rate_lines(req: &MotionRequest<'_>, settings: &MotionSettings) -> Vec<ShockLine> {
+    let span = session_span(req);
+    hinge_pairs(req)
+        .into_par_iter()
+        .map(|(k, parent, axes)| {
+            let grid = |d: &MotionDevice<'_>, axis| {
+                imu_off_hinge_grid(d.samples, &d.map, &axis, span, settings)
+            };
+            let grids = [
+                grid(&req.sensors[k], axes.own),
+                grid(&req.sensors[parent], axes.parent),
+            ];
+            pair_line(
+                req,
+                (k, parent),
+                [&grids[0], &grids[1]],
+                settings.min_correlation,
+                settings,
+            )
+        })
+        .collect()
+}
+
+/// The drifts (and offsets) the evidence gives ([`motion_drifts`]' second
+/// half).
+fn solve_motion(
+    req: &MotionRequest<'_>,
+    evidence: MotionEvidence,
+    settings: &MotionSettings,
+) -> MotionClocks {
+    let MotionEvidence {
+        camera_lines,
+        shared_shocks,
+        hinge_rates,
+    } = evidence;
+    let clock = req.sensors.iter().position(|d| d.name == req.clock);
+    let unknown = |k: usize| (Some(k) != clock).then_some(k + 1);
     // Overlapping windows share samples: their residuals are not
     // independent, so the scatter's standard error is widened by the
     // square root of the overlap.
@@ -722,7 +868,7 @@ pub fn motion_drifts(req: &MotionRequest<'_>, settings: &MotionSettings) -> Moti
     for (k, (_, line)) in camera_lines.iter().enumerate() {
         lines.extend(line.map(|l| (Some(0), unknown(k), l)));
     }
-    for shock in &shared_shocks {
+    for shock in shared_shocks.iter().chain(&hinge_rates) {
         lines.extend(
             shock
                 .line
@@ -799,6 +945,7 @@ pub fn motion_drifts(req: &MotionRequest<'_>, settings: &MotionSettings) -> Moti
         sensors,
         kinect,
         shared_shocks,
+        hinge_rates,
         camera_pinned: pinned,
         offsets_fitted: req.fit_offsets,
         settings: *settings,
@@ -898,11 +1045,15 @@ fn drift(
 /// Every clock from the motion alone, for a recording without jumps
 /// (`[sync] method = "motion"`): [`coarse_maps`], then [`motion_drifts`]
 /// with the offsets fitted about `req.anchor_s`. The request's maps are
-/// ignored (each device's own clock is all there is).
+/// ignored (each device's own clock is all there is). `refit_hinges` is
+/// given the clocks found and may return hinge axes fitted on them (by
+/// distal sensor): the gyros through those hinges are then compared again
+/// about them, and the clocks solved again.
 pub fn synchronise_by_motion(
     req: &MotionRequest<'_>,
     settings: &MotionSettings,
     coarse: &CoarseSettings,
+    refit_hinges: &dyn Fn(&SyncResult) -> Vec<(usize, HingeAxisPair)>,
 ) -> Result<SyncResult, SyncError> {
     let (maps, kinect_map) = coarse_maps(req, settings, coarse).ok_or_else(|| SyncError::NoData {
         device: "kinect".to_owned(),
@@ -937,9 +1088,32 @@ pub fn synchronise_by_motion(
         step_s: settings.step_s * window_s / settings.window_s,
         ..*settings
     };
-    let motion = motion_drifts(&refined, settings);
-    Ok(SyncResult {
-        clock: req.clock.to_owned(),
+    let mut evidence = motion_evidence(&refined, settings);
+    let first = by_motion(
+        req.clock,
+        solve_motion(&refined, evidence.clone(), settings),
+    );
+    let axes = refit_hinges(&first);
+    if axes.is_empty() {
+        return Ok(first);
+    }
+    let mut refined = refined;
+    for (k, pair) in axes {
+        if let Some(device) = refined.sensors.get_mut(k) {
+            device.hinge_with_parent = Some(pair);
+        }
+    }
+    evidence.hinge_rates = hinge_rate_lines(&refined, settings);
+    Ok(by_motion(
+        req.clock,
+        solve_motion(&refined, evidence, settings),
+    ))
+}
+
+/// The session's clocks as the motion alone gives them.
+fn by_motion(clock: &str, motion: MotionClocks) -> SyncResult {
+    SyncResult {
+        clock: clock.to_owned(),
         jumps_announced: 0,
         windows: Vec::new(),
         landings_session_s: Vec::new(),
@@ -951,7 +1125,7 @@ pub fn synchronise_by_motion(
             .collect(),
         kinect: Some(device_by_motion(&motion.kinect.name, motion.kinect.map)),
         motion: Some(motion),
-    })
+    }
 }
 
 /// A device synchronised by the motion: its map, no events.
@@ -1224,6 +1398,88 @@ mod tests {
             .map(|t| (t, f(t)))
             .collect();
         on_grid(&points, span, 0.1, s.smooth_s, s)
+    }
+
+    use nalgebra::{UnitQuaternion, Vector3};
+    use proptest::prelude::*;
+
+    /// A knee's two gyros at `t`: the thigh turning about all three axes,
+    /// the shank as the thigh plus a flexion rate about the hinge axis
+    /// (`axis_thigh` in the thigh sensor's frame); `thigh_to_shank` takes
+    /// thigh-sensor vectors into the shank sensor's frame at that instant.
+    fn knee_rates(
+        t: f64,
+        axis_thigh: &Vector3<f64>,
+        thigh_to_shank: &UnitQuaternion<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let thigh = Vector3::new(0.4 * (1.3 * t).sin(), 0.3 * (0.7 * t + 1.0).cos(), speed(t));
+        let flexion = 3.0 * (2.1 * t).sin() + 1.5 * (5.3 * t).cos();
+        let shank = thigh_to_shank * (thigh + flexion * axis_thigh);
+        (thigh, shank)
+    }
+
+    proptest! {
+        #[test]
+        fn the_speed_off_the_hinge_is_one_for_both_segments(
+            t in 0.0..100.0f64,
+            tilt in -0.4..0.4f64,
+            turn in -3.0..3.0f64,
+            relative in -2.0..2.0f64,
+        ) {
+            // An axis off the sensor's z (a strap), and any relative
+            // orientation of the two sensors that keeps the axis shared.
+            let axis = UnitQuaternion::from_euler_angles(tilt, 0.5 * tilt, 0.0) * Vector3::z();
+            let about_axis = UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(axis), relative);
+            let thigh_to_shank = UnitQuaternion::from_euler_angles(0.0, 0.0, turn) * about_axis;
+            let (thigh, shank) = knee_rates(t, &axis, &thigh_to_shank);
+            let shank_axis = thigh_to_shank * axis;
+            let at = |w: Vector3<f64>| ImuSample::new(0.0, Vector3::zeros(), w);
+            let (p, d) = (imu_off_hinge_speed(&at(thigh), &axis), imu_off_hinge_speed(&at(shank), &shank_axis));
+            prop_assert!((p - d).abs() < 1e-9 * (1.0 + p), "{p} {d}");
+        }
+    }
+
+    #[test]
+    fn a_hinge_pair_lag_is_found_about_its_axis_not_about_z() {
+        let s = MotionSettings::default();
+        let span = GridSpan {
+            t0_s: 0.0,
+            t1_s: 300.0,
+        };
+        // A strap 10° off: the hinge axis is not the sensors' z.
+        let axis = UnitQuaternion::from_euler_angles(0.17, 0.0, 0.0) * Vector3::z();
+        let thigh_to_shank = UnitQuaternion::from_euler_angles(0.0, 0.0, 0.6);
+        let shank_axis = thigh_to_shank * axis;
+        // The shank's clock map runs 12 ms late: its samples are stamped
+        // 12 ms after the instant they were taken.
+        let late = 0.012;
+        let samples = |shank: bool| -> Vec<ImuSample> {
+            (0..300 * 256)
+                .map(|k| {
+                    let t = k as f64 / 256.0;
+                    let (p, d) = knee_rates(t, &axis, &thigh_to_shank);
+                    match shank {
+                        true => ImuSample::new(t + late, Vector3::zeros(), d),
+                        false => ImuSample::new(t, Vector3::zeros(), p),
+                    }
+                })
+                .collect()
+        };
+        let (thigh, shank) = (samples(false), samples(true));
+        let lag = |thigh_axis: Vector3<f64>, shank_axis: Vector3<f64>| {
+            let p = imu_off_hinge_grid(&thigh, &ClockMap::IDENTITY, &thigh_axis, span, &s);
+            let d = imu_off_hinge_grid(&shank, &ClockMap::IDENTITY, &shank_axis, span, &s);
+            let lags = lag_track(&p, &d, 150.0, 0.0, s.min_correlation, &s);
+            fit_lag_line(&lags, 150.0).map(|l| l.lag_at_anchor_s)
+        };
+        assert_abs_diff_eq!(lag(axis, shank_axis).unwrap(), late, epsilon = 0.2e-3);
+        // About z the flexion leaks into the shank's speed: the two no
+        // longer match (here they do not even correlate), or not at the lag.
+        let about_z = lag(Vector3::z(), Vector3::z());
+        assert!(
+            about_z.is_none_or(|l| (l - late).abs() > 0.2e-3),
+            "{about_z:?}"
+        );
     }
 
     #[test]

@@ -144,7 +144,7 @@ fn motion_lines(motion: &MotionClocks, clock: &str) -> Vec<String> {
         false => "anchored at the jumps",
     };
     let mut lines = vec![format!(
-        "each sensor's bone speed (gyro) against the camera's view of the bone, and its accelerometer norm against the clock sensor's and its parent segment's, in {:.0} s windows every {:.0} s; {anchor} at {:.3} s",
+        "each sensor's bone speed (gyro) against the camera's view of the bone, its accelerometer norm against the clock sensor's and its parent segment's, and each shank's and forearm's gyro against its parent segment's through the hinge, in {:.0} s windows every {:.0} s; {anchor} at {:.3} s",
         s.window_s, s.step_s, motion.anchor_s
     )];
     if motion.offsets_fitted {
@@ -196,6 +196,20 @@ fn motion_lines(motion: &MotionClocks, clock: &str) -> Vec<String> {
         lines.push(match d.name == clock {
             true => format!("sensor {}: the session clock", d.name),
             false => describe(&format!("sensor {}", d.name), d),
+        });
+    }
+    let name = |k: usize| motion.sensors.get(k).map_or("?", |d| d.name.as_str());
+    for pair in &motion.hinge_rates {
+        let (sensor, parent) = (name(pair.sensor), name(pair.reference));
+        lines.push(match pair.line {
+            Some(l) => format!(
+                "gyros through the hinge, {sensor} against {parent}: {} windows over {:.0} s, {:+.1} ms at the anchor, residual {:.1} ms",
+                l.used,
+                l.span_s,
+                l.lag_at_anchor_s * 1e3,
+                l.rms_residual_s * 1e3
+            ),
+            None => format!("gyros through the hinge, {sensor} against {parent}: too few windows"),
         });
     }
     lines.push(describe("Kinect", &motion.kinect));
