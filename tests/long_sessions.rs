@@ -130,7 +130,19 @@ enum Sync {
 struct Bounds {
     spread_ms: f64,
     growth_ms: f64,
+    /// The widest gap between a knee's or an elbow's two sensors, ms.
+    joint_ms: f64,
     rmse_deg: [f64; 4],
+}
+
+/// The widest gap between the two sensors of a knee or an elbow among
+/// `errors` (each device's clock error, ms).
+fn joint_spread_ms(errors: &[(String, f64)]) -> f64 {
+    let error = |name: &str| errors.iter().find(|(n, _)| n == name).map(|(_, e)| *e);
+    [("RT", "RS"), ("LT", "LS"), ("RA", "RF"), ("LA", "LF")]
+        .iter()
+        .filter_map(|(p, d)| Some((error(p)? - error(d)?).abs()))
+        .fold(0.0, f64::max)
 }
 
 fn without_jumps(session: &Path) {
@@ -172,6 +184,12 @@ fn check(name: &str, clip: &MotionClip, seed: u64, minutes: f64, sync: Sync, bou
         "{name}: the spread grew by {:.2} ms",
         end - start
     );
+    let joint = joint_spread_ms(&at_end);
+    eprintln!("{name} {sync:?}: a joint's two sensors at most {joint:.2} ms apart");
+    assert!(
+        joint <= bounds.joint_ms,
+        "{name}: a joint's sensors {joint:.2} ms apart"
+    );
     let out = tmp.join(format!("{name}.out"));
     fuse(&session, &out, &[]);
     let report = read_report(&out);
@@ -205,6 +223,7 @@ fn twenty_minutes_of_the_synthetic_walk() {
     let bounds = Bounds {
         spread_ms: 2.5,
         growth_ms: 2.5,
+        joint_ms: 1.5,
         rmse_deg: [1.6, 1.8, 8.0, 2.5],
     };
     check(
@@ -226,6 +245,7 @@ fn twenty_minutes_of_cmu_11_01() {
     let bounds = Bounds {
         spread_ms: 3.5,
         growth_ms: 3.5,
+        joint_ms: 1.0,
         rmse_deg: [0.8, 0.8, 3.0, 1.5],
     };
     check("cmu11_01", &clip, 4, MINUTES_20, Sync::Jumps, bounds);
@@ -246,6 +266,7 @@ fn twenty_minutes_of_cmu_131_01() {
     let bounds = Bounds {
         spread_ms: 3.5,
         growth_ms: 3.5,
+        joint_ms: 0.5,
         rmse_deg: [1.0, 1.2, 2.3, 1.2],
     };
     check("cmu131_01", &clip, 4, MINUTES_20, Sync::Jumps, bounds);
@@ -257,6 +278,7 @@ fn twenty_minutes_of_cmu_131_01_without_jumps() {
     let bounds = Bounds {
         spread_ms: 20.0,
         growth_ms: 3.5,
+        joint_ms: 1.0,
         rmse_deg: [3.0, 1.4, 2.8, 1.4],
     };
     check("cmu131_01", &clip, 4, MINUTES_20, Sync::Motion, bounds);
@@ -268,6 +290,7 @@ fn an_hour_of_cmu_131_01() {
     let bounds = Bounds {
         spread_ms: 3.5,
         growth_ms: 3.5,
+        joint_ms: 0.5,
         rmse_deg: [1.0, 3.4, 3.4, 1.2],
     };
     check("cmu131_01_hour", &clip, 5, MINUTES_60, Sync::Jumps, bounds);

@@ -43,11 +43,11 @@ use crate::orientation::bridge::{bridge_holes, Bridged, Hole};
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf, FilterSettings};
 use crate::parallel;
-use crate::session::{Session, StandPose, SyncMethod};
+use crate::session::{SensorRecording, Session, StandPose, SyncMethod};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment, HINGE_JOINTS};
 use crate::sync::motion::{
-    motion_drifts, synchronise_by_motion, CoarseSettings, HingeAxisPair, MotionDevice,
-    MotionRequest, MotionSettings,
+    hinge_alignments, motion_drifts, synchronise_by_motion, CoarseSettings, HingeAxisPair,
+    MotionDevice, MotionRequest, MotionSettings,
 };
 use crate::sync::{
     synchronise, ClockFit, ClockMap, SensorData, SyncError, SyncRequest, SyncResult, SyncSettings,
@@ -961,21 +961,11 @@ fn camera_only(tracks: &[SensorTrack], max_gap_s: f64) -> Option<Finding> {
 /// settings: what `fuse` does first.
 pub fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
     if session.manifest.sync.method == SyncMethod::Motion {
-        // The middle of the clock sensor's recording: the lag lines are
-        // best known there.
-        let anchor_s = session
-            .imus
-            .iter()
-            .find(|r| r.name == session.manifest.imu.clock)
-            .and_then(|r| {
-                Some(0.5 * (r.series.samples.first()?.time_s + r.series.samples.last()?.time_s))
-            })
-            .unwrap_or(0.0);
         let request = motion_request(
             session,
             |_| (ClockMap::IDENTITY, f64::INFINITY),
             (ClockMap::IDENTITY, f64::INFINITY),
-            anchor_s,
+            recording_middle_s(session),
         );
         // The gyros through each hinge compare best about the hinge's own
         // axis, which a strap puts 3-10° off the sensor's z: fitted on the
@@ -989,25 +979,95 @@ pub fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
     }
     let mut sync = synchronise(&sync_request(session), &SyncSettings::default())?;
     refine_clocks_by_motion(session, &mut sync);
+    align_hinge_pairs(session, &mut sync);
     Ok(sync)
 }
 
+/// Each shank's and forearm's clock moved onto its parent segment's
+/// through their hinge ([`hinge_alignments`]), about the hinge axes fitted
+/// on the clocks found so far, over the whole recording.
+fn align_hinge_pairs(session: &Session, sync: &mut SyncResult) {
+    let axes = hinge_axes_on_clocks(session, sync);
+    if axes.is_empty() {
+        return;
+    }
+    let map_of = |name: &str| (sensor_clock(sync, name), f64::INFINITY);
+    let kinect = sync.kinect.as_ref().map_or(ClockMap::IDENTITY, |k| k.map);
+    let mut request = motion_request(
+        session,
+        map_of,
+        (kinect, f64::INFINITY),
+        recording_middle_s(session),
+    );
+    for device in &mut request.sensors {
+        device.hinge_with_parent = None;
+    }
+    for (distal, pair) in axes {
+        request.sensors[distal].hinge_with_parent = Some(pair);
+    }
+    // Shorter windows than the whole body's clocks use: two gyros of one
+    // joint share every stride, and a one-minute session then still gives
+    // a line.
+    let settings = MotionSettings {
+        window_s: HINGE_ALIGNMENT_WINDOW_S,
+        step_s: HINGE_ALIGNMENT_WINDOW_S / 2.0,
+        min_correlation: HINGE_ALIGNMENT_MIN_CORRELATION,
+        ..MotionSettings::default()
+    };
+    let found = hinge_alignments(&request, &settings);
+    for alignment in &found {
+        if let Some(device) = sync.sensors.iter_mut().find(|d| d.name == alignment.sensor) {
+            device.map = alignment.map;
+        }
+    }
+    sync.hinge_alignments = found;
+}
+
+/// The windows a joint's two gyros are compared over, s.
+const HINGE_ALIGNMENT_WINDOW_S: f64 = 30.0;
+
+/// A window's two gyros through the hinge must correlate this well: about
+/// the joint's own axis they are one signal, so a weaker peak is a window
+/// where the joint did not move as a hinge (a jump's landing, a stand).
+const HINGE_ALIGNMENT_MIN_CORRELATION: f64 = 0.5;
+
+/// The middle of the clock sensor's recording, its own clock: where lines
+/// over the whole recording are best known.
+fn recording_middle_s(session: &Session) -> f64 {
+    session
+        .imus
+        .iter()
+        .find(|r| r.name == session.manifest.imu.clock)
+        .and_then(|r| {
+            Some(0.5 * (r.series.samples.first()?.time_s + r.series.samples.last()?.time_s))
+        })
+        .unwrap_or(0.0)
+}
+
 /// Each knee's and elbow's hinge axis (`calibration::hinge`) fitted on the
-/// session times of `sync`: by the distal sensor's index, the axis in its
+/// session times of `sync`, over at most `HINGE_AXES_SPAN_S` about the
+/// middle of the recording: by the distal sensor's index, the axis in its
 /// frame and in its parent's.
 fn hinge_axes_on_clocks(session: &Session, sync: &SyncResult) -> Vec<(usize, HingeAxisPair)> {
-    let times = session_times(session, sync);
+    let middle = recording_middle_s(session);
+    let span = (
+        middle - HINGE_AXES_SPAN_S / 2.0,
+        middle + HINGE_AXES_SPAN_S / 2.0,
+    );
+    let within = |r| samples_within(r, sensor_clock(sync, &r.name), span);
     let sensor_of = |segment| session.imus.iter().position(|r| r.segment == segment);
     use rayon::prelude::*;
     HINGE_JOINTS
         .par_iter()
         .filter_map(|joint| {
             let (proximal, distal) = (sensor_of(joint.proximal)?, sensor_of(joint.distal)?);
+            let (p_samples, p_times) = within(&session.imus[proximal]);
+            let (d_samples, d_times) = within(&session.imus[distal]);
             let fit = hinge_axes(
-                &session.imus[proximal].series.samples,
-                &times[proximal],
-                &session.imus[distal].series.samples,
-                &times[distal],
+                p_samples,
+                &p_times,
+                d_samples,
+                &d_times,
                 &HingeSettings::default(),
             )
             .ok()?;
@@ -1019,6 +1079,27 @@ fn hinge_axes_on_clocks(session: &Session, sync: &SyncResult) -> Vec<(usize, Hin
         })
         .collect()
 }
+
+/// A sensor's samples whose session times (through `clock`) lie within
+/// `span`, with those times.
+fn samples_within(
+    r: &SensorRecording,
+    clock: ClockMap,
+    span: (f64, f64),
+) -> (&[ImuSample], Vec<f64>) {
+    let samples = &r.series.samples;
+    let first = samples.partition_point(|s| clock.to_session(s.time_s) < span.0);
+    let last = samples.partition_point(|s| clock.to_session(s.time_s) <= span.1);
+    let samples = &samples[first..last.max(first)];
+    let times = samples.iter().map(|s| clock.to_session(s.time_s)).collect();
+    (samples, times)
+}
+
+/// The hinge axes for the clocks are fitted over this much of the
+/// recording about its middle, s: ten minutes of motion pin an axis (the
+/// fit thins to a few thousand samples), and an hour's whole would cost
+/// its every sample.
+const HINGE_AXES_SPAN_S: f64 = 600.0;
 
 /// What the motion's clocks need from a session, each device with its
 /// current map and that map's rate standard error.
@@ -1084,12 +1165,18 @@ fn refine_clocks_by_motion(session: &Session, sync: &mut SyncResult) {
             (d.map, rate_std_error(&d.fit))
         })
     };
-    let request = motion_request(
+    let mut request = motion_request(
         session,
         map_of,
         (kinect.map, rate_std_error(&kinect.fit)),
         anchor_s,
     );
+    // A joint's two sensors are put on one clock afterwards, about their
+    // fitted axes ([`align_hinge_pairs`]): the protocol's z would only add
+    // a biased line here.
+    for device in &mut request.sensors {
+        device.hinge_with_parent = None;
+    }
     let motion = motion_drifts(&request, &MotionSettings::default());
     for drift in &motion.sensors {
         if let Some(device) = sync.sensors.iter_mut().find(|d| d.name == drift.name) {

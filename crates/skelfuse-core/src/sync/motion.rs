@@ -844,6 +844,89 @@ fn hinge_rate_lines(req: &MotionRequest<'_>, settings: &MotionSettings) -> Vec<S
         .collect()
 }
 
+/// A shank's or forearm's clock moved onto its parent segment's through
+/// their hinge ([`hinge_alignments`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HingeAlignment {
+    /// The distal sensor's manifest name.
+    pub sensor: String,
+    /// Its parent segment's sensor.
+    pub parent: String,
+    /// How late its map ran against its parent's at `anchor_s`, s: taken
+    /// off.
+    pub lag_s: f64,
+    /// The lag's standard error, s.
+    pub lag_std_error_s: f64,
+    /// Where the lag is given, session clock, s.
+    pub anchor_s: f64,
+    /// How fast the lag grew (the two clocks' relative drift; 1e-6: 1 ppm).
+    pub slope: f64,
+    /// Its standard error.
+    pub slope_std_error: f64,
+    /// Whether the slope was taken too (its standard error moving the lag
+    /// over the line's span by less than the lag's own bound).
+    pub slope_taken: bool,
+    /// Windows the line rests on.
+    pub windows: usize,
+    /// The sensor's map after the move.
+    pub map: ClockMap,
+}
+
+/// The jumps (and the motion's drifts) leave a joint's two sensors within
+/// a few milliseconds of each other (1-4 ms measured over a minute): a lag
+/// beyond this is a wrong peak or a joint that is no hinge, not a clock, s
+/// (a smooth synthetic arm swing gave a steady 7.4 ms that was not there).
+const MAX_HINGE_LAG_S: f64 = 0.005;
+
+/// A joint's lag line is taken when it pins the lag to this, s: within the
+/// jumps' own residuals (0.2-1 ms per sensor), which it then improves on.
+const MAX_HINGE_LAG_STD_ERROR_S: f64 = 0.5e-3;
+
+/// Each shank's and forearm's sensor with its parent's (the request's
+/// `hinge_with_parent`, about the axes it gives), compared by their gyros
+/// through the hinge over the whole recording: the line of their lags says
+/// how far the distal sensor's map runs off its parent's, and the map is
+/// moved onto it (its slope too where it is well determined). Clocks found
+/// from the jumps or the whole body leave a joint's two sensors a few
+/// milliseconds apart (each sensor feels a landing through its own tissue;
+/// drifts of tens of ppm are not observable in a minute), which its hinge
+/// fit and angles feel; the gyros through the hinge time them to a tenth of
+/// a millisecond.
+pub fn hinge_alignments(req: &MotionRequest<'_>, settings: &MotionSettings) -> Vec<HingeAlignment> {
+    // As in the solve: overlapping windows share samples.
+    let overlap = (settings.window_s / settings.step_s).max(1.0).sqrt();
+    hinge_rate_lines(req, settings)
+        .into_iter()
+        .filter_map(|pair| {
+            let line = pair.line?;
+            let lag_ok = line.lag_at_anchor_s.abs() <= MAX_HINGE_LAG_S
+                && line.lag_std_error_s * overlap <= MAX_HINGE_LAG_STD_ERROR_S;
+            if !lag_ok {
+                return None;
+            }
+            // The slope is taken where its own uncertainty moves the lag
+            // over the line's span by less than the lag's bound.
+            let slope_error_over_span = line.slope_std_error * overlap * 0.5 * line.span_s;
+            let slope_taken = line.slope.abs() <= MAX_MOTION_DRIFT
+                && slope_error_over_span <= MAX_HINGE_LAG_STD_ERROR_S;
+            let device = &req.sensors[pair.sensor];
+            let slope = if slope_taken { line.slope } else { 0.0 };
+            Some(HingeAlignment {
+                sensor: device.name.to_owned(),
+                parent: req.sensors[pair.reference].name.to_owned(),
+                lag_s: line.lag_at_anchor_s,
+                lag_std_error_s: line.lag_std_error_s,
+                anchor_s: line.anchor_s,
+                slope: line.slope,
+                slope_std_error: line.slope_std_error,
+                slope_taken,
+                windows: line.used,
+                map: corrected_map(&device.map, slope, line.anchor_s, line.lag_at_anchor_s),
+            })
+        })
+        .collect()
+}
+
 /// The drifts (and offsets) the evidence gives ([`motion_drifts`]' second
 /// half).
 fn solve_motion(
@@ -1125,6 +1208,7 @@ fn by_motion(clock: &str, motion: MotionClocks) -> SyncResult {
             .collect(),
         kinect: Some(device_by_motion(&motion.kinect.name, motion.kinect.map)),
         motion: Some(motion),
+        hinge_alignments: Vec::new(),
     }
 }
 

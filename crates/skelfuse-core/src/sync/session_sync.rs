@@ -176,6 +176,9 @@ pub struct SyncResult {
     /// looked for ([`super::motion`]); the maps above then hold them
     /// where they were applied.
     pub motion: Option<super::motion::MotionClocks>,
+    /// Each shank's and forearm's clock moved onto its parent segment's
+    /// through their hinge, after the rest ([`super::motion::hinge_alignments`]).
+    pub hinge_alignments: Vec<super::motion::HingeAlignment>,
 }
 
 impl SyncResult {
@@ -251,6 +254,7 @@ pub fn synchronise(
         sensors,
         kinect,
         motion: None,
+        hinge_alignments: Vec::new(),
     })
 }
 

@@ -127,6 +127,24 @@ fn sync_lines(sync: &SyncResult) -> Vec<String> {
     if let Some(k) = &sync.kinect {
         lines.push(describe("Kinect", &k.map, k.fit.rms_residual_s));
     }
+    for a in &sync.hinge_alignments {
+        let drift = match a.slope_taken {
+            true => format!(
+                "its drift against it, {:+.1} ± {:.1} ppm, too",
+                a.slope * 1e6,
+                a.slope_std_error * 1e6
+            ),
+            false => format!(
+                "drift {:+.1} ± {:.1} ppm not taken (too uncertain)",
+                a.slope * 1e6,
+                a.slope_std_error * 1e6
+            ),
+        };
+        lines.push(format!(
+            "sensor {} onto {} through their hinge (gyros compared, {} windows): it ran {:+.2} ± {:.2} ms late at {:.1} s, taken off; {drift}; the map above is the moved one",
+            a.sensor, a.parent, a.windows, a.lag_s * 1e3, a.lag_std_error_s * 1e3, a.anchor_s
+        ));
+    }
     lines.extend(
         sync.warnings()
             .into_iter()
@@ -143,8 +161,15 @@ fn motion_lines(motion: &MotionClocks, clock: &str) -> Vec<String> {
         true => "offsets and drifts fitted about the middle of the recording",
         false => "anchored at the jumps",
     };
+    let (and, hinges) = match motion.hinge_rates.is_empty() {
+        true => ("and ", ""),
+        false => (
+            "",
+            ", and each shank's and forearm's gyro against its parent segment's through the hinge",
+        ),
+    };
     let mut lines = vec![format!(
-        "each sensor's bone speed (gyro) against the camera's view of the bone, its accelerometer norm against the clock sensor's and its parent segment's, and each shank's and forearm's gyro against its parent segment's through the hinge, in {:.0} s windows every {:.0} s; {anchor} at {:.3} s",
+        "each sensor's bone speed (gyro) against the camera's view of the bone, {and}its accelerometer norm against the clock sensor's and its parent segment's{hinges}, in {:.0} s windows every {:.0} s; {anchor} at {:.3} s",
         s.window_s, s.step_s, motion.anchor_s
     )];
     if motion.offsets_fitted {
