@@ -185,18 +185,29 @@ mod tests {
         (truth.0, truth.1, erred.0, erred.1)
     }
 
+    /// [`share_hinge_heading`] on a knee whose axis is both sensors' z.
+    fn share_about_z(
+        thigh: &mut RotationTrack,
+        shank: &mut RotationTrack,
+        window_s: (f64, f64),
+        window_len_s: f64,
+    ) -> HingeHeading {
+        let settings = ReanchorSettings::default();
+        share_hinge_heading(
+            thigh,
+            Vector3::z(),
+            shank,
+            Vector3::z(),
+            window_s,
+            window_len_s,
+            &settings,
+        )
+    }
+
     #[test]
     fn the_relative_heading_is_taken_out_half_from_each_segment() {
         let (_, _, mut thigh, mut shank) = knee(|_| 3.0, |_| -8.0);
-        let found = share_hinge_heading(
-            &mut thigh,
-            Vector3::z(),
-            &mut shank,
-            Vector3::z(),
-            (0.0, f64::INFINITY),
-            5.0,
-            &ReanchorSettings::default(),
-        );
+        let found = share_about_z(&mut thigh, &mut shank, (0.0, f64::INFINITY), 5.0);
         // The shank's view of the axis is 11° clockwise of the thigh's, in
         // every window.
         assert_eq!(found.windows, 4);
@@ -220,15 +231,7 @@ mod tests {
         // The shank's heading drifts from 2° to 12° over the 20 s.
         let drift = |t: f64| 2.0 + 0.5 * t;
         let (true_thigh, true_shank, mut thigh, mut shank) = knee(|_| 0.0, drift);
-        let found = share_hinge_heading(
-            &mut thigh,
-            Vector3::z(),
-            &mut shank,
-            Vector3::z(),
-            (0.0, f64::INFINITY),
-            2.0,
-            &ReanchorSettings::default(),
-        );
+        let found = share_about_z(&mut thigh, &mut shank, (0.0, f64::INFINITY), 2.0);
         assert_eq!(found.windows, 10);
         let (low, high) = found.range_deg().unwrap();
         // Turning the shank back: −2.5° in the first window, −11.5° in the last.
@@ -254,28 +257,12 @@ mod tests {
         let (_, _, mut thigh, mut shank) = knee(|_| 0.0, |_| 6.0);
         let before = (thigh.clone(), shank.clone());
         // A window with no samples: nothing to tell.
-        let found = share_hinge_heading(
-            &mut thigh,
-            Vector3::z(),
-            &mut shank,
-            Vector3::z(),
-            (100.0, 200.0),
-            5.0,
-            &ReanchorSettings::default(),
-        );
+        let found = share_about_z(&mut thigh, &mut shank, (100.0, 200.0), 5.0);
         assert_eq!(found.mean_deg(), None);
         assert_eq!(thigh.rotation, before.0.rotation);
         assert_eq!(shank.rotation, before.1.rotation);
         // A moment of motion is too little to tell.
-        let found = share_hinge_heading(
-            &mut thigh,
-            Vector3::z(),
-            &mut shank,
-            Vector3::z(),
-            (0.0, 0.05),
-            5.0,
-            &ReanchorSettings::default(),
-        );
+        let found = share_about_z(&mut thigh, &mut shank, (0.0, 0.05), 5.0);
         assert_eq!(found.mean_deg(), None);
         assert_eq!(thigh.rotation, before.0.rotation);
     }

@@ -852,22 +852,13 @@ pub struct HingeAlignment {
     pub sensor: String,
     /// Its parent segment's sensor.
     pub parent: String,
-    /// How late its map ran against its parent's at `anchor_s`, s: taken
-    /// off.
-    pub lag_s: f64,
-    /// The lag's standard error, s.
-    pub lag_std_error_s: f64,
-    /// Where the lag is given, session clock, s.
-    pub anchor_s: f64,
-    /// How fast the lag grew (the two clocks' relative drift; 1e-6: 1 ppm).
-    pub slope: f64,
-    /// Its standard error.
-    pub slope_std_error: f64,
+    /// How late its map ran against its parent's over the recording: its
+    /// lag at the anchor was taken off, its slope (the two clocks' relative
+    /// drift) where `slope_taken`.
+    pub line: LagLine,
     /// Whether the slope was taken too (its standard error moving the lag
     /// over the line's span by less than the lag's own bound).
     pub slope_taken: bool,
-    /// Windows the line rests on.
-    pub windows: usize,
     /// The sensor's map after the move.
     pub map: ClockMap,
 }
@@ -914,13 +905,8 @@ pub fn hinge_alignments(req: &MotionRequest<'_>, settings: &MotionSettings) -> V
             Some(HingeAlignment {
                 sensor: device.name.to_owned(),
                 parent: req.sensors[pair.reference].name.to_owned(),
-                lag_s: line.lag_at_anchor_s,
-                lag_std_error_s: line.lag_std_error_s,
-                anchor_s: line.anchor_s,
-                slope: line.slope,
-                slope_std_error: line.slope_std_error,
+                line,
                 slope_taken,
-                windows: line.used,
                 map: corrected_map(&device.map, slope, line.anchor_s, line.lag_at_anchor_s),
             })
         })

@@ -128,21 +128,20 @@ fn sync_lines(sync: &SyncResult) -> Vec<String> {
         lines.push(describe("Kinect", &k.map, k.fit.rms_residual_s));
     }
     for a in &sync.hinge_alignments {
+        let l = &a.line;
+        let drift = format!("{:+.1} ± {:.1} ppm", l.slope * 1e6, l.slope_std_error * 1e6);
         let drift = match a.slope_taken {
-            true => format!(
-                "its drift against it, {:+.1} ± {:.1} ppm, too",
-                a.slope * 1e6,
-                a.slope_std_error * 1e6
-            ),
-            false => format!(
-                "drift {:+.1} ± {:.1} ppm not taken (too uncertain)",
-                a.slope * 1e6,
-                a.slope_std_error * 1e6
-            ),
+            true => format!("its drift against it, {drift}, too"),
+            false => format!("drift {drift} not taken (too uncertain)"),
         };
         lines.push(format!(
             "sensor {} onto {} through their hinge (gyros compared, {} windows): it ran {:+.2} ± {:.2} ms late at {:.1} s, taken off; {drift}; the map above is the moved one",
-            a.sensor, a.parent, a.windows, a.lag_s * 1e3, a.lag_std_error_s * 1e3, a.anchor_s
+            a.sensor,
+            a.parent,
+            l.used,
+            l.lag_at_anchor_s * 1e3,
+            l.lag_std_error_s * 1e3,
+            l.anchor_s
         ));
     }
     lines.extend(
