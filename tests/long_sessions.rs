@@ -9,8 +9,11 @@
 
 mod report_support;
 mod sim_support;
+mod truth_support;
 
 use std::path::Path;
+
+use nalgebra::{Quaternion, UnitQuaternion};
 
 use report_support::{fuse_cli as fuse, read_report, scores};
 use sim_support::{shared_mocap, synthetic_clip};
@@ -21,6 +24,7 @@ use skelfuse::pipeline::synchronise_session;
 use skelfuse::session::read_session;
 use skelfuse::sim::{write_session, Preset, SimSettings};
 use skelfuse::sync::ClockMap;
+use truth_support::{csv_columns, truth_orientations};
 
 const MINUTES_20: f64 = 1200.0;
 const MINUTES_60: f64 = 3600.0;
@@ -115,6 +119,35 @@ fn clock_spread_ms(session: &Path, motion_s: f64) -> (f64, f64, Vec<(String, f64
     (spread(&relative(error_at(start))), spread(&at_end), at_end)
 }
 
+/// The torso sensor's heading error (the twist about the camera's
+/// vertical of the fused orientation against the true one), degrees: its
+/// mean in each sixth of the output after `from_s`.
+fn torso_heading_by_sixth(session: &Path, out: &Path, from_s: f64) -> Vec<f64> {
+    let (true_time, truth) = truth_orientations(session, &["T"]);
+    let names = ["T_qw", "T_qx", "T_qy", "T_qz"];
+    let (time, q) = csv_columns(&out.join("orientations.csv"), &names);
+    let errors: Vec<f64> = (0..time.len())
+        .step_by(10)
+        .filter(|&i| time[i] >= from_s && q[0][i].is_finite())
+        .map(|i| {
+            let fused = UnitQuaternion::from_quaternion(Quaternion::new(
+                q[0][i], q[1][i], q[2][i], q[3][i],
+            ));
+            let k = true_time
+                .partition_point(|&t| t < time[i])
+                .min(true_time.len() - 1);
+            let error = fused * truth[0][k].inverse();
+            // The twist about y (up): the heading part of the error.
+            (2.0 * error.j.atan2(error.w)).to_degrees()
+        })
+        .map(|e| (e + 180.0).rem_euclid(360.0) - 180.0)
+        .collect();
+    errors
+        .chunks(errors.len().div_ceil(6).max(1))
+        .map(|c| c.iter().sum::<f64>() / c.len() as f64)
+        .collect()
+}
+
 /// How the session's clocks are to be found.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Sync {
@@ -198,6 +231,13 @@ fn check(name: &str, clip: &MotionClip, seed: u64, minutes: f64, sync: Sync, bou
     for ((joint, rmse, c), bound) in fused.iter().zip(bounds.rmse_deg) {
         eprintln!("{name} {sync:?} {joint}: fused {rmse:.2}° (C {c:.3})");
         assert!(*rmse <= bound, "{name} {joint}: {rmse:.2}° > {bound}°");
+    }
+    if sync == Sync::Jumps {
+        // The torso's heading held by its shoulder line over the whole
+        // recording (it ran off by 50-100° in 20-60 minutes without).
+        let sixths = torso_heading_by_sixth(&session, &out, 150.0);
+        eprintln!("{name}: torso heading error by sixth {sixths:.1?}");
+        assert!(sixths.iter().all(|e| e.abs() <= 2.0), "{name}: {sixths:?}");
     }
     for ((joint, f, _), (_, k, _)) in fused.iter().zip(&kinect) {
         assert!(

@@ -27,8 +27,13 @@ pub fn shared_session(name: &str) -> Option<PathBuf> {
 /// (`truth_skeleton.csv`, `truth_orientations.csv`, ...) in the truth
 /// folder next to the session folder `dir`. Unparsable cells are NaN.
 pub fn truth_columns(dir: &Path, file: &str, names: &[&str]) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let path = dir.with_extension("truth").join(file);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    csv_columns(&dir.with_extension("truth").join(file), names)
+}
+
+/// The time column and the named columns of any CSV with a header whose
+/// first column is the time. Unparsable or empty cells are NaN.
+pub fn csv_columns(path: &Path, names: &[&str]) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let index: Vec<usize> = names

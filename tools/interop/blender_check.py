@@ -16,6 +16,7 @@ frame_start + k), each bone's head and tail in world space, metres.
 
 import builtins
 import json
+import math
 import sys
 import time
 
@@ -58,13 +59,30 @@ action = arm.animation_data.action
 keys = [len(c.keyframe_points) for c in action.fcurves]
 first, last = (int(round(v)) for v in action.frame_range)
 
+def gimbal_margin_deg(pb):
+    """How far the pose bone's Euler middle angle is from ±90°, degrees.
+
+    The importer stores each bone's rotation as Euler angles of the file's
+    order in the bone's own basis, in 32-bit floats, and keeps them
+    continuous from frame to frame (its outer two angles wind up to
+    thousands of degrees); at that middle angle's ±90° the outer two
+    become one, and a single float's rounding there moves the bone's tail.
+    """
+    mode = pb.rotation_mode
+    if len(mode) != 3:
+        return 90.0
+    middle = pb.rotation_euler["XYZ".index(mode[1])]
+    return 90.0 - abs(math.degrees(math.asin(math.sin(middle))))
+
+
 samples = {}
 start = time.time()
 for k in range(0, last - first + 1, every):
     scene.frame_set(first + k)
     world = arm.matrix_world
     samples[k] = {
-        pb.name: [list(world @ pb.head), list(world @ pb.tail)] for pb in arm.pose.bones
+        pb.name: [list(world @ pb.head), list(world @ pb.tail), gimbal_margin_deg(pb)]
+        for pb in arm.pose.bones
     }
 sampled = time.time() - start
 

@@ -61,18 +61,73 @@ fn confident_bones(
     segment: Segment,
 ) -> impl Iterator<Item = (f64, Vector3<f64>)> + '_ {
     let bone = segment.bone();
+    confident_vectors(kinect, (bone.proximal, bone.distal))
+        .filter(move |(f, _)| !straight_kinect_knee(f, segment))
+        .map(|(f, v)| (f.time_s, v))
+}
+
+/// The camera frames that see both joints confidently, with the vector
+/// from the one to the other (camera frame).
+fn confident_vectors(
+    kinect: &[KinectFrame],
+    (from, to): (Joint, Joint),
+) -> impl Iterator<Item = (&KinectFrame, Vector3<f64>)> + '_ {
     kinect
         .iter()
-        .filter(move |f| {
-            f.joint(bone.proximal).confidence >= 1.0 && f.joint(bone.distal).confidence >= 1.0
-        })
-        .filter(move |f| !straight_kinect_knee(f, segment))
-        .filter_map(move |f| {
-            Some((
-                f.time_s,
-                f.position(bone.distal)? - f.position(bone.proximal)?,
-            ))
-        })
+        .filter(move |f| f.joint(from).confidence >= 1.0 && f.joint(to).confidence >= 1.0)
+        .filter_map(move |f| Some((f, f.position(to)? - f.position(from)?)))
+}
+
+/// The line across the torso the camera aid holds the torso sensor's
+/// heading by: its spine hangs near vertical, which says nothing about its
+/// heading, while the shoulders' line is horizontal.
+const TORSO_LINE: (Joint, Joint) = (Joint::RightShoulder, Joint::LeftShoulder);
+
+/// How much of the torso sensor's track its shoulder line is fitted over,
+/// s: the plank, the stand, the jumps and a minute of motion, before its
+/// heading has run off.
+const TORSO_LINE_FIT_S: f64 = 150.0;
+
+/// What the camera aid corrects one sensor by: a vector fixed in the
+/// sensor's frame (a limb's fitted bone, the torso's shoulder line) and
+/// the camera's sightings of it, its constant error taken off.
+struct Sighted {
+    sensor: usize,
+    in_sensor: Vector3<f64>,
+    sightings: Vec<Sighting>,
+}
+
+impl Sighted {
+    fn new(sensor: usize, fit: &BoneFit, seen: impl Iterator<Item = (f64, Vector3<f64>)>) -> Self {
+        Self {
+            sensor,
+            in_sensor: fit.direction * fit.length_m,
+            sightings: seen
+                .map(|(time_s, d)| Sighting {
+                    time_s,
+                    bone_m: d - fit.camera_offset_m,
+                })
+                .collect(),
+        }
+    }
+}
+
+/// The torso sensor's shoulder line fitted over the first
+/// `TORSO_LINE_FIT_S` of its track, with its sightings over the session;
+/// `None` without a torso sensor or enough frames. The first minutes, not
+/// the session: the torso's heading is what runs off (hundreds of degrees
+/// in an hour, measured), and a fit over all of it would average that in.
+fn sighted_torso(tracks: &[SensorTrack], kinect: &[KinectFrame]) -> Option<Sighted> {
+    let sensor = tracks.iter().position(|t| t.segment == Segment::Torso)?;
+    let track = &tracks[sensor].track;
+    let fit_until = track.time_s.first()? + TORSO_LINE_FIT_S;
+    let seen = || confident_vectors(kinect, TORSO_LINE).map(|(f, v)| (f.time_s, v));
+    let observations: Vec<(UnitQuaternion<f64>, Vector3<f64>)> = seen()
+        .filter(|(t, _)| *t <= fit_until)
+        .filter_map(|(t, d)| Some((track.at(t, MAX_GAP_FOR_FIT_S)?, d)))
+        .collect();
+    let fit = fit_bone(&observations, &BoneFitSettings::default())?;
+    Some(Sighted::new(sensor, &fit, seen()))
 }
 
 /// Below this knee flexion the Kinect's knee is not trusted for the thigh
@@ -419,24 +474,29 @@ pub(super) fn correct_drift(
     use rayon::prelude::*;
     // Each limb has its own sensor (one per segment), so the limbs'
     // corrections are independent: estimated side by side, then applied.
-    let estimated: Vec<(usize, Correction)> = fits
-        .par_iter()
+    let mut sighted: Vec<Sighted> = fits
+        .iter()
         .filter_map(|limb| {
             let fit = limb.fit.as_ref()?;
-            let sightings: Vec<Sighting> = confident_bones(kinect, limb.segment)
-                .map(|(time_s, d)| Sighting {
-                    time_s,
-                    bone_m: d - fit.camera_offset_m,
-                })
-                .collect();
+            Some(Sighted::new(
+                limb.sensor,
+                fit,
+                confident_bones(kinect, limb.segment),
+            ))
+        })
+        .collect();
+    sighted.extend(sighted_torso(tracks, kinect));
+    let estimated: Vec<(usize, Correction)> = sighted
+        .par_iter()
+        .map(|seen| {
             // Heading only: correcting the tilt too made every joint worse on
             // the measured sessions (docs/accuracy.md), the accelerometer holds it better.
-            let heading_only = felt_on_plank(session, &tracks[limb.sensor], limb.sensor, plank)
+            let heading_only = felt_on_plank(session, &tracks[seen.sensor], seen.sensor, plank)
                 .and_then(|g| g.try_normalize(1e-9));
             let correction = estimate_correction(
-                &tracks[limb.sensor].track,
-                &(fit.direction * fit.length_m),
-                &sightings,
+                &tracks[seen.sensor].track,
+                &seen.in_sensor,
+                &seen.sightings,
                 MAX_GAP_FOR_FIT_S,
                 aid.pass,
                 &CameraAidSettings {
@@ -444,7 +504,7 @@ pub(super) fn correct_drift(
                     ..CameraAidSettings::default()
                 },
             );
-            Some((limb.sensor, correction))
+            (seen.sensor, correction)
         })
         .collect();
     let taken = |correction: &Correction| correction.rms_deg() > aid.min_deg;
