@@ -26,8 +26,9 @@
 //! heading, which the hinge does not tell, and neither segment's view is
 //! trusted over the other's.
 
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 
+use super::camera_aid::Correction;
 use super::dropouts::{heading_fit, hinge_axis_pairs, ReanchorSettings};
 use super::track::RotationTrack;
 
@@ -119,41 +120,28 @@ pub fn share_hinge_heading(
     if curve.is_empty() {
         return found;
     }
-    let relative = Curve(&curve);
-    turn_about_vertical(distal, |t| relative.at(t) / 2.0);
-    turn_about_vertical(proximal, |t| -relative.at(t) / 2.0);
+    // Half the relative heading off each segment, as a rotation about the
+    // camera's vertical (y) over time: the camera aid's correction, linear
+    // between the windows' middles and held beyond them.
+    let half = |sign: f64| Correction {
+        time_s: curve.iter().map(|&(t, _)| t).collect(),
+        delta: curve
+            .iter()
+            .map(|&(_, a)| Vector3::y() * (sign * a / 2.0))
+            .collect(),
+        ..Correction::default()
+    };
+    half(1.0).apply_in_place(distal);
+    half(-1.0).apply_in_place(proximal);
     found.relative_deg = curve.iter().map(|&(t, a)| (t, a.to_degrees())).collect();
     found
-}
-
-/// An angle over time through points `(time, radians)` in time order:
-/// linear between them, the first's and the last's before and after.
-struct Curve<'a>(&'a [(f64, f64)]);
-
-impl Curve<'_> {
-    fn at(&self, t: f64) -> f64 {
-        let points = self.0;
-        let after = points.partition_point(|&(pt, _)| pt <= t);
-        match (after.checked_sub(1).map(|i| points[i]), points.get(after)) {
-            (Some((t0, a0)), Some(&(t1, a1))) => a0 + (a1 - a0) * (t - t0) / (t1 - t0),
-            (Some((_, a)), None) | (None, Some(&(_, a))) => a,
-            (None, None) => 0.0,
-        }
-    }
-}
-
-/// Every orientation of `track` turned about the camera's vertical (y) by
-/// `angle` at its time, radians.
-fn turn_about_vertical(track: &mut RotationTrack, angle: impl Fn(f64) -> f64) {
-    for (&t, q) in track.time_s.iter().zip(&mut track.rotation) {
-        *q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), angle(t)) * *q;
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+    use nalgebra::UnitQuaternion;
 
     /// A knee flexing about its axis (the segments' z) while the thigh
     /// swings and the whole leg turns, with a heading error on each sensor.

@@ -461,8 +461,10 @@ pub(super) struct CameraAid {
 }
 
 /// Each limb sensor's orientation corrected toward what the camera shows of
-/// its bone ([`estimate_correction`]) where the correction is larger than
-/// the camera errs; returns a line per sensor, and whether any was applied.
+/// its bone, and the torso sensor's toward its shoulder line
+/// ([`estimate_correction`]), where the correction is larger than the
+/// camera errs; returns a line per sensor, and whether a limb's was applied
+/// (the limbs' bones, fitted through their sensors, are then fitted again).
 pub(super) fn correct_drift(
     session: &Session,
     plank: (f64, f64),
@@ -472,7 +474,7 @@ pub(super) fn correct_drift(
     aid: CameraAid,
 ) -> (Vec<DriftCorrection>, bool) {
     use rayon::prelude::*;
-    // Each limb has its own sensor (one per segment), so the limbs'
+    // Each limb and the torso has its own sensor (one per segment), so the
     // corrections are independent: estimated side by side, then applied.
     let mut sighted: Vec<Sighted> = fits
         .iter()
@@ -526,7 +528,7 @@ pub(super) fn correct_drift(
     for (sensor, correction) in estimated {
         let track = &tracks[sensor];
         let (rms, take) = (correction.rms_deg(), taken(&correction));
-        applied |= take;
+        applied |= take && track.segment != Segment::Torso;
         found.push(DriftCorrection {
             sensor: track.name.clone(),
             segment: track.segment,

@@ -961,15 +961,21 @@ fn camera_only(tracks: &[SensorTrack], max_gap_s: f64) -> Option<Finding> {
 /// settings: what `fuse` does first.
 pub fn synchronise_session(session: &Session) -> Result<SyncResult, SyncError> {
     if session.manifest.sync.method == SyncMethod::Motion {
-        let request = motion_request(
+        let mut request = motion_request(
             session,
             |_| (ClockMap::IDENTITY, f64::INFINITY),
             (ClockMap::IDENTITY, f64::INFINITY),
             recording_middle_s(session),
         );
-        // The gyros through each hinge compare best about the hinge's own
-        // axis, which a strap puts 3-10° off the sensor's z: fitted on the
-        // first clocks, the pairs are compared again about it.
+        // The gyros through each hinge, first about the protocol's z; they
+        // compare best about the hinge's own axis, which a strap puts 3-10°
+        // off it: fitted on the first clocks, the pairs are compared again
+        // about that.
+        for (device, r) in request.sensors.iter_mut().zip(&session.imus) {
+            if HINGE_JOINTS.iter().any(|j| j.distal == r.segment) {
+                device.hinge_with_parent = Some(HingeAxisPair::PROTOCOL);
+            }
+        }
         return synchronise_by_motion(
             &request,
             &MotionSettings::default(),
@@ -999,22 +1005,10 @@ fn align_hinge_pairs(session: &Session, sync: &mut SyncResult) {
         (kinect, f64::INFINITY),
         recording_middle_s(session),
     );
-    for device in &mut request.sensors {
-        device.hinge_with_parent = None;
-    }
     for (distal, pair) in axes {
         request.sensors[distal].hinge_with_parent = Some(pair);
     }
-    // Shorter windows than the whole body's clocks use: two gyros of one
-    // joint share every stride, and a one-minute session then still gives
-    // a line.
-    let settings = MotionSettings {
-        window_s: HINGE_ALIGNMENT_WINDOW_S,
-        step_s: HINGE_ALIGNMENT_WINDOW_S / 2.0,
-        min_correlation: HINGE_ALIGNMENT_MIN_CORRELATION,
-        ..MotionSettings::default()
-    };
-    let found = hinge_alignments(&request, &settings);
+    let found = hinge_alignments(&request, &MotionSettings::default());
     for alignment in &found {
         if let Some(device) = sync.sensors.iter_mut().find(|d| d.name == alignment.sensor) {
             device.map = alignment.map;
@@ -1022,14 +1016,6 @@ fn align_hinge_pairs(session: &Session, sync: &mut SyncResult) {
     }
     sync.hinge_alignments = found;
 }
-
-/// The windows a joint's two gyros are compared over, s.
-const HINGE_ALIGNMENT_WINDOW_S: f64 = 30.0;
-
-/// A window's two gyros through the hinge must correlate this well: about
-/// the joint's own axis they are one signal, so a weaker peak is a window
-/// where the joint did not move as a hinge (a jump's landing, a stand).
-const HINGE_ALIGNMENT_MIN_CORRELATION: f64 = 0.5;
 
 /// The middle of the clock sensor's recording, its own clock: where lines
 /// over the whole recording are best known.
@@ -1126,10 +1112,7 @@ fn motion_request<'a>(
                 rate_std_error,
                 bone: (bone.proximal, bone.distal),
                 parent,
-                hinge_with_parent: HINGE_JOINTS
-                    .iter()
-                    .any(|j| j.distal == r.segment)
-                    .then_some(HingeAxisPair::PROTOCOL),
+                hinge_with_parent: None,
             }
         })
         .collect();
@@ -1165,18 +1148,15 @@ fn refine_clocks_by_motion(session: &Session, sync: &mut SyncResult) {
             (d.map, rate_std_error(&d.fit))
         })
     };
-    let mut request = motion_request(
+    let request = motion_request(
         session,
         map_of,
         (kinect.map, rate_std_error(&kinect.fit)),
         anchor_s,
     );
-    // A joint's two sensors are put on one clock afterwards, about their
-    // fitted axes ([`align_hinge_pairs`]): the protocol's z would only add
-    // a biased line here.
-    for device in &mut request.sensors {
-        device.hinge_with_parent = None;
-    }
+    // No gyros through the hinges here: a joint's two sensors are put on
+    // one clock afterwards, about their fitted axes ([`align_hinge_pairs`]);
+    // the protocol's z would only add a biased line.
     let motion = motion_drifts(&request, &MotionSettings::default());
     for drift in &motion.sensors {
         if let Some(device) = sync.sensors.iter_mut().find(|d| d.name == drift.name) {

@@ -743,14 +743,14 @@ pub fn motion_drifts(req: &MotionRequest<'_>, settings: &MotionSettings) -> Moti
 /// sensor's bone speed against the camera's (with the windows tried), the
 /// shocks its accelerometer shares, the gyros through its hinge.
 #[derive(Debug, Clone)]
-pub struct MotionEvidence {
+struct MotionEvidence {
     camera_lines: Vec<(usize, Option<LagLine>)>,
     shared_shocks: Vec<ShockLine>,
     hinge_rates: Vec<ShockLine>,
 }
 
 /// Every line of evidence of `req` ([`motion_drifts`]' first half).
-pub fn motion_evidence(req: &MotionRequest<'_>, settings: &MotionSettings) -> MotionEvidence {
+fn motion_evidence(req: &MotionRequest<'_>, settings: &MotionSettings) -> MotionEvidence {
     let span = session_span(req);
     let clock = req.sensors.iter().position(|d| d.name == req.clock);
     let camera_lines: Vec<(usize, Option<LagLine>)> = req
@@ -884,8 +884,7 @@ const MAX_HINGE_LAG_STD_ERROR_S: f64 = 0.5e-3;
 /// fit and angles feel; the gyros through the hinge time them to a tenth of
 /// a millisecond.
 pub fn hinge_alignments(req: &MotionRequest<'_>, settings: &MotionSettings) -> Vec<HingeAlignment> {
-    // As in the solve: overlapping windows share samples.
-    let overlap = (settings.window_s / settings.step_s).max(1.0).sqrt();
+    let overlap = overlap_widening(settings);
     hinge_rate_lines(req, settings)
         .into_iter()
         .filter_map(|pair| {
@@ -913,6 +912,13 @@ pub fn hinge_alignments(req: &MotionRequest<'_>, settings: &MotionSettings) -> V
         .collect()
 }
 
+/// Overlapping windows share samples: their residuals are not
+/// independent, so a line's standard errors from its scatter are widened
+/// by the square root of the overlap.
+fn overlap_widening(settings: &MotionSettings) -> f64 {
+    (settings.window_s / settings.step_s).max(1.0).sqrt()
+}
+
 /// The drifts (and offsets) the evidence gives ([`motion_drifts`]' second
 /// half).
 fn solve_motion(
@@ -927,10 +933,7 @@ fn solve_motion(
     } = evidence;
     let clock = req.sensors.iter().position(|d| d.name == req.clock);
     let unknown = |k: usize| (Some(k) != clock).then_some(k + 1);
-    // Overlapping windows share samples: their residuals are not
-    // independent, so the scatter's standard error is widened by the
-    // square root of the overlap.
-    let overlap = (settings.window_s / settings.step_s).max(1.0).sqrt();
+    let overlap = overlap_widening(settings);
     // Each line gives two relations between its devices: its slope (their
     // drifts) and its lag at the anchor (their offsets).
     let mut lines: Vec<(Option<usize>, Option<usize>, LagLine)> = Vec::new();
@@ -1131,7 +1134,7 @@ pub fn synchronise_by_motion(
             coarse.max_offset_s
         ),
     })?;
-    let refined = MotionRequest {
+    let mut refined = MotionRequest {
         sensors: req
             .sensors
             .iter()
@@ -1166,7 +1169,6 @@ pub fn synchronise_by_motion(
     if axes.is_empty() {
         return Ok(first);
     }
-    let mut refined = refined;
     for (k, pair) in axes {
         if let Some(device) = refined.sensors.get_mut(k) {
             device.hinge_with_parent = Some(pair);
