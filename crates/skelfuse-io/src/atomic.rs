@@ -7,6 +7,8 @@ use std::fs;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use sha2::{Digest as _, Sha256};
+
 /// A file that could not be written.
 #[derive(Debug, thiserror::Error)]
 #[error("{}: cannot write: {source}", .path.display())]
@@ -23,31 +25,116 @@ pub fn write_atomically<F>(path: &Path, fill: F) -> Result<(), WriteError>
 where
     F: FnOnce(&mut dyn Write) -> io::Result<()>,
 {
-    let fail = |source| WriteError {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    fs::create_dir_all(dir).map_err(fail)?;
-    let mut builder = tempfile::Builder::new();
-    builder.prefix(".skelfuse-").suffix(".part");
-    // tempfile makes private (0600) files; the result is an ordinary output
-    // that others may read, so it is created 0644 (before the umask).
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        builder.permissions(fs::Permissions::from_mode(0o644));
+    let mut staged = StagedFile::create(path)?;
+    fill(&mut staged).map_err(|source| staged.error(source))?;
+    staged.commit().map(|_| ())
+}
+
+/// A result file written piece by piece (a long session's skeleton as the
+/// fusion makes it) that appears under its name only when committed; one
+/// dropped uncommitted leaves nothing behind. Its size and SHA-256 are
+/// counted as it is written, so no one reads it back to seal a set.
+pub struct StagedFile {
+    path: PathBuf,
+    out: BufWriter<tempfile::NamedTempFile>,
+    hasher: Sha256,
+    bytes: u64,
+}
+
+/// What a committed file holds: its size and lower-case hex SHA-256.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Digest {
+    /// Size, bytes.
+    pub bytes: u64,
+    /// Lower-case hex SHA-256.
+    pub sha256: String,
+}
+
+impl StagedFile {
+    /// Starts `path`'s temporary file beside it (its folder created if missing).
+    pub fn create(path: &Path) -> Result<Self, WriteError> {
+        let fail = |source| WriteError {
+            path: path.to_path_buf(),
+            source,
+        };
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        fs::create_dir_all(dir).map_err(fail)?;
+        let mut builder = tempfile::Builder::new();
+        builder.prefix(TEMP_PREFIX).suffix(TEMP_SUFFIX);
+        // tempfile makes private (0600) files; the result is an ordinary output
+        // that others may read, so it is created 0644 (before the umask).
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            builder.permissions(fs::Permissions::from_mode(0o644));
+        }
+        let temp = builder.tempfile_in(dir).map_err(fail)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            out: BufWriter::new(temp),
+            hasher: Sha256::new(),
+            bytes: 0,
+        })
     }
-    let temp = builder.tempfile_in(dir).map_err(fail)?;
-    let mut out = BufWriter::new(temp);
-    fill(&mut out).map_err(fail)?;
-    let temp = out.into_inner().map_err(|e| fail(e.into_error()))?;
-    temp.as_file().sync_all().map_err(fail)?;
-    temp.persist(path).map_err(|e| fail(e.error))?;
-    Ok(())
+
+    /// The file it will become.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// `source` as this file's write error.
+    pub fn error(&self, source: io::Error) -> WriteError {
+        WriteError {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    /// Puts the file in place once its data reached the disk; what it holds.
+    pub fn commit(self) -> Result<Digest, WriteError> {
+        let Self {
+            path,
+            out,
+            hasher,
+            bytes,
+        } = self;
+        let fail = |source| WriteError {
+            path: path.clone(),
+            source,
+        };
+        let temp = out.into_inner().map_err(|e| fail(e.into_error()))?;
+        temp.as_file().sync_all().map_err(fail)?;
+        temp.persist(&path).map_err(|e| fail(e.error))?;
+        Ok(Digest {
+            bytes,
+            sha256: hex(&hasher.finalize()),
+        })
+    }
+}
+
+impl Write for StagedFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.out.write(buf)?;
+        self.hasher.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// The atomic writer's temporary files: `.skelfuse-<random>.part`.
+pub(crate) const TEMP_PREFIX: &str = ".skelfuse-";
+pub(crate) const TEMP_SUFFIX: &str = ".part";
+
+/// Lower-case hex of a digest's bytes.
+pub(crate) fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 #[cfg(test)]
@@ -86,6 +173,27 @@ mod tests {
         write_atomically(&path, |w| w.write_all(b"x")).unwrap();
         let mode = fs::metadata(&path).unwrap().permissions().mode();
         assert_eq!(mode & 0o044, 0o044, "mode {mode:o}");
+    }
+
+    #[test]
+    fn a_staged_file_counts_what_it_holds_and_an_uncommitted_one_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.csv");
+        let mut staged = StagedFile::create(&path).unwrap();
+        staged.write_all(b"time_s\n").unwrap();
+        staged.write_all(b"1.5\n").unwrap();
+        assert!(!path.exists());
+        let digest = staged.commit().unwrap();
+        assert_eq!(fs::read(&path).unwrap(), b"time_s\n1.5\n");
+        assert_eq!(digest.bytes, 11);
+        // `printf 'time_s\n1.5\n' | sha256sum`
+        assert_eq!(
+            digest.sha256,
+            "5dfb74a34fbaf5410ff45f4f5382b3cd32bda6a8d47dbab7559a39187fbe3662"
+        );
+        let dropped = StagedFile::create(&dir.path().join("other.csv")).unwrap();
+        drop(dropped);
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
     #[test]

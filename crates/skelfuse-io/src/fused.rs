@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Quaternion, UnitQuaternion};
 
-use crate::atomic::WriteError;
+use crate::atomic::{StagedFile, WriteError};
 use crate::export::bvh::{
     fused_skeleton_bvh, held_runs, write_bvh, BvhAnimation, FUSED_BVH_METRES_PER_UNIT,
 };
@@ -34,6 +34,7 @@ use crate::results::events_csv::write_events_csv;
 use crate::results::filled_csv::{write_filled_csv, FilledRun};
 use crate::results::output_set::{OutputSet, RunInfo};
 use crate::results::skeleton_csv::write_skeleton_csv;
+use crate::results::streamed::{Keep, Kept, StreamedCsvs};
 use crate::session::{read_session, Session, REFERENCE_COLUMNS};
 use skelfuse_core::angles::velocity::VelocitySettings;
 use skelfuse_core::eval::angles::{
@@ -45,8 +46,8 @@ use skelfuse_core::events::kicks::KickSettings;
 use skelfuse_core::events::EventSettings;
 use skelfuse_core::pipeline::gait::{ball_contact_rows, gait_event_rows, session_gait};
 use skelfuse_core::pipeline::{
-    fuse, session_events, with_velocities, EventRow, FuseError, FuseOptions, FuseOutput,
-    Progress as Step,
+    fuse_into, session_events, with_velocities, EventRow, FuseError, FuseIntoError, FuseOptions,
+    FuseOutput, Progress as Step, SessionInput,
 };
 use skelfuse_core::skeleton::{Pose, Segment};
 
@@ -223,17 +224,52 @@ pub fn fuse_folder(
         }),
     };
     progress(Progress::Reading(session_dir));
-    let session = read_session(session_dir)?;
+    let mut session = read_session(session_dir)?;
     // A misspelt sensor is refused before the fusion's work.
     let impact_sensors = events.map(|e| e.impact_sensors(&session)).transpose()?;
-    let output = fuse(&session, options, &mut |step| match step {
+    let any_export = exports.c3d || exports.bvh || exports.opensim;
+    let needs_whole = events.is_some() || any_export;
+    // The skeleton and the orientations go to their files as the fusion
+    // makes them (staged: the earlier set stays whole until this run's
+    // is sealed); events and exports read them afterwards, whole.
+    let folder = OutputSet::prepare(out)?;
+    let mut streamed = StreamedCsvs::new(
+        folder.stage("skeleton.csv")?,
+        folder.stage("orientations.csv")?,
+        match needs_whole {
+            true => Keep::Everything,
+            false => Keep::AtCameraFrames,
+        },
+    );
+    // Events and exports read the samples after the fusion; without them
+    // the samples go before it.
+    let input = match needs_whole {
+        true => SessionInput::Borrowed(&session),
+        false => SessionInput::ReleasingSamples(&mut session),
+    };
+    let mut output = fuse_into(input, options, &mut streamed, &mut |step| match step {
         Step::Stage(stage) => progress(Progress::Stage(stage)),
         Step::Within(done) => progress(Progress::Within(done)),
     })
-    .map_err(|source| FusedError::Fuse {
-        dir: session_dir.to_path_buf(),
-        source,
+    .map_err(|e| match e {
+        FuseIntoError::Fuse(source) => FusedError::Fuse {
+            dir: session_dir.to_path_buf(),
+            source,
+        },
+        FuseIntoError::Sink(e) => FusedError::Write(e),
     })?;
+    let (skeleton_file, orientations_file, kept) = streamed.finish()?;
+    let panel_poses = match kept {
+        Kept::Everything(all) => {
+            (output.skeleton, output.orientations) = all.into_parts(&output.angles.time_s);
+            None
+        }
+        Kept::Poses(poses) => Some(poses),
+    };
+    let fused_pose = |row: usize| match &panel_poses {
+        Some(poses) => poses.get(&row).copied(),
+        None => output.skeleton.get(row).copied(),
+    };
     // Everything that can fail on the data is done before anything is
     // written, so a failed run leaves the earlier result set as it was.
     let report = match &session.reference {
@@ -269,7 +305,6 @@ pub fn fuse_folder(
     });
     // Every export is made in memory first, so a trial a format cannot
     // hold fails before any output is written.
-    let any_export = exports.c3d || exports.bvh || exports.opensim;
     let lab = match exports.frame {
         FrameChoice::Lab if any_export => Some(lab_frame(&session, &output)?),
         _ => None,
@@ -329,8 +364,13 @@ pub fn fuse_folder(
         .collect();
     drop(session);
     progress(Progress::Writing);
-    let mut set = OutputSet::begin(out)?;
-    write_outputs(&mut set, &output, progress)?;
+    let mut set = folder.begin()?;
+    write_outputs(
+        &mut set,
+        &output,
+        [orientations_file, skeleton_file],
+        progress,
+    )?;
     if let Some((rows, _)) = &events {
         write_events_csv(&set.file("events.csv"), rows)?;
     }
@@ -348,7 +388,7 @@ pub fn fuse_folder(
     }
     let name = session_name(session_dir);
     let comparison = report.as_ref().map(|(reference, _)| reference);
-    let panels = skeleton_panels(&output, comparison);
+    let panels = skeleton_panels(&output, comparison, &fused_pose);
     let skeletons_path = set.file("skeletons.png");
     let skeletons = || {
         plot_skeletons_png(
@@ -451,7 +491,13 @@ pub fn fuse_folder(
 /// The paper's Figure 3: for each flexion angle, the camera frame where
 /// the Kinect departs most from the reference (from the fused angles
 /// without one), then instants over the motion's phases: six in all.
-fn skeleton_panels(output: &FuseOutput, reference: Option<&AngleSeries>) -> Vec<SkeletonPanel> {
+/// `fused_pose` gives the fused pose at an output row (the panels are drawn
+/// at camera frames, and only the rows nearest them may be kept).
+fn skeleton_panels(
+    output: &FuseOutput,
+    reference: Option<&AngleSeries>,
+    fused_pose: &dyn Fn(usize) -> Option<Pose>,
+) -> Vec<SkeletonPanel> {
     let comparison = reference.unwrap_or(&output.angles);
     let against = match reference {
         Some(_) => "the reference",
@@ -491,7 +537,7 @@ fn skeleton_panels(output: &FuseOutput, reference: Option<&AngleSeries>) -> Vec<
             let why = why.join("; ");
             Some(SkeletonPanel {
                 title: format!("t = {t:.2} s: {why}"),
-                fused: output.skeleton[fused_row],
+                fused: fused_pose(fused_row)?,
                 kinect: Pose::from(&output.kinect[instant.kinect_row]),
                 angles: REFERENCE_COLUMNS
                     .iter()
@@ -580,9 +626,12 @@ fn event_markers(
         .collect()
 }
 
+/// The CSVs of the set: those streamed during the fusion (`streamed`:
+/// orientations.csv and skeleton.csv) put in place, the others written.
 fn write_outputs(
     set: &mut OutputSet,
     output: &FuseOutput,
+    streamed: [StagedFile; 2],
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<(), FusedError> {
     let (kinect_times, kinect_poses): (Vec<f64>, Vec<_>) = output
@@ -590,7 +639,7 @@ fn write_outputs(
         .iter()
         .map(|f| (f.time_s, Pose::from(f)))
         .unzip();
-    let [angles, kinect_angles, orientations, skeleton, kinect_skeleton] = [
+    let [angles, kinect_angles, _, _, kinect_skeleton] = [
         "angles.csv",
         "kinect_angles.csv",
         "orientations.csv",
@@ -598,6 +647,9 @@ fn write_outputs(
         "kinect_skeleton.csv",
     ]
     .map(|name| set.file(name));
+    for file in streamed {
+        set.commit(file)?;
+    }
     // The CSVs are most of a long session's writing, and independent of
     // one another: written side by side (each one's rows on every core),
     // each said done as it is.
@@ -605,8 +657,6 @@ fn write_outputs(
     let jobs: Vec<Job<'_>> = vec![
         Box::new(|| write_angles_csv(&angles, &output.angles)),
         Box::new(|| write_angles_csv(&kinect_angles, &output.kinect_angles)),
-        Box::new(|| write_angles_csv(&orientations, &output.orientations)),
-        Box::new(|| write_skeleton_csv(&skeleton, &output.angles.time_s, &output.skeleton)),
         Box::new(|| write_skeleton_csv(&kinect_skeleton, &kinect_times, &kinect_poses)),
     ];
     let total = jobs.len();

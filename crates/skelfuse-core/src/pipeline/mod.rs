@@ -7,7 +7,10 @@
 
 pub mod findings;
 pub mod gait;
+pub mod instants;
 mod limbs;
+
+use instants::{FusedInstants, FusionPlan, InstantSink, KeptInstants};
 
 use limbs::{
     correct_drift, fit_hinges, fit_limb_bones, flexion_axes, hinge_findings, place_fitted_bones,
@@ -517,12 +520,78 @@ pub fn fuse(
     options: &FuseOptions,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<FuseOutput, FuseError> {
-    options.validate()?;
-    let calibrated = calibrate_session(session, options, progress)?;
+    let mut kept = KeptInstants::default();
+    let input = SessionInput::Borrowed(session);
+    let mut output = fuse_into(input, options, &mut kept, progress).map_err(|e| match e {
+        FuseIntoError::Fuse(e) => e,
+        FuseIntoError::Sink(never) => match never {},
+    })?;
+    (output.skeleton, output.orientations) = kept.into_parts(&output.angles.time_s);
+    Ok(output)
+}
+
+/// Why [`fuse_into`] stopped: the method, or the sink.
+#[derive(Debug)]
+pub enum FuseIntoError<E> {
+    /// A step of the method failed.
+    Fuse(FuseError),
+    /// The sink could not take a block of instants.
+    Sink(E),
+}
+
+/// The session [`fuse_into`] reads: borrowed as it is, or lent with leave
+/// to let its IMU samples go once the method has done with them (before
+/// the fusion over time), for a caller that does not read them afterwards:
+/// a long session's samples are the largest thing it holds.
+#[derive(Debug)]
+pub enum SessionInput<'a> {
+    /// Read only.
+    Borrowed(&'a Session),
+    /// Each sensor's samples and magnetometer column emptied once the
+    /// method has read them (its name, segment, file and set-aside
+    /// readings kept); the output's `sensor_times_s` are then empty too.
+    ReleasingSamples(&'a mut Session),
+}
+
+impl SessionInput<'_> {
+    fn session(&self) -> &Session {
+        match self {
+            SessionInput::Borrowed(session) => session,
+            SessionInput::ReleasingSamples(session) => session,
+        }
+    }
+
+    /// Lets the samples go if lent so; whether they went.
+    fn release_samples(&mut self) -> bool {
+        let SessionInput::ReleasingSamples(session) = self else {
+            return false;
+        };
+        for imu in &mut session.imus {
+            imu.series.samples = Vec::new();
+            imu.series.mag = None;
+        }
+        true
+    }
+}
+
+/// As [`fuse`], but the fused poses and sensor orientations go to `sink`
+/// as they are made, block by block in order, instead of into the output:
+/// its `skeleton` is empty, its `orientations` have no columns.
+pub fn fuse_into<S: InstantSink>(
+    mut input: SessionInput<'_>,
+    options: &FuseOptions,
+    sink: &mut S,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Result<FuseOutput, FuseIntoError<S::Error>> {
+    options
+        .validate()
+        .map_err(|e| FuseIntoError::Fuse(e.into()))?;
+    let session = input.session();
+    let calibrated = calibrate_session(session, options, progress).map_err(FuseIntoError::Fuse)?;
     let calibration = calibrated.calibration(session, options);
     let Calibrated {
         sync,
-        sensor_times_s,
+        mut sensor_times_s,
         tracks,
         rest,
         kinect,
@@ -541,11 +610,11 @@ pub fn fuse(
     }
     progress(Progress::Stage("fusing the skeleton"));
     let times = output_times(session, &tracks);
-    let OverTime {
-        skeleton,
-        angles,
-        orientations,
-    } = fuse_over_time(
+    let (motion_s, motion_start) = motion_interval_s(session, &sync, &times, options);
+    if input.release_samples() {
+        sensor_times_s = Vec::new();
+    }
+    let angles = fuse_over_time(
         &OverTimeInput {
             times: &times,
             tracks: &tracks,
@@ -555,20 +624,24 @@ pub fn fuse(
             torso_path: torso_path.as_ref().map(|(path, _)| path),
         },
         options,
+        sink,
         progress,
-    );
+    )
+    .map_err(FuseIntoError::Sink)?;
     // The tracks (an orientation per sample) are done with: let go before
     // the velocity columns are added, so the two are never held together.
     drop((tracks, torso_path));
     let angles = with_velocities(angles, &VelocitySettings::default());
     let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
-    let (motion_s, motion_start) = motion_interval_s(session, &sync, &times, options);
     Ok(FuseOutput {
         angles,
         kinect_angles,
-        skeleton,
+        skeleton: Vec::new(),
         kinect,
-        orientations,
+        orientations: AngleSeries {
+            time_s: times,
+            columns: Vec::new(),
+        },
         sync,
         sensor_times_s,
         reference,
@@ -1657,21 +1730,14 @@ fn clock_track(session: &Session, tracks: &[SensorTrack]) -> Option<usize> {
 /// torso whose sensor is absent or dead ([`CameraJoints::with_torso_max_gap`]).
 const TORSO_ROTATION_MAX_GAP_S: f64 = 2.0;
 
-/// Equations 5-6 at every output instant: the poses, their angles, and
-/// each sensor's orientation there (orientations.csv's columns).
-struct OverTime {
-    skeleton: Vec<Pose>,
-    angles: AngleSeries,
-    orientations: AngleSeries,
-}
-
-/// One block of instants, fused on a thread.
+/// One block of instants, fused on a thread, with the sink's own state.
 #[derive(Default)]
-struct FusedBlock {
+struct FusedBlock<B> {
     poses: Vec<Pose>,
     angles: Vec<InstantAngles>,
     /// Every sensor's orientation per instant, instant-major.
     orientations: Vec<Option<UnitQuaternion<f64>>>,
+    sink: B,
 }
 
 /// Instants fused per block: a few thousand, so a wave of blocks on every
@@ -1689,12 +1755,14 @@ struct OverTimeInput<'a> {
     torso_path: Option<&'a PositionTrack>,
 }
 
-/// Equations 5-6 at every output instant, and the angles of the result.
-fn fuse_over_time(
+/// Equations 5-6 at every output instant: the angles of the result, the
+/// poses and each sensor's orientation there to `sink`.
+fn fuse_over_time<S: InstantSink>(
     input: &OverTimeInput<'_>,
     options: &FuseOptions,
+    sink: &mut S,
     progress: &mut dyn FnMut(Progress<'_>),
-) -> OverTime {
+) -> Result<AngleSeries, S::Error> {
     let &OverTimeInput {
         times,
         tracks,
@@ -1712,31 +1780,31 @@ fn fuse_over_time(
         None => camera.position(Joint::Torso, t),
     };
     let segments: Vec<Segment> = tracks.iter().map(|s| s.segment).collect();
+    let sensors: Vec<String> = tracks.iter().map(|s| s.name.clone()).collect();
     let step = FusionStep {
         segments: &segments,
         at_reference,
         reference_positions,
     };
-    let mut skeleton = Vec::with_capacity(times.len());
     let mut angle_columns = empty_angle_columns(times.len());
-    let mut orientation_columns: Vec<(String, Vec<f64>)> = tracks
-        .iter()
-        .flat_map(|sensor| ["qw", "qx", "qy", "qz"].map(|part| format!("{}_{part}", sensor.name)))
-        .map(|name| (name, Vec::with_capacity(times.len())))
-        .collect();
+    sink.begin(&FusionPlan {
+        time_s: times,
+        sensors: &sensors,
+        kinect,
+    })?;
     // Every instant is fused from the tracks alone, independent of the
-    // others: blocks of instants on every core, appended in order. Each
+    // others: blocks of instants on every core, taken in order. Each
     // sensor's orientation is looked up once per instant, for the fusion
-    // and for orientations.csv alike.
-    let Ok(()) = parallel::in_waves::<_, std::convert::Infallible, _, _>(
+    // and for the sink alike.
+    parallel::in_waves(
         times.len(),
         INSTANTS_PER_BLOCK,
-        FusedBlock::default,
+        FusedBlock::<S::Block>::default,
         |range, block| {
             block.poses.clear();
             block.angles.clear();
             block.orientations.clear();
-            for &t in &times[range] {
+            for &t in &times[range.clone()] {
                 let first = block.orientations.len();
                 block.orientations.extend(
                     tracks
@@ -1751,37 +1819,34 @@ fn fuse_over_time(
                 block.poses.push(fused.pose);
                 block.angles.push(fused.angles);
             }
-            Ok(())
+            let instants = FusedInstants {
+                first: range.start,
+                time_s: &times[range],
+                poses: &block.poses,
+                orientations: &block.orientations,
+                sensors: &sensors,
+            };
+            S::prepare(&instants, &mut block.sink)
         },
         |range, block| {
             progress(Progress::Within(range.end as f64 / times.len() as f64));
-            skeleton.append(&mut block.poses);
             for row in &block.angles {
                 push_angle_row(&mut angle_columns, row);
             }
-            for now in block.orientations.chunks(tracks.len().max(1)) {
-                for (k, q) in now.iter().enumerate() {
-                    for part in 0..4 {
-                        // nalgebra keeps (i, j, k, w); the columns are w, x, y, z.
-                        let value = q.map_or(f64::NAN, |q| q.coords[(part + 3) % 4]);
-                        orientation_columns[4 * k + part].1.push(value);
-                    }
-                }
-            }
-            Ok(())
+            let instants = FusedInstants {
+                first: range.start,
+                time_s: &times[range],
+                poses: &block.poses,
+                orientations: &block.orientations,
+                sensors: &sensors,
+            };
+            sink.take(&instants, &mut block.sink)
         },
-    );
-    OverTime {
-        skeleton,
-        angles: AngleSeries {
-            time_s: times.to_vec(),
-            columns: angle_columns,
-        },
-        orientations: AngleSeries {
-            time_s: times.to_vec(),
-            columns: orientation_columns,
-        },
-    }
+    )?;
+    Ok(AngleSeries {
+        time_s: times.to_vec(),
+        columns: angle_columns,
+    })
 }
 
 /// The specific force sensor `index` felt on the plank, mean, in the camera

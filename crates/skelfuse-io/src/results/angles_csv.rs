@@ -49,18 +49,31 @@ fn write_rows(out: &mut dyn Write, series: &AngleSeries) -> io::Result<()> {
 }
 
 fn write_header(out: &mut dyn Write, series: &AngleSeries) -> io::Result<()> {
-    for name in series.column_names() {
+    let columns: Vec<&str> = series.column_names().collect();
+    write_header_of(out, &columns)
+}
+
+/// Writes the header `time_s,<columns...>`; refuses a name a plain CSV
+/// header cannot carry.
+pub(crate) fn write_header_of(out: &mut dyn Write, columns: &[&str]) -> io::Result<()> {
+    for &name in columns {
         if name.is_empty() || name == "time_s" || name.contains([',', '"', '\n', '\r']) {
             return Err(invalid(format!("'{name}' cannot be an angle column name")));
         }
     }
     let names: Vec<&str> = std::iter::once("time_s")
-        .chain(series.column_names())
+        .chain(columns.iter().copied())
         .collect();
     writeln!(out, "{}", names.join(","))
 }
 
-fn push_value(line: &mut String, column: &str, v: f64) -> io::Result<()> {
+/// Appends a value as the angle files write it: empty for a gap; an
+/// infinite one is refused, naming `column`.
+pub(crate) fn push_value(
+    line: &mut String,
+    column: impl std::fmt::Display,
+    v: f64,
+) -> io::Result<()> {
     if v.is_infinite() {
         return Err(invalid(format!("column {column}: {v} is not finite")));
     }
@@ -70,7 +83,7 @@ fn push_value(line: &mut String, column: &str, v: f64) -> io::Result<()> {
     Ok(())
 }
 
-fn invalid(message: impl ToString) -> io::Error {
+pub(crate) fn invalid(message: impl ToString) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidInput, message.to_string())
 }
 

@@ -2,7 +2,9 @@
 //! joint angles ([`angles_csv`]), skeletons ([`skeleton_csv`]), events
 //! ([`events_csv`]), orientations ([`quaternion_csv`]), gap-filled columns
 //! for tools that cannot take gaps ([`filled_csv`]), the output instants
-//! ([`grid`]), numbers and rows written fast ([`numbers`], [`rows`]), and the run's manifest that seals them as one set
+//! ([`grid`]), numbers and rows written fast ([`numbers`], [`rows`]), the
+//! skeleton and orientations written as the fusion makes them
+//! ([`streamed`]), and the run's manifest that seals them as one set
 //! ([`output_set`]).
 
 pub mod angles_csv;
@@ -14,3 +16,4 @@ pub mod output_set;
 pub mod quaternion_csv;
 pub mod rows;
 pub mod skeleton_csv;
+pub mod streamed;

@@ -18,7 +18,7 @@
 //! until the new manifest is written, so a run that crashes in between does
 //! not lose which files were skelfuse's.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
@@ -27,17 +27,14 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::atomic::write_atomically;
+use crate::atomic::{hex, write_atomically, Digest as FileDigest, StagedFile, WriteError};
+use crate::atomic::{TEMP_PREFIX, TEMP_SUFFIX};
 
 /// The manifest's name in an output folder.
 pub const MANIFEST: &str = "manifest.json";
 
 /// Where the earlier manifest waits while a run writes (see the module doc).
 const EARLIER: &str = ".skelfuse-earlier-manifest.json";
-
-/// The atomic writer's temporary files: `.skelfuse-<random>.part`.
-const TEMP_PREFIX: &str = ".skelfuse-";
-const TEMP_SUFFIX: &str = ".part";
 
 /// What `manifest.json` holds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -132,19 +129,32 @@ pub struct OutputSet {
     written: Vec<String>,
     /// The files an earlier manifest listed as skelfuse's.
     earlier: BTreeSet<String>,
+    /// What the files committed from a [`StagedFile`] hold, counted as
+    /// they were written.
+    counted: BTreeMap<String, FileDigest>,
 }
 
-impl OutputSet {
-    /// Starts a run's output in `dir` (created if missing): the temporary
-    /// files of crashed runs and the earlier manifest go first.
-    pub fn begin(dir: &Path) -> Result<Self, OutputSetError> {
-        fs::create_dir_all(dir).map_err(io(dir, "cannot write an output folder here"))?;
-        for name in file_names(dir).map_err(io(dir, "cannot list"))? {
-            if name.starts_with(TEMP_PREFIX) && name.ends_with(TEMP_SUFFIX) {
-                let path = dir.join(&name);
-                fs::remove_file(&path).map_err(io(&path, "cannot remove a crashed run's file"))?;
-            }
-        }
+/// An output folder cleared of crashed runs' temporary files, the earlier
+/// set still whole: where a run stages the files it writes while it still
+/// computes (a long session's skeleton as the fusion makes it). A run
+/// that fails before [`PreparedFolder::begin`] leaves the earlier set as
+/// it was.
+#[derive(Debug)]
+pub struct PreparedFolder {
+    dir: PathBuf,
+}
+
+impl PreparedFolder {
+    /// A file of this run, written now and put in place by
+    /// [`OutputSet::commit`]; dropped uncommitted, it leaves nothing.
+    pub fn stage(&self, name: &str) -> Result<StagedFile, WriteError> {
+        StagedFile::create(&self.dir.join(name))
+    }
+
+    /// Starts the set: the earlier manifest goes, so from here until
+    /// [`OutputSet::finish`] the folder is not a complete set.
+    pub fn begin(self) -> Result<OutputSet, OutputSetError> {
+        let dir = self.dir;
         let manifest = dir.join(MANIFEST);
         let earlier = dir.join(EARLIER);
         if manifest.is_file() {
@@ -154,11 +164,54 @@ impl OutputSet {
         let earlier = read_manifest(&earlier)
             .map(|m| m.files.into_iter().map(|f| f.name).collect())
             .unwrap_or_default();
-        Ok(Self {
-            dir: dir.to_path_buf(),
+        Ok(OutputSet {
+            dir,
             written: Vec::new(),
             earlier,
+            counted: BTreeMap::new(),
         })
+    }
+}
+
+impl OutputSet {
+    /// Prepares a run's output in `dir` (created if missing): the
+    /// temporary files of crashed runs go first.
+    pub fn prepare(dir: &Path) -> Result<PreparedFolder, OutputSetError> {
+        fs::create_dir_all(dir).map_err(io(dir, "cannot write an output folder here"))?;
+        for name in file_names(dir).map_err(io(dir, "cannot list"))? {
+            if name.starts_with(TEMP_PREFIX) && name.ends_with(TEMP_SUFFIX) {
+                let path = dir.join(&name);
+                fs::remove_file(&path).map_err(io(&path, "cannot remove a crashed run's file"))?;
+            }
+        }
+        Ok(PreparedFolder {
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    /// Starts a run's output in `dir` (created if missing): the temporary
+    /// files of crashed runs and the earlier manifest go first.
+    pub fn begin(dir: &Path) -> Result<Self, OutputSetError> {
+        Self::prepare(dir)?.begin()
+    }
+
+    /// Puts a file staged in this folder in place, as this run's.
+    pub fn commit(&mut self, staged: StagedFile) -> Result<(), WriteError> {
+        let name = staged
+            .path()
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if self.dir.join(&name) != staged.path() {
+            return Err(staged.error(io::Error::other(format!(
+                "staged outside the output folder {}",
+                self.dir.display()
+            ))));
+        }
+        self.file(&name);
+        let digest = staged.commit()?;
+        self.counted.insert(name, digest);
+        Ok(())
     }
 
     /// The folder.
@@ -169,6 +222,7 @@ impl OutputSet {
     /// The path to write output `name` (a plain file name) to, recorded as
     /// this run's.
     pub fn file(&mut self, name: &str) -> PathBuf {
+        self.counted.remove(name);
         if !self.written.iter().any(|n| n == name) {
             self.written.push(name.to_string());
         }
@@ -178,13 +232,17 @@ impl OutputSet {
     /// Seals the set: earlier skelfuse files this run did not write are
     /// removed, other strangers named stale, and the manifest written last.
     pub fn finish(self, run: &RunInfo) -> Result<OutputManifest, OutputSetError> {
-        // Hashing reads every output back: the large files side by side.
+        // Hashing reads back every output not counted as it was written: the
+        // large files side by side.
         let files = self
             .written
             .par_iter()
             .map(|name| {
                 let path = self.dir.join(name);
-                let (bytes, sha256) = hash_file(&path).map_err(io(&path, "cannot read back"))?;
+                let (bytes, sha256) = match self.counted.get(name) {
+                    Some(d) => (d.bytes, d.sha256.clone()),
+                    None => hash_file(&path).map_err(io(&path, "cannot read back"))?,
+                };
                 Ok(OutputFile {
                     name: name.clone(),
                     bytes,
@@ -314,12 +372,7 @@ fn hash_file(path: &Path) -> io::Result<(u64, String)> {
         hasher.update(&buf[..n]);
         bytes += n as u64;
     }
-    let hex = hasher
-        .finalize()
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
-    Ok((bytes, hex))
+    Ok((bytes, hex(&hasher.finalize())))
 }
 
 #[cfg(test)]
@@ -356,6 +409,43 @@ mod tests {
         fs::write(dir.path().join("angles.csv"), "abd").unwrap();
         let e = check_output_set(dir.path()).unwrap_err().to_string();
         assert!(e.contains("angles.csv does not match manifest.json"), "{e}");
+    }
+
+    #[test]
+    fn a_file_staged_before_the_set_begins_leaves_the_earlier_set_whole_until_committed() {
+        use std::io::Write as _;
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let mut first = OutputSet::begin(d).unwrap();
+        write(&mut first, "skeleton.csv", "old");
+        first.finish(&run()).unwrap();
+        // A run that stages and then fails: the earlier set is still whole.
+        let prepared = OutputSet::prepare(d).unwrap();
+        let mut staged = prepared.stage("skeleton.csv").unwrap();
+        staged.write_all(b"half").unwrap();
+        drop((staged, prepared));
+        assert!(check_output_set(d).is_ok());
+        assert_eq!(fs::read(d.join("skeleton.csv")).unwrap(), b"old");
+        // One that succeeds: the manifest holds the digest counted while
+        // writing, the same as reading the file back gives.
+        let prepared = OutputSet::prepare(d).unwrap();
+        let mut staged = prepared.stage("skeleton.csv").unwrap();
+        staged.write_all(b"abc").unwrap();
+        let mut set = prepared.begin().unwrap();
+        set.commit(staged).unwrap();
+        let manifest = set.finish(&run()).unwrap();
+        assert_eq!(
+            manifest.files[0].sha256,
+            hash_file(&d.join("skeleton.csv")).unwrap().1
+        );
+        assert_eq!(manifest.files[0].bytes, 3);
+        assert!(check_output_set(d).is_ok());
+        // A file staged elsewhere is refused and not listed.
+        let other = tempfile::tempdir().unwrap();
+        let mut set = OutputSet::begin(d).unwrap();
+        let elsewhere = StagedFile::create(&other.path().join("x.csv")).unwrap();
+        assert!(set.commit(elsewhere).is_err());
+        assert!(set.finish(&run()).unwrap().files.is_empty());
     }
 
     #[test]

@@ -58,18 +58,23 @@ fn write_rows(out: &mut dyn Write, time_s: &[f64], poses: &[Pose]) -> io::Result
     writeln!(out, "{}", header())?;
     let rows_count = time_s.len().min(poses.len());
     rows::write_rows(out, rows_count, |row, line| {
-        push_shortest(line, time_s[row]);
-        // A joint with any non-finite coordinate is left empty as a whole,
-        // not written as `NaN`: readers of this file take empty as unknown.
-        let known = Pose {
-            joints: poses[row]
-                .joints
-                .map(|p| p.filter(|p| p.iter().all(|c| c.is_finite()))),
-        };
-        push_joint_fields(line, &known, push_fixed6);
-        line.push('\n');
+        push_skeleton_row(line, time_s[row], &poses[row]);
         Ok(())
     })
+}
+
+/// Appends one skeleton.csv row, its newline included.
+pub fn push_skeleton_row(line: &mut String, time_s: f64, pose: &Pose) {
+    push_shortest(line, time_s);
+    // A joint with any non-finite coordinate is left empty as a whole,
+    // not written as `NaN`: readers of this file take empty as unknown.
+    let known = Pose {
+        joints: pose
+            .joints
+            .map(|p| p.filter(|p| p.iter().all(|c| c.is_finite()))),
+    };
+    push_joint_fields(line, &known, push_fixed6);
+    line.push('\n');
 }
 
 /// Reads a skeleton.csv back: the times and a pose per row. A joint with
