@@ -44,9 +44,10 @@ pub struct StreamedCsvs {
     last_time_s: Option<f64>,
 }
 
-/// Blocks of text waiting for a file's thread: about one wave of the
-/// fusion's, a few megabytes.
-const QUEUED_BLOCKS: usize = 8;
+/// Blocks of text waiting for a file's thread: writing and hashing keep up
+/// with the fusion, so a short queue only smooths it (measured: 8 gave the
+/// same wall time and memory).
+const QUEUED_BLOCKS: usize = 2;
 
 /// A staged file written on a thread of its own: the fusion hands it each
 /// block's text in order and goes on fusing while it is written and hashed.
