@@ -11,8 +11,13 @@
 //! which is what the format says it is. Blank lines carry nothing and are
 //! skipped (their lines still count); CRLF ends and a leading UTF-8 BOM are
 //! accepted, being invisible in most editors.
+//!
+//! A table reads its whole file at once and splits it in place: no line is
+//! copied, and a file of valid UTF-8 (every session file) is checked once,
+//! not field by field. Reading is a seventh of a long session's `fuse`.
 
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
+use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
 use super::error::SessionError;
@@ -23,17 +28,44 @@ const MAX_QUOTED: usize = 40;
 
 /// A CSV file being read row by row.
 pub(crate) struct CsvTable<R: Read> {
-    reader: BufReader<R>,
     path: PathBuf,
     header: Vec<String>,
-    /// The current row's bytes, line end removed.
-    buf: Vec<u8>,
-    /// `(start, end)` of each field of the current row in `buf`.
+    /// The whole file.
+    text: Text,
+    /// Where the next line starts in `text`.
+    next: usize,
+    /// The current row's bytes in `text`, line end removed.
+    row: (usize, usize),
+    /// `(start, end)` of each field of the current row in `text`.
     fields: Vec<(usize, usize)>,
     line: u64,
     separator: u8,
     /// The preamble's lines, prefix removed.
     preamble: Vec<String>,
+    source: PhantomData<R>,
+}
+
+/// A file's bytes, as text when they are valid UTF-8.
+enum Text {
+    Utf8(String),
+    Bytes(Vec<u8>),
+}
+
+impl Text {
+    fn bytes(&self) -> &[u8] {
+        match self {
+            Text::Utf8(s) => s.as_bytes(),
+            Text::Bytes(b) => b,
+        }
+    }
+
+    /// Bytes `a..b` as text, if they are.
+    fn str(&self, (a, b): (usize, usize)) -> Option<&str> {
+        match self {
+            Text::Utf8(s) => s.get(a..b),
+            Text::Bytes(bytes) => std::str::from_utf8(bytes.get(a..b)?).ok(),
+        }
+    }
 }
 
 /// How a device's export differs from the session tables: its field
@@ -62,39 +94,54 @@ impl<R: Read> CsvTable<R> {
     /// Reads the header, the first line after the dialect's preamble lines,
     /// which are returned by [`CsvTable::preamble`].
     pub(crate) fn open_with(
-        source: R,
+        mut source: R,
         path: &Path,
         dialect: Dialect,
     ) -> Result<Self, SessionError> {
+        let mut bytes = Vec::new();
+        source
+            .read_to_end(&mut bytes)
+            .map_err(|source| SessionError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        let text = match String::from_utf8(bytes) {
+            Ok(text) => Text::Utf8(text),
+            Err(e) => Text::Bytes(e.into_bytes()),
+        };
         let mut table = Self {
-            reader: BufReader::with_capacity(1 << 16, source),
             path: path.to_path_buf(),
             header: Vec::new(),
-            buf: Vec::new(),
+            text,
+            next: 0,
+            row: (0, 0),
             fields: Vec::new(),
             line: 0,
             separator: dialect.separator,
             preamble: Vec::new(),
+            source: PhantomData,
         };
         loop {
             if !table.read_line()? {
                 return Err(SessionError::EmptyFile { path: table.path });
             }
+            let line = table.current();
             match dialect.preamble {
-                Some(prefix) if table.buf.starts_with(prefix) => table
+                Some(prefix) if line.starts_with(prefix) => table
                     .preamble
-                    .push(String::from_utf8_lossy(&table.buf[prefix.len()..]).into_owned()),
+                    .push(String::from_utf8_lossy(&line[prefix.len()..]).into_owned()),
                 _ => break,
             }
         }
         let bom: &[u8] = b"\xEF\xBB\xBF";
-        let skip = if table.buf.starts_with(bom) {
+        let skip = if table.current().starts_with(bom) {
             bom.len()
         } else {
             0
         };
+        let row_start = table.row.0;
         if let Some(first) = table.fields.first_mut() {
-            first.0 = first.0.max(skip);
+            first.0 = first.0.max(row_start + skip);
         }
         table.header = (0..table.fields.len())
             .map(|i| String::from_utf8_lossy(table.raw(i)).into_owned())
@@ -114,35 +161,38 @@ impl<R: Read> CsvTable<R> {
         &self.path
     }
 
-    /// Reads the next physical line into `buf`/`fields`; `false` at the end.
+    /// The current line's bytes, line end removed.
+    fn current(&self) -> &[u8] {
+        &self.text.bytes()[self.row.0..self.row.1]
+    }
+
+    /// Moves to the next physical line and splits it into `fields`;
+    /// `false` at the end.
     fn read_line(&mut self) -> Result<bool, SessionError> {
-        self.buf.clear();
-        let n = self
-            .reader
-            .read_until(b'\n', &mut self.buf)
-            .map_err(|source| SessionError::Io {
-                path: self.path.clone(),
-                source,
-            })?;
-        if n == 0 {
+        let bytes = self.text.bytes();
+        let start = self.next;
+        if start >= bytes.len() {
             return Ok(false);
         }
+        let (mut end, next) = match memchr::memchr(b'\n', &bytes[start..]) {
+            Some(n) => (start + n, start + n + 1),
+            None => (bytes.len(), bytes.len()),
+        };
+        if end > start && bytes[end - 1] == b'\r' {
+            end -= 1;
+        }
         self.line += 1;
-        if self.buf.last() == Some(&b'\n') {
-            self.buf.pop();
-        }
-        if self.buf.last() == Some(&b'\r') {
-            self.buf.pop();
-        }
+        self.next = next;
+        self.row = (start, end);
         self.fields.clear();
-        let mut start = 0;
-        for (i, &b) in self.buf.iter().enumerate() {
+        let mut from = start;
+        for (at, &b) in bytes[start..end].iter().enumerate() {
             if b == self.separator {
-                self.fields.push((start, i));
-                start = i + 1;
+                self.fields.push((from, start + at));
+                from = start + at + 1;
             }
         }
-        self.fields.push((start, self.buf.len()));
+        self.fields.push((from, end));
         Ok(true)
     }
 
@@ -153,7 +203,7 @@ impl<R: Read> CsvTable<R> {
             if !self.read_line()? {
                 return Ok(false);
             }
-            if !self.buf.is_empty() {
+            if self.row.0 < self.row.1 {
                 break;
             }
         }
@@ -177,7 +227,7 @@ impl<R: Read> CsvTable<R> {
     pub(crate) fn raw(&self, i: usize) -> &[u8] {
         self.fields
             .get(i)
-            .and_then(|&(a, b)| self.buf.get(a..b))
+            .and_then(|&(a, b)| self.text.bytes().get(a..b))
             .unwrap_or(b"")
     }
 
@@ -219,12 +269,14 @@ impl<R: Read> CsvTable<R> {
     /// Field `i` as a number, `None` when empty. Any text that is not a
     /// number (std's grammar: decimal, exponent, `nan`, `inf`) is an error.
     pub(crate) fn number(&self, i: usize) -> Result<Option<f64>, SessionError> {
-        let raw = self.raw(i);
-        if raw.is_empty() {
+        let Some(&field) = self.fields.get(i) else {
+            return Ok(None);
+        };
+        if field.0 >= field.1 {
             return Ok(None);
         }
-        std::str::from_utf8(raw)
-            .ok()
+        self.text
+            .str(field)
             .and_then(|s| s.parse::<f64>().ok())
             .map(Some)
             .ok_or_else(|| SessionError::NotANumber {
@@ -391,6 +443,23 @@ mod tests {
         assert_eq!(t.header(), ["a", "b"]);
         assert!(t.next_row().unwrap());
         assert_eq!(t.finite(1).unwrap(), 2.0);
+    }
+
+    #[test]
+    fn a_file_that_is_not_utf8_still_reads_its_numbers_and_names_the_bad_field() {
+        let bytes: &[u8] = b"a,b\n1,2\n\xff\xfe,3\n4,5\n";
+        let mut t = CsvTable::open(bytes, Path::new("t.csv")).expect("header");
+        assert!(t.next_row().unwrap());
+        assert_eq!(t.finite(1).unwrap(), 2.0);
+        assert!(t.next_row().unwrap());
+        let e = t.finite(0).unwrap_err();
+        assert!(
+            matches!(&e, SessionError::NotANumber { line: 3, column, .. } if column == "a"),
+            "{e}"
+        );
+        assert_eq!(t.finite(1).unwrap(), 3.0);
+        assert!(t.next_row().unwrap());
+        assert_eq!((t.line(), t.finite(0).unwrap()), (4, 4.0));
     }
 
     #[test]
