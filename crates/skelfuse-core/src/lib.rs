@@ -5,7 +5,7 @@
 //! and its fusion over time ([`fusion`]), joint angles ([`angles`]), key
 //! events ([`events`]), scoring against a gold standard ([`eval`]) and the
 //! steps in order ([`pipeline`]), long per-instant work on every core
-//! ([`parallel`]). The recorded session is data
+//! ([`parallel`]), sorted times searched onward ([`seek`]). The recorded session is data
 //! ([`session`]); reading it from files is `skelfuse-io`'s. Nothing here
 //! opens a file, a socket or the terminal.
 //!
@@ -35,6 +35,7 @@ pub mod orientation;
 pub mod parallel;
 pub mod pipeline;
 pub mod rng;
+pub mod seek;
 pub mod session;
 pub mod signal;
 pub mod skeleton;

@@ -14,6 +14,7 @@
 //! same `score` serves any column both series have (derivatives, extra
 //! angles).
 
+use crate::seek::Seeker;
 use serde::Serialize;
 
 /// Angles over time: one shared time axis, named columns of equal length.
@@ -233,8 +234,8 @@ pub fn resample_linear(times: &[f64], values: &[f64], at: &[f64]) -> Vec<f64> {
 struct Interpolated<'a> {
     times: &'a [f64],
     values: &'a [f64],
-    /// The first sample at or after the last time read.
-    next: usize,
+    /// Where the first sample at or after the last time read was.
+    seeker: Seeker,
 }
 
 impl<'a> Interpolated<'a> {
@@ -243,31 +244,13 @@ impl<'a> Interpolated<'a> {
         Self {
             times: &times[..n],
             values: &values[..n],
-            next: 0,
+            seeker: Seeker::default(),
         }
     }
 
     fn at(&mut self, x: f64) -> f64 {
-        let times = self.times;
-        // Forward steps while they stay short; a jump back or far ahead
-        // (or a NaN time) is a search.
-        let mut i = self.next;
-        let onward = i == 0 || times[i - 1] < x;
-        if !onward {
-            i = times.partition_point(|&t| t < x);
-        } else {
-            let mut steps = 0;
-            while i < times.len() && times[i] < x {
-                i += 1;
-                steps += 1;
-                if steps == 64 {
-                    i = i + times[i..].partition_point(|&t| t < x);
-                    break;
-                }
-            }
-        }
-        self.next = i;
-        interpolate_at(times, self.values, i, x)
+        let i = self.seeker.partition_point(self.times, |t| t < x);
+        interpolate_at(self.times, self.values, i, x)
     }
 }
 

@@ -29,6 +29,7 @@
 //! a rank-2 measurement, a few dozen lines on nalgebra; the Kalman crates
 //! offer generic dense filters without the smoother or the gating we need.
 
+use crate::seek::Seeker;
 use nalgebra::{
     Matrix2, Matrix2x3, Matrix2x6, Matrix3, Matrix6, Rotation3, UnitQuaternion, Vector2, Vector3,
     Vector6,
@@ -125,6 +126,12 @@ impl Correction {
     /// (the drift's last estimate is the best guess until the camera sees
     /// the bone again).
     pub fn at(&self, t: f64) -> Vector3<f64> {
+        self.at_from(&mut Seeker::default(), t)
+    }
+
+    /// As [`Correction::at`], the instant found onward from where `seeker`
+    /// last found one (the same instant, so the same rotation vector).
+    pub fn at_from(&self, seeker: &mut Seeker, t: f64) -> Vector3<f64> {
         let (Some(first), Some(last)) = (self.time_s.first(), self.time_s.last()) else {
             return Vector3::zeros();
         };
@@ -134,7 +141,7 @@ impl Correction {
         if t >= *last {
             return self.delta[self.delta.len() - 1];
         }
-        let after = self.time_s.partition_point(|&x| x <= t);
+        let after = seeker.partition_point(&self.time_s, |x| x <= t);
         let (i, j) = (after - 1, after);
         let w = (t - self.time_s[i]) / (self.time_s[j] - self.time_s[i]);
         self.delta[i].lerp(&self.delta[j], w)
@@ -150,8 +157,9 @@ impl Correction {
     /// Every orientation of `track` corrected where it is, as
     /// [`Correction::apply`] without a second track.
     pub fn apply_in_place(&self, track: &mut RotationTrack) {
+        let mut seeker = Seeker::default();
         for (&t, r) in track.time_s.iter().zip(&mut track.rotation) {
-            *r = UnitQuaternion::from_scaled_axis(self.at(t)) * *r;
+            *r = UnitQuaternion::from_scaled_axis(self.at_from(&mut seeker, t)) * *r;
         }
     }
 
@@ -240,11 +248,12 @@ pub fn estimate_correction(
     );
     let mut last_time: Option<f64> = None;
     let mut steps: Vec<Step> = Vec::new();
+    let mut seeker = Seeker::default();
     for sighting in sightings {
         let seen_length = sighting.bone_m.norm();
         let plausible = seen_length.is_finite()
             && (seen_length / length - 1.0).abs() <= settings.length_tolerance;
-        let Some(rotation) = track.at(sighting.time_s, max_gap_s) else {
+        let Some(rotation) = track.at_from(&mut seeker, sighting.time_s, max_gap_s) else {
             continue;
         };
         if !plausible {

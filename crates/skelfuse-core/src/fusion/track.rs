@@ -6,6 +6,8 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+use crate::seek::Seeker;
+
 /// Orientations over time, session clock, strictly increasing times.
 #[derive(Debug, Clone, Default)]
 pub struct RotationTrack {
@@ -19,7 +21,20 @@ impl RotationTrack {
     /// The orientation at `t`: slerp between the samples around it, `None`
     /// outside the track or across a gap longer than `max_gap_s`.
     pub fn at(&self, t: f64, max_gap_s: f64) -> Option<UnitQuaternion<f64>> {
-        let (i, w) = bracket(&self.time_s, t, max_gap_s)?;
+        self.at_from(&mut Seeker::default(), t, max_gap_s)
+    }
+
+    /// As [`RotationTrack::at`], the sample found onward from where
+    /// `seeker` last found one (the same sample, so the same orientation):
+    /// for a pass over increasing instants.
+    pub fn at_from(
+        &self,
+        seeker: &mut Seeker,
+        t: f64,
+        max_gap_s: f64,
+    ) -> Option<UnitQuaternion<f64>> {
+        let after = seeker.partition_point(&self.time_s, |x| x <= t);
+        let (i, w) = bracket(&self.time_s, after, t, max_gap_s)?;
         if w == 0.0 {
             return Some(self.rotation[i]);
         }
@@ -51,7 +66,8 @@ impl PositionTrack {
     /// The position at `t`: linear between the samples around it, `None`
     /// outside the track or across a gap longer than `max_gap_s`.
     pub fn at(&self, t: f64, max_gap_s: f64) -> Option<Vector3<f64>> {
-        let (i, w) = bracket(&self.time_s, t, max_gap_s)?;
+        let after = self.time_s.partition_point(|&x| x <= t);
+        let (i, w) = bracket(&self.time_s, after, t, max_gap_s)?;
         if w == 0.0 {
             return Some(self.position[i]);
         }
@@ -60,9 +76,9 @@ impl PositionTrack {
 }
 
 /// The sample at or before `t` and the weight of the next one, when `t` lies
-/// within the series and the two samples are at most `max_gap_s` apart.
-fn bracket(times: &[f64], t: f64, max_gap_s: f64) -> Option<(usize, f64)> {
-    let after = times.partition_point(|&x| x <= t);
+/// within the series and the two samples are at most `max_gap_s` apart;
+/// `after` is the first sample after `t`.
+fn bracket(times: &[f64], after: usize, t: f64, max_gap_s: f64) -> Option<(usize, f64)> {
     if after == 0 {
         return None;
     }

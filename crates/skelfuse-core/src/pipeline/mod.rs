@@ -46,6 +46,7 @@ use crate::orientation::bridge::{bridge_holes, Bridged, Hole};
 use crate::orientation::madgwick::{self, orient_session};
 use crate::orientation::{orient_all, vqf, FilterSettings};
 use crate::parallel;
+use crate::seek::Seeker;
 use crate::session::{SensorRecording, Session, StandPose, SyncMethod};
 use crate::skeleton::{Joint, KinectFrame, Pose, Segment, HINGE_JOINTS};
 use crate::sync::motion::{
@@ -1804,12 +1805,15 @@ fn fuse_over_time<S: InstantSink>(
             block.poses.clear();
             block.angles.clear();
             block.orientations.clear();
+            // The block's instants increase: each track read onward.
+            let mut seekers = vec![Seeker::default(); tracks.len()];
             for &t in &times[range.clone()] {
                 let first = block.orientations.len();
                 block.orientations.extend(
                     tracks
                         .iter()
-                        .map(|s| s.track.at(t, options.sensor_max_gap_s)),
+                        .zip(&mut seekers)
+                        .map(|(s, seeker)| s.track.at_from(seeker, t, options.sensor_max_gap_s)),
                 );
                 let fused = step.fuse(
                     &block.orientations[first..],
