@@ -183,15 +183,48 @@ impl Correction {
     }
 }
 
-/// Filter state after one frame, kept for the backward pass.
+/// Filter state after one frame, kept for the backward pass. The
+/// prediction before it is made again from the step before (the same
+/// arithmetic, so the same bits): kept, it doubled the smoother's memory,
+/// the largest thing an hour's drift correction holds.
 struct Step {
     time_s: f64,
     /// Time since the step before, s (the prediction's transition).
     dt: f64,
-    /// Prediction before the frame, and the estimate after it: the error
-    /// δ and its rate.
-    prior: (Vector6<f64>, Matrix6<f64>),
+    /// The estimate after the frame: the error δ and its rate.
     posterior: (Vector6<f64>, Matrix6<f64>),
+}
+
+/// How δ and its rate wander between frames.
+#[derive(Debug, Clone, Copy)]
+struct Wander {
+    /// The axes δ may turn about.
+    shape: Matrix3<f64>,
+    /// δ's random walk, rad²/s.
+    q: f64,
+    /// Its rate's, rad²/s³.
+    q_rate: f64,
+}
+
+impl Wander {
+    /// The prediction `dt` after `(state, cov)`.
+    fn predict(
+        &self,
+        (state, cov): &(Vector6<f64>, Matrix6<f64>),
+        dt: f64,
+    ) -> (Vector6<f64>, Matrix6<f64>) {
+        // δ walks (q) and follows its rate, which walks too (q_rate): the
+        // integrated random walk's covariance over dt.
+        let f = transition(dt);
+        let (q, q_rate) = (self.q, self.q_rate);
+        let noise = blocks(
+            &self.shape,
+            q * dt + q_rate * dt.powi(3) / 3.0,
+            q_rate * dt.powi(2) / 2.0,
+            q_rate * dt,
+        );
+        (f * state, f * cov * f.transpose() + noise)
+    }
 }
 
 /// The transition of δ and its rate over `dt`: δ += rate·dt.
@@ -240,6 +273,7 @@ pub fn estimate_correction(
         Some(up) => up * up.transpose() + Matrix3::identity() * 1e-9,
         None => Matrix3::identity(),
     };
+    let wander = Wander { shape, q, q_rate };
     let mut cov = blocks(
         &shape,
         settings.initial_sd_deg.to_radians().powi(2),
@@ -261,16 +295,7 @@ pub fn estimate_correction(
             continue;
         }
         let dt = last_time.map_or(0.0, |t| (sighting.time_s - t).max(0.0));
-        // δ walks (q) and follows its rate, which walks too (q_rate): the
-        // integrated random walk's covariance over dt.
-        let f = transition(dt);
-        let noise = blocks(
-            &shape,
-            q * dt + q_rate * dt.powi(3) / 3.0,
-            q_rate * dt.powi(2) / 2.0,
-            q_rate * dt,
-        );
-        let prior = (f * state, f * cov * f.transpose() + noise);
+        let prior = wander.predict(&(state, cov), dt);
         let delta: Vector3<f64> = prior.0.fixed_rows::<3>(0).into();
         let predicted = Rotation3::from_scaled_axis(delta) * (rotation * bone_in_sensor);
         let p = predicted.normalize();
@@ -303,7 +328,6 @@ pub fn estimate_correction(
         steps.push(Step {
             time_s: sighting.time_s,
             dt,
-            prior,
             posterior: (state, cov),
         });
     }
@@ -312,7 +336,7 @@ pub fn estimate_correction(
             .iter()
             .map(|s| s.posterior.0.fixed_rows::<3>(0).into())
             .collect(),
-        CameraAidPass::Smoothed => smooth(&steps),
+        CameraAidPass::Smoothed => smooth(&steps, &wander),
     };
     correction.time_s = steps.iter().map(|s| s.time_s).collect();
     correction.delta = estimates;
@@ -321,7 +345,7 @@ pub fn estimate_correction(
 
 /// Rauch–Tung–Striebel for a random walk (transition = identity):
 /// x_k^s = x_k + P_k·P_{k+1|k}⁻¹·(x_{k+1}^s − x_{k+1|k}).
-fn smooth(steps: &[Step]) -> Vec<Vector3<f64>> {
+fn smooth(steps: &[Step], wander: &Wander) -> Vec<Vector3<f64>> {
     let Some(last) = steps.last() else {
         return Vec::new();
     };
@@ -331,7 +355,7 @@ fn smooth(steps: &[Step]) -> Vec<Vector3<f64>> {
     for k in (0..n - 1).rev() {
         let (x, p) = steps[k].posterior;
         let next = &steps[k + 1];
-        let (x_next_prior, p_next_prior) = next.prior;
+        let (x_next_prior, p_next_prior) = wander.predict(&steps[k].posterior, next.dt);
         let gain = p_next_prior.try_inverse().map_or(Matrix6::zeros(), |inv| {
             p * transition(next.dt).transpose() * inv
         });

@@ -12,12 +12,13 @@
 //! skipped (their lines still count); CRLF ends and a leading UTF-8 BOM are
 //! accepted, being invisible in most editors.
 //!
-//! A table reads its whole file at once and splits it in place: no line is
-//! copied, and a file of valid UTF-8 (every session file) is checked once,
-//! not field by field. Reading is a seventh of a long session's `fuse`.
+//! A table reads its file in chunks of whole lines and splits the lines
+//! where they lie, none copied; a chunk of valid UTF-8 (every session
+//! file's) is checked once, not field by field. Reading is a seventh of a
+//! long session's `fuse`, and a chunk at a time keeps a session's files
+//! (read side by side) from being held whole.
 
 use std::io::Read;
-use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
 use super::error::SessionError;
@@ -28,10 +29,16 @@ const MAX_QUOTED: usize = 40;
 
 /// A CSV file being read row by row.
 pub(crate) struct CsvTable<R: Read> {
+    source: R,
+    /// Whether `source` has given all it has.
+    ended: bool,
     path: PathBuf,
     header: Vec<String>,
-    /// The whole file.
+    /// The chunk of whole lines being read.
     text: Text,
+    /// What the last read gave after the chunk's last line end: the start
+    /// of the next chunk's first line.
+    carry: Vec<u8>,
     /// Where the next line starts in `text`.
     next: usize,
     /// The current row's bytes in `text`, line end removed.
@@ -42,10 +49,13 @@ pub(crate) struct CsvTable<R: Read> {
     separator: u8,
     /// The preamble's lines, prefix removed.
     preamble: Vec<String>,
-    source: PhantomData<R>,
 }
 
-/// A file's bytes, as text when they are valid UTF-8.
+/// Bytes read from the file at a time: far more than a line, far less
+/// than a long session's file.
+const CHUNK: u64 = 1 << 20;
+
+/// A chunk's bytes, as text when they are valid UTF-8.
 enum Text {
     Utf8(String),
     Bytes(Vec<u8>),
@@ -64,6 +74,13 @@ impl Text {
         match self {
             Text::Utf8(s) => s.get(a..b),
             Text::Bytes(bytes) => std::str::from_utf8(bytes.get(a..b)?).ok(),
+        }
+    }
+
+    fn into_bytes(self) -> Vec<u8> {
+        match self {
+            Text::Utf8(s) => s.into_bytes(),
+            Text::Bytes(b) => b,
         }
     }
 }
@@ -94,32 +111,23 @@ impl<R: Read> CsvTable<R> {
     /// Reads the header, the first line after the dialect's preamble lines,
     /// which are returned by [`CsvTable::preamble`].
     pub(crate) fn open_with(
-        mut source: R,
+        source: R,
         path: &Path,
         dialect: Dialect,
     ) -> Result<Self, SessionError> {
-        let mut bytes = Vec::new();
-        source
-            .read_to_end(&mut bytes)
-            .map_err(|source| SessionError::Io {
-                path: path.to_path_buf(),
-                source,
-            })?;
-        let text = match String::from_utf8(bytes) {
-            Ok(text) => Text::Utf8(text),
-            Err(e) => Text::Bytes(e.into_bytes()),
-        };
         let mut table = Self {
+            source,
+            ended: false,
             path: path.to_path_buf(),
             header: Vec::new(),
-            text,
+            text: Text::Bytes(Vec::new()),
+            carry: Vec::new(),
             next: 0,
             row: (0, 0),
             fields: Vec::new(),
             line: 0,
             separator: dialect.separator,
             preamble: Vec::new(),
-            source: PhantomData,
         };
         loop {
             if !table.read_line()? {
@@ -169,15 +177,21 @@ impl<R: Read> CsvTable<R> {
     /// Moves to the next physical line and splits it into `fields`;
     /// `false` at the end.
     fn read_line(&mut self) -> Result<bool, SessionError> {
-        let bytes = self.text.bytes();
-        let start = self.next;
-        if start >= bytes.len() {
-            return Ok(false);
-        }
-        let (mut end, next) = match memchr::memchr(b'\n', &bytes[start..]) {
-            Some(n) => (start + n, start + n + 1),
-            None => (bytes.len(), bytes.len()),
+        let (start, mut end, next) = loop {
+            let (bytes, start) = (self.text.bytes(), self.next);
+            if let Some(n) = memchr::memchr(b'\n', &bytes[start..]) {
+                break (start, start + n, start + n + 1);
+            }
+            // A last line without its line end: only in the file's last chunk.
+            if start < bytes.len() {
+                break (start, bytes.len(), bytes.len());
+            }
+            if self.ended {
+                return Ok(false);
+            }
+            self.refill()?;
         };
+        let bytes = self.text.bytes();
         if end > start && bytes[end - 1] == b'\r' {
             end -= 1;
         }
@@ -194,6 +208,43 @@ impl<R: Read> CsvTable<R> {
         }
         self.fields.push((from, end));
         Ok(true)
+    }
+
+    /// The next chunk of whole lines, once every line of this one is
+    /// read; its room is the old chunk's.
+    fn refill(&mut self) -> Result<(), SessionError> {
+        let mut bytes = std::mem::replace(&mut self.text, Text::Bytes(Vec::new())).into_bytes();
+        bytes.clear();
+        bytes.append(&mut self.carry);
+        loop {
+            let before = bytes.len();
+            let read = (&mut self.source)
+                .take(CHUNK)
+                .read_to_end(&mut bytes)
+                .map_err(|source| SessionError::Io {
+                    path: self.path.clone(),
+                    source,
+                })?;
+            if read == 0 {
+                self.ended = true;
+                break;
+            }
+            // A line longer than a chunk reads on to its end.
+            if memchr::memchr(b'\n', &bytes[before..]).is_some() {
+                break;
+            }
+        }
+        if !self.ended {
+            let cut = memchr::memrchr(b'\n', &bytes).map_or(bytes.len(), |i| i + 1);
+            self.carry.extend_from_slice(&bytes[cut..]);
+            bytes.truncate(cut);
+        }
+        self.text = match String::from_utf8(bytes) {
+            Ok(text) => Text::Utf8(text),
+            Err(e) => Text::Bytes(e.into_bytes()),
+        };
+        self.next = 0;
+        Ok(())
     }
 
     /// Advances to the next row; `false` at the end. A row whose field
@@ -460,6 +511,48 @@ mod tests {
         assert_eq!(t.finite(1).unwrap(), 3.0);
         assert!(t.next_row().unwrap());
         assert_eq!((t.line(), t.finite(0).unwrap()), (4, 4.0));
+    }
+
+    #[test]
+    fn a_file_of_many_chunks_reads_every_row_on_its_line() {
+        // Rows across several chunks, one not UTF-8, one longer than a
+        // chunk, CRLF ends and no line end after the last.
+        let mut bytes = b"t,v\r\n".to_vec();
+        let rows = 3 * CHUNK as usize / 20;
+        for k in 0..rows {
+            bytes.extend_from_slice(format!("{k},{}.25\r\n", k % 97).as_bytes());
+            if k == rows / 2 {
+                bytes.extend_from_slice(b"\xff,1\r\n");
+                bytes.extend_from_slice(&vec![b'7'; CHUNK as usize + 10]);
+                bytes.extend_from_slice(b",2\r\n");
+            }
+        }
+        bytes.extend_from_slice(b"-1,0.5");
+        let mut t = CsvTable::open(bytes.as_slice(), Path::new("t.csv")).expect("header");
+        let mut k = 0;
+        while t.next_row().unwrap() {
+            let line = t.line();
+            match t.finite(0) {
+                Ok(-1.0) => assert_eq!(t.finite(1).unwrap(), 0.5),
+                Ok(v) => {
+                    assert_eq!(
+                        (v, t.finite(1).unwrap()),
+                        (k as f64, (k % 97) as f64 + 0.25)
+                    );
+                    let skipped = if k > rows / 2 { 2 } else { 0 };
+                    assert_eq!(line, k as u64 + 2 + skipped);
+                    k += 1;
+                }
+                // The byte that is not UTF-8, and the line longer than a
+                // chunk (its number is too large to be finite).
+                Err(e) => {
+                    assert!([3, 4].map(|d| rows as u64 / 2 + d).contains(&line), "{e}");
+                    assert_eq!(t.finite(1).unwrap(), (line - rows as u64 / 2 - 2) as f64);
+                }
+            }
+        }
+        assert_eq!(k, rows);
+        assert_eq!(t.line(), rows as u64 + 4);
     }
 
     #[test]
