@@ -118,7 +118,7 @@ fn letting_the_samples_go_changes_nothing_but_the_samples() {
         &mut sink,
         &mut |_| {},
     )
-    .unwrap_or_else(|_| panic!("fuse_into"));
+    .unwrap();
     assert!(session.imus.iter().all(|r| r.series.samples.is_empty()));
     assert!(released.sensor_times_s.is_empty());
     assert!(released.skeleton.is_empty());

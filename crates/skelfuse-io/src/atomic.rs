@@ -25,7 +25,8 @@ pub fn write_atomically<F>(path: &Path, fill: F) -> Result<(), WriteError>
 where
     F: FnOnce(&mut dyn Write) -> io::Result<()>,
 {
-    let mut staged = StagedFile::create(path)?;
+    // Not hashed: a set hashes the files it did not see written.
+    let mut staged = StagedFile::open(path, None)?;
     fill(&mut staged).map_err(|source| staged.error(source))?;
     staged.commit().map(|_| ())
 }
@@ -37,7 +38,8 @@ where
 pub struct StagedFile {
     path: PathBuf,
     out: BufWriter<tempfile::NamedTempFile>,
-    hasher: Sha256,
+    /// `None` for a file whose digest no one asks for.
+    hasher: Option<Sha256>,
     bytes: u64,
 }
 
@@ -53,6 +55,10 @@ pub struct Digest {
 impl StagedFile {
     /// Starts `path`'s temporary file beside it (its folder created if missing).
     pub fn create(path: &Path) -> Result<Self, WriteError> {
+        Self::open(path, Some(Sha256::new()))
+    }
+
+    fn open(path: &Path, hasher: Option<Sha256>) -> Result<Self, WriteError> {
         let fail = |source| WriteError {
             path: path.to_path_buf(),
             source,
@@ -75,7 +81,7 @@ impl StagedFile {
         Ok(Self {
             path: path.to_path_buf(),
             out: BufWriter::new(temp),
-            hasher: Sha256::new(),
+            hasher,
             bytes: 0,
         })
     }
@@ -93,8 +99,9 @@ impl StagedFile {
         }
     }
 
-    /// Puts the file in place once its data reached the disk; what it holds.
-    pub fn commit(self) -> Result<Digest, WriteError> {
+    /// Puts the file in place once its data reached the disk; what it holds
+    /// (always for a file [`StagedFile::create`] started).
+    pub fn commit(self) -> Result<Option<Digest>, WriteError> {
         let Self {
             path,
             out,
@@ -108,17 +115,19 @@ impl StagedFile {
         let temp = out.into_inner().map_err(|e| fail(e.into_error()))?;
         temp.as_file().sync_all().map_err(fail)?;
         temp.persist(&path).map_err(|e| fail(e.error))?;
-        Ok(Digest {
+        Ok(hasher.map(|h| Digest {
             bytes,
-            sha256: hex(&hasher.finalize()),
-        })
+            sha256: hex(&h.finalize()),
+        }))
     }
 }
 
 impl Write for StagedFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         let n = self.out.write(buf)?;
-        self.hasher.update(&buf[..n]);
+        if let Some(hasher) = &mut self.hasher {
+            hasher.update(&buf[..n]);
+        }
         self.bytes += n as u64;
         Ok(n)
     }
@@ -183,7 +192,7 @@ mod tests {
         staged.write_all(b"time_s\n").unwrap();
         staged.write_all(b"1.5\n").unwrap();
         assert!(!path.exists());
-        let digest = staged.commit().unwrap();
+        let digest = staged.commit().unwrap().unwrap();
         assert_eq!(fs::read(&path).unwrap(), b"time_s\n1.5\n");
         assert_eq!(digest.bytes, 11);
         // `printf 'time_s\n1.5\n' | sha256sum`

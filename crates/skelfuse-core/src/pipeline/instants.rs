@@ -50,7 +50,7 @@ pub trait InstantSink {
     /// A block's own state, kept from wave to wave (its rows as text, say).
     type Block: Default + Send;
     /// Why the sink could not take a block; it stops the fusion.
-    type Error: Send;
+    type Error: std::error::Error + Send + 'static;
 
     /// Once, before the first block.
     fn begin(&mut self, plan: &FusionPlan<'_>) -> Result<(), Self::Error> {

@@ -532,11 +532,13 @@ pub fn fuse(
 }
 
 /// Why [`fuse_into`] stopped: the method, or the sink.
-#[derive(Debug)]
-pub enum FuseIntoError<E> {
+#[derive(Debug, thiserror::Error)]
+pub enum FuseIntoError<E: std::error::Error + 'static> {
     /// A step of the method failed.
-    Fuse(FuseError),
+    #[error(transparent)]
+    Fuse(#[from] FuseError),
     /// The sink could not take a block of instants.
+    #[error(transparent)]
     Sink(E),
 }
 
@@ -1734,11 +1736,35 @@ const TORSO_ROTATION_MAX_GAP_S: f64 = 2.0;
 /// One block of instants, fused on a thread, with the sink's own state.
 #[derive(Default)]
 struct FusedBlock<B> {
+    fused: FusedRows,
+    sink: B,
+}
+
+/// What a block's instants came to.
+#[derive(Default)]
+struct FusedRows {
     poses: Vec<Pose>,
     angles: Vec<InstantAngles>,
     /// Every sensor's orientation per instant, instant-major.
     orientations: Vec<Option<UnitQuaternion<f64>>>,
-    sink: B,
+}
+
+impl FusedRows {
+    /// The rows as the sink sees them: instants `range` of `times`.
+    fn instants<'a>(
+        &'a self,
+        range: std::ops::Range<usize>,
+        times: &'a [f64],
+        sensors: &'a [String],
+    ) -> FusedInstants<'a> {
+        FusedInstants {
+            first: range.start,
+            time_s: &times[range],
+            poses: &self.poses,
+            orientations: &self.orientations,
+            sensors,
+        }
+    }
 }
 
 /// Instants fused per block: a few thousand, so a wave of blocks on every
@@ -1802,49 +1828,42 @@ fn fuse_over_time<S: InstantSink>(
         INSTANTS_PER_BLOCK,
         FusedBlock::<S::Block>::default,
         |range, block| {
-            block.poses.clear();
-            block.angles.clear();
-            block.orientations.clear();
+            let rows = &mut block.fused;
+            rows.poses.clear();
+            rows.angles.clear();
+            rows.orientations.clear();
             // The block's instants increase: each track read onward.
             let mut seekers = vec![Seeker::default(); tracks.len()];
             for &t in &times[range.clone()] {
-                let first = block.orientations.len();
-                block.orientations.extend(
+                let first = rows.orientations.len();
+                rows.orientations.extend(
                     tracks
                         .iter()
                         .zip(&mut seekers)
                         .map(|(s, seeker)| s.track.at_from(seeker, t, options.sensor_max_gap_s)),
                 );
                 let fused = step.fuse(
-                    &block.orientations[first..],
+                    &rows.orientations[first..],
                     |segment| camera.motion(segment, t, reference_positions),
                     torso_at(t),
                 );
-                block.poses.push(fused.pose);
-                block.angles.push(fused.angles);
+                rows.poses.push(fused.pose);
+                rows.angles.push(fused.angles);
             }
-            let instants = FusedInstants {
-                first: range.start,
-                time_s: &times[range],
-                poses: &block.poses,
-                orientations: &block.orientations,
-                sensors: &sensors,
-            };
-            S::prepare(&instants, &mut block.sink)
+            S::prepare(
+                &block.fused.instants(range, times, &sensors),
+                &mut block.sink,
+            )
         },
         |range, block| {
             progress(Progress::Within(range.end as f64 / times.len() as f64));
-            for row in &block.angles {
+            for row in &block.fused.angles {
                 push_angle_row(&mut angle_columns, row);
             }
-            let instants = FusedInstants {
-                first: range.start,
-                time_s: &times[range],
-                poses: &block.poses,
-                orientations: &block.orientations,
-                sensors: &sensors,
-            };
-            sink.take(&instants, &mut block.sink)
+            sink.take(
+                &block.fused.instants(range, times, &sensors),
+                &mut block.sink,
+            )
         },
     )?;
     Ok(AngleSeries {

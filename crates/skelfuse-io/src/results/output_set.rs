@@ -209,8 +209,9 @@ impl OutputSet {
             ))));
         }
         self.file(&name);
-        let digest = staged.commit()?;
-        self.counted.insert(name, digest);
+        if let Some(digest) = staged.commit()? {
+            self.counted.insert(name, digest);
+        }
         Ok(())
     }
 
