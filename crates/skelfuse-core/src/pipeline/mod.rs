@@ -457,7 +457,6 @@ pub fn calibrate(session: &Session, options: &FuseOptions) -> Result<Calibration
 /// What the calibration steps leave for the fusion over time.
 struct Calibrated {
     sync: SyncResult,
-    sensor_times_s: Vec<Vec<f64>>,
     gyro_bias: Vec<Vector3<f64>>,
     tracks: Vec<SensorTrack>,
     to_camera: Vec<UnitQuaternion<f64>>,
@@ -594,7 +593,6 @@ pub fn fuse_into<S: InstantSink>(
     let calibration = calibrated.calibration(session, options);
     let Calibrated {
         sync,
-        mut sensor_times_s,
         tracks,
         rest,
         kinect,
@@ -614,9 +612,7 @@ pub fn fuse_into<S: InstantSink>(
     progress(Progress::Stage("fusing the skeleton"));
     let times = output_times(session, &tracks);
     let (motion_s, motion_start) = motion_interval_s(session, &sync, &times, options);
-    if input.release_samples() {
-        sensor_times_s = Vec::new();
-    }
+    let released = input.release_samples();
     let angles = fuse_over_time(
         &OverTimeInput {
             times: &times,
@@ -633,7 +629,12 @@ pub fn fuse_into<S: InstantSink>(
     .map_err(FuseIntoError::Sink)?;
     // The tracks (an orientation per sample) are done with: let go before
     // the velocity columns are added, so the two are never held together.
-    drop((tracks, torso_path));
+    // Their times are each sensor's sample times on the session clock.
+    drop(torso_path);
+    let sensor_times_s = match released {
+        true => Vec::new(),
+        false => tracks.into_iter().map(|t| t.track.time_s).collect(),
+    };
     let angles = with_velocities(angles, &VelocitySettings::default());
     let kinect_angles = with_velocities(kinect_flexion(&kinect), &KINECT_VELOCITY);
     Ok(FuseOutput {
@@ -699,7 +700,8 @@ fn calibrate_session(
         false => vec![Vector3::zeros(); session.imus.len()],
     };
     progress(Progress::Stage("orienting the sensors"));
-    let (earth_tracks, holes) = orient_sensors(session, times.clone(), &gyro_bias, options);
+    // The tracks keep the sensor times from here on: one copy of them.
+    let (earth_tracks, holes) = orient_sensors(session, sensor_times_s, &gyro_bias, options);
     if holes.iter().any(|h| !h.is_empty()) {
         findings.push(Finding::HolesBridged(bridged_holes(session, &sync, &holes)));
     }
@@ -735,7 +737,7 @@ fn calibrate_session(
     let mut tracks = tracks;
     if options.recover_dropouts {
         let drop_out_s = filter_settings(options, session.manifest.imu.rate_hz).max_gap_s();
-        let hole_ends = uncertain_hole_ends(times, &holes);
+        let hole_ends = uncertain_hole_ends(&tracks, &holes);
         let recovered = recover_headings(
             &mut tracks,
             &kinect,
@@ -809,7 +811,6 @@ fn calibrate_session(
     }
     Ok(Calibrated {
         sync,
-        sensor_times_s,
         gyro_bias,
         tracks,
         to_camera,
@@ -1381,11 +1382,11 @@ fn uncertain(holes: &[Hole]) -> impl Iterator<Item = &Hole> {
 }
 
 /// Per sensor, the session times of the samples after its uncertain holes.
-fn uncertain_hole_ends(times: &[Vec<f64>], holes: &[Vec<Hole>]) -> Vec<Vec<f64>> {
-    times
+fn uncertain_hole_ends(tracks: &[SensorTrack], holes: &[Vec<Hole>]) -> Vec<Vec<f64>> {
+    tracks
         .iter()
         .zip(holes)
-        .map(|(t, list)| uncertain(list).map(|h| t[h.after]).collect())
+        .map(|(t, list)| uncertain(list).map(|h| t.track.time_s[h.after]).collect())
         .collect()
 }
 
