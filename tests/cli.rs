@@ -275,7 +275,7 @@ fn fuse_says_each_steps_time(session: &Path, out: &Path) {
     assert_eq!(names.first(), Some(&"reading the session"), "{names:?}");
     assert_eq!(names.last(), Some(&"writing results"), "{names:?}");
     for step in [
-        "synchronising clocks by the jumps",
+        "synchronising clocks by the jumps and the motion",
         "orienting the sensors",
         "fusing the skeleton",
     ] {

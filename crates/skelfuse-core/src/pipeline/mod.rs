@@ -664,7 +664,10 @@ fn calibrate_session(
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Result<Calibrated, FuseError> {
     let mut findings = vec![Finding::Synchronisation];
-    progress(Progress::Stage("synchronising clocks by the jumps"));
+    progress(Progress::Stage(match session.manifest.sync.method {
+        SyncMethod::Jumps => "synchronising clocks by the jumps and the motion",
+        SyncMethod::Motion => "synchronising clocks by the motion",
+    }));
     let sync = synchronise_session(session)?;
     if sync.motion.is_some() {
         findings.push(Finding::MotionClocks);
