@@ -639,6 +639,8 @@ fn write_outputs(
         .iter()
         .map(|f| (f.time_s, Pose::from(f)))
         .unzip();
+    // Named in the set's order; the streamed two are put in place, the
+    // others written.
     let [angles, kinect_angles, _, _, kinect_skeleton] = [
         "angles.csv",
         "kinect_angles.csv",

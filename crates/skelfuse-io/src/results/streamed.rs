@@ -39,7 +39,6 @@ pub enum Keep {
 pub struct StreamedCsvs {
     skeleton: FileWriter,
     orientations: FileWriter,
-    keep: Keep,
     kept: Kept,
     last_time_s: Option<f64>,
 }
@@ -158,8 +157,11 @@ impl StreamedCsvs {
         Self {
             skeleton: FileWriter::spawn(skeleton),
             orientations: FileWriter::spawn(orientations),
-            keep,
-            kept: Kept::Poses(BTreeMap::new()),
+            // The rows to keep at are known once the fusion says its plan.
+            kept: match keep {
+                Keep::Everything => Kept::Everything(KeptInstants::default()),
+                Keep::AtCameraFrames => Kept::Poses(BTreeMap::new()),
+            },
             last_time_s: None,
         }
     }
@@ -185,16 +187,14 @@ impl InstantSink for StreamedCsvs {
         write_header_of(&mut header, &names).map_err(|e| self.orientations.error(e))?;
         self.orientations
             .send(&mut String::from_utf8_lossy(&header).into_owned())?;
-        self.kept = match self.keep {
-            Keep::Everything => Kept::Everything(KeptInstants::default()),
-            Keep::AtCameraFrames => Kept::Poses(
-                plan.kinect
-                    .iter()
-                    .filter_map(|f| nearest(plan.time_s, f.time_s))
-                    .map(|row| (row, Pose::default()))
-                    .collect(),
-            ),
-        };
+        if let Kept::Poses(poses) = &mut self.kept {
+            *poses = plan
+                .kinect
+                .iter()
+                .filter_map(|f| nearest(plan.time_s, f.time_s))
+                .map(|row| (row, Pose::default()))
+                .collect();
+        }
         Ok(())
     }
 
